@@ -1,0 +1,299 @@
+"""The job configuration: its spec, and loading from YAML files or plain dicts.
+
+``load_job_config("job.yaml")`` and ``job_config_from_dict({...})`` return a
+:class:`~optiporous.config.schema.JobConfig` or raise one
+:class:`~optiporous.errors.ConfigError` listing every problem.  :data:`JOB` (a
+:class:`~optiporous.config.load.Section`) is public so that the study loader can parse a
+study's ``base`` with ``ctx.section(("base",), data, JOB)``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+from optiporous.config import schema as s
+from optiporous.config.fields import (boolean, choice, existing_file, integer, one_of_names,
+                                      quantity, section, sequence, tagged)
+from optiporous.config.load import (FAILED, Check, Context, Field, Invalid, KeyPath, Section,
+                                    read_yaml)
+from optiporous.config.units import format_quantity
+
+__all__ = ["JOB", "job_config_from_dict", "job_config_to_dict", "load_job_config", "parse_job"]
+
+_LENGTH_POS = quantity("length", gt=0.0)
+_LENGTH_NONNEG = quantity("length", ge=0.0)
+
+
+def _m(x: float) -> str:
+    return format_quantity(x, "length")
+
+
+# ---------------------------------------------------------------- size distributions
+def _exponential_order(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
+    lo, mean, hi = v["min_diameter"], v["mean_diameter"], v["max_diameter"]
+    if not lo < hi:
+        yield "max_diameter", f"must satisfy min_diameter < max_diameter (min_diameter = {_m(lo)})"
+    elif not lo < mean < hi:
+        yield "mean_diameter", ("must satisfy min_diameter < mean_diameter < max_diameter "
+                                f"({_m(lo)} < mean_diameter < {_m(hi)})")
+
+
+def _truncation(central: str) -> Check:
+    def rule(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
+        lo, mid, hi = v["min_diameter"], v[central], v["max_diameter"]
+        if lo is not None and hi is not None and not lo < hi:
+            yield "max_diameter", f"must satisfy min_diameter < max_diameter (min_diameter = {_m(lo)})"
+            return
+        if lo is not None and not lo < mid:
+            yield "min_diameter", f"must satisfy min_diameter < {central} ({central} = {_m(mid)})"
+        if hi is not None and not mid < hi:
+            yield "max_diameter", f"must satisfy {central} < max_diameter ({central} = {_m(mid)})"
+    return Check((central, "min_diameter", "max_diameter"), rule)
+
+
+def _increasing_lengths(ctx: Context, path: KeyPath, value: Any) -> Any:
+    out = sequence(_LENGTH_POS, min_length=1, what="lengths")(ctx, path, value)
+    if out is FAILED:
+        return FAILED
+    bad = [i for i in range(1, len(out)) if not out[i] > out[i - 1]]
+    for i in bad:
+        ctx.problem((*path, i), f"diameters must be strictly increasing (previous = "
+                    f"{_m(out[i - 1])})", value[i])
+    return FAILED if bad else out
+
+
+def _fractions(ctx: Context, path: KeyPath, value: Any) -> Any:
+    out = sequence(quantity("dimensionless", ge=0.0, rule="must be >= 0"), min_length=1,
+                   what="numbers")(ctx, path, value)
+    if out is not FAILED and not math.fsum(out) > 0:
+        raise Invalid("must have a positive sum")
+    return out
+
+
+def _table_lengths(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
+    if len(v["volume_fractions"]) != len(v["diameters"]):
+        yield "volume_fractions", f"must have as many entries as diameters ({len(v['diameters'])})"
+
+
+_KIND = Field("kind", lambda ctx, path, value: value, required=True, store=False)
+_BASIS = Field("basis", choice(*s.BASES))
+_TRUNC = (Field("min_diameter", _LENGTH_NONNEG, nullable=True),
+          Field("max_diameter", _LENGTH_POS, nullable=True))
+
+SIZE_DISTRIBUTIONS: dict[str, Section] = {
+    "exponential": Section(s.ExponentialPSD, (
+        _KIND, Field("mean_diameter", _LENGTH_POS, required=True),
+        Field("min_diameter", _LENGTH_POS, required=True),
+        Field("max_diameter", _LENGTH_POS, required=True), _BASIS),
+        checks=(Check(("mean_diameter", "min_diameter", "max_diameter"), _exponential_order),)),
+    "lognormal": Section(s.LognormalPSD, (
+        _KIND, Field("median_diameter", _LENGTH_POS, required=True),
+        Field("sigma", quantity("dimensionless", gt=0.0), required=True), *_TRUNC, _BASIS),
+        checks=(_truncation("median_diameter"),)),
+    "normal": Section(s.NormalPSD, (
+        _KIND, Field("mean_diameter", _LENGTH_POS, required=True),
+        Field("std_diameter", _LENGTH_POS, required=True), *_TRUNC, _BASIS),
+        checks=(_truncation("mean_diameter"),)),
+    "monodisperse": Section(s.MonodispersePSD, (
+        _KIND, Field("diameter", _LENGTH_POS, required=True))),
+    "table": Section(s.TablePSD, (
+        _KIND, Field("diameters", _increasing_lengths, required=True),
+        Field("volume_fractions", _fractions, required=True)),
+        checks=(Check(("diameters", "volume_fractions"), _table_lengths),)),
+}
+
+# ---------------------------------------------------------------- pores, packing, geometry
+ORIENTATION = Section(s.OrientationConfig, (
+    Field("polar", quantity("angle", ge=0.0, le=math.pi), required=True),
+    Field("azimuth", quantity("angle"))))
+
+
+def _orientation(ctx: Context, path: KeyPath, value: Any) -> Any:
+    if isinstance(value, dict):
+        return ctx.section(path, value, ORIENTATION)
+    if value != "random":
+        raise Invalid("expected 'random' or a mapping {polar: <angle>, azimuth: <angle>}")
+    return "random"
+
+
+TEXTURE = Section(s.TextureConfig, (
+    Field("amplitude", quantity("dimensionless", ge=0.0, lt=1.0), required=True),
+    Field("correlation", quantity("dimensionless", gt=0.0), required=True)))
+
+PORES = Section(s.PoresConfig, (
+    Field("size_distribution", tagged(SIZE_DISTRIBUTIONS), required=True),
+    Field("porosity", quantity("dimensionless", gt=0.0, lt=1.0), required=True),
+    Field("expansion", quantity("dimensionless", ge=1.0)),
+    Field("asphericity", quantity("dimensionless", ge=1.0)),
+    Field("orientation", _orientation),
+    Field("texture", section(TEXTURE), nullable=True),
+    Field("phase", choice("void", "solid"))))
+
+PACKING = Section(s.PackingConfig, (
+    Field("equilibration_collisions", integer(ge=0)),
+    Field("growth_rate", quantity("dimensionless", gt=0.0, le=1.0)),
+    Field("n_spheres", integer(ge=2), nullable=True)))
+
+GEOMETRY = Section(s.GeometryConfig, (
+    Field("box", sequence(quantity("length", gt=0.0, rule="must be a positive length"),
+                          length=3, what="lengths (x, y, z) such as [2 mm, 2 mm, 2 mm]"),
+          required=True),
+    Field("seed", integer(ge=0)),
+    Field("pores", section(PORES), nullable=True),
+    Field("pores_file", existing_file(), nullable=True),
+    Field("packing", section(PACKING)),
+    Field("scale", quantity("dimensionless", gt=0.0))),
+    exactly_one=(("pores", "pores_file"),))
+
+
+# ---------------------------------------------------------------- solver, mesh, job
+def _direction(ctx: Context, path: KeyPath, value: Any) -> Any:
+    rule = "expected x, y, z or a list of distinct axes such as [x, y, z]"
+    if isinstance(value, str):
+        if value not in s.AXES:
+            raise Invalid(rule)
+        return (value,)
+    if not isinstance(value, list) or not value:
+        raise Invalid(rule)
+    out, seen = [], set()
+    for i, axis in enumerate(value):
+        if axis not in s.AXES:
+            ctx.problem((*path, i), "must be one of x, y, z", axis)
+        elif axis in seen:
+            ctx.problem((*path, i), "repeats an axis (axes must be distinct)", axis)
+        else:
+            seen.add(axis)
+        out.append(axis)
+    return tuple(out) if len(seen) == len(out) else FAILED
+
+
+def _temperatures(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
+    if not v["T_hot"] > v["T_cold"]:
+        if "T_hot" in given:
+            yield "T_hot", f"must satisfy T_hot > T_cold (T_cold = {v['T_cold']:g} K)"
+        else:
+            yield "T_cold", f"must satisfy T_cold < T_hot (T_hot = {v['T_hot']:g} K)"
+
+
+RADIATION = Section(s.RadiationConfig, (
+    Field("enabled", boolean()),
+    Field("emissivity", quantity("dimensionless", gt=0.0, le=1.0)),
+    Field("model", choice("paper", "gray")),
+    Field("rays_per_element", integer(ge=1))))
+
+SOLVER = Section(s.SolverConfig, (
+    Field("direction", _direction),
+    Field("resolution", quantity("length", gt=0.0)),
+    Field("k_solid", quantity("conductivity", gt=0.0)),
+    Field("k_gas", quantity("conductivity", ge=0.0)),
+    Field("T_hot", quantity("temperature", gt=0.0)),
+    Field("T_cold", quantity("temperature", gt=0.0)),
+    Field("radiation", section(RADIATION))),
+    checks=(Check(("T_hot", "T_cold"), _temperatures),))
+
+
+def _export(ctx: Context, path: KeyPath, value: Any) -> str:
+    if not isinstance(value, str) or Path(value).suffix.lower() not in s.EXPORT_SUFFIXES:
+        raise Invalid(f"expected a file path ending in {one_of_names(s.EXPORT_SUFFIXES)}")
+    return value
+
+
+MESH = Section(s.MeshConfig, (
+    Field("export", _export, nullable=True),
+    Field("edge_length", quantity("length", gt=0.0), nullable=True)))
+
+#: The whole job configuration.
+JOB = Section(s.JobConfig, (
+    Field("geometry", section(GEOMETRY), required=True),
+    Field("solver", section(SOLVER)),
+    Field("mesh", section(MESH))))
+
+
+# ---------------------------------------------------------------- public API
+def parse_job(ctx: Context, path: KeyPath, data: Any) -> Any:
+    """Parse ``data`` at ``path`` as a job config into ``ctx`` (JobConfig or FAILED)."""
+    return ctx.section(path, data, JOB)
+
+
+def load_job_config(path: str | Path) -> s.JobConfig:
+    """Read and validate a job configuration file.
+
+    Parameters
+    ----------
+    path
+        YAML file; relative paths inside it (``pores_file``) are resolved against its folder.
+
+    Returns
+    -------
+    JobConfig
+        The configuration in SI units.
+
+    Raises
+    ------
+    ConfigError
+        With every problem found, each as ``<file>:<line>: <key.path>: <rule>, but got <value>``.
+    """
+    doc = read_yaml(path)
+    ctx = Context.for_document(doc)
+    if doc.data is None and doc.problems:  # unreadable or not YAML: nothing to validate
+        ctx.raise_if_problems()
+    cfg = parse_job(ctx, (), doc.data)
+    ctx.raise_if_problems()
+    return cfg
+
+
+def job_config_from_dict(data: dict[str, Any], source: str = "<dict>", *,
+                         base_dir: str | Path | None = None) -> s.JobConfig:
+    """Validate a job configuration given as plain data (as YAML would parse it).
+
+    Parameters
+    ----------
+    data
+        Mapping with keys ``geometry``, ``solver``, ``mesh``; quantities may be SI numbers
+        or strings with units.
+    source
+        Name used in problem messages (they carry no line numbers).
+    base_dir
+        Folder for relative ``pores_file`` paths (default: the working directory).
+
+    Returns
+    -------
+    JobConfig
+
+    Raises
+    ------
+    ConfigError
+        With every problem found, each as ``<source>: <key.path>: <rule>, but got <value>``.
+    """
+    ctx = Context(source, base_dir=Path(base_dir) if base_dir is not None else None)
+    cfg = parse_job(ctx, (), data)
+    ctx.raise_if_problems()
+    return cfg
+
+
+def _plain(obj: Any) -> Any:
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out: dict[str, Any] = {"kind": obj.kind} if hasattr(type(obj), "kind") else {}
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            if isinstance(obj, s.GeometryConfig) and f.name in ("pores", "pores_file") \
+                    and value is None:
+                continue
+            out[f.name] = _plain(value)
+        return out
+    if isinstance(obj, (tuple, list)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def job_config_to_dict(cfg: s.JobConfig) -> dict[str, Any]:
+    """Canonical plain form of ``cfg``: SI numbers, lists, strings and ``None`` only.
+
+    ``job_config_from_dict(job_config_to_dict(cfg)) == cfg``.
+    """
+    return _plain(cfg)

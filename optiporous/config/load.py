@@ -1,0 +1,414 @@
+"""Strict YAML loading with line numbers and a declarative, problem-collecting validator.
+
+Reading (:func:`read_yaml`) turns a file into plain Python data (dicts, lists, scalars) plus
+two maps from key paths to line numbers; duplicate keys and syntax errors become problems.
+Validation walks that data against :class:`Section` specs (a tuple of :class:`Field`, each
+with a parser) through a :class:`Context`, which collects *every* problem before
+:meth:`Context.raise_if_problems` raises one :class:`~optiporous.errors.ConfigError`.
+
+Every problem line reads ``<file>:<line>: <dotted.key.path>: <rule>, but got <value!r>``;
+without line information (data built in Python) it reads ``<file>: <path>: ...``.
+
+A parser is any callable ``parser(ctx, path, value) -> parsed`` that either returns the
+parsed value, raises :class:`Invalid` (or :class:`~optiporous.config.units.UnitError`)
+with the rule text, or records its own problems through ``ctx`` and returns :data:`FAILED`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import re
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from optiporous.config.units import UnitError
+from optiporous.errors import ConfigError
+
+__all__ = ["Check", "Context", "Document", "FAILED", "Field", "Invalid", "KeyPath", "MISSING",
+           "Parser", "Section", "format_path", "read_yaml"]
+
+KeyPath = tuple[Any, ...]
+"""Keys (str) and list indices (int) from the top of the document to a value."""
+
+
+class _Sentinel:
+    def __init__(self, name: str, text: str):
+        self._name, self._text = name, text
+
+    def __repr__(self) -> str:
+        return self._text
+
+    def __reduce__(self) -> str:
+        return self._name
+
+
+#: A key that is absent (shown as ``but got nothing``).
+MISSING: Any = _Sentinel("MISSING", "nothing")
+#: Returned by a parser that has already recorded its problems.
+FAILED: Any = _Sentinel("FAILED", "<failed>")
+
+Parser = Callable[["Context", KeyPath, Any], Any]
+
+
+class Invalid(Exception):
+    """Raised by a parser: the value breaks ``rule`` (text before ``", but got ..."``)."""
+
+    def __init__(self, rule: str):
+        self.rule = rule
+        super().__init__(rule)
+
+
+# ----------------------------------------------------------------------------------------
+# YAML with line numbers
+# ----------------------------------------------------------------------------------------
+class _Loader(yaml.SafeLoader):
+    """SafeLoader with YAML 1.2 booleans (true/false only) and floats (``1e-5`` is a float)."""
+
+
+_BOOL, _FLOAT = "tag:yaml.org,2002:bool", "tag:yaml.org,2002:float"
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in resolvers if tag not in (_BOOL, _FLOAT)]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver(_BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                              list("tTfF"))
+_Loader.add_implicit_resolver(_FLOAT, re.compile(
+    r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)[eE][-+]?[0-9]+
+        |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""", re.X), list("-+0123456789."))
+
+
+@dataclass
+class Document:
+    """Plain data read from a file, with where each key and value was written.
+
+    Attributes
+    ----------
+    source
+        File name used in messages.
+    data
+        The parsed document (``None`` when empty or unreadable).
+    lines, key_lines
+        1-based line of the value, and of the key, at each key path.
+    base_dir
+        Folder against which relative paths in the document are resolved.
+    problems
+        ``(line, text)`` of syntax errors and duplicate keys found while reading.
+    """
+
+    source: str
+    data: Any = None
+    lines: dict[KeyPath, int] = dataclasses.field(default_factory=dict)
+    key_lines: dict[KeyPath, int] = dataclasses.field(default_factory=dict)
+    base_dir: Path | None = None
+    problems: list[tuple[int | None, str]] = dataclasses.field(default_factory=list)
+
+
+def format_path(path: KeyPath) -> str:
+    """Dotted form of a key path: ``("geometry", "box", 1)`` -> ``"geometry.box[1]"``."""
+    out = ""
+    for key in path:
+        out += f"[{key}]" if isinstance(key, int) else (f".{key}" if out else str(key))
+    return out or "(top level)"
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _line(source: str, line: int | None) -> str:
+    return f"{source}:{line}" if line is not None else source
+
+
+def read_yaml(path: str | Path) -> Document:
+    """Read a YAML file into a :class:`Document` (never raises for bad content).
+
+    Parameters
+    ----------
+    path
+        The file.  Its folder becomes ``base_dir``.
+
+    Returns
+    -------
+    Document
+        Data, line maps and reading problems (unreadable file, syntax, duplicate keys).
+    """
+    path = Path(path)
+    doc = Document(source=str(path), base_dir=path.resolve().parent)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        why = getattr(exc, "strerror", None) or str(exc)
+        doc.problems.append((None, f"{doc.source}: (file): cannot read the configuration file "
+                                   f"({why}), but got {str(path)!r}"))
+        return doc
+    doc.lines[()] = 1
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()
+        if node is not None:
+            doc.data = _convert(loader, node, (), doc)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line = mark.line + 1 if mark is not None else None
+        src = text.splitlines()[line - 1].strip() if line and line <= len(text.splitlines()) else ""
+        what = ": ".join(p for p in (exc.context, exc.problem) if p)
+        what = what.replace(", but found", "; found").replace(", but got", "; found")
+        doc.data = None
+        doc.problems.append((line, f"{_line(doc.source, line)}: (yaml): invalid YAML "
+                                   f"({what}), but got {src!r}"))
+    except (yaml.YAMLError, RecursionError) as exc:  # unmarked errors, recursive aliases
+        doc.data = None
+        doc.problems.append((None, f"{doc.source}: (yaml): invalid YAML ({exc}), but got ''"))
+    finally:
+        loader.dispose()
+    return doc
+
+
+_PLAIN_TAGS = ("tag:yaml.org,2002:map", "tag:yaml.org,2002:seq")
+
+
+def _convert(loader: _Loader, node: yaml.Node, path: KeyPath, doc: Document) -> Any:
+    doc.lines[path] = node.start_mark.line + 1
+    if isinstance(node, (yaml.MappingNode, yaml.SequenceNode)) and node.tag not in _PLAIN_TAGS:
+        raise yaml.MarkedYAMLError(problem=f"unsupported tag {node.tag!r}",
+                                   problem_mark=node.start_mark)
+    if isinstance(node, yaml.MappingNode):
+        n_own = sum(k.tag != "tag:yaml.org,2002:merge" for k, _ in node.value)
+        loader.flatten_mapping(node)  # '<<' merge keys: merged pairs come first
+        n_merged = len(node.value) - n_own
+        out: dict[Any, Any] = {}
+        own: set[Any] = set()
+        for i, (knode, vnode) in enumerate(node.value):
+            kline = knode.start_mark.line + 1
+            if not isinstance(knode, yaml.ScalarNode):
+                raise yaml.MarkedYAMLError(problem="keys must be plain names",
+                                           problem_mark=knode.start_mark)
+            key = loader.construct_object(knode)
+            if not isinstance(key, (str, int, float, bool)) and key is not None:
+                key = str(key)
+            sub = (*path, key)
+            if i >= n_merged and key in own:
+                doc.problems.append((kline, f"{doc.source}:{kline}: {format_path(sub)}: duplicate "
+                                            f"key (first on line {doc.key_lines[sub]}, again on "
+                                            f"line {kline}), but got {key!r}"))
+                continue
+            if i >= n_merged:  # a key of this mapping overrides a merged one
+                own.add(key)
+            doc.key_lines[sub] = kline
+            out[key] = _convert(loader, vnode, sub, doc)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [_convert(loader, item, (*path, i), doc) for i, item in enumerate(node.value)]
+    return loader.construct_object(node)
+
+
+# ----------------------------------------------------------------------------------------
+# Declarative specs
+# ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Field:
+    """One key of a mapping.
+
+    Parameters
+    ----------
+    name
+        The YAML key, also the keyword of the section's ``cls``.
+    parse
+        The :data:`Parser` for the value.
+    required
+        Whether the key must be present.
+    nullable
+        Whether an explicit ``null`` is accepted (passed on as ``None``).
+    store
+        Whether the parsed value is passed to ``cls`` (``False`` for a tag such as ``kind``).
+    """
+
+    name: str
+    parse: Parser
+    required: bool = False
+    nullable: bool = False
+    store: bool = True
+
+
+@dataclass(frozen=True)
+class Check:
+    """A rule across several keys of one mapping, run when all of ``keys`` parsed.
+
+    ``rule(values, given)`` gets the parsed values (defaults filled in) and the raw mapping
+    as written, and yields ``(key, rule_text)`` for each problem; ``key`` names the
+    offending value.
+    """
+
+    keys: tuple[str, ...]
+    rule: Callable[[dict[str, Any], Mapping[str, Any]], Iterable[tuple[str, str]]]
+
+
+@dataclass(frozen=True)
+class Section:
+    """A mapping with known keys, built into ``cls(**values)``.
+
+    Parameters
+    ----------
+    cls
+        Called with the stored values; for a dataclass, absent keys take its defaults.
+    fields
+        Allowed keys.
+    checks
+        Cross-field rules.
+    exactly_one
+        Groups of keys of which exactly one must be given (non-null).
+    """
+
+    cls: Callable[..., Any]
+    fields: tuple[Field, ...]
+    checks: tuple[Check, ...] = ()
+    exactly_one: tuple[tuple[str, ...], ...] = ()
+
+    @property
+    def names(self) -> list[str]:
+        """Allowed keys, sorted."""
+        return sorted(f.name for f in self.fields)
+
+    def defaults(self) -> dict[str, Any]:
+        """Default values of ``cls`` if it is a dataclass, else ``{}``."""
+        if not dataclasses.is_dataclass(self.cls):
+            return {}
+        out = {}
+        for f in dataclasses.fields(self.cls):
+            if f.default is not dataclasses.MISSING:
+                out[f.name] = f.default
+            elif f.default_factory is not dataclasses.MISSING:
+                out[f.name] = f.default_factory()
+        return out
+
+
+def unknown_key_rule(key: Any, allowed: Iterable[str]) -> str:
+    """``unknown key, did you mean 'x'? (allowed: ...)`` for a key not in ``allowed``."""
+    allowed = sorted(allowed)
+    close = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.6)
+    hint = f", did you mean '{close[0]}'?" if close else ""
+    return f"unknown key{hint} (allowed: {', '.join(allowed)})"
+
+
+class Context:
+    """Collects problems while parsing one document.
+
+    Parameters
+    ----------
+    source
+        File name used in messages (``"<dict>"`` for data built in Python).
+    lines, key_lines
+        Line maps from :class:`Document` (empty: messages carry no line).
+    base_dir
+        Folder for relative paths (``None``: the working directory).
+    """
+
+    def __init__(self, source: str, lines: Mapping[KeyPath, int] | None = None,
+                 key_lines: Mapping[KeyPath, int] | None = None, base_dir: Path | None = None):
+        self.source = source
+        self.lines = dict(lines or {})
+        self.key_lines = dict(key_lines or {})
+        self.base_dir = base_dir
+        self._problems: list[tuple[int | None, str]] = []
+
+    @classmethod
+    def for_document(cls, doc: Document) -> Context:
+        """A context for ``doc`` that already holds its reading problems."""
+        ctx = cls(doc.source, doc.lines, doc.key_lines, doc.base_dir)
+        ctx._problems.extend(doc.problems)
+        return ctx
+
+    @property
+    def problems(self) -> list[str]:
+        """Problem lines so far, ordered by line (unlocated ones last, in order found)."""
+        ordered = sorted(self._problems, key=lambda p: (p[0] is None, p[0] or 0))
+        return [text for _, text in ordered]
+
+    def line_of(self, path: KeyPath, *, key: bool = False) -> int | None:
+        """Line of the value (or the key) at ``path``, else of its nearest written parent."""
+        if key and path in self.key_lines:
+            return self.key_lines[path]
+        if path in self.lines:
+            return self.lines[path]
+        for n in range(len(path) - 1, -1, -1):
+            parent = path[:n]
+            found = self.key_lines.get(parent, self.lines.get(parent))
+            if found is not None:
+                return found
+        return None
+
+    def problem(self, path: KeyPath, rule: str, value: Any, *, key: bool = False) -> None:
+        """Record ``<file>:<line>: <path>: <rule>, but got <value!r>``."""
+        line = self.line_of(path, key=key)
+        self._problems.append(
+            (line, f"{_line(self.source, line)}: {format_path(path)}: {rule}, but got {_show(value)}"))
+
+    def run(self, parser: Parser, path: KeyPath, value: Any) -> Any:
+        """Apply ``parser``; turn :class:`Invalid`/``UnitError`` into a problem and FAILED."""
+        try:
+            return parser(self, path, value)
+        except (Invalid, UnitError) as exc:
+            self.problem(path, exc.rule, value)
+            return FAILED
+
+    def section(self, path: KeyPath, value: Any, spec: Section) -> Any:
+        """Parse a mapping against ``spec``; return ``spec.cls(...)`` or FAILED."""
+        if not isinstance(value, dict):
+            self.problem(path, f"expected a mapping with keys {', '.join(spec.names)}", value)
+            return FAILED
+        by_name = {f.name: f for f in spec.fields}
+        failed = False
+        for key in value:
+            if key not in by_name:
+                self.problem((*path, key), unknown_key_rule(key, by_name), key, key=True)
+                failed = True
+        values = spec.defaults()
+        for f in spec.fields:
+            sub = (*path, f.name)
+            if f.name not in value:
+                if f.required:
+                    self.problem(sub, "required key is missing", MISSING)
+                    values[f.name] = FAILED
+                    failed = True
+                continue
+            raw = value[f.name]
+            parsed = None if raw is None and f.nullable else self.run(f.parse, sub, raw)
+            failed |= parsed is FAILED
+            if f.store:
+                values[f.name] = parsed
+        for group in spec.exactly_one:
+            given = [k for k in group if value.get(k) is not None]
+            if not given:
+                self.problem((*path, group[0]), "required key is missing (give exactly one of "
+                             f"{', '.join(group)})", MISSING)
+                failed = True
+            for k in given[1:]:
+                self.problem((*path, k), f"cannot be given together with {given[0]} (give "
+                             f"exactly one of {', '.join(group)})", value[k])
+                failed = True
+        for check in spec.checks:
+            if any(values.get(k, FAILED) is FAILED for k in check.keys):
+                continue
+            for key, rule in check.rule(values, value):
+                self.problem((*path, key), rule, value.get(key, MISSING))
+                failed = True
+        if failed:
+            return FAILED
+        try:
+            return spec.cls(**{f.name: values[f.name] for f in spec.fields
+                               if f.store and f.name in values})
+        except (TypeError, ValueError) as exc:  # a rule the spec missed: still a problem
+            self.problem(path, str(exc), value)
+            return FAILED
+
+    def raise_if_problems(self) -> None:
+        """Raise :class:`~optiporous.errors.ConfigError` with every problem, if any."""
+        if self._problems:
+            raise ConfigError(self.problems)
