@@ -46,8 +46,8 @@ from numba import njit
 PX, PY, PZ, VX, VY, VZ, XX, XY, XZ, TL, BR, AR = range(12)
 NF = 12
 # columns of the per-particle int state I (N, NI)
-PARTNER, PCNT, CNT, NBS, NBL, NBC, CELL, NXT, PRV, LEV = range(10)
-NI = 10
+PARTNER, PCNT, CNT, NBS, NBL, NBC, CELL, NXT, PRV, LEV, EPOCH = range(11)
+NI = 11
 # scalar float state S
 (S_NOW, S_SIGB, S_TB, S_GAMMA, S_TSTOP, S_VIR, S_WT0, S_WK0, S_Z, S_SKIN, S_KAPPA, S_PHIT, S_ZMAX,
  S_BCAP) = range(14)
@@ -326,30 +326,27 @@ def _grid_search(F, I, head, lvcount, i, L, cs, ncell, width, offs, nlev, scratc
 
 # ------------------------------------------------------------------------ neighbour lists
 @njit(cache=True, inline="always", _nrt=False)
-def _nb_remove(I, pool, k, i):
-    s = I[k, NBS]
-    m = I[k, NBL]
-    for q in range(m):
-        if pool[s + q] == i:
-            pool[s + q] = pool[s + m - 1]
-            I[k, NBL] = m - 1
-            return
-
-
-@njit(cache=True, inline="always", _nrt=False)
 def _skin(S, a, sig):
-    """Bounding-sphere radius of a sphere of final radius a at sigma: r (1 + lambda(phi)).
+    """Bounding-sphere radius of a sphere of final radius a at sigma: ``r + lambda r_mean``.
 
-    lambda = max(skin, kappa * 2 ((pi/6 / phi)^(1/3) - 1)): a thin shell (``skin``) in dense
-    packings, a shell of the order of the mean gap at low density (fewer rebuilds there).
+    The shell ``lambda r_mean`` is the same for every size (all spheres have the same thermal
+    speed, so equal shells give equal rebuild rates; a shell proportional to the own radius
+    made the many small spheres of a wide distribution rebuild ~10x per collision), with
+    ``lambda = max(skin, kappa * 2 ((pi/6 / phi_n)^(1/3) - 1))`` (``phi_n = n pi d_mean^3 / 6``,
+    the number density as a packing fraction): thin in dense packings, of the
+    order of the mean gap at low density. ``r_mean = 0.5 sigma`` (number-mean final diameter
+    is the length unit).
     """
     phi = S[S_PHIT] * sig * sig * sig
     lam = S[S_KAPPA] * 2.0 * ((0.5235987755982988 / phi) ** (1.0 / 3.0) - 1.0)
+    if lam > 1.5:  # at most 0.75 mean diameters: huge shells make lists and grid scans long
+        lam = 1.5
     if lam < S[S_SKIN]:
         lam = S[S_SKIN]
-    B = a * sig * (1.0 + lam)
+    r = a * sig
+    B = r + lam * 0.5 * sig
     if B > S[S_BCAP]:  # keep B_i + B_j < L_min / 2 (unique minimum image)
-        B = max(S[S_BCAP], a * sig * (1.0 + S[S_SKIN]))
+        B = max(S[S_BCAP], r + S[S_SKIN] * 0.5 * sig)
     return B
 
 
@@ -389,17 +386,16 @@ def _rebuild(F, I, S, C, pool, head, lvcount, i, L, cs, ncell, width, offs, scra
         F[i, XZ] = oldX2
         F[i, BR] = oldB
         return False
-    # remove i from old neighbours' lists
-    s = I[i, NBS]
-    for q in range(I[i, NBL]):
-        _nb_remove(I, pool, pool[s + q], i)
-    I[i, NBL] = 0
+    # O(1) removal from the old neighbours' lists: bumping i's epoch makes every entry that
+    # names i stale; stale entries are skipped and purged when those lists are next scanned
+    I[i, EPOCH] += 1
+    ep = I[i, EPOCH]
     # move i in the grid
     _grid_remove(I, head, lvcount, i)
     lv = _level_of(F[i, BR], cs, nlev)
     _grid_insert(I, head, lvcount, i,
                  _cell_index(F[i, XX], F[i, XY], F[i, XZ], lv, ncell, width, offs), lv)
-    # own list
+    # own list, fresh
     if n > I[i, NBC]:
         I[i, NBS] = C[C_POOLTOP]
         I[i, NBC] = 2 * n
@@ -407,17 +403,20 @@ def _rebuild(F, I, S, C, pool, head, lvcount, i, L, cs, ncell, width, offs, scra
     s = I[i, NBS]
     for q in range(n):
         j = scratch[q]
-        pool[s + q] = j
+        pool[s + q, 0] = j
+        pool[s + q, 1] = I[j, EPOCH]
         m = I[j, NBL]
         if m + 1 > I[j, NBC]:
             ns = C[C_POOLTOP]
             os_ = I[j, NBS]
             for r in range(m):
-                pool[ns + r] = pool[os_ + r]
+                pool[ns + r, 0] = pool[os_ + r, 0]
+                pool[ns + r, 1] = pool[os_ + r, 1]
             I[j, NBS] = ns
             C[C_POOLTOP] += 2 * I[j, NBC]
             I[j, NBC] = 2 * I[j, NBC]
-        pool[I[j, NBS] + m] = i
+        pool[I[j, NBS] + m, 0] = i
+        pool[I[j, NBS] + m, 1] = ep
         I[j, NBL] = m + 1
     I[i, NBL] = n
     C[C_REBUILD] += 1
@@ -448,8 +447,15 @@ def _predict(F, I, S, pool, evt, i, L):
     vzi = F[i, VZ]
     ai = F[i, AR]
     s = I[i, NBS]
-    for q in range(I[i, NBL]):
-        j = pool[s + q]
+    w = s  # write position: stale entries are dropped while scanning
+    for q in range(s, s + I[i, NBL]):
+        j = pool[q, 0]
+        if pool[q, 1] != I[j, EPOCH]:
+            continue
+        if w != q:
+            pool[w, 0] = j
+            pool[w, 1] = pool[q, 1]
+        w += 1
         dtj = now - F[j, TL]
         rx = _min_image(xi - (F[j, PX] + F[j, VX] * dtj), L0)
         ry = _min_image(yi - (F[j, PY] + F[j, VY] * dtj), L1)
@@ -484,6 +490,7 @@ def _predict(F, I, S, pool, evt, i, L):
         if t < best:
             best = t
             partner = j
+    I[i, NBL] = w - s
     evt[i] = best
     I[i, PARTNER] = partner
     if partner >= 0:
@@ -572,6 +579,7 @@ def build_all(F, I, S, C, pool, head, lvcount, L, cs, ncell, width, offs, scratc
     for i in range(n):
         I[i, CELL] = -1
         I[i, NBL] = 0
+        I[i, EPOCH] = 0
     head[:] = -1
     lvcount[:] = 0
     sig = _sigma(S, S[S_NOW])
@@ -596,7 +604,8 @@ def build_all(F, I, S, C, pool, head, lvcount, L, cs, ncell, width, offs, scratc
         I[i, NBS] = top
         I[i, NBC] = cap
         for q in range(m):
-            pool[top + q] = scratch[q]
+            pool[top + q, 0] = scratch[q]
+            pool[top + q, 1] = 0
         I[i, NBL] = m
         top += cap
     C[C_POOLTOP] = top
@@ -605,16 +614,22 @@ def build_all(F, I, S, C, pool, head, lvcount, L, cs, ncell, width, offs, scratc
 
 @njit(cache=True)
 def compact_pool(I, pool, new_size):
-    """Copy every list into a fresh pool of ``new_size`` entries; returns it."""
+    """Copy every list, without its stale entries, into a fresh pool of ``new_size`` rows;
+    returns it and the new top."""
     n = I.shape[0]
-    out = np.empty(new_size, np.int32)
+    out = np.empty((new_size, 2), np.int32)
     top = 0
     for i in range(n):
         s = I[i, NBS]
-        m = I[i, NBL]
-        for q in range(m):
-            out[top + q] = pool[s + q]
+        m = 0
+        for q in range(s, s + I[i, NBL]):
+            j = pool[q, 0]
+            if pool[q, 1] == I[j, EPOCH]:
+                out[top + m, 0] = j
+                out[top + m, 1] = pool[q, 1]
+                m += 1
         I[i, NBS] = top
+        I[i, NBL] = m
         top += I[i, NBC]
     return out, top
 
@@ -674,8 +689,8 @@ def min_gap(F, I, pool, L, sig):
     for i in range(F.shape[0]):
         s = I[i, NBS]
         for q in range(I[i, NBL]):
-            j = pool[s + q]
-            if j > i:
+            j = pool[s + q, 0]
+            if j > i and pool[s + q, 1] == I[j, EPOCH]:
                 d2 = 0.0
                 for k in range(3):
                     d = _min_image(F[i, PX + k] - F[j, PX + k], L[k])

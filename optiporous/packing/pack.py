@@ -40,7 +40,7 @@ from optiporous.packing import _edmd as K
 #: Default thin shell of the bounding spheres (fraction of the radius) in dense packings.
 DEFAULT_SKIN = 0.15
 #: Low-density shell factor (fraction of the mean gap).
-DEFAULT_KAPPA = 0.5
+DEFAULT_KAPPA = 1.0
 #: Packing fraction of the equilibration stage (at most half the target).
 PHI_EQUILIBRATION = 0.3
 
@@ -123,7 +123,9 @@ class _Engine:
         self.S[K.S_SIGB] = sigma0
         self.S[K.S_SKIN] = skin
         self.S[K.S_KAPPA] = kappa
-        self.S[K.S_PHIT] = phi_target
+        # number density as a packing fraction of mean-diameter spheres (= phi for equal
+        # spheres; lower for broad distributions, whose gaps are wider): sets the shell
+        self.S[K.S_PHIT] = np.pi / 6.0 * n / float(np.prod(L))
         self.S[K.S_ZMAX] = z_max
         self.S[K.S_BCAP] = 0.2499 * float(L.min())
         self.S[K.S_TSTOP] = np.inf
@@ -137,7 +139,7 @@ class _Engine:
         self.hpos = np.zeros(n, np.int64)
         self.scratch = np.zeros(max(n, 16), np.int64)
         self._grid(a, L, skin)
-        self.pool = np.zeros(64 * n + 1024, np.int32)
+        self.pool = np.zeros((64 * n + 1024, 2), np.int32)
         self.order = np.arange(n)
         self._build()
         self.n_pool_grow = 0
@@ -145,7 +147,7 @@ class _Engine:
     def _build(self):
         while not K.build_all(self.F, self.I, self.S, self.C, self.pool, self.head, self.lvcount,
                               self.L, self.cs, self.ncell, self.width, self.offs, self.scratch):
-            self.pool = np.zeros(2 * self.pool.shape[0], np.int32)
+            self.pool = np.zeros((2 * self.pool.shape[0], 2), np.int32)
 
     def sort_spatially(self):
         """Renumber the spheres in cell order (z fastest) so that neighbours sit close in
@@ -164,7 +166,7 @@ class _Engine:
         4 cells per sphere), each level doubles; the top level holds spheres up to L_min/4."""
         n = a.shape[0]
         V = float(np.prod(L))
-        c0 = max(2.0 * float(a.min()) * (1.0 + skin), (V / (4.0 * n)) ** (1.0 / 3.0))
+        c0 = max(2.0 * float(a.min()) + skin, (V / (4.0 * n)) ** (1.0 / 3.0))
         top = 0.5 * float(L.min())
         cs = [c0]
         while cs[-1] < top:
@@ -314,11 +316,13 @@ def pack(
     unit = float(np.mean(2.0 * R))
     a = R / unit
     L = box / unit
-    if 4.0 * float(a.max()) * (1.0 + skin) >= float(L.min()):
+    if 4.0 * float(a.max()) + 2.0 * skin >= float(L.min()):
+        need = (4.0 * float(a.max()) + 2.0 * skin) * unit
         raise OptiporousError(
             f"the box is too small for the largest sphere: its smallest edge "
-            f"{float(box.min()):.4g} m must exceed {4.0 * (1 + skin):.2f} x the largest final "
-            f"radius {float(R.max()):.4g} m; enlarge geometry.box or lower max_diameter")
+            f"{float(box.min()):.4g} m must exceed {need:.4g} m (a little more than twice the "
+            f"largest final diameter, {2 * float(R.max()):.4g} m); enlarge geometry.box or "
+            "lower max_diameter")
 
     pos, wmin = _lattice(n, L, rng)
     order = rng.permutation(n)
@@ -386,6 +390,8 @@ def pack(
     eng.S[K.S_SIGB] = 1.0
     eng.S[K.S_TB] = eng.S[K.S_NOW]
     gap = float(K.min_gap(eng.F, eng.I, eng.pool, L, 1.0))
+    v = eng.F[:, K.VX:K.VZ + 1]
+    momentum = float(np.abs(v.sum(axis=0)).max() / np.abs(v).sum())  # equal masses
     R = R[eng.order]
     centres = np.mod(eng.F[:, K.PX:K.PZ + 1] * unit, box)
     centres = np.where(centres >= box, 0.0, centres)
@@ -400,11 +406,13 @@ def pack(
         "other_events": ev - int(eng.C[K.C_COLL]),
         "neighbour_rebuilds": int(eng.C[K.C_REBUILD]),
         "stale_predictions": int(eng.C[K.C_INVALID]),
+        "pool_compactions": eng.n_pool_grow,
         "events_per_s": ev / max(wall_s, 1e-12),
         "reduced_pressure": float(eng.S[K.S_Z]),
         "phi_lattice": phi * sigma0**3,
         "phi_equilibration": phi * max(sigma0, sigma_eq) ** 3,
         "min_gap_relative": gap,
+        "momentum_relative": momentum,
         "wall_s": wall_s,
         **wall,
     }

@@ -1,0 +1,5 @@
+import sys
+
+from optiporous.cli import main
+
+sys.exit(main())

@@ -1,0 +1,97 @@
+"""Command line: ``optiporous <command> ...``.
+
+Exit codes: 0 success, 2 bad input (a message, no traceback; also an unreachable target such
+as a packing beyond jamming), 1 an internal error.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+from optiporous import __version__
+from optiporous.errors import OptiporousError
+
+
+class _Progress:
+    """One line on stderr every few seconds: stage, packing fraction, counters, events/s."""
+
+    def __init__(self, stream=sys.stderr, every_s: float = 2.0):
+        self.stream = stream
+        self.every_s = every_s
+        self.t_last = -1e9
+        self.ev_last = 0
+        self.t0 = time.perf_counter()
+
+    def __call__(self, info: dict) -> None:
+        now = time.perf_counter()
+        if now - self.t_last < self.every_s:
+            return
+        rate = (info["events"] - self.ev_last) / max(now - self.t_last, 1e-9) if self.ev_last else 0
+        self.t_last, self.ev_last = now, info["events"]
+        print(f"[pack] {info['stage']:<13} phi={info['phi']:.4f} collisions={info['collisions']:,} "
+              f"events={info['events']:,} ({rate:,.0f}/s) Z={info['reduced_pressure']:.3g} "
+              f"{info['wall_s']:.0f}s", file=self.stream, flush=True)
+
+
+def _cmd_pack(args: argparse.Namespace) -> int:
+    from optiporous.config import load_job_config
+    from optiporous.packing import pack, psd_from_config
+    from optiporous.packing.output import write_packing
+
+    cfg = load_job_config(args.config)
+    g = cfg.geometry
+    if g.pores is None:
+        raise OptiporousError(
+            f"{args.config}: geometry.pores: `pack` generates pores and needs "
+            "geometry.pores (size_distribution, porosity), but the file gives geometry.pores_file")
+    psd = psd_from_config(g.pores.size_distribution)
+    t0 = time.perf_counter()
+    p = pack(g.box, psd, g.pores.porosity, seed=g.seed, n_spheres=g.packing.n_spheres,
+             equilibration_collisions=g.packing.equilibration_collisions,
+             growth_rate=g.packing.growth_rate, progress=None if args.quiet else _Progress())
+    write_packing(p, args.out, psd.describe())
+    s = p.stats
+    print(f"packed {p.n:,} spheres to phi={p.packing_fraction:.6f} in {time.perf_counter() - t0:.1f} s "
+          f"({s['collisions']:,} collisions, {s['events']:,} events, "
+          f"{s['events_per_s']:,.0f} events/s, Z={s['reduced_pressure']:.3g}) -> "
+          f"{Path(args.out) / 'packing.csv'}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="optiporous",
+        description="Model geometries of porous materials and their thermal conductivity.")
+    ap.add_argument("--version", action="version", version=f"optiporous {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p = sub.add_parser("pack", help="pack spheres (event-driven MD + Lubachevsky-Stillinger)",
+                       description="Read geometry.box, geometry.seed, "
+                       "geometry.pores.size_distribution, geometry.pores.porosity (the target "
+                       "packing fraction) and geometry.packing from a job config; write "
+                       "OUT/packing.csv and OUT/packing.json.")
+    p.add_argument("config", help="job config (YAML)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_cmd_pack)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except OptiporousError as e:
+        print(f"optiporous {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"optiporous {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
