@@ -53,6 +53,10 @@ def _cmd_pack(args: argparse.Namespace) -> int:
              equilibration_collisions=g.packing.equilibration_collisions,
              growth_rate=g.packing.growth_rate, progress=None if args.quiet else _Progress())
     write_packing(p, args.out, psd.describe())
+    if not args.no_plot:
+        from optiporous.packing.plots import plot_packing
+
+        plot_packing(p, Path(args.out) / "packing.png", psd)
     s = p.stats
     print(f"packed {p.n:,} spheres to phi={p.packing_fraction:.6f} in {time.perf_counter() - t0:.1f} s "
           f"({s['collisions']:,} collisions, {s['events']:,} events, "
@@ -71,10 +75,11 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Read geometry.box, geometry.seed, "
                        "geometry.pores.size_distribution, geometry.pores.porosity (the target "
                        "packing fraction) and geometry.packing from a job config; write "
-                       "OUT/packing.csv and OUT/packing.json.")
+                       "OUT/packing.csv, OUT/packing.json and OUT/packing.png.")
     p.add_argument("config", help="job config (YAML)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--no-plot", action="store_true", help="do not write packing.png")
     p.set_defaults(func=_cmd_pack)
     return ap
 

@@ -43,11 +43,11 @@ from numba import njit
 # with atomic instructions, which took ~45 % of the run time before.
 
 # columns of the per-particle float state F (N, NF)
-PX, PY, PZ, VX, VY, VZ, XX, XY, XZ, TL, BR, AR = range(12)
-NF = 12
+PX, PY, PZ, VX, VY, VZ, XX, XY, XZ, TL, BR, AR, EP = range(13)
+NF = 16  # 128-byte rows; EP is the neighbour-list epoch (an integer stored as float)
 # columns of the per-particle int state I (N, NI)
-PARTNER, PCNT, CNT, NBS, NBL, NBC, CELL, NXT, PRV, LEV, EPOCH = range(11)
-NI = 11
+PARTNER, PCNT, CNT, NBS, NBL, NBC, CELL, NXT, PRV, LEV = range(10)
+NI = 10
 # scalar float state S
 (S_NOW, S_SIGB, S_TB, S_GAMMA, S_TSTOP, S_VIR, S_WT0, S_WK0, S_Z, S_SKIN, S_KAPPA, S_PHIT, S_ZMAX,
  S_BCAP) = range(14)
@@ -388,8 +388,8 @@ def _rebuild(F, I, S, C, pool, head, lvcount, i, L, cs, ncell, width, offs, scra
         return False
     # O(1) removal from the old neighbours' lists: bumping i's epoch makes every entry that
     # names i stale; stale entries are skipped and purged when those lists are next scanned
-    I[i, EPOCH] += 1
-    ep = I[i, EPOCH]
+    F[i, EP] += 1.0
+    ep = int(F[i, EP])
     # move i in the grid
     _grid_remove(I, head, lvcount, i)
     lv = _level_of(F[i, BR], cs, nlev)
@@ -404,7 +404,7 @@ def _rebuild(F, I, S, C, pool, head, lvcount, i, L, cs, ncell, width, offs, scra
     for q in range(n):
         j = scratch[q]
         pool[s + q, 0] = j
-        pool[s + q, 1] = I[j, EPOCH]
+        pool[s + q, 1] = int(F[j, EP])
         m = I[j, NBL]
         if m + 1 > I[j, NBC]:
             ns = C[C_POOLTOP]
@@ -450,7 +450,7 @@ def _predict(F, I, S, pool, evt, i, L):
     w = s  # write position: stale entries are dropped while scanning
     for q in range(s, s + I[i, NBL]):
         j = pool[q, 0]
-        if pool[q, 1] != I[j, EPOCH]:
+        if pool[q, 1] != F[j, EP]:
             continue
         if w != q:
             pool[w, 0] = j
@@ -579,7 +579,7 @@ def build_all(F, I, S, C, pool, head, lvcount, L, cs, ncell, width, offs, scratc
     for i in range(n):
         I[i, CELL] = -1
         I[i, NBL] = 0
-        I[i, EPOCH] = 0
+        F[i, EP] = 0.0
     head[:] = -1
     lvcount[:] = 0
     sig = _sigma(S, S[S_NOW])
@@ -613,7 +613,7 @@ def build_all(F, I, S, C, pool, head, lvcount, L, cs, ncell, width, offs, scratc
 
 
 @njit(cache=True)
-def compact_pool(I, pool, new_size):
+def compact_pool(F, I, pool, new_size):
     """Copy every list, without its stale entries, into a fresh pool of ``new_size`` rows;
     returns it and the new top."""
     n = I.shape[0]
@@ -624,7 +624,7 @@ def compact_pool(I, pool, new_size):
         m = 0
         for q in range(s, s + I[i, NBL]):
             j = pool[q, 0]
-            if pool[q, 1] == I[j, EPOCH]:
+            if pool[q, 1] == F[j, EP]:
                 out[top + m, 0] = j
                 out[top + m, 1] = pool[q, 1]
                 m += 1
@@ -690,7 +690,7 @@ def min_gap(F, I, pool, L, sig):
         s = I[i, NBS]
         for q in range(I[i, NBL]):
             j = pool[s + q, 0]
-            if j > i and pool[s + q, 1] == I[j, EPOCH]:
+            if j > i and pool[s + q, 1] == F[j, EP]:
                 d2 = 0.0
                 for k in range(3):
                     d = _min_image(F[i, PX + k] - F[j, PX + k], L[k])

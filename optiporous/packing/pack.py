@@ -211,7 +211,7 @@ class _Engine:
                        self.scratch, chunk)
             if rc == K.RC_POOL:
                 used = int(np.sum(self.I[:, K.NBC]))
-                self.pool, top = K.compact_pool(self.I, self.pool, max(2 * used, self.pool.shape[0]))
+                self.pool, top = K.compact_pool(self.F, self.I, self.pool, max(2 * used, self.pool.shape[0]))
                 self.C[K.C_POOLTOP] = top
                 self.n_pool_grow += 1
                 continue
