@@ -45,6 +45,29 @@ def test_pack_writes_csv_and_json(tmp_path, capsys):
     assert meta["psd_requested"]["kind"] == "exponential"
     assert sum(meta["psd_result"]["volume_fraction"]) == pytest.approx(1.0)
     assert "packed" in capsys.readouterr().out
+    png = (tmp_path / "out" / "packing.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_progress_line(capsys):
+    import io
+
+    from optiporous.cli import _Progress
+
+    buf = io.StringIO()
+    prog = _Progress(stream=buf, every_s=0.0)
+    for ev in (10, 20):
+        prog({"stage": "compression", "phi": 0.5, "collisions": ev, "events": ev,
+              "wall_s": 1.0, "reduced_pressure": 14.0})
+    lines = buf.getvalue().splitlines()
+    assert len(lines) == 2 and "compression" in lines[0] and "phi=0.5000" in lines[0]
+
+
+def test_quickstart_config_is_valid():
+    from optiporous.config import load_job_config
+
+    cfg = load_job_config(Path(__file__).parents[1] / "studies" / "quickstart.yaml")
+    assert cfg.geometry.pores.porosity == 0.5
 
 
 def test_same_config_and_seed_give_identical_files(tmp_path):

@@ -43,8 +43,9 @@ from numba import njit
 # with atomic instructions, which took ~45 % of the run time before.
 
 # columns of the per-particle float state F (N, NF)
-PX, PY, PZ, VX, VY, VZ, XX, XY, XZ, TL, BR, AR, EP = range(13)
-NF = 16  # 128-byte rows; EP is the neighbour-list epoch (an integer stored as float)
+# the first 8 columns (one 64-byte cache line) are all that a collision prediction reads
+PX, PY, PZ, VX, VY, VZ, TL, AR, XX, XY, XZ, BR = range(12)
+NF = 16  # 128-byte rows
 # columns of the per-particle int state I (N, NI)
 PARTNER, PCNT, CNT, NBS, NBL, NBC, CELL, NXT, PRV, LEV = range(10)
 NI = 10
@@ -351,7 +352,7 @@ def _skin(S, a, sig):
 
 
 @njit(cache=True, _nrt=False)
-def _rebuild(F, I, S, C, pool, head, lvcount, i, L, cs, ncell, width, offs, scratch):
+def _rebuild(F, I, S, C, pool, epoch, head, lvcount, i, L, cs, ncell, width, offs, scratch):
     """Re-centre i's bounding sphere at its current position and rebuild its lists.
 
     Returns False (and changes nothing) if the pool has no room; the caller grows it.
@@ -388,8 +389,8 @@ def _rebuild(F, I, S, C, pool, head, lvcount, i, L, cs, ncell, width, offs, scra
         return False
     # O(1) removal from the old neighbours' lists: bumping i's epoch makes every entry that
     # names i stale; stale entries are skipped and purged when those lists are next scanned
-    F[i, EP] += 1.0
-    ep = int(F[i, EP])
+    epoch[i] += 1
+    ep = epoch[i]
     # move i in the grid
     _grid_remove(I, head, lvcount, i)
     lv = _level_of(F[i, BR], cs, nlev)
@@ -404,7 +405,7 @@ def _rebuild(F, I, S, C, pool, head, lvcount, i, L, cs, ncell, width, offs, scra
     for q in range(n):
         j = scratch[q]
         pool[s + q, 0] = j
-        pool[s + q, 1] = int(F[j, EP])
+        pool[s + q, 1] = epoch[j]
         m = I[j, NBL]
         if m + 1 > I[j, NBC]:
             ns = C[C_POOLTOP]
@@ -425,7 +426,7 @@ def _rebuild(F, I, S, C, pool, head, lvcount, i, L, cs, ncell, width, offs, scra
 
 # ------------------------------------------------------------------------------ events
 @njit(cache=True, inline="always", _nrt=False)
-def _predict(F, I, S, pool, evt, i, L):
+def _predict(F, I, S, pool, epoch, evt, i, L):
     """Earliest event of i: collision with a listed neighbour or exit of its bounding sphere.
 
     The pair prediction of :func:`_pair_time` is written out inside the loop: calling it
@@ -450,7 +451,7 @@ def _predict(F, I, S, pool, evt, i, L):
     w = s  # write position: stale entries are dropped while scanning
     for q in range(s, s + I[i, NBL]):
         j = pool[q, 0]
-        if pool[q, 1] != F[j, EP]:
+        if pool[q, 1] != epoch[j]:
             continue
         if w != q:
             pool[w, 0] = j
@@ -542,16 +543,16 @@ def advance_all(F, S, L):
 
 
 @njit(cache=True, _nrt=False)
-def predict_all(F, I, S, pool, evt, heap, hpos, L):
+def predict_all(F, I, S, pool, epoch, evt, heap, hpos, L):
     """Re-predict every particle's event (after a change of gamma or a velocity rescale)."""
     n = F.shape[0]
     for i in range(n):
-        _predict(F, I, S, pool, evt, i, L)
+        _predict(F, I, S, pool, epoch, evt, i, L)
     _heapify(heap, hpos, evt, n)
 
 
 @njit(cache=True, _nrt=False)
-def _thermostat(F, I, S, C, pool, evt, heap, hpos, L):
+def _thermostat(F, I, S, C, pool, epoch, evt, heap, hpos, L):
     """Close the pressure window, rescale velocities to k_B T = 1, re-predict all events."""
     n = F.shape[0]
     advance_all(F, S, L)
@@ -568,18 +569,18 @@ def _thermostat(F, I, S, C, pool, evt, heap, hpos, L):
     S[S_VIR] = 0.0
     S[S_WT0] = S[S_NOW]
     S[S_WK0] = 1.5 * n
-    predict_all(F, I, S, pool, evt, heap, hpos, L)
+    predict_all(F, I, S, pool, epoch, evt, heap, hpos, L)
 
 
 @njit(cache=True, _nrt=False)
-def build_all(F, I, S, C, pool, head, lvcount, L, cs, ncell, width, offs, scratch):
+def build_all(F, I, S, C, pool, epoch, head, lvcount, L, cs, ncell, width, offs, scratch):
     """Initial bounding spheres and lists for all particles (S_NOW must be set). Returns
     False if the pool is too small."""
     n = F.shape[0]
     for i in range(n):
         I[i, CELL] = -1
         I[i, NBL] = 0
-        F[i, EP] = 0.0
+        epoch[i] = 0
     head[:] = -1
     lvcount[:] = 0
     sig = _sigma(S, S[S_NOW])
@@ -613,7 +614,7 @@ def build_all(F, I, S, C, pool, head, lvcount, L, cs, ncell, width, offs, scratc
 
 
 @njit(cache=True)
-def compact_pool(F, I, pool, new_size):
+def compact_pool(I, pool, epoch, new_size):
     """Copy every list, without its stale entries, into a fresh pool of ``new_size`` rows;
     returns it and the new top."""
     n = I.shape[0]
@@ -624,7 +625,7 @@ def compact_pool(F, I, pool, new_size):
         m = 0
         for q in range(s, s + I[i, NBL]):
             j = pool[q, 0]
-            if pool[q, 1] == F[j, EP]:
+            if pool[q, 1] == epoch[j]:
                 out[top + m, 0] = j
                 out[top + m, 1] = pool[q, 1]
                 m += 1
@@ -635,7 +636,8 @@ def compact_pool(F, I, pool, new_size):
 
 
 @njit(cache=True, _nrt=False)
-def run(F, I, S, C, pool, head, lvcount, evt, heap, hpos, L, cs, ncell, width, offs, scratch,
+def run(F, I, S, C, pool, epoch, head, lvcount, evt, heap, hpos, L, cs, ncell, width, offs,
+        scratch,
         max_events):
     """Process events until the stop time, the collision target, jamming, a full pool, or
     ``max_events`` events; returns one of the RC_* codes."""
@@ -651,24 +653,25 @@ def run(F, I, S, C, pool, head, lvcount, evt, heap, hpos, L, cs, ncell, width, o
         S[S_NOW] = t
         j = I[i, PARTNER]
         if j < 0:  # bounding-sphere exit
-            if not _rebuild(F, I, S, C, pool, head, lvcount, i, L, cs, ncell, width, offs, scratch):
+            if not _rebuild(F, I, S, C, pool, epoch, head, lvcount, i, L, cs, ncell, width, offs,
+                            scratch):
                 return RC_POOL
-            _predict(F, I, S, pool, evt, i, L)
+            _predict(F, I, S, pool, epoch, evt, i, L)
             _heap_update(heap, hpos, evt, i, n)
         elif I[j, CNT] != I[i, PCNT]:  # partner changed course: stale prediction
             C[C_INVALID] += 1
-            _predict(F, I, S, pool, evt, i, L)
+            _predict(F, I, S, pool, epoch, evt, i, L)
             _heap_update(heap, hpos, evt, i, n)
         else:
             _collide(F, I, S, i, j, L)
             C[C_COLL] += 1
-            _predict(F, I, S, pool, evt, i, L)
+            _predict(F, I, S, pool, epoch, evt, i, L)
             _heap_update(heap, hpos, evt, i, n)
-            _predict(F, I, S, pool, evt, j, L)
+            _predict(F, I, S, pool, epoch, evt, j, L)
             _heap_update(heap, hpos, evt, j, n)
             if C[C_COLL] >= C[C_NEXTTH]:
                 C[C_NEXTTH] += C[C_WIN]
-                _thermostat(F, I, S, C, pool, evt, heap, hpos, L)
+                _thermostat(F, I, S, C, pool, epoch, evt, heap, hpos, L)
                 if S[S_Z] > S[S_ZMAX]:
                     return RC_JAMMED
             if C[C_COLL] >= C[C_COLLTARGET]:
@@ -681,7 +684,7 @@ def run(F, I, S, C, pool, head, lvcount, evt, heap, hpos, L, cs, ncell, width, o
 
 
 @njit(cache=True, _nrt=False)
-def min_gap(F, I, pool, L, sig):
+def min_gap(F, I, pool, epoch, L, sig):
     """Smallest relative gap ``|r_ij| / (r_i + r_j) - 1`` over all listed pairs at S_NOW
     (positions must be advanced). Only listed pairs can touch, so this is the engine's own
     invariant check; tests check independently with scipy's cKDTree."""
@@ -690,7 +693,7 @@ def min_gap(F, I, pool, L, sig):
         s = I[i, NBS]
         for q in range(I[i, NBL]):
             j = pool[s + q, 0]
-            if j > i and pool[s + q, 1] == F[j, EP]:
+            if j > i and pool[s + q, 1] == epoch[j]:
                 d2 = 0.0
                 for k in range(3):
                     d = _min_image(F[i, PX + k] - F[j, PX + k], L[k])

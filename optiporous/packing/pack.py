@@ -141,20 +141,26 @@ class _Engine:
         self._grid(a, L, skin)
         self.pool = np.zeros((64 * n + 1024, 2), np.int32)
         self.order = np.arange(n)
+        self.epoch = np.zeros(n, np.int32)  # neighbour-list epoch per sphere (see _rebuild)
         self._build()
         self.n_pool_grow = 0
 
     def _build(self):
-        while not K.build_all(self.F, self.I, self.S, self.C, self.pool, self.head, self.lvcount,
+        while not K.build_all(self.F, self.I, self.S, self.C, self.pool, self.epoch, self.head, self.lvcount,
                               self.L, self.cs, self.ncell, self.width, self.offs, self.scratch):
             self.pool = np.zeros((2 * self.pool.shape[0], 2), np.int32)
 
     def sort_spatially(self):
-        """Renumber the spheres in cell order (z fastest) so that neighbours sit close in
-        memory, then rebuild the lists; ``self.order`` maps new to original indices."""
+        """Renumber the spheres along a Morton (Z-order) curve of level-0 cells so that
+        spatial neighbours sit close in memory, then rebuild the lists (a full rebuild costs
+        about as much as 3 events per sphere); ``self.order`` maps new to original indices."""
         K.advance_all(self.F, self.S, self.L)
         c = np.floor(self.F[:, K.PX:K.PZ + 1] / self.width[0]).astype(np.int64)
-        perm = np.lexsort((c[:, 2], c[:, 1], c[:, 0]))
+        key = np.zeros(self.n, np.int64)
+        for b in range(20):
+            for k in range(3):
+                key |= ((c[:, k] >> b) & 1) << (3 * b + 2 - k)
+        perm = np.argsort(key, kind="stable")
         self.F = np.ascontiguousarray(self.F[perm])
         self.order = self.order[perm]
         self.I[:] = 0
@@ -202,16 +208,16 @@ class _Engine:
         S[K.S_VIR] = 0.0
         S[K.S_WT0] = S[K.S_NOW]
         S[K.S_WK0] = K.kinetic_energy(self.F)
-        K.predict_all(self.F, self.I, S, self.pool, self.evt, self.heap, self.hpos, self.L)
+        K.predict_all(self.F, self.I, S, self.pool, self.epoch, self.evt, self.heap, self.hpos, self.L)
 
     def run(self, chunk: int, tick: Callable[[], None]) -> int:
         while True:
-            rc = K.run(self.F, self.I, self.S, self.C, self.pool, self.head, self.lvcount, self.evt,
+            rc = K.run(self.F, self.I, self.S, self.C, self.pool, self.epoch, self.head, self.lvcount, self.evt,
                        self.heap, self.hpos, self.L, self.cs, self.ncell, self.width, self.offs,
                        self.scratch, chunk)
             if rc == K.RC_POOL:
                 used = int(np.sum(self.I[:, K.NBC]))
-                self.pool, top = K.compact_pool(self.F, self.I, self.pool, max(2 * used, self.pool.shape[0]))
+                self.pool, top = K.compact_pool(self.I, self.pool, self.epoch, max(2 * used, self.pool.shape[0]))
                 self.C[K.C_POOLTOP] = top
                 self.n_pool_grow += 1
                 continue
@@ -350,6 +356,7 @@ def pack(
     chunk = 2_000_000
     # 1. grow a too dilute lattice start up to phi_eq
     t0 = time.perf_counter()
+    eng.sort_spatially()
     if sigma0 < sigma_eq:
         eng.set_phase(growth_rate, t_stop=(sigma_eq - sigma0) / growth_rate)
         rc = eng.run(chunk, tick("pre-growth"))
@@ -361,6 +368,8 @@ def pack(
     # 2. equilibrate
     t0 = time.perf_counter()
     if equilibration_collisions > 0:
+        if sigma0 < sigma_eq:
+            eng.sort_spatially()
         eng.set_phase(0.0, coll_target=int(eng.C[K.C_COLL]) + equilibration_collisions * n)
         eng.run(chunk, tick("equilibration"))
     wall["equilibration_s"] = time.perf_counter() - t0
@@ -389,7 +398,7 @@ def pack(
     # exactly at sigma = 1
     eng.S[K.S_SIGB] = 1.0
     eng.S[K.S_TB] = eng.S[K.S_NOW]
-    gap = float(K.min_gap(eng.F, eng.I, eng.pool, L, 1.0))
+    gap = float(K.min_gap(eng.F, eng.I, eng.pool, eng.epoch, L, 1.0))
     v = eng.F[:, K.VX:K.VZ + 1]
     momentum = float(np.abs(v.sum(axis=0)).max() / np.abs(v).sum())  # equal masses
     R = R[eng.order]
