@@ -65,6 +65,57 @@ def _cmd_pack(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from optiporous.config import load_job_config
+    from optiporous.geometry.implicit import union_porosity
+    from optiporous.geometry.metrics import geometry_metrics
+    from optiporous.geometry.pictures import plot_slices
+    from optiporous.geometry.pores_io import read_pores_file, write_pores_csv
+    from optiporous.io import atomic_write_json
+
+    cfg = load_job_config(args.config)
+    g = cfg.geometry
+    out = Path(args.out)
+    say = (lambda m: None) if args.quiet else (
+        lambda m: print(f"[generate] {m}", file=sys.stderr, flush=True))
+    t0 = time.perf_counter()
+    if g.pores_file is not None:
+        pores = read_pores_file(g.pores_file, g.box)
+        por, err, _ = union_porosity(pores, target_error=1e-3, rng=g.seed)
+        extra = {"source": str(g.pores_file)}
+    else:
+        from optiporous.geometry.porosity import generate_pores
+
+        cg = generate_pores(g, heat_axis=cfg.solver.direction[0], progress=say)
+        pores, por, err = cg.pores, cg.porosity, cg.porosity_error
+        extra = {"packing_fraction": cg.packing_fraction, "target_porosity": g.pores.porosity,
+                 "calibration": [{"packing_fraction": a, "porosity": b}
+                                 for a, b in cg.iterations],
+                 "seed": g.seed}
+    t_geo = time.perf_counter() - t0
+    metrics = {**geometry_metrics(pores, por, err), **extra, "generate_s": t_geo}
+    write_pores_csv(pores, out / "pores.csv")
+    say(f"{pores.n:,} pores, porosity {por:.4f} +- {err:.4f}; drawing slices")
+    plot_slices(pores, out / "slices.png", title=f"porosity {por:.4f}, {pores.n:,} pores")
+    if cfg.mesh.export is not None:
+        from optiporous.geometry.mesh import build_mesh, export_mesh, mesh_metrics
+
+        t1 = time.perf_counter()
+        edge = cfg.mesh.edge_length or cfg.solver.resolution
+        say(f"meshing with edge length {edge:.3g} m")
+        mesh = build_mesh(pores, edge_length=edge, progress=say)
+        target = Path(cfg.mesh.export)
+        if not target.is_absolute():
+            target = out / target
+        export_mesh(mesh, target)
+        metrics["mesh"] = {**mesh_metrics(mesh, pores), "path": str(target),
+                           "mesh_s": time.perf_counter() - t1}
+    atomic_write_json(out / "metrics.json", metrics)
+    print(f"generated {pores.n:,} pores, porosity {por:.4f} +- {err:.4f} "
+          f"in {time.perf_counter() - t0:.1f} s -> {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="optiporous",
@@ -81,6 +132,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--no-plot", action="store_true", help="do not write packing.png")
     p.set_defaults(func=_cmd_pack)
+    p = sub.add_parser("generate", help="pack, modify and calibrate pores; slices, metrics, mesh",
+                       description="Build the pores of a job config at its porosity (or read "
+                       "geometry.pores_file); write OUT/pores.csv, OUT/metrics.json, "
+                       "OUT/slices.png and, when mesh.export is set, the mesh.")
+    p.add_argument("config", help="job config (YAML)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_cmd_generate)
     return ap
 
 
