@@ -47,8 +47,8 @@ from numba import njit
 PX, PY, PZ, VX, VY, VZ, TL, AR, XX, XY, XZ, BR = range(12)
 NF = 16  # 128-byte rows
 # columns of the per-particle int state I (N, NI)
-PARTNER, PCNT, CNT, NBS, NBL, NBC, CELL, NXT, PRV, LEV = range(10)
-NI = 10
+PARTNER, PCNT, CNT, NBS, NBL, NBC, CELL, SLOT, LEV = range(9)
+NI = 9
 # scalar float state S
 (S_NOW, S_SIGB, S_TB, S_GAMMA, S_TSTOP, S_VIR, S_WT0, S_WK0, S_Z, S_SKIN, S_KAPPA, S_PHIT, S_ZMAX,
  S_BCAP) = range(14)
@@ -59,7 +59,7 @@ NS = 14
 NC = 10
 
 # return codes of run()
-RC_STOP, RC_COLL_TARGET, RC_CHUNK, RC_JAMMED, RC_POOL, RC_STALLED = range(6)
+RC_STOP, RC_COLL_TARGET, RC_CHUNK, RC_JAMMED, RC_POOL, RC_STALLED, RC_CELL = range(7)
 
 INF = np.inf
 
@@ -245,33 +245,36 @@ def _cell_index(x, y, z, lv, ncell, width, offs):
 
 
 @njit(cache=True, inline="always", _nrt=False)
-def _grid_remove(I, head, lvcount, i):
+def _grid_remove(I, gcnt, grid, lvcount, i):
+    """Remove i from its cell: the cell's last entry moves into i's slot."""
     c = I[i, CELL]
     if c < 0:
         return
     lvcount[I[i, LEV]] -= 1
-    p = I[i, PRV]
-    q = I[i, NXT]
-    if p >= 0:
-        I[p, NXT] = q
-    else:
-        head[c] = q
-    if q >= 0:
-        I[q, PRV] = p
+    k = I[i, SLOT]
+    last = gcnt[c] - 1
+    if k != last:
+        for q in range(5):
+            grid[c, k, q] = grid[c, last, q]
+        I[int(grid[c, k, 4]), SLOT] = k
+    gcnt[c] = last
     I[i, CELL] = -1
 
 
 @njit(cache=True, inline="always", _nrt=False)
-def _grid_insert(I, head, lvcount, i, c, lv):
+def _grid_insert(F, I, gcnt, grid, lvcount, i, c, lv):
+    """Append i's bounding sphere (X, B, id) to cell c (the caller checked the capacity)."""
     lvcount[lv] += 1
     I[i, LEV] = lv
-    q = head[c]
-    I[i, NXT] = q
-    I[i, PRV] = -1
-    if q >= 0:
-        I[q, PRV] = i
-    head[c] = i
+    k = gcnt[c]
+    grid[c, k, 0] = F[i, XX]
+    grid[c, k, 1] = F[i, XY]
+    grid[c, k, 2] = F[i, XZ]
+    grid[c, k, 3] = F[i, BR]
+    grid[c, k, 4] = i
+    gcnt[c] = k + 1
     I[i, CELL] = c
+    I[i, SLOT] = k
 
 
 @njit(cache=True, inline="always", _nrt=False)
@@ -284,7 +287,7 @@ def _cell_range(x, R, w, n):
 
 
 @njit(cache=True, _nrt=False)
-def _grid_search(F, I, head, lvcount, i, L, cs, ncell, width, offs, nlev, scratch):
+def _grid_search(F, I, gcnt, grid, lvcount, i, L, cs, ncell, width, offs, nlev, scratch):
     """Indices j != i whose bounding spheres overlap i's, written to scratch; returns count
     (or -1 if scratch is too small). Empty levels are skipped."""
     n = 0
@@ -309,19 +312,19 @@ def _grid_search(F, I, head, lvcount, i, L, cs, ncell, width, offs, nlev, scratc
             for ay in range(lo1, hi1 + 1):
                 cxy = (cx * ny + ay % ny) * nz
                 for az in range(lo2, hi2 + 1):
-                    j = head[base + cxy + az % nz]
-                    while j >= 0:
-                        if j != i:
-                            dx = _min_image(F[j, XX] - X0, L[0])
-                            dy = _min_image(F[j, XY] - X1, L[1])
-                            dz = _min_image(F[j, XZ] - X2, L[2])
-                            rr = (Bi + F[j, BR]) * (1.0 + 1e-9)
-                            if dx * dx + dy * dy + dz * dz < rr * rr:
+                    c = base + cxy + az % nz
+                    for e in range(gcnt[c]):
+                        dx = _min_image(grid[c, e, 0] - X0, L[0])
+                        dy = _min_image(grid[c, e, 1] - X1, L[1])
+                        dz = _min_image(grid[c, e, 2] - X2, L[2])
+                        rr = (Bi + grid[c, e, 3]) * (1.0 + 1e-9)
+                        if dx * dx + dy * dy + dz * dz < rr * rr:
+                            j = int(grid[c, e, 4])
+                            if j != i:
                                 if n >= cap:
                                     return -1
                                 scratch[n] = j
                                 n += 1
-                        j = I[j, NXT]
     return n
 
 
@@ -352,10 +355,11 @@ def _skin(S, a, sig):
 
 
 @njit(cache=True, _nrt=False)
-def _rebuild(F, I, S, C, pool, epoch, head, lvcount, i, L, cs, ncell, width, offs, scratch):
+def _rebuild(F, I, S, C, pool, epoch, gcnt, grid, lvcount, i, L, cs, ncell, width, offs, scratch):
     """Re-centre i's bounding sphere at its current position and rebuild its lists.
 
-    Returns False (and changes nothing) if the pool has no room; the caller grows it.
+    Returns 0, or (changing nothing) 1 if the pool has no room, 2 if the target grid cell is
+    full; the caller grows the pool or the cells and retries.
     """
     now = S[S_NOW]
     sig = _sigma(S, now)
@@ -370,7 +374,7 @@ def _rebuild(F, I, S, C, pool, epoch, head, lvcount, i, L, cs, ncell, width, off
     F[i, XY] = F[i, PY]
     F[i, XZ] = F[i, PZ]
     F[i, BR] = _skin(S, F[i, AR], sig)
-    n = _grid_search(F, I, head, lvcount, i, L, cs, ncell, width, offs, nlev, scratch)
+    n = _grid_search(F, I, gcnt, grid, lvcount, i, L, cs, ncell, width, offs, nlev, scratch)
     need = 0
     if n < 0:
         need = -1
@@ -381,21 +385,23 @@ def _rebuild(F, I, S, C, pool, epoch, head, lvcount, i, L, cs, ncell, width, off
             j = scratch[q]
             if I[j, NBL] + 1 > I[j, NBC]:
                 need += 2 * I[j, NBC]
+    lv = _level_of(F[i, BR], cs, nlev)
+    cnew = _cell_index(F[i, XX], F[i, XY], F[i, XZ], lv, ncell, width, offs)
+    if cnew != I[i, CELL] and gcnt[cnew] >= grid.shape[1]:
+        need = -2
     if need < 0 or C[C_POOLTOP] + need > pool.shape[0]:
         F[i, XX] = oldX0
         F[i, XY] = oldX1
         F[i, XZ] = oldX2
         F[i, BR] = oldB
-        return False
+        return 2 if need == -2 else 1
     # O(1) removal from the old neighbours' lists: bumping i's epoch makes every entry that
     # names i stale; stale entries are skipped and purged when those lists are next scanned
     epoch[i] += 1
     ep = epoch[i]
     # move i in the grid
-    _grid_remove(I, head, lvcount, i)
-    lv = _level_of(F[i, BR], cs, nlev)
-    _grid_insert(I, head, lvcount, i,
-                 _cell_index(F[i, XX], F[i, XY], F[i, XZ], lv, ncell, width, offs), lv)
+    _grid_remove(I, gcnt, grid, lvcount, i)
+    _grid_insert(F, I, gcnt, grid, lvcount, i, cnew, lv)
     # own list, fresh
     if n > I[i, NBC]:
         I[i, NBS] = C[C_POOLTOP]
@@ -421,7 +427,7 @@ def _rebuild(F, I, S, C, pool, epoch, head, lvcount, i, L, cs, ncell, width, off
         I[j, NBL] = m + 1
     I[i, NBL] = n
     C[C_REBUILD] += 1
-    return True
+    return 0
 
 
 # ------------------------------------------------------------------------------ events
@@ -573,15 +579,15 @@ def _thermostat(F, I, S, C, pool, epoch, evt, heap, hpos, L):
 
 
 @njit(cache=True, _nrt=False)
-def build_all(F, I, S, C, pool, epoch, head, lvcount, L, cs, ncell, width, offs, scratch):
-    """Initial bounding spheres and lists for all particles (S_NOW must be set). Returns
-    False if the pool is too small."""
+def build_all(F, I, S, C, pool, epoch, gcnt, grid, lvcount, L, cs, ncell, width, offs, scratch):
+    """Initial bounding spheres and lists for all particles (S_NOW must be set). Returns 0,
+    1 if the pool is too small, 2 if a grid cell is too small."""
     n = F.shape[0]
     for i in range(n):
         I[i, CELL] = -1
         I[i, NBL] = 0
         epoch[i] = 0
-    head[:] = -1
+    gcnt[:] = 0
     lvcount[:] = 0
     sig = _sigma(S, S[S_NOW])
     nlev = C[C_NLEV]
@@ -592,16 +598,18 @@ def build_all(F, I, S, C, pool, epoch, head, lvcount, L, cs, ncell, width, offs,
         F[i, XZ] = F[i, PZ]
         F[i, BR] = _skin(S, F[i, AR], sig)
         lv = _level_of(F[i, BR], cs, nlev)
-        _grid_insert(I, head, lvcount, i,
-                     _cell_index(F[i, XX], F[i, XY], F[i, XZ], lv, ncell, width, offs), lv)
+        c = _cell_index(F[i, XX], F[i, XY], F[i, XZ], lv, ncell, width, offs)
+        if gcnt[c] >= grid.shape[1]:
+            return 2
+        _grid_insert(F, I, gcnt, grid, lvcount, i, c, lv)
     top = 0
     for i in range(n):
-        m = _grid_search(F, I, head, lvcount, i, L, cs, ncell, width, offs, nlev, scratch)
+        m = _grid_search(F, I, gcnt, grid, lvcount, i, L, cs, ncell, width, offs, nlev, scratch)
         if m < 0:
-            return False
+            return 1
         cap = max(16, 2 * m)
         if top + cap > pool.shape[0]:
-            return False
+            return 1
         I[i, NBS] = top
         I[i, NBC] = cap
         for q in range(m):
@@ -610,7 +618,7 @@ def build_all(F, I, S, C, pool, epoch, head, lvcount, L, cs, ncell, width, offs,
         I[i, NBL] = m
         top += cap
     C[C_POOLTOP] = top
-    return True
+    return 0
 
 
 @njit(cache=True)
@@ -636,7 +644,7 @@ def compact_pool(I, pool, epoch, new_size):
 
 
 @njit(cache=True, _nrt=False)
-def run(F, I, S, C, pool, epoch, head, lvcount, evt, heap, hpos, L, cs, ncell, width, offs,
+def run(F, I, S, C, pool, epoch, gcnt, grid, lvcount, evt, heap, hpos, L, cs, ncell, width, offs,
         scratch,
         max_events):
     """Process events until the stop time, the collision target, jamming, a full pool, or
@@ -653,9 +661,12 @@ def run(F, I, S, C, pool, epoch, head, lvcount, evt, heap, hpos, L, cs, ncell, w
         S[S_NOW] = t
         j = I[i, PARTNER]
         if j < 0:  # bounding-sphere exit
-            if not _rebuild(F, I, S, C, pool, epoch, head, lvcount, i, L, cs, ncell, width, offs,
-                            scratch):
+            r = _rebuild(F, I, S, C, pool, epoch, gcnt, grid, lvcount, i, L, cs, ncell, width, offs,
+                         scratch)
+            if r == 1:
                 return RC_POOL
+            if r == 2:
+                return RC_CELL
             _predict(F, I, S, pool, epoch, evt, i, L)
             _heap_update(heap, hpos, evt, i, n)
         elif I[j, CNT] != I[i, PCNT]:  # partner changed course: stale prediction

@@ -146,9 +146,20 @@ class _Engine:
         self.n_pool_grow = 0
 
     def _build(self):
-        while not K.build_all(self.F, self.I, self.S, self.C, self.pool, self.epoch, self.head, self.lvcount,
-                              self.L, self.cs, self.ncell, self.width, self.offs, self.scratch):
-            self.pool = np.zeros((2 * self.pool.shape[0], 2), np.int32)
+        while True:
+            r = K.build_all(self.F, self.I, self.S, self.C, self.pool, self.epoch, self.gcnt,
+                            self.grid, self.lvcount, self.L, self.cs, self.ncell, self.width,
+                            self.offs, self.scratch)
+            if r == 0:
+                return
+            if r == 1:
+                self.pool = np.zeros((2 * self.pool.shape[0], 2), np.int32)
+            else:
+                self._grow_cells()
+
+    def _grow_cells(self):
+        """Double the capacity of the grid cells (their entries are rebuilt by build_all)."""
+        self.grid = np.zeros((self.grid.shape[0], 2 * self.grid.shape[1], 5))
 
     def sort_spatially(self):
         """Renumber the spheres along a Morton (Z-order) curve of level-0 cells so that
@@ -185,7 +196,10 @@ class _Engine:
         offs = np.concatenate([[0], np.cumsum(cnt)[:-1]]).astype(np.int64)
         self.cs, self.ncell, self.width, self.offs = cs, ncell, width, offs
         self.C[K.C_NLEV] = cs.shape[0]
-        self.head = -np.ones(int(cnt.sum()), np.int64)
+        # per cell: count and up to `cap` entries (X0, X1, X2, B, id) stored contiguously, so a
+        # grid search streams through memory instead of chasing a linked list
+        self.gcnt = np.zeros(int(cnt.sum()), np.int64)
+        self.grid = np.zeros((int(cnt.sum()), 8, 5))
         self.lvcount = np.zeros(cs.shape[0], np.int64)
 
     # -- phases ---------------------------------------------------------------------------
@@ -212,7 +226,8 @@ class _Engine:
 
     def run(self, chunk: int, tick: Callable[[], None]) -> int:
         while True:
-            rc = K.run(self.F, self.I, self.S, self.C, self.pool, self.epoch, self.head, self.lvcount, self.evt,
+            rc = K.run(self.F, self.I, self.S, self.C, self.pool, self.epoch, self.gcnt, self.grid,
+                       self.lvcount, self.evt,
                        self.heap, self.hpos, self.L, self.cs, self.ncell, self.width, self.offs,
                        self.scratch, chunk)
             if rc == K.RC_POOL:
@@ -220,6 +235,13 @@ class _Engine:
                 self.pool, top = K.compact_pool(self.I, self.pool, self.epoch, max(2 * used, self.pool.shape[0]))
                 self.C[K.C_POOLTOP] = top
                 self.n_pool_grow += 1
+                continue
+            if rc == K.RC_CELL:
+                self._grow_cells()
+                self.I[:, K.PARTNER] = -1
+                self._build()
+                K.predict_all(self.F, self.I, self.S, self.pool, self.epoch, self.evt, self.heap,
+                              self.hpos, self.L)
                 continue
             if rc == K.RC_CHUNK:
                 tick()
