@@ -435,8 +435,8 @@ def _rebuild(F, I, S, C, pool, epoch, gcnt, grid, lvcount, i, L, cs, ncell, widt
 def _predict(F, I, S, pool, epoch, evt, i, L):
     """Earliest event of i: collision with a listed neighbour or exit of its bounding sphere.
 
-    The pair prediction of :func:`_pair_time` is written out inside the loop: calling it
-    costs atomic reference-count updates of the array arguments per neighbour."""
+    The pair prediction of :func:`_pair_time` (the tested reference) is written out inside
+    the loop (with a fast path for receding pairs without growth)."""
     now = S[S_NOW]
     sig = _sigma(S, now)
     gamma = S[S_GAMMA]

@@ -111,6 +111,19 @@ def _positive(name: str, value: Any) -> float:
     return x
 
 
+def _optional_bounds(min_diameter: Any, max_diameter: Any):
+    """Validated optional truncation: (min or None, max or None, lo, hi) with 0 <= lo < hi."""
+    mn = None if min_diameter is None else _number("min_diameter", min_diameter)
+    mx = None if max_diameter is None else _positive("max_diameter", max_diameter)
+    lo = 0.0 if mn is None else mn
+    hi = math.inf if mx is None else mx
+    if lo < 0.0:
+        raise PSDError(f"min_diameter must be >= 0, but got {lo!r}")
+    if not lo < hi:
+        raise PSDError(f"min_diameter must be < max_diameter, but got {lo!r}, {hi!r}")
+    return mn, mx, lo, hi
+
+
 def _check_basis(basis: Any) -> str:
     if basis not in BASES:
         raise PSDError(f"basis must be one of {', '.join(BASES)}, but got {basis!r}")
@@ -604,15 +617,8 @@ class LognormalPSD(PoreSizeDistribution):
         self.basis = _check_basis(basis)
         self.median_diameter = _positive("median_diameter", median_diameter)
         self.sigma = _positive("sigma", sigma)
-        self.min_diameter = None if min_diameter is None else _number("min_diameter", min_diameter)
-        self.max_diameter = None if max_diameter is None else _positive("max_diameter",
-                                                                        max_diameter)
-        lo = 0.0 if self.min_diameter is None else self.min_diameter
-        hi = math.inf if self.max_diameter is None else self.max_diameter
-        if lo < 0.0:
-            raise PSDError(f"min_diameter must be >= 0, but got {lo!r}")
-        if not lo < hi:
-            raise PSDError(f"min_diameter must be < max_diameter, but got {lo!r}, {hi!r}")
+        self.min_diameter, self.max_diameter, lo, hi = _optional_bounds(min_diameter,
+                                                                          max_diameter)
         self._d_min, self._d_max = lo, hi
         mu = math.log(self.median_diameter)
         s2 = self.sigma**2
@@ -701,15 +707,8 @@ class NormalPSD(PoreSizeDistribution):
         self.basis = _check_basis(basis)
         self.mean_diameter = _positive("mean_diameter", mean_diameter)
         self.std_diameter = _positive("std_diameter", std_diameter)
-        self.min_diameter = None if min_diameter is None else _number("min_diameter", min_diameter)
-        self.max_diameter = None if max_diameter is None else _positive("max_diameter",
-                                                                        max_diameter)
-        lo = 0.0 if self.min_diameter is None else self.min_diameter
-        hi = math.inf if self.max_diameter is None else self.max_diameter
-        if lo < 0.0:
-            raise PSDError(f"min_diameter must be >= 0, but got {lo!r}")
-        if not lo < hi:
-            raise PSDError(f"min_diameter must be < max_diameter, but got {lo!r}, {hi!r}")
+        self.min_diameter, self.max_diameter, lo, hi = _optional_bounds(min_diameter,
+                                                                          max_diameter)
         if self.basis == "volume" and lo <= 0.0:
             raise PSDError("a normal size distribution with basis 'volume' needs min_diameter > 0"
                            " (the number density ~ d**-3 is not integrable at 0)")
