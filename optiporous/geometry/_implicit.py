@@ -1,0 +1,262 @@
+"""Numba kernels of the implicit (point-in-pore) representation of a PoreSet.
+
+Private module: the kernels check nothing; :mod:`optiporous.geometry.implicit` validates the
+inputs, chooses the hash grid and calls them.
+
+Spatial hash (CSR)
+------------------
+The periodic cell ``[0, cell)`` is divided into a uniform grid of ``ngrid = (nx, ny, nz)``
+hash cells of size ``h = cell / ngrid``. Every pore is inserted into *every* hash cell that its
+bounding sphere (radius ``r_i``, slightly inflated against round-off) overlaps, with periodic
+wrap: ``items[offsets[g]:offsets[g + 1]]`` are the pores of hash cell
+``g = (ix * ny + iy) * nz + iz``, in increasing pore index. A point query therefore looks up the
+single hash cell that contains the (wrapped) point and tests only its pores.
+
+Point-in-pore test (pore i, point p, both in ``[0, cell)``)
+-----------------------------------------------------------
+``d`` = minimum image of ``p - c_i``, ``q = R_i^T d``,
+``rho = |(q0 / a, q1 / b, q2 / c)|``; inside iff ``rho < 1 + A n(q / |q|)`` (textured, with
+:func:`optiporous.geometry._texture.texture_value`) or ``rho < 1`` (smooth, ``A = 0``). The centre
+itself is inside. Pores must be smaller than half the cell (checked by the caller), so the
+minimum image is the only image that can contain the point.
+
+The kernels are serial on purpose: numba's parallel (prange) kernels run on the GNU OpenMP
+threading layer here, which aborts a process that forks after using it ("fork() called from a
+process already using GNU OpenMP"), and studies run jobs in a forking process pool. The speed
+target is met serially.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from optiporous.geometry._texture import N_CLIP, texture_value
+
+
+@njit(cache=True, inline="always")
+def _wrap(x, L):
+    y = x - L * np.floor(x / L)
+    if y >= L or y < 0.0:  # round-off at the boundary: L - tiny == 0 (periodic)
+        y = 0.0
+    return y
+
+
+@njit(cache=True, inline="always")
+def _grid_index(x, h, n):
+    i = int(x / h)
+    if i >= n:
+        i = n - 1
+    elif i < 0:
+        i = 0
+    return i
+
+
+@njit(cache=True, inline="always")
+def _axis_range(c, r, h, n):
+    """Unwrapped hash-cell indices [lo, hi] the interval [c - r, c + r] touches (no duplicate
+    wrapped index: with 2 r < L at most one, the farther end, is dropped)."""
+    lo = int(np.floor((c - r) / h))
+    hi = int(np.floor((c + r) / h))
+    if hi - lo >= n:
+        # lo and hi are the same wrapped cell: keep the nearer end
+        if c - (lo + 1) * h <= hi * h - c:
+            hi = lo + n - 1
+        else:
+            lo = hi - n + 1
+    return lo, hi
+
+
+@njit(cache=True, inline="always")
+def _axis_dist(c, j, h):
+    """Distance from c to the interval [j h, (j + 1) h] (0 inside)."""
+    a = j * h
+    b = (j + 1) * h
+    if c < a:
+        return a - c
+    if c > b:
+        return c - b
+    return 0.0
+
+
+@njit(cache=True)
+def _visit(i, centres, radii, h, ngrid, fill, counts, cursor, items):
+    r = radii[i]
+    r2 = r * r
+    nx, ny, nz = ngrid[0], ngrid[1], ngrid[2]
+    cx, cy, cz = centres[i, 0], centres[i, 1], centres[i, 2]
+    lox, hix = _axis_range(cx, r, h[0], nx)
+    loy, hiy = _axis_range(cy, r, h[1], ny)
+    loz, hiz = _axis_range(cz, r, h[2], nz)
+    for jx in range(lox, hix + 1):
+        dx = _axis_dist(cx, jx, h[0])
+        wx = jx % nx
+        for jy in range(loy, hiy + 1):
+            dy = _axis_dist(cy, jy, h[1])
+            dxy = dx * dx + dy * dy
+            if dxy > r2:
+                continue
+            wy = jy % ny
+            for jz in range(loz, hiz + 1):
+                dz = _axis_dist(cz, jz, h[2])
+                if dxy + dz * dz > r2:
+                    continue
+                g = (wx * ny + wy) * nz + (jz % nz)
+                if fill:
+                    items[cursor[g]] = i
+                    cursor[g] += 1
+                else:
+                    counts[g] += 1
+
+
+@njit(cache=True)
+def build_hash(centres, radii, h, ngrid):
+    """CSR spatial hash of bounding spheres over the periodic cell.
+
+    centres (N, 3) in [0, cell); radii (N,) bounding radii (already inflated); h (3,) hash-cell
+    size; ngrid (3,) int64 hash cells per axis. Returns offsets (G + 1,) int64 and items (M,)
+    int64 (pore indices, increasing within each hash cell). Two passes: count, then fill.
+    """
+    n = centres.shape[0]
+    g_total = ngrid[0] * ngrid[1] * ngrid[2]
+    counts = np.zeros(g_total, np.int64)
+    dummy = np.empty(0, np.int64)
+    for i in range(n):
+        _visit(i, centres, radii, h, ngrid, False, counts, dummy, dummy)
+    offsets = np.empty(g_total + 1, np.int64)
+    offsets[0] = 0
+    for g in range(g_total):
+        offsets[g + 1] = offsets[g] + counts[g]
+    items = np.empty(offsets[g_total], np.int64)
+    cursor = offsets[:-1].copy()
+    for i in range(n):
+        _visit(i, centres, radii, h, ngrid, True, counts, cursor, items)
+    return offsets, items
+
+
+@njit(cache=True, inline="always")
+def _min_image(d, L):
+    # both ends in [0, L): |d| < L
+    if d > 0.5 * L:
+        return d - L
+    if d < -0.5 * L:
+        return d + L
+    return d
+
+
+@njit(cache=True)
+def _query(x, y, z, first, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp,
+           shifts, k, ph, buf_i, buf_f):
+    """A pore containing the wrapped point (x, y, z), or -1: the lowest index if ``first``,
+    else any (cheaper with texture). ``buf_i`` (M,) and ``buf_f`` (M, 4) are scratch space,
+    M >= the largest hash-cell occupancy."""
+    ix = _grid_index(x, h[0], ngrid[0])
+    iy = _grid_index(y, h[1], ngrid[1])
+    iz = _grid_index(z, h[2], ngrid[2])
+    g = (ix * ngrid[1] + iy) * ngrid[2] + iz
+    # n is clipped to +-N_CLIP: rho < 1 - N_CLIP A is inside and rho >= 1 + N_CLIP A outside
+    # whatever n; the field (64 cosines) is evaluated only in between, and only if no
+    # lower-index pore (first) / no pore at all (not first) contains the point without it.
+    # Smooth pores (A = 0): lo = hi = 1, the band is empty and the test is rho < 1.
+    lo = 1.0 - N_CLIP * amp
+    hi = 1.0 + N_CLIP * amp
+    hit = -1
+    nb = 0
+    for t in range(offsets[g], offsets[g + 1]):
+        i = items[t]
+        dx = _min_image(x - centres[i, 0], cell[0])
+        dy = _min_image(y - centres[i, 1], cell[1])
+        dz = _min_image(z - centres[i, 2], cell[2])
+        if dx * dx + dy * dy + dz * dz >= rb2[i]:
+            continue
+        q0 = rot[i, 0, 0] * dx + rot[i, 1, 0] * dy + rot[i, 2, 0] * dz
+        q1 = rot[i, 0, 1] * dx + rot[i, 1, 1] * dy + rot[i, 2, 1] * dz
+        q2 = rot[i, 0, 2] * dx + rot[i, 1, 2] * dy + rot[i, 2, 2] * dz
+        s0 = q0 / semi[i, 0]
+        s1 = q1 / semi[i, 1]
+        s2 = q2 / semi[i, 2]
+        rho = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+        if rho < lo:
+            hit = i
+            break
+        if rho < hi:
+            buf_i[nb] = i
+            buf_f[nb, 0] = rho
+            buf_f[nb, 1] = q0
+            buf_f[nb, 2] = q1
+            buf_f[nb, 3] = q2
+            nb += 1
+    if hit >= 0 and not first:
+        return hit
+    # the band candidates, all of lower index than hit, in increasing index
+    for b in range(nb):
+        i = buf_i[b]
+        rho = buf_f[b, 0]
+        q0 = buf_f[b, 1]
+        q1 = buf_f[b, 2]
+        q2 = buf_f[b, 3]
+        qn = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+        nval = texture_value(q0 / qn, q1 / qn, q2 / qn,
+                             shifts[i, 0], shifts[i, 1], shifts[i, 2], k, ph)
+        if rho < 1.0 + amp * nval:
+            return i
+    return hit
+
+
+@njit(cache=True)
+def _scratch(offsets):
+    m = 0
+    for g in range(offsets.shape[0] - 1):
+        c = offsets[g + 1] - offsets[g]
+        if c > m:
+            m = c
+    return np.empty(m, np.int64), np.empty((m, 4))
+
+
+@njit(cache=True)
+def label_points(points, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp, shifts,
+                 k, ph):
+    """Lowest index of a pore containing each point (P, 3) (any position: wrapped), else -1."""
+    n = points.shape[0]
+    buf_i, buf_f = _scratch(offsets)
+    out = np.empty(n, np.int64)
+    for p in range(n):
+        x = _wrap(points[p, 0], cell[0])
+        y = _wrap(points[p, 1], cell[1])
+        z = _wrap(points[p, 2], cell[2])
+        out[p] = _query(x, y, z, True, cell, h, ngrid, offsets, items, centres, semi, rot, rb2,
+                        amp, shifts, k, ph, buf_i, buf_f)
+    return out
+
+
+@njit(cache=True)
+def inside_points(points, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp, shifts,
+                  k, ph):
+    """True where a point (P, 3) (any position: wrapped) is inside any pore."""
+    n = points.shape[0]
+    buf_i, buf_f = _scratch(offsets)
+    out = np.empty(n, np.bool_)
+    for p in range(n):
+        x = _wrap(points[p, 0], cell[0])
+        y = _wrap(points[p, 1], cell[1])
+        z = _wrap(points[p, 2], cell[2])
+        out[p] = _query(x, y, z, False, cell, h, ngrid, offsets, items, centres, semi, rot, rb2,
+                        amp, shifts, k, ph, buf_i, buf_f) >= 0
+    return out
+
+
+@njit(cache=True)
+def inside_voxels(nvox, vsize, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp,
+                  shifts, k, ph):
+    """Boolean (nx, ny, nz) image: voxel [i, j, k] has centre ((i + 0.5) vsize, ...)."""
+    nx, ny, nz = nvox[0], nvox[1], nvox[2]
+    buf_i, buf_f = _scratch(offsets)
+    out = np.empty((nx, ny, nz), np.bool_)
+    for i in range(nx):
+        x = _wrap((i + 0.5) * vsize, cell[0])
+        for j in range(ny):
+            y = _wrap((j + 0.5) * vsize, cell[1])
+            for m in range(nz):
+                z = _wrap((m + 0.5) * vsize, cell[2])
+                out[i, j, m] = _query(x, y, z, False, cell, h, ngrid, offsets, items, centres,
+                                      semi, rot, rb2, amp, shifts, k, ph, buf_i, buf_f) >= 0
+    return out

@@ -1,0 +1,107 @@
+"""Fixed-porosity calibration and the generate command."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from optiporous.cli import main
+from optiporous.config import job_config_from_dict
+from optiporous.errors import OptiporousError
+from optiporous.geometry.porosity import generate_pores
+
+
+def _geometry(porosity, expansion=1.0, asphericity=1.0, orientation="random", texture=None,
+              box="0.6 mm", scale=1.0):
+    pores = {"size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
+             "porosity": porosity, "expansion": expansion, "asphericity": asphericity,
+             "orientation": orientation}
+    if texture:
+        pores["texture"] = texture
+    d = {"geometry": {"box": [box, box, box], "seed": 3, "pores": pores,
+                      "packing": {"equilibration_collisions": 10, "growth_rate": 0.05},
+                      "scale": scale}}
+    return job_config_from_dict(d).geometry
+
+
+def test_closed_cells_porosity_equals_packing_fraction():
+    cg = generate_pores(_geometry(0.45))
+    assert cg.porosity == pytest.approx(0.45, abs=1e-9)
+    assert cg.porosity_error == 0.0
+
+
+@pytest.mark.parametrize("target, expansion, asphericity", [
+    (0.75, 1.3, 1.0), (0.75, 2.0, 1.0), (0.5, 1.0, 2.0), (0.75, 1.5, 1.5), (0.75, 3.0, 2.5),
+    (0.9, 3.0, 1.0)])
+def test_calibrated_porosity_on_target(target, expansion, asphericity):
+    from optiporous.geometry.implicit import union_porosity
+
+    cg = generate_pores(_geometry(target, expansion, asphericity))
+    assert abs(cg.porosity - target) <= 0.005
+    # independent re-estimate with other random points
+    p, err, _ = union_porosity(cg.pores, target_error=1e-3, rng=123)
+    assert abs(p - target) <= 0.005 + 3 * err
+
+
+def test_calibration_with_texture_and_orientation():
+    cg = generate_pores(_geometry(0.7, 1.4, 1.5, {"polar": "90 deg"},
+                                  {"amplitude": 0.1, "correlation": 0.4}))
+    assert abs(cg.porosity - 0.7) <= 0.005
+
+
+def test_closed_cells_beyond_jamming_fail_with_advice():
+    with pytest.raises(OptiporousError, match=r"expansion > 1"):
+        generate_pores(_geometry(0.75))
+
+
+def test_unreachable_with_small_expansion_fails_clearly():
+    with pytest.raises(OptiporousError, match=r"not reachable with expansion 1\.05"):
+        generate_pores(_geometry(0.97, 1.05))
+
+
+def test_generate_cli_writes_outputs(tmp_path, capsys):
+    cfg = tmp_path / "job.yaml"
+    cfg.write_text("""\
+geometry:
+  box: [0.5 mm, 0.5 mm, 0.5 mm]
+  seed: 2
+  pores:
+    size_distribution: {kind: monodisperse, diameter: 100 um}
+    porosity: 0.7
+    expansion: 1.3
+  packing: {equilibration_collisions: 10, growth_rate: 0.05}
+""")
+    assert main(["generate", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert abs(m["porosity"] - 0.7) <= 0.005
+    assert m["n_pores"] > 0 and 0 < m["open_cell_fraction"] <= 1
+    assert (tmp_path / "out" / "slices.png").read_bytes()[:4] == b"\x89PNG"
+    lines = (tmp_path / "out" / "pores.csv").read_text().splitlines()
+    assert lines[0] == "x_m,y_m,z_m,a_m,b_m,c_m,qw,qx,qy,qz" and len(lines) == m["n_pores"] + 1
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("asphericity", 0.5, r"geometry\.pores\.asphericity"),
+    ("expansion", 0.9, r"geometry\.pores\.expansion"),
+    ("porosity", 0, r"geometry\.pores\.porosity"),
+    ("porosity", 1, r"geometry\.pores\.porosity"),
+])
+def test_generate_bad_input_exit_2(tmp_path, capsys, key, value, match):
+    import re
+
+    pores = {"porosity": 0.7, "expansion": 1.3, key: value}
+    lines = "".join(f"    {k}: {v}\n" for k, v in pores.items())
+    cfg = tmp_path / "job.yaml"
+    cfg.write_text("geometry:\n  box: [0.5 mm, 0.5 mm, 0.5 mm]\n  pores:\n"
+                   "    size_distribution: {kind: monodisperse, diameter: 100 um}\n" + lines)
+    rc = main(["generate", str(cfg), "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and re.search(match, err), err
+
+
+def test_generate_unreadable_pores_file_exit_2(tmp_path, capsys):
+    (tmp_path / "pores.csv").write_text("x_m,y_m\n1,2\n")
+    cfg = tmp_path / "job.yaml"
+    cfg.write_text("geometry:\n  box: [1 mm, 1 mm, 1 mm]\n  pores_file: pores.csv\n")
+    rc = main(["generate", str(cfg), "--out", str(tmp_path / "o"), "--quiet"])
+    assert rc == 2 and "missing column" in capsys.readouterr().err
