@@ -6,10 +6,13 @@ box (overlaps counted once), estimated by :func:`optiporous.geometry.implicit.un
 With ``expansion = asphericity = 1``, no texture and no scaling the pores are the packed
 spheres themselves, so the packing fraction *is* the porosity and the packing stops exactly
 there. Otherwise overlaps make the porosity a monotone function ``P(phi)`` of the packing
-fraction that has no closed form; it is solved by a safeguarded secant iteration on
-``phi`` (every evaluation packs with the same seed: common random numbers make ``P(phi)``
-smooth), starting from the Boolean-model guess ``phi_0 = -ln(1 - P) / e^3`` (Poisson
-spheres of total volume fraction ``phi e^3`` cover ``1 - exp(-phi e^3)``).
+fraction that has no closed form. One LS compression passes through every ``phi`` on its way
+up, so the calibration stops the compression *exactly* at a sequence of packing fractions
+(each stop is a valid packing), measures ``P`` there and chooses the next stop from the
+measured slope, approaching the target from below, and ends the run once ``P`` is within
+the tolerance. The number of spheres is fixed within a run, so the pore sizes match the size
+distribution only at the fraction that fixed it; a second run with
+``N = round(phi* V / E[v])`` (usually the last) makes them match to ~0.5 %.
 """
 from __future__ import annotations
 
@@ -94,57 +97,93 @@ def generate_pores(geometry, heat_axis: str = "z",
         return CalibratedGeometry(ps, p, p.packing_fraction, 0.0, p.packing_fraction,
                                   [(p.packing_fraction, p.packing_fraction)])
 
-    hist = []
-    best = None
+    hist: list = []
+    best: list = []  # [(|P - target|, packing, poreset, P, err, phi)]
+    m3 = float(psd.mean_volume_number())
+    V = float(np.prod(geometry.box))
 
-    def evaluate(phi):
-        nonlocal best
-        p, ps = build(phi)
-        por, err, _ = union_porosity(ps, target_error=1e-3, rng=seed)
-        hist.append((phi, por))
-        say(f"calibration: packing fraction {phi:.5f} -> porosity {por:.4f} "
-            f"(target {target:.4f})")
-        if best is None or abs(por - target) < abs(best[2] - target):
-            best = (p, ps, por, err, phi)
-        return por
+    def one_pass(n_spheres, phi_expect):
+        """Compress once towards PHI_CAP, stopping exactly at snapshot fractions chosen from
+        the porosity measured so far; returns (phi_below, phi_above) around the target."""
+        seen = []  # (phi, P) of this pass
 
-    lo, hi = 1e-4, PHI_CAP
-    f_lo, f_hi = None, None
-    phi = min(max(-math.log(1.0 - target) / e**3, 2e-3), PHI_CAP)
-    for it in range(12):
+        def evaluate(phi_k, pk):
+            ps = make_poreset(pk.centres, pk.radii, pk.box, expansion=e,
+                              asphericity=pc.asphericity, orientation=pc.orientation,
+                              heat_axis=heat_axis, texture=pc.texture, scale=geometry.scale,
+                              phase=pc.phase, seed=seed)
+            por, err, _ = union_porosity(ps, target_error=1e-3, rng=seed)
+            hist.append((phi_k, por))
+            seen.append((phi_k, por))
+            best.append((abs(por - target), pk, ps, por, err, phi_k, n_spheres))
+            say(f"calibration: packing fraction {phi_k:.5f} -> porosity {por:.4f} "
+                f"(target {target:.4f}, {n_spheres:,} spheres)")
+            return por
+
+        def snap(phi_k, pk):
+            if pk is None:
+                return first
+            por = evaluate(phi_k, pk)
+            if por >= target - TOLERANCE:
+                return 0.0  # at or past the target: end this pass
+            # slope dP/dphi: least squares over all measurements (this and earlier runs)
+            # within 0.06 of phi_k, else the Boolean-model slope e^3 (1 - P)
+            slope = e**3 * max(1.0 - por, 0.05)
+            near = np.array([(a, b) for a, b in hist if abs(a - phi_k) <= 0.06])
+            if len(near) >= 2 and np.ptp(near[:, 0]) >= 0.01:
+                fit = np.polyfit(near[:, 0], near[:, 1], 1)[0]
+                if fit > 0:
+                    slope = fit
+            step = min(max(0.7 * (target - por) / slope, 0.001), 0.05)
+            nxt = phi_k + step
+            if nxt >= PHI_CAP:
+                return PHI_CAP * (1 - 1e-9) if phi_k < PHI_CAP * (1 - 1e-6) else 0.0
+            return nxt
+
+        first = max(0.02, phi_expect - 0.03) if phi_expect else 0.05
+        p = pack(geometry.box, psd, PHI_CAP, seed=seed, n_spheres=n_spheres,
+                 equilibration_collisions=geometry.packing.equilibration_collisions,
+                 growth_rate=geometry.packing.growth_rate, snapshots=snap,
+                 phi_equilibration=min(0.3, first))
+        if not seen or seen[-1][0] < p.packing_fraction * (1 - 1e-9):
+            evaluate(p.packing_fraction, p)
+        return seen
+
+    n_spheres = geometry.packing.n_spheres
+    phi_expect = None
+    for _ in range(4):
+        n = n_spheres or max(2, int(round((phi_expect or 0.3) * V / m3)))
         try:
-            por = evaluate(phi)
+            seen = one_pass(n, phi_expect)
         except JammingError as err:
-            hi = min(hi, err.reached * 0.98)
-            phi = 0.5 * (phi + hi) if phi > hi else hi
-            continue
-        if abs(por - target) <= TOLERANCE:
+            raise OptiporousError(
+                f"geometry.pores.porosity: {target} is not reachable with expansion {e:g}: the "
+                f"packing jammed at {err.reached:.4f} before the pores filled it; raise "
+                "geometry.pores.expansion or lower the porosity") from None
+        phi_k, por = seen[-1]
+        if por < target - TOLERANCE:
+            raise OptiporousError(
+                f"geometry.pores.porosity: {target} is not reachable with expansion {e:g}: at "
+                f"the densest packing tried (packing fraction {phi_k:.3f}) the pores fill only "
+                f"{por:.4f} of the sample; raise geometry.pores.expansion or lower the porosity")
+        if len(seen) == 1 and por > target + TOLERANCE and phi_k <= 0.0201:
+            raise OptiporousError(
+                f"geometry.pores.porosity: {target} is not reachable with expansion {e:g}: even "
+                f"at packing fraction {phi_k:.4f} the pores fill {por:.4f}; lower "
+                "geometry.pores.expansion")
+        # packing fraction at the target: interpolate between the last two snapshots
+        if len(seen) >= 2 and por > target:
+            (p0, q0), (p1, q1) = seen[-2], seen[-1]
+            phi_star = p0 + (target - q0) * (p1 - p0) / max(q1 - q0, 1e-12)
+        else:
+            phi_star = phi_k
+        size_ok = n_spheres is not None or abs(n * m3 / V / phi_star - 1.0) < 0.015
+        if abs(por - target) <= TOLERANCE and size_ok:
             break
-        if por < target:
-            lo, f_lo = phi, por
-        else:
-            hi, f_hi = phi, por
-        if f_lo is not None and f_hi is not None:  # bracketed: secant inside the bracket
-            phi_new = lo + (target - f_lo) * (hi - lo) / (f_hi - f_lo)
-            if not (lo < phi_new < hi):
-                phi_new = 0.5 * (lo + hi)
-        elif por < target:  # Boolean-model step: dP/dphi = e^3 (1 - P)
-            if phi >= PHI_CAP * (1 - 1e-9) or phi >= hi * (1 - 1e-9):
-                raise OptiporousError(
-                    f"geometry.pores.porosity: {target} is not reachable with expansion {e:g}: "
-                    f"at the densest packing tried (packing fraction {phi:.3f}) the pores fill "
-                    f"only {por:.4f} of the sample; raise geometry.pores.expansion or lower "
-                    "the porosity")
-            phi_new = min(phi + (target - por) / (e**3 * max(1.0 - por, 0.05)), hi)
-        else:
-            if phi <= 2e-3:
-                raise OptiporousError(
-                    f"geometry.pores.porosity: {target} is not reachable with expansion {e:g}: "
-                    f"even at packing fraction {phi:.4f} the pores fill {por:.4f}; lower "
-                    "geometry.pores.expansion")
-            phi_new = max(phi - (por - target) / (e**3 * max(1.0 - por, 0.05)), 0.5 * phi)
-        phi = phi_new
-    p, ps, por, err, phi = best
+        phi_expect = phi_star
+    # the closest snapshot of the last run (its sizes match the PSD), else the closest overall
+    last = [b for b in best if b[6] == n and b[0] <= TOLERANCE]
+    _, p, ps, por, err, phi, _ = min(last or best, key=lambda b: b[0])
     if abs(por - target) > 0.005:
         raise OptiporousError(
             f"geometry.pores.porosity: calibration did not reach {target} within 0.005 "

@@ -249,6 +249,15 @@ class _Engine:
             return rc
 
 
+def _snapshot(eng: _Engine, R: np.ndarray, unit: float, box: np.ndarray, sig: float,
+              seed: int) -> Packing:
+    """The packing at the current stop (all spheres advanced), radii R * sigma."""
+    c = np.mod(eng.F[:, K.PX:K.PZ + 1] * unit, box)
+    c = np.where(c >= box, 0.0, c)
+    return Packing(box=box.copy(), centres=c, radii=R[eng.order] * sig, seed=int(seed),
+                   stats={"collisions": int(eng.C[K.C_COLL]), "events": int(eng.C[K.C_EVENTS])})
+
+
 def pack(
     box,
     psd=None,
@@ -264,6 +273,8 @@ def pack(
     max_collisions_per_sphere: int = 20000,
     skin: float = DEFAULT_SKIN,
     kappa: float = DEFAULT_KAPPA,
+    snapshots: Callable[[float | None, Packing | None], float | None] | None = None,
+    phi_equilibration: float | None = None,
 ) -> Packing:
     """Pack spheres without overlap in a periodic box up to a target packing fraction.
 
@@ -294,6 +305,16 @@ def pack(
         Jamming criteria: reduced pressure and collision budget of the compression.
     skin, kappa : float
         Bounding-sphere shell (tuning; results do not depend on them beyond round-off).
+    snapshots : callable, optional
+        Exact intermediate stops of the compression (used by the porosity calibration):
+        called as ``snapshots(None, None)`` for the first packing fraction at which to stop,
+        then ``snapshots(phi_k, packing_k)`` at each stop (``packing_k`` is an exact,
+        non-overlapping packing at ``phi_k``); it returns the next fraction (increasing,
+        below the target), ``None`` to go on to the target, or ``0.0`` to end the run and
+        return ``packing_k`` (with full stats). A fraction at or below the current one is
+        taken at once.
+    phi_equilibration : float, optional
+        Packing fraction of the equilibration stage; default ``min(0.3, target / 2)``.
 
     Returns
     -------
@@ -356,7 +377,11 @@ def pack(
     order = rng.permutation(n)
     a_run = a[order]
     R = R[order]
-    phi_eq = min(PHI_EQUILIBRATION, 0.5 * phi)
+    phi_eq = min(PHI_EQUILIBRATION, 0.5 * phi) if phi_equilibration is None else float(
+        phi_equilibration)
+    if not 0.0 < phi_eq < phi:
+        raise OptiporousError(
+            f"phi_equilibration must satisfy 0 < phi_equilibration < target {phi}, but got {phi_eq}")
     sigma_eq = (phi_eq / phi) ** (1.0 / 3.0)
     sigma0 = min(sigma_eq, 0.98 * wmin / (2.0 * float(a_run.max())))
     eng = _Engine(pos, a_run, L, sigma0, phi, rng, skin, kappa, z_max)
@@ -396,13 +421,41 @@ def pack(
         eng.run(chunk, tick("equilibration"))
     wall["equilibration_s"] = time.perf_counter() - t0
     c_eq = int(eng.C[K.C_COLL]) - c_pre
-    # 3. compress to sigma = 1
+    # 3. compress to sigma = 1, stopping exactly at the snapshot fractions on the way
     t0 = time.perf_counter()
     eng.sort_spatially()
-    sig = eng.sigma()
-    eng.set_phase(growth_rate, t_stop=float(eng.S[K.S_NOW]) + (1.0 - sig) / growth_rate,
-                  max_coll=int(eng.C[K.C_COLL]) + max_collisions_per_sphere * n)
-    rc = eng.run(chunk, tick("compression"))
+    max_coll = int(eng.C[K.C_COLL]) + max_collisions_per_sphere * n
+    next_phi = snapshots(None, None) if snapshots is not None else None
+    stop_here = False
+    while True:
+        sig = eng.sigma()
+        sig_stop = 1.0
+        if next_phi is not None and next_phi <= phi * sig**3 * (1 + 1e-12):
+            # already there: the current state is an exact packing at phi sigma^3
+            next_phi = snapshots(phi * sig**3, _snapshot(eng, R, unit, box, sig, seed))
+            if next_phi == 0.0:
+                stop_here = True
+                rc = K.RC_STOP
+                break
+            continue
+        if next_phi is not None:
+            if not phi * sig**3 < next_phi < phi:
+                raise OptiporousError(
+                    f"snapshot packing fractions must increase and stay below the target {phi}, "
+                    f"but got {next_phi} at {phi * sig**3:.6g}")
+            sig_stop = (next_phi / phi) ** (1.0 / 3.0)
+        eng.set_phase(growth_rate, t_stop=float(eng.S[K.S_NOW]) + (sig_stop - sig) / growth_rate,
+                      max_coll=max_coll)
+        rc = eng.run(chunk, tick("compression"))
+        if rc != K.RC_STOP or sig_stop == 1.0:
+            break
+        eng.S[K.S_SIGB] = sig_stop  # exact: the stop time was computed from it
+        eng.S[K.S_TB] = eng.S[K.S_NOW]
+        snap = _snapshot(eng, R, unit, box, sig_stop, seed)
+        next_phi = snapshots(next_phi, snap)
+        if next_phi == 0.0:  # the caller keeps this snapshot as the result
+            stop_here = True
+            break
     wall["compression_s"] = time.perf_counter() - t0
     if rc in (K.RC_JAMMED, K.RC_STALLED):
         reached = phi * eng.sigma() ** 3
@@ -417,13 +470,14 @@ def pack(
             "geometry.pores.expansion > 1, or pack to a lower fraction.", reached=reached,
             target=phi)
     assert rc == K.RC_STOP, rc
-    # exactly at sigma = 1
-    eng.S[K.S_SIGB] = 1.0
-    eng.S[K.S_TB] = eng.S[K.S_NOW]
-    gap = float(K.min_gap(eng.F, eng.I, eng.pool, eng.epoch, L, 1.0))
+    sig_end = float(eng.S[K.S_SIGB]) if stop_here else 1.0
+    if not stop_here:  # exactly at sigma = 1
+        eng.S[K.S_SIGB] = 1.0
+        eng.S[K.S_TB] = eng.S[K.S_NOW]
+    gap = float(K.min_gap(eng.F, eng.I, eng.pool, eng.epoch, L, sig_end))
     v = eng.F[:, K.VX:K.VZ + 1]
     momentum = float(np.abs(v.sum(axis=0)).max() / np.abs(v).sum())  # equal masses
-    R = R[eng.order]
+    R = R[eng.order] * (sig_end if stop_here else 1.0)
     centres = np.mod(eng.F[:, K.PX:K.PZ + 1] * unit, box)
     centres = np.where(centres >= box, 0.0, centres)
     wall_s = time.perf_counter() - t_start

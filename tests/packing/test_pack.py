@@ -134,3 +134,26 @@ def test_bad_arguments(kwargs, match):
     args.update(kwargs)
     with pytest.raises(OptiporousError, match=match):
         pack(**args)
+
+
+def test_snapshots_are_exact_non_overlapping_packings():
+    psd = ExponentialPSD(50e-6, 20e-6, 200e-6)
+    box = _box_for(psd, 500, 0.5)
+    stops = [0.2, 0.35, 0.45]
+    got = []
+
+    def snap(phi_k, pk):
+        if pk is not None:
+            got.append((phi_k, pk))
+        return stops[len(got)] if len(got) < len(stops) else None
+
+    final = pack(box, psd, 0.5, seed=4, n_spheres=500, snapshots=snap, phi_equilibration=0.15)
+    assert [g[0] for g in got] == stops
+    for phi_k, pk in got:
+        assert abs(pk.packing_fraction / phi_k - 1) < 1e-9
+        assert _min_gap_kdtree(pk) > 0.0
+    assert abs(final.packing_fraction / 0.5 - 1) < 1e-9
+    # ending the run at a snapshot returns that snapshot with full stats
+    early = pack(box, psd, 0.5, seed=4, n_spheres=500, phi_equilibration=0.15,
+                 snapshots=lambda phi_k, pk: 0.3 if pk is None else 0.0)
+    assert abs(early.packing_fraction / 0.3 - 1) < 1e-9 and early.stats["collisions"] > 0
