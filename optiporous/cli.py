@@ -110,6 +110,9 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         export_mesh(mesh, target)
         metrics["mesh"] = {**mesh_metrics(mesh, pores), "path": str(target),
                            "mesh_s": time.perf_counter() - t1}
+        from optiporous.geometry.pictures import render_mesh
+
+        render_mesh(mesh, out / "mesh.png")
     atomic_write_json(out / "metrics.json", metrics)
     print(f"generated {pores.n:,} pores, porosity {por:.4f} +- {err:.4f} "
           f"in {time.perf_counter() - t0:.1f} s -> {out}")
@@ -135,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("generate", help="pack, modify and calibrate pores; slices, metrics, mesh",
                        description="Build the pores of a job config at its porosity (or read "
                        "geometry.pores_file); write OUT/pores.csv, OUT/metrics.json, "
-                       "OUT/slices.png and, when mesh.export is set, the mesh.")
+                       "OUT/slices.png and, when mesh.export is set, the mesh and OUT/mesh.png.")
     p.add_argument("config", help="job config (YAML)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")

@@ -57,3 +57,46 @@ def plot_slices(pores: PoreSet, path: str | Path, title: str = "") -> None:
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def render_mesh(mesh, path: str | Path, pixels: int = 500) -> None:
+    """PNG of the mesh seen from the (+x, -y, +z) diagonal: embree ray casting (one ray per
+    pixel, first hit) with Lambert shading of the face normals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lo, hi = mesh.bounds
+    centre = 0.5 * (lo + hi)
+    size = float(np.linalg.norm(hi - lo))
+    view = np.array([1.0, -1.3, 0.9])
+    view /= np.linalg.norm(view)
+    up = np.array([0.0, 0.0, 1.0])
+    right = np.cross(up, view)
+    right /= np.linalg.norm(right)
+    up = np.cross(view, right)
+    s = np.linspace(-0.5, 0.5, pixels) * size * 0.95
+    U, W = np.meshgrid(s, s[::-1])
+    origins = (centre + 2.0 * size * view)[None, :] + U.reshape(-1, 1) * right + \
+        W.reshape(-1, 1) * up
+    dirs = np.repeat(-view[None, :], origins.shape[0], axis=0)
+    try:
+        from trimesh.ray.ray_pyembree import RayMeshIntersector
+        ray = RayMeshIntersector(mesh)
+    except Exception:  # embreex missing: trimesh's slower pure-numpy intersector
+        ray = mesh.ray
+    tri = ray.intersects_first(origins, dirs)
+    img = np.ones(tri.shape[0])
+    hit = tri >= 0
+    light = view + 0.4 * up
+    light /= np.linalg.norm(light)
+    img[hit] = 0.15 + 0.85 * np.abs(mesh.face_normals[tri[hit]] @ light)
+    fig, ax = plt.subplots(figsize=(6, 6), constrained_layout=True)
+    ax.imshow(img.reshape(pixels, pixels), cmap="gray", vmin=0, vmax=1)
+    ax.set_axis_off()
+    ax.set_title(f"mesh: {len(mesh.faces):,} triangles")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())

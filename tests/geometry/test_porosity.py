@@ -80,6 +80,33 @@ geometry:
     assert lines[0] == "x_m,y_m,z_m,a_m,b_m,c_m,qw,qx,qy,qz" and len(lines) == m["n_pores"] + 1
 
 
+def test_generate_with_mesh_export_matches_implicit_porosity(tmp_path):
+    import trimesh
+
+    cfg = tmp_path / "job.yaml"
+    cfg.write_text("""\
+geometry:
+  box: [0.4 mm, 0.4 mm, 0.4 mm]
+  seed: 5
+  pores:
+    size_distribution: {kind: monodisperse, diameter: 100 um}
+    porosity: 0.6
+    expansion: 1.2
+    asphericity: 1.3
+  packing: {equilibration_collisions: 10, growth_rate: 0.05}
+mesh: {export: foam.ply, edge_length: 15 um}
+""")
+    assert main(["generate", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    mesh = trimesh.load(tmp_path / "out" / "foam.ply")
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    # enclosed (solid) volume of the foam vs the implicit porosity: within 1 % relative
+    mesh_porosity = 1.0 - mesh.volume / (0.4e-3) ** 3
+    assert mesh_porosity == pytest.approx(m["porosity"], rel=0.01)
+    assert m["mesh"]["specific_surface_area_1_per_m"] > 0
+    assert (tmp_path / "out" / "mesh.png").read_bytes()[:4] == b"\x89PNG"
+
+
 @pytest.mark.parametrize("key, value, match", [
     ("asphericity", 0.5, r"geometry\.pores\.asphericity"),
     ("expansion", 0.9, r"geometry\.pores\.expansion"),
