@@ -85,8 +85,8 @@ def run(case_name: str, n: int, mesh: bool) -> dict:
            "wall_s": wall, "generate_s": m["generate_s"], "porosity_eval_s": t_por,
            "max_rss_mb": rss / 1024}
     if "mesh" in m:
-        row.update(mesh_s=m["mesh"]["mesh_s"], triangles=m["mesh"].get("triangles"),
-                   watertight=m["mesh"].get("watertight"))
+        row.update(mesh_s=m["mesh"]["mesh_s"], triangles=m["mesh"]["n_triangles"],
+                   mesh_porosity=m["mesh"]["porosity"])
     return row
 
 
@@ -97,6 +97,7 @@ def main() -> None:
     ap.add_argument("--no-mesh", action="store_true")
     a = ap.parse_args()
     print(f"# {time.strftime('%Y-%m-%d')} {platform.machine()} python {platform.python_version()}")
+    run("mono", 100, True)  # compile / load the numba caches first
     for case in a.cases:
         for n in a.sizes:
             print(json.dumps(run(case, n, not a.no_mesh)), flush=True)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from optiporous.cli import main
@@ -132,3 +133,26 @@ def test_generate_unreadable_pores_file_exit_2(tmp_path, capsys):
     cfg.write_text("geometry:\n  box: [1 mm, 1 mm, 1 mm]\n  pores_file: pores.csv\n")
     rc = main(["generate", str(cfg), "--out", str(tmp_path / "o"), "--quiet"])
     assert rc == 2 and "missing column" in capsys.readouterr().err
+
+
+def test_scale_keeps_porosity():
+    """Scaling the periodic geometry up and cropping the sample keeps the porosity up to the
+    fluctuation of the smaller cropped volume (and exactly for f = 1)."""
+    from optiporous.geometry.implicit import union_porosity
+    from optiporous.geometry.modify import make_poreset
+    from optiporous.packing import MonodispersePSD, pack
+
+    n = 3000
+    L = (n * np.pi / 6 * (1e-4) ** 3 / 0.4) ** (1 / 3)
+    p = pack([L] * 3, MonodispersePSD(1e-4), 0.4, seed=2, n_spheres=n, growth_rate=0.05,
+             equilibration_collisions=5)
+    base = make_poreset(p.centres, p.radii, p.box, expansion=1.3)
+    p1, e1, _ = union_porosity(base, target_error=1e-3, rng=1)
+    vals = []
+    for f in (1.5, 2.0):
+        scaled = make_poreset(p.centres, p.radii, p.box, expansion=1.3, scale=f)
+        vals.append(union_porosity(scaled, target_error=1e-3, rng=1)[0])
+    # ~n / f^3 pores in the crop: binomial-like fluctuation of the covered fraction
+    for f, v in zip((1.5, 2.0), vals):
+        sd = np.sqrt(p1 * (1 - p1) / (n / f**3))
+        assert abs(v - p1) < 4 * sd
