@@ -585,7 +585,14 @@ def _closed_oriented(f: np.ndarray, nv: int) -> bool:
     return bool(np.array_equal(d, np.sort(b * np.int64(nv) + a)))
 
 
-def portable_arrays(mesh):
+#: Mesh files are written in millimetres (the CAD / slicer convention for unit-less STL): the
+#: 1e-8 merge grid trimesh applies on reading is then 10 pm instead of 10 nm, so the thin
+#: walls of nearly touching pores survive a float32 round trip.
+EXPORT_SCALE = 1e3
+EXPORT_UNIT = "millimeter"
+
+
+def portable_arrays(mesh, scale: float = 1.0):
     """Vertices (float32-exact, as float64) and faces of ``mesh`` that reload watertight.
 
     Binary STL and PLY store float32, and trimesh merges on load the vertices whose coordinates
@@ -598,7 +605,7 @@ def portable_arrays(mesh):
     OptiporousError if fusing opens the mesh (two surface sheets closer than ~10 nm, e.g. a
     nearly closed pore wall).
     """
-    v = np.asarray(mesh.vertices, dtype=np.float64).astype(np.float32).astype(np.float64)
+    v = (np.asarray(mesh.vertices, dtype=np.float64) * scale).astype(np.float32).astype(np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
     rep = _fuse_map(_merge_keys(v))
     if rep is None:
@@ -610,9 +617,9 @@ def portable_arrays(mesh):
     v, f = v[keep], _remove_flaps(np.ascontiguousarray(ff[ok]))
     if not _closed_oriented(f, len(v)):
         raise OptiporousError(
-            "mesh export: fusing the vertices closer than 1e-8 m (as trimesh does when it reads "
-            "a mesh) opens the mesh: two surfaces are closer than ~10 nm; re-mesh with another "
-            "edge_length or change the geometry")
+            f"mesh export: fusing the vertices closer than 1e-8 file units (as trimesh does when "
+            f"it reads a mesh) opens the mesh: two surfaces are closer than {1e-8 / scale:.0e} m; "
+            "re-mesh with another edge_length or change the geometry")
     used = np.zeros(len(v), dtype=bool)
     used[f.reshape(-1)] = True
     if not used.all():                             # drop vertices no triangle uses any more
@@ -635,7 +642,7 @@ def _threemf_bytes(v: np.ndarray, f: np.ndarray) -> bytes:
             'Type="http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel"/>'
             '</Relationships>')
     head = ('<?xml version="1.0" encoding="UTF-8"?>\n'
-            '<model unit="meter" xml:lang="en-US" '
+            f'<model unit="{EXPORT_UNIT}" xml:lang="en-US" '
             'xmlns="http://schemas.microsoft.com/3dmanufacturing/core/2015/02">'
             '<metadata name="Application">optiporous</metadata>'
             '<resources><object id="1" type="model"><mesh><vertices>\n')
@@ -664,7 +671,8 @@ def _obj_digits(v: np.ndarray) -> int:
 
 
 def export_mesh(mesh, path) -> None:
-    """Write ``mesh`` to ``path`` by extension: .stl (binary), .ply (binary), .obj, .3mf.
+    """Write ``mesh`` to ``path`` by extension: .stl (binary), .ply (binary), .obj, .3mf, with
+    coordinates in **millimetres** (``EXPORT_SCALE``; 3MF declares ``unit="millimeter"``).
 
     The vertices are first snapped to a float32-exact grid (:func:`portable_arrays`; moves
     vertices by < 1e-8 m), so every format, float32 STL/PLY included, reloads with trimesh as
@@ -680,7 +688,7 @@ def export_mesh(mesh, path) -> None:
     if ext not in EXPORT_FORMATS:
         raise OptiporousError(f"mesh.export: unknown mesh format {path.suffix or '(none)'!r} in "
                               f"{str(path)!r}; use one of {', '.join(EXPORT_FORMATS)}")
-    v, f = portable_arrays(mesh)
+    v, f = portable_arrays(mesh, EXPORT_SCALE)
     tm = trimesh.Trimesh(vertices=v, faces=f, process=False)
     if ext == ".stl":
         data = tm.export(file_type="stl")

@@ -268,7 +268,7 @@ def _load(path):
                 assert "_rels/.rels" in z.namelist()
                 root = ET.fromstring(z.read("3D/3dmodel.model"))
             ns = {"m": "http://schemas.microsoft.com/3dmanufacturing/core/2015/02"}
-            assert root.get("unit") == "meter"
+            assert root.get("unit") == "millimeter"
             v = [[float(e.get(c)) for c in "xyz"] for e in root.iterfind(".//m:vertex", ns)]
             f = [[int(e.get(c)) for c in ("v1", "v2", "v3")]
                  for e in root.iterfind(".//m:triangle", ns)]
@@ -290,7 +290,7 @@ def test_export_round_trip(tmp_path, sample_mesh, ext):
     assert [q.name for q in path.parent.iterdir()] == [path.name]   # no temporary left
     r = _load(str(path))
     assert r.is_watertight and r.is_winding_consistent
-    assert r.volume == pytest.approx(sample_mesh.volume, rel=1e-6)
+    assert r.volume == pytest.approx(sample_mesh.volume * 1e9, rel=1e-6)  # files are in mm
     if ext == ".stl":
         with open(path, "rb") as fh:                                    # binary STL
             head = fh.read(84)

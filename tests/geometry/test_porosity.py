@@ -102,7 +102,7 @@ mesh: {export: foam.ply, edge_length: 15 um}
     mesh = trimesh.load(tmp_path / "out" / "foam.ply")
     assert mesh.is_watertight and mesh.is_winding_consistent
     # enclosed (solid) volume of the foam vs the implicit porosity: within 1 % relative
-    mesh_porosity = 1.0 - mesh.volume / (0.4e-3) ** 3
+    mesh_porosity = 1.0 - mesh.volume / 0.4**3  # the file is in mm
     assert mesh_porosity == pytest.approx(m["porosity"], rel=0.01)
     assert m["mesh"]["specific_surface_area_1_per_m"] > 0
     assert (tmp_path / "out" / "mesh.png").read_bytes()[:4] == b"\x89PNG"
