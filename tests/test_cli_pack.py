@@ -160,3 +160,17 @@ def test_pores_file_config_rejected_by_pack(tmp_path, capsys):
     rc = main(["pack", str(_write(tmp_path, text)), "--out", str(tmp_path / "o"), "--quiet"])
     assert rc == 2
     assert "geometry.pores" in capsys.readouterr().err
+
+
+def test_atomic_write_keeps_usual_permissions(tmp_path):
+    import os
+    import stat
+
+    from optiporous.io import atomic_write_text
+
+    atomic_write_text(tmp_path / "a.txt", "x")
+    mode = stat.S_IMODE(os.stat(tmp_path / "a.txt").st_mode)
+    mask = os.umask(0)
+    os.umask(mask)
+    assert mode == 0o666 & ~mask
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
