@@ -156,3 +156,14 @@ def test_scale_keeps_porosity():
     for f, v in zip((1.5, 2.0), vals):
         sd = np.sqrt(p1 * (1 - p1) / (n / f**3))
         assert abs(v - p1) < 4 * sd
+
+
+def test_free_volume_boolean_model_limits():
+    from optiporous.geometry.porosity import model_packing_fraction, model_porosity
+
+    for phi in (0.1, 0.3, 0.5):
+        assert model_porosity(phi, 1.0) == pytest.approx(phi, abs=1e-15)  # no overlap
+    assert model_porosity(1e-4, 1.5) == pytest.approx(1e-4 * 1.5**3, rel=1e-3)  # dilute
+    for target in (0.6, 0.75, 0.9):
+        phi = model_packing_fraction(target, 1.4)
+        assert model_porosity(phi, 1.4) == pytest.approx(target, abs=1e-9)
