@@ -81,7 +81,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     if g.pores_file is not None:
         pores = read_pores_file(g.pores_file, g.box)
-        por, err, _ = union_porosity(pores, target_error=1e-3, rng=g.seed)
+        union, err, _ = union_porosity(pores, target_error=1e-3, rng=g.seed)
+        por = union if pores.phase == "void" else 1.0 - union
         extra = {"source": str(g.pores_file)}
     else:
         from optiporous.geometry.porosity import generate_pores
@@ -89,7 +90,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         cg = generate_pores(g, heat_axis=cfg.solver.direction[0], progress=say)
         pores, por, err = cg.pores, cg.porosity, cg.porosity_error
         extra = {"packing_fraction": cg.packing_fraction, "target_porosity": g.pores.porosity,
-                 "calibration": [{"packing_fraction": a, "porosity": b}
+                 "calibration": [{"packing_fraction": a, "pore_union_fraction": b}
                                  for a, b in cg.iterations],
                  "seed": g.seed}
     t_geo = time.perf_counter() - t0

@@ -90,6 +90,10 @@ class _ScaledPSD:
 
 @dataclass(frozen=True)
 class CalibratedGeometry:
+    """Result of :func:`generate_pores`. ``porosity`` is the void fraction of the sample (the
+    pore union for a foam, one minus it for a packed bed); ``iterations`` lists
+    (packing fraction, pore-union fraction) of every evaluated snapshot."""
+
     pores: PoreSet
     packing: Packing
     porosity: float
@@ -109,7 +113,11 @@ def generate_pores(geometry, heat_axis: str = "z",
         what was reached and what to change).
     """
     pc = geometry.pores
-    target = float(pc.porosity)
+    # the pores are the void of a foam but the solid of a packed bed: the union of the pores
+    # must fill `porosity` of the sample (void) or `1 - porosity` (solid)
+    solid = pc.phase == "solid"
+    target = 1.0 - float(pc.porosity) if solid else float(pc.porosity)
+    what = f"{pc.porosity} (pores filling {target:.4g} of the sample)" if solid else f"{target}"
     e = float(pc.expansion)
     psd = _ScaledPSD(psd_from_config(pc.size_distribution), e)
     say = progress or (lambda msg: None)
@@ -130,11 +138,12 @@ def generate_pores(geometry, heat_axis: str = "z",
             p, ps = build(target)
         except JammingError as err:
             raise OptiporousError(
-                f"geometry.pores.porosity: {target} is above the jamming density of "
+                f"geometry.pores.porosity: {what} is above the jamming density of "
                 f"non-overlapping pores of this size distribution (the packing jammed at "
                 f"{err.reached:.4f}); set geometry.pores.expansion > 1 so that pores overlap "
                 "(open cells), or lower the porosity") from None
-        return CalibratedGeometry(ps, p, p.packing_fraction, 0.0, p.packing_fraction,
+        return CalibratedGeometry(ps, p, 1.0 - p.packing_fraction if solid else p.packing_fraction,
+                                  0.0, p.packing_fraction,
                                   [(p.packing_fraction, p.packing_fraction)])
 
     hist: list = []
@@ -156,7 +165,7 @@ def generate_pores(geometry, heat_axis: str = "z",
             hist.append((phi_k, por))
             seen.append((phi_k, por))
             best.append((abs(por - target), pk, ps, por, err, phi_k, n_spheres))
-            say(f"calibration: packing fraction {phi_k:.5f} -> porosity {por:.4f} "
+            say(f"calibration: packing fraction {phi_k:.5f} -> pores fill {por:.4f} "
                 f"(target {target:.4f}, {n_spheres:,} spheres)")
             return por
 
@@ -193,18 +202,18 @@ def generate_pores(geometry, heat_axis: str = "z",
             seen = one_pass(n, phi_expect)
         except JammingError as err:
             raise OptiporousError(
-                f"geometry.pores.porosity: {target} is not reachable with expansion {e:g}: the "
+                f"geometry.pores.porosity: {what} is not reachable with expansion {e:g}: the "
                 f"packing jammed at {err.reached:.4f} before the pores filled it; raise "
                 "geometry.pores.expansion or lower the porosity") from None
         phi_k, por = seen[-1]
         if por < target - TOLERANCE:
             raise OptiporousError(
-                f"geometry.pores.porosity: {target} is not reachable with expansion {e:g}: at "
+                f"geometry.pores.porosity: {what} is not reachable with expansion {e:g}: at "
                 f"the densest packing tried (packing fraction {phi_k:.3f}) the pores fill only "
                 f"{por:.4f} of the sample; raise geometry.pores.expansion or lower the porosity")
         if len(seen) == 1 and por > target + TOLERANCE and phi_k <= 0.0201:
             raise OptiporousError(
-                f"geometry.pores.porosity: {target} is not reachable with expansion {e:g}: even "
+                f"geometry.pores.porosity: {what} is not reachable with expansion {e:g}: even "
                 f"at packing fraction {phi_k:.4f} the pores fill {por:.4f}; lower "
                 "geometry.pores.expansion")
         # packing fraction at the target: interpolate between the last two snapshots
@@ -222,6 +231,6 @@ def generate_pores(geometry, heat_axis: str = "z",
     _, p, ps, por, err, phi, _ = min(last or best, key=lambda b: b[0])
     if abs(por - target) > 0.005:
         raise OptiporousError(
-            f"geometry.pores.porosity: calibration did not reach {target} within 0.005 "
+            f"geometry.pores.porosity: calibration did not reach {what} within 0.005 "
             f"(closest {por:.4f} at packing fraction {phi:.4f}); tried {len(hist)} packings")
-    return CalibratedGeometry(ps, p, por, err, phi, hist)
+    return CalibratedGeometry(ps, p, 1.0 - por if solid else por, err, phi, hist)

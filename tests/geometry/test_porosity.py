@@ -167,3 +167,26 @@ def test_free_volume_boolean_model_limits():
     for target in (0.6, 0.75, 0.9):
         phi = model_packing_fraction(target, 1.4)
         assert model_porosity(phi, 1.4) == pytest.approx(target, abs=1e-9)
+
+
+def test_packed_bed_porosity_is_the_void_between_the_spheres(tmp_path):
+    """phase: solid (packed bed): the spheres are the material, porosity = 1 - their union."""
+    from optiporous.geometry.implicit import union_porosity
+
+    g = job_config_from_dict({"geometry": {
+        "box": ["0.6 mm"] * 3, "seed": 3,
+        "pores": {"size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
+                  "porosity": 0.45, "phase": "solid"},
+        "packing": {"equilibration_collisions": 10, "growth_rate": 0.05}}}).geometry
+    cg = generate_pores(g)
+    assert cg.porosity == pytest.approx(0.45, abs=1e-9)
+    assert cg.packing_fraction == pytest.approx(0.55, abs=1e-9)  # spheres fill 55 %
+    g2 = job_config_from_dict({"geometry": {
+        "box": ["0.6 mm"] * 3, "seed": 3,
+        "pores": {"size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
+                  "porosity": 0.45, "phase": "solid", "expansion": 1.1},
+        "packing": {"equilibration_collisions": 10, "growth_rate": 0.05}}}).geometry
+    cg2 = generate_pores(g2)
+    assert abs(cg2.porosity - 0.45) <= 0.005
+    union, err, _ = union_porosity(cg2.pores, target_error=1e-3, rng=9)
+    assert abs((1 - union) - 0.45) <= 0.005 + 3 * err
