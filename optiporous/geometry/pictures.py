@@ -60,14 +60,20 @@ def plot_slices(pores: PoreSet, path: str | Path, title: str = "") -> None:
 
 
 def render_mesh(mesh, path: str | Path, pixels: int = 500) -> None:
-    """PNG of the mesh seen from the (+x, -y, +z) diagonal: embree ray casting (one ray per
-    pixel, first hit) with Lambert shading of the face normals."""
+    """PNG of the mesh seen from the (+x, -y, +z) diagonal: orthographic projection, z-buffer
+    rasterisation (:mod:`optiporous.geometry._raster`) and Lambert shading of the face
+    normals. (Embree ray casting gave the same picture but spent ~3 s building its BVH over
+    3 M triangles.)"""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    lo, hi = mesh.bounds
+    from optiporous.geometry._raster import rasterize
+
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    lo, hi = v.min(axis=0), v.max(axis=0)
     centre = 0.5 * (lo + hi)
     size = float(np.linalg.norm(hi - lo))
     view = np.array([1.0, -1.3, 0.9])
@@ -76,26 +82,19 @@ def render_mesh(mesh, path: str | Path, pixels: int = 500) -> None:
     right = np.cross(up, view)
     right /= np.linalg.norm(right)
     up = np.cross(view, right)
-    s = np.linspace(-0.5, 0.5, pixels) * size * 0.95
-    U, W = np.meshgrid(s, s[::-1])
-    origins = (centre + 2.0 * size * view)[None, :] + U.reshape(-1, 1) * right + \
-        W.reshape(-1, 1) * up
-    dirs = np.repeat(-view[None, :], origins.shape[0], axis=0)
-    try:
-        from trimesh.ray.ray_pyembree import RayMeshIntersector
-        ray = RayMeshIntersector(mesh)
-    except Exception:  # embreex missing: trimesh's slower pure-numpy intersector
-        ray = mesh.ray
-    tri = ray.intersects_first(origins, dirs)
-    img = np.ones(tri.shape[0])
-    hit = tri >= 0
+    d = v - centre
+    scale = pixels / (0.95 * size)
+    uv = np.column_stack([d @ right * scale + 0.5 * pixels, 0.5 * pixels - d @ up * scale])
+    depth = -(d @ view)
     light = view + 0.4 * up
     light /= np.linalg.norm(light)
-    img[hit] = 0.15 + 0.85 * np.abs(mesh.face_normals[tri[hit]] @ light)
+    shade = 0.15 + 0.85 * np.abs(np.asarray(mesh.face_normals) @ light)
+    img = rasterize(uv, depth, faces, shade, pixels, pixels)
+    img = np.where(np.isnan(img), 1.0, img)
     fig, ax = plt.subplots(figsize=(6, 6), constrained_layout=True)
-    ax.imshow(img.reshape(pixels, pixels), cmap="gray", vmin=0, vmax=1)
+    ax.imshow(img, cmap="gray", vmin=0, vmax=1)
     ax.set_axis_off()
-    ax.set_title(f"mesh: {len(mesh.faces):,} triangles")
+    ax.set_title(f"mesh: {len(faces):,} triangles")
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
