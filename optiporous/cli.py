@@ -120,6 +120,13 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from optiporous.study.runner import run_study
+
+    failed = run_study(args.study, force=args.force)
+    return 1 if failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="optiporous",
@@ -144,6 +151,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cmd_generate)
+    p = sub.add_parser("run", help="run a study: design space -> cached jobs -> CSV + plots",
+                       description="Expand the study's design (product of values / linspace / "
+                       "logspace / range over dotted job keys) and replicates, run every job "
+                       "not yet stored (geometry stage until the solver lands) and write "
+                       "OUTPUT/results.csv, summary.csv, study.json and a plot.")
+    p.add_argument("study", help="study file (YAML)")
+    p.add_argument("--force", action="store_true", help="rerun jobs that are stored")
+    p.set_defaults(func=_cmd_run)
     return ap
 
 

@@ -66,7 +66,7 @@ def test_progress_line(capsys):
 def test_quickstart_config_is_valid():
     from optiporous.config import load_job_config
 
-    cfg = load_job_config(Path(__file__).parents[1] / "studies" / "quickstart.yaml")
+    cfg = load_job_config(Path(__file__).parents[1] / "studies" / "quickstart_pack.yaml")
     assert cfg.geometry.pores.porosity == 0.5
 
 

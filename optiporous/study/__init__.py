@@ -1,0 +1,1 @@
+"""Declarative YAML studies: design space -> cached jobs -> CSV table and plots."""
