@@ -45,34 +45,29 @@ def model_porosity(phi: float, e: float) -> float:
     return 1.0 - (1.0 - phi) * math.exp(-phi * (e**3 - 1.0) / (1.0 - phi))
 
 
-def _fit_expansion(phi: float, porosity: float, e0: float) -> float:
-    """Expansion for which :func:`model_porosity` passes through (phi, porosity)."""
-    lo, hi = 1.0, max(4.0 * e0, 4.0)
-    if model_porosity(phi, hi) <= porosity:
+def _solve_increasing(f: Callable[[float], float], value: float, lo: float, hi: float) -> float:
+    """x in [lo, hi] with f(x) = value for an increasing f (bisection; clipped to the ends)."""
+    if f(hi) <= value:
         return hi
-    if model_porosity(phi, lo) >= porosity:
+    if f(lo) >= value:
         return lo
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        if model_porosity(phi, mid) < porosity:
+        if f(mid) < value:
             lo = mid
         else:
             hi = mid
     return 0.5 * (lo + hi)
+
+
+def _fit_expansion(phi: float, porosity: float, e0: float) -> float:
+    """Expansion for which :func:`model_porosity` passes through (phi, porosity)."""
+    return _solve_increasing(lambda x: model_porosity(phi, x), porosity, 1.0, max(4.0 * e0, 4.0))
 
 
 def model_packing_fraction(target: float, e: float) -> float:
-    """Inverse of :func:`model_porosity` in phi (bisection; monotone), clipped to PHI_CAP."""
-    lo, hi = 1e-6, PHI_CAP
-    if model_porosity(hi, e) <= target:
-        return hi
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if model_porosity(mid, e) < target:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+    """Inverse of :func:`model_porosity` in phi (monotone), clipped to PHI_CAP."""
+    return _solve_increasing(lambda x: model_porosity(x, e), target, 1e-6, PHI_CAP)
 
 
 class _ScaledPSD:
@@ -123,14 +118,16 @@ def generate_pores(geometry, heat_axis: str = "z",
     say = progress or (lambda msg: None)
     seed = int(geometry.seed)
 
+    def modify(p):
+        return make_poreset(p.centres, p.radii, p.box, expansion=e, asphericity=pc.asphericity,
+                            orientation=pc.orientation, heat_axis=heat_axis, texture=pc.texture,
+                            scale=geometry.scale, phase=pc.phase, seed=seed)
+
     def build(phi):
         p = pack(geometry.box, psd, phi, seed=seed, n_spheres=geometry.packing.n_spheres,
                  equilibration_collisions=geometry.packing.equilibration_collisions,
                  growth_rate=geometry.packing.growth_rate)
-        ps = make_poreset(p.centres, p.radii, p.box, expansion=e, asphericity=pc.asphericity,
-                          orientation=pc.orientation, heat_axis=heat_axis, texture=pc.texture,
-                          scale=geometry.scale, phase=pc.phase, seed=seed)
-        return p, ps
+        return p, modify(p)
 
     exact = (e == 1.0 and pc.asphericity == 1.0 and pc.texture is None and geometry.scale == 1.0)
     if exact:
@@ -157,10 +154,7 @@ def generate_pores(geometry, heat_axis: str = "z",
         seen = []  # (phi, P) of this pass
 
         def evaluate(phi_k, pk):
-            ps = make_poreset(pk.centres, pk.radii, pk.box, expansion=e,
-                              asphericity=pc.asphericity, orientation=pc.orientation,
-                              heat_axis=heat_axis, texture=pc.texture, scale=geometry.scale,
-                              phase=pc.phase, seed=seed)
+            ps = modify(pk)
             por, err, _ = union_porosity(ps, target_error=1e-3, rng=seed)
             hist.append((phi_k, por))
             seen.append((phi_k, por))

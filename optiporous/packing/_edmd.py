@@ -659,14 +659,15 @@ def run(F, I, S, C, pool, epoch, gcnt, grid, lvcount, evt, heap, hpos, L, cs, nc
             advance_all(F, S, L)
             return RC_STOP
         S[S_NOW] = t
+        C[C_EVENTS] += 1  # counted before any early return below
+        done += 1
         j = I[i, PARTNER]
         if j < 0:  # bounding-sphere exit
             r = _rebuild(F, I, S, C, pool, epoch, gcnt, grid, lvcount, i, L, cs, ncell, width, offs,
                          scratch)
-            if r == 1:
-                return RC_POOL
-            if r == 2:
-                return RC_CELL
+            if r != 0:  # nothing done: the event is retried after the caller grows the arrays
+                C[C_EVENTS] -= 1
+                return RC_POOL if r == 1 else RC_CELL
             _predict(F, I, S, pool, epoch, evt, i, L)
             _heap_update(heap, hpos, evt, i, n)
         elif I[j, CNT] != I[i, PCNT]:  # partner changed course: stale prediction
@@ -689,8 +690,6 @@ def run(F, I, S, C, pool, epoch, gcnt, grid, lvcount, evt, heap, hpos, L, cs, nc
                 return RC_COLL_TARGET
             if C[C_COLL] >= C[C_MAXCOLL]:
                 return RC_STALLED
-        C[C_EVENTS] += 1
-        done += 1
     return RC_CHUNK
 
 

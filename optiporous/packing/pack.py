@@ -387,7 +387,6 @@ def pack(
     eng = _Engine(pos, a_run, L, sigma0, phi, rng, skin, kappa, z_max)
 
     wall = {}
-    t_last = [time.perf_counter()]
 
     def tick(stage: str):
         def f():
@@ -395,9 +394,7 @@ def pack(
                 now = time.perf_counter()
                 progress({"stage": stage, "phi": phi * eng.sigma() ** 3,
                           "collisions": int(eng.C[K.C_COLL]), "events": int(eng.C[K.C_EVENTS]),
-                          "events_per_s": 0.0, "wall_s": now - t_start,
-                          "reduced_pressure": float(eng.S[K.S_Z])})
-                t_last[0] = now
+                          "wall_s": now - t_start, "reduced_pressure": float(eng.S[K.S_Z])})
         return f
 
     chunk = 2_000_000
@@ -406,7 +403,7 @@ def pack(
     eng.sort_spatially()
     if sigma0 < sigma_eq:
         eng.set_phase(growth_rate, t_stop=(sigma_eq - sigma0) / growth_rate)
-        rc = eng.run(chunk, tick("pre-growth"))
+        eng.run(chunk, tick("pre-growth"))  # ends at the stop time: far below jamming
         eng.S[K.S_SIGB] = sigma_eq  # exact: the stop time was computed from it
         eng.S[K.S_TB] = eng.S[K.S_NOW]
         eng.S[K.S_GAMMA] = 0.0

@@ -108,7 +108,9 @@ def test_collision_counts_reported():
              equilibration_collisions=20)
     s = p.stats
     assert s["collisions_equilibration"] == 20 * n
-    assert s["events"] == s["collisions"] + s["other_events"]
+    # every processed event is a collision, a bounding-sphere rebuild or a stale prediction
+    # (three counters kept by separate code paths)
+    assert s["events"] == s["collisions"] + s["neighbour_rebuilds"] + s["stale_predictions"]
     assert s["events_per_s"] > 0 and s["reduced_pressure"] > 1
 
 
