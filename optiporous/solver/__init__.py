@@ -1,0 +1,1 @@
+"""Effective thermal conductivity: SPH conduction on a particle lattice plus ray-traced radiation."""

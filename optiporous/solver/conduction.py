@@ -1,0 +1,297 @@
+"""Steady-state heat flow through a particle lattice: assembly, solve, heat balance.
+
+The sample is a lattice of ``n0 x n1 x n2`` particles of spacing ``dx`` (cell centres
+``(i + 1/2) dx``) with a conductivity per particle; heat flows along array axis 0 from the hot
+plate at ``x0 = 0`` to the cold plate at ``x0 = n0 dx``; the side faces are adiabatic.  The SPH
+operator (:mod:`optiporous.solver.kernel`, :mod:`optiporous.solver._sph`) gives the sparse SPD
+system ``A theta = b`` for the dimensionless temperature ``theta = (T - T_cold)/(T_hot -
+T_cold)``; radiation adds pair conductances and conductances to the plates
+(:class:`Links`).
+
+Steady state
+------------
+Solved directly with conjugate gradients preconditioned by smoothed-aggregation algebraic
+multigrid (pyamg; Vanek, Mandel & Brezina 1996), from the linear profile, until
+``||b - A theta|| <= tol ||b||``; BLAS is pinned to one thread during the solve (OpenBLAS
+thread wake-ups per CG iteration cost ~6x on two cores).  ``method="explicit"`` integrates the
+same operator in time, ``C dtheta/dt = b - A theta`` with forward Euler at the stability limit
+``dt = C / max_i A_ii`` (Gershgorin: ``lambda_max <= 2 max A_ii``) and a uniform heat capacity
+(the steady state does not depend on it) — the route of the paper, kept as the reference.
+
+Effective conductivity
+----------------------
+``Q_hot`` = heat entering from the hot plate (ghost pairs plus radiation to the plate),
+``Q_cold`` = heat leaving into the cold plate; ``k_eff = Q L / (A (T_hot - T_cold))`` with
+``Q = (Q_hot + Q_cold)/2``, ``L = n0 dx``, ``A = n1 n2 dx^2``, and the heat balance error
+``|Q_hot - Q_cold| / Q``.  Particles with ``k = 0`` and clusters not connected to a plate
+(closed pores when ``k_gas = 0``) carry no heat and are taken out of the system
+(``theta = nan``).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from optiporous.errors import OptiporousError
+from optiporous.solver import _sph
+from optiporous.solver.kernel import H_RATIO, stencil
+
+
+class ConvergenceError(OptiporousError):
+    """The linear solve did not reach its tolerance (never a silent number)."""
+
+    exit_code = 1
+
+
+@dataclass(frozen=True)
+class Links:
+    """Extra conductances (W/K) added to the lattice system, e.g. radiative exchange.
+
+    ``p, q, g``: symmetric pair conductances between particles (flat indices); ``hot, cold``:
+    (N,) conductance of each particle to the hot / cold plate.
+    """
+
+    p: np.ndarray
+    q: np.ndarray
+    g: np.ndarray
+    hot: np.ndarray | None = None
+    cold: np.ndarray | None = None
+
+
+@dataclass
+class HeatFlow:
+    """Solution of one steady-state problem (SI units; heat per kelvin of plate difference)."""
+
+    k_eff: float
+    q_hot: float
+    q_cold: float
+    heat_balance_error: float
+    residual: float
+    iterations: int
+    theta: np.ndarray                      # (n0, n1, n2), nan where no heat flows
+    n_particles: int
+    n_unknowns: int
+    method: str
+    assembly_s: float = 0.0
+    setup_s: float = 0.0
+    solve_s: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+
+@dataclass
+class System:
+    """The assembled lattice operator (conduction only)."""
+
+    A: sp.csr_matrix
+    hot: np.ndarray
+    cold: np.ndarray
+    k: np.ndarray
+    dx: float
+    offsets: np.ndarray
+    weights: np.ndarray
+    assembly_s: float
+
+
+def assemble(k: np.ndarray, dx: float, h_ratio: float = H_RATIO) -> System:
+    """Assemble the SPH conduction operator of a conductivity grid (flow along axis 0).
+
+    Parameters
+    ----------
+    k : (n0, n1, n2) float array
+        Particle conductivities, W/m/K, >= 0 (0 = carries no heat).
+    dx : float
+        Lattice spacing, m.
+    h_ratio : float
+        Smoothing length over spacing.
+    """
+    k = np.ascontiguousarray(k, dtype=np.float64)
+    if k.ndim != 3 or min(k.shape) < 1:
+        raise ValueError(f"k must be a 3-D array, but got shape {k.shape}")
+    if not np.all(np.isfinite(k)) or k.min() < 0:
+        raise ValueError("k must be finite and >= 0 everywhere, "
+                         f"but got min {np.nanmin(k)!r}")
+    if not dx > 0:
+        raise ValueError(f"dx > 0 must hold, but got dx={dx!r}")
+    offs, w = stencil(h_ratio)
+    reach = int(np.abs(offs[:, 0]).max())
+    if k.shape[0] < reach:
+        raise ValueError(f"need at least {reach} particles along the flow, got {k.shape[0]}")
+    t0 = time.perf_counter()
+    counts = _sph._row_counts(k, offs, w, dx)
+    n = counts.size
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    idx_t = np.int32 if indptr[-1] < 2**31 and n < 2**31 else np.int64
+    indices = np.empty(indptr[-1], dtype=np.int64)
+    data = np.empty(indptr[-1], dtype=np.float64)
+    hot = np.empty(n)
+    cold = np.empty(n)
+    _sph._fill(k, offs, w, dx, indptr, indices, data, hot, cold)
+    A = sp.csr_matrix((data, indices.astype(idx_t), indptr.astype(idx_t)), shape=(n, n))
+    A.has_sorted_indices = True
+    return System(A=A, hot=hot, cold=cold, k=k, dx=float(dx), offsets=offs, weights=w,
+                  assembly_s=time.perf_counter() - t0)
+
+
+def _with_links(system: System, links: Links | None):
+    A, hot, cold = system.A, system.hot, system.cold
+    if links is None:
+        return A, hot.copy(), cold.copy(), np.zeros_like(hot), np.zeros_like(cold)
+    n = A.shape[0]
+    p, q, g = (np.asarray(a) for a in (links.p, links.q, links.g))
+    keep = (p != q) & (g > 0)
+    p, q, g = p[keep], q[keep], g[keep]
+    L = sp.coo_matrix((np.concatenate([g, g, -g, -g]),
+                       (np.concatenate([p, q, p, q]), np.concatenate([p, q, q, p]))),
+                      shape=(n, n)).tocsr()
+    rh = np.zeros(n) if links.hot is None else np.asarray(links.hot, dtype=np.float64)
+    rc = np.zeros(n) if links.cold is None else np.asarray(links.cold, dtype=np.float64)
+    A = (A + L + sp.diags(rh + rc)).tocsr()
+    A.sort_indices()
+    return A, hot, cold, rh, rc
+
+
+def _anchored(A: sp.csr_matrix, anchor: np.ndarray) -> np.ndarray:
+    """Rows that carry heat: non-zero diagonal and connected to a plate."""
+    from scipy.sparse.csgraph import connected_components
+
+    ncomp, lab = connected_components(A, directed=False)
+    good = np.zeros(ncomp, dtype=bool)
+    good[lab[anchor]] = True
+    return good[lab] & (A.diagonal() > 0)
+
+
+class _AMG:
+    """AMG-preconditioned CG; the hierarchy is built once and reused by every call."""
+
+    def __init__(self, A):
+        import pyamg
+        from threadpoolctl import threadpool_limits
+
+        t0 = time.perf_counter()
+        with threadpool_limits(1):
+            self.ml = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", max_coarse=500)
+        self.setup_s = time.perf_counter() - t0
+        self.solve_s = 0.0
+        self.iterations = 0
+
+    def __call__(self, A, b, x0, tol, maxiter):
+        from threadpoolctl import threadpool_limits
+
+        t0 = time.perf_counter()
+        res: list[float] = []
+        with threadpool_limits(1):
+            x = self.ml.solve(b, x0=x0, tol=tol, accel="cg", maxiter=maxiter, residuals=res)
+        self.iterations += max(len(res) - 1, 0)
+        self.solve_s += time.perf_counter() - t0
+        return x
+
+
+class _Explicit:
+    """Forward-Euler time stepping of ``C dtheta/dt = b - A theta`` (uniform C)."""
+
+    setup_s = 0.0
+
+    def __init__(self, A, check_every: int = 200):
+        self.dt = 1.0 / float(A.diagonal().max())
+        self.indptr, self.indices = A.indptr.astype(np.int64), A.indices.astype(np.int64)
+        self.check_every = check_every
+        self.solve_s = 0.0
+        self.iterations = 0
+
+    def __call__(self, A, b, x0, tol, maxiter):
+        t0 = time.perf_counter()
+        x = x0.copy()
+        nb = float(np.linalg.norm(b)) or 1.0
+        steps = 0
+        while steps < maxiter:
+            _sph._explicit(self.indptr, self.indices, A.data, b, x, self.dt, self.check_every)
+            steps += self.check_every
+            if np.linalg.norm(b - A @ x) <= tol * nb:
+                break
+        self.iterations += steps
+        self.solve_s += time.perf_counter() - t0
+        return x
+
+
+def solve(system: System, links: Links | None = None, *, tol: float = 1e-9,
+          method: str = "amg", maxiter: int | None = None,
+          heat_balance: float = 1e-7) -> HeatFlow:
+    """Steady-state temperatures, heat flows and the effective conductivity.
+
+    Parameters
+    ----------
+    system : System
+        From :func:`assemble`.
+    links : Links, optional
+        Extra conductances (radiation).
+    tol : float
+        Relative residual ``||b - A theta|| / ||b||`` to reach.
+    method : {"amg", "explicit"}
+        AMG-preconditioned CG, or explicit time stepping of the same operator.
+    maxiter : int, optional
+        CG iterations (default 500) or explicit steps (default 10^7) per pass.
+    heat_balance : float
+        Largest accepted ``|Q_hot - Q_cold| / Q``: where the residual tolerance leaves a larger
+        imbalance (heat flows tiny against the matrix entries, e.g. radiation across a gap),
+        the solve continues with a 100x smaller tolerance.
+
+    Raises
+    ------
+    ConvergenceError
+        The tolerance was not reached.
+    """
+    if method not in ("amg", "explicit"):
+        raise ValueError(f"method must be 'amg' or 'explicit', but got {method!r}")
+    k = system.k
+    n0, n1, n2 = k.shape
+    A, hot, cold, rh, rc = _with_links(system, links)
+    b_full = 2.0 * hot + rh
+    anchor = (hot > 0) | (cold > 0) | (rh > 0) | (rc > 0)
+    if not anchor.any():
+        raise ConvergenceError("no heat path: no particle with k > 0 touches a plate")
+    x_lin = np.broadcast_to((1.0 - (np.arange(n0) + 0.5) / n0)[:, None, None],
+                            k.shape).ravel().copy()
+    free = _anchored(A, anchor) if (k.min() <= 0.0) else None
+    if free is not None and not free.all():
+        Ar, br, x0 = A[free][:, free].tocsr(), b_full[free], x_lin[free]
+    else:
+        free = None
+        Ar, br, x0 = A, b_full, x_lin
+    if maxiter is None:
+        maxiter = 500 if method == "amg" else 10**7
+    run = _AMG(Ar) if method == "amg" else _Explicit(Ar)
+    nb = float(np.linalg.norm(br)) or 1.0
+    theta = np.full(A.shape[0], np.nan)
+    t, xr = tol, x0
+    while True:
+        xr = run(Ar, br, xr, t, maxiter)
+        residual = float(np.linalg.norm(br - Ar @ xr)) / nb
+        if not residual <= t * 1.0001:
+            raise ConvergenceError(
+                f"the {method} solve did not converge: relative residual {residual:.3g} > "
+                f"tol {t:g} after {run.iterations} iterations; raise maxiter or check the "
+                f"conductivities")
+        if free is None:
+            theta[:] = xr
+        else:
+            theta[free] = xr
+        th0 = np.nan_to_num(theta)
+        q_hot = _sph._plate_heat(k, system.offsets, system.weights, system.dx, th0, 1.0, -1)
+        q_hot += float((rh * (1.0 - th0)).sum())
+        q_cold = -_sph._plate_heat(k, system.offsets, system.weights, system.dx, th0, 0.0, 1)
+        q_cold += float((rc * th0).sum())
+        q = 0.5 * (q_hot + q_cold)
+        balance = abs(q_hot - q_cold) / abs(q) if q else float("inf")
+        if balance <= heat_balance or t < 1e-14:
+            break
+        t *= 0.01
+    length, area = n0 * system.dx, n1 * n2 * system.dx**2
+    return HeatFlow(
+        k_eff=q * length / area, q_hot=q_hot, q_cold=q_cold,
+        heat_balance_error=balance, residual=residual, iterations=int(run.iterations), theta=theta.reshape(k.shape),
+        n_particles=int(k.size), n_unknowns=int(Ar.shape[0]), method=method,
+        assembly_s=system.assembly_s, setup_s=run.setup_s, solve_s=run.solve_s)
