@@ -65,58 +65,88 @@ def _cmd_pack(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_generate(args: argparse.Namespace) -> int:
-    from optiporous.config import load_job_config
-    from optiporous.geometry.implicit import union_porosity
-    from optiporous.geometry.metrics import geometry_metrics
+def _say(args, tag: str):
+    return (lambda m: None) if args.quiet else (
+        lambda m: print(f"[{tag}] {m}", file=sys.stderr, flush=True))
+
+
+def _geometry_outputs(cfg, out: Path, say, need_mesh: bool):
+    """Geometry stage with its files: pores.csv, slices.png, metrics.json, mesh (+ mesh.png)."""
     from optiporous.geometry.pictures import plot_slices
-    from optiporous.geometry.pores_io import read_pores_file, write_pores_csv
+    from optiporous.geometry.pores_io import write_pores_csv
     from optiporous.io import atomic_write_json
+    from optiporous.pipeline import build_geometry
 
-    cfg = load_job_config(args.config)
-    g = cfg.geometry
-    out = Path(args.out)
-    say = (lambda m: None) if args.quiet else (
-        lambda m: print(f"[generate] {m}", file=sys.stderr, flush=True))
-    t0 = time.perf_counter()
-    if g.pores_file is not None:
-        pores = read_pores_file(g.pores_file, g.box)
-        union, err, _ = union_porosity(pores, target_error=1e-3, rng=g.seed)
-        por = union if pores.phase == "void" else 1.0 - union
-        extra = {"source": str(g.pores_file)}
-    else:
-        from optiporous.geometry.porosity import generate_pores
-
-        cg = generate_pores(g, heat_axis=cfg.solver.direction[0], progress=say)
-        pores, por, err = cg.pores, cg.porosity, cg.porosity_error
-        extra = {"packing_fraction": cg.packing_fraction, "target_porosity": g.pores.porosity,
-                 "calibration": [{"packing_fraction": a, "pore_union_fraction": b}
-                                 for a, b in cg.iterations],
-                 "seed": g.seed}
-    t_geo = time.perf_counter() - t0
-    metrics = {**geometry_metrics(pores, por, err), **extra, "generate_s": t_geo}
+    pores, metrics = build_geometry(cfg, progress=say)
+    por, err = metrics["porosity"], metrics["porosity_error"]
     write_pores_csv(pores, out / "pores.csv")
     say(f"{pores.n:,} pores, porosity {por:.4f} +- {err:.4f}; drawing slices")
     plot_slices(pores, out / "slices.png", title=f"porosity {por:.4f}, {pores.n:,} pores")
-    if cfg.mesh.export is not None:
+    mesh = None
+    if cfg.mesh.export is not None or need_mesh:
         from optiporous.geometry.mesh import build_mesh, export_mesh, mesh_metrics
+        from optiporous.geometry.pictures import render_mesh
+        from optiporous.solver.job import RADIATION_EDGE
 
         t1 = time.perf_counter()
-        edge = cfg.mesh.edge_length or cfg.solver.resolution
+        edge = cfg.mesh.edge_length or (
+            RADIATION_EDGE * cfg.solver.resolution if need_mesh else cfg.solver.resolution)
         say(f"meshing with edge length {edge:.3g} m")
         mesh = build_mesh(pores, edge_length=edge, progress=say)
-        target = Path(cfg.mesh.export)
-        if not target.is_absolute():
-            target = out / target
-        export_mesh(mesh, target)
-        metrics["mesh"] = {**mesh_metrics(mesh, pores), "path": str(target),
-                           "mesh_s": time.perf_counter() - t1}
-        from optiporous.geometry.pictures import render_mesh
-
+        metrics["mesh"] = {**mesh_metrics(mesh, pores), "mesh_s": time.perf_counter() - t1}
+        if cfg.mesh.export is not None:
+            target = Path(cfg.mesh.export)
+            if not target.is_absolute():
+                target = out / target
+            export_mesh(mesh, target)
+            metrics["mesh"]["path"] = str(target)
         render_mesh(mesh, out / "mesh.png")
     atomic_write_json(out / "metrics.json", metrics)
-    print(f"generated {pores.n:,} pores, porosity {por:.4f} +- {err:.4f} "
-          f"in {time.perf_counter() - t0:.1f} s -> {out}")
+    return pores, metrics, mesh
+
+
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from optiporous.config import load_job_config
+
+    cfg = load_job_config(args.config)
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    pores, m, _ = _geometry_outputs(cfg, out, _say(args, "generate"), need_mesh=False)
+    print(f"generated {pores.n:,} pores, porosity {m['porosity']:.4f} +- "
+          f"{m['porosity_error']:.4f} in {time.perf_counter() - t0:.1f} s -> {out}")
+    return 0
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    from optiporous.config import load_job_config
+    from optiporous.config.job import job_config_to_dict
+    from optiporous.io import atomic_write_json
+    from optiporous.pipeline import plot_temperature, solve_job
+    from optiporous.solver.lattice import lattice_shape
+
+    cfg = load_job_config(args.config)
+    lattice_shape(cfg.geometry.box, cfg.solver.resolution)       # bad resolution: fail first
+    out = Path(args.out)
+    say = _say(args, "solve")
+    t0 = time.perf_counter()
+    pores, metrics, mesh = _geometry_outputs(cfg, out, say,
+                                             need_mesh=cfg.solver.radiation.enabled)
+    res = solve_job(cfg, pores, mesh=mesh, progress=say)
+    fields = res.pop("fields")
+    for axis, field in fields.items():
+        name = "temperature.png" if len(fields) == 1 else f"temperature_{axis}.png"
+        plot_temperature(field, axis, out / name,
+                         title=f"k_eff = {res['directions'][axis]['k_eff_W_mK'] * 1e3:.2f} "
+                               f"mW/m/K (heat flow along {axis})")
+    result = {"k_eff_W_mK": res["k_eff_W_mK"], "k_conduction_W_mK": res["k_conduction_W_mK"],
+              "porosity": metrics["porosity"], "n_pores": metrics["n_pores"], **res,
+              "geometry_s": metrics["generate_s"], "total_s": time.perf_counter() - t0,
+              "config": job_config_to_dict(cfg)}
+    atomic_write_json(out / "result.json", result)
+    print(f"k_eff = {res['k_eff_W_mK'] * 1e3:.3f} mW/m/K (conduction "
+          f"{res['k_conduction_W_mK'] * 1e3:.3f}), porosity {metrics['porosity']:.4f}, "
+          f"{res['n_particles']:,} particles, heat balance {res['heat_balance_error']:.1e}, "
+          f"{time.perf_counter() - t0:.1f} s -> {out}")
     return 0
 
 
@@ -151,6 +181,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cmd_generate)
+    p = sub.add_parser("solve", help="generate (or read) the geometry and compute k_eff",
+                       description="Geometry as for `generate`, then the effective thermal "
+                       "conductivity (SPH conduction + ray-traced radiation) along "
+                       "solver.direction; write OUT/result.json and OUT/temperature.png "
+                       "besides the geometry files.")
+    p.add_argument("config", help="job config (YAML)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_cmd_solve)
     p = sub.add_parser("run", help="run a study: design space -> cached jobs -> CSV + plots",
                        description="Expand the study's design (product of values / linspace / "
                        "logspace / range over dotted job keys) and replicates, run every job "

@@ -191,7 +191,10 @@ SOLVER = Section(s.SolverConfig, (
     Field("k_gas", quantity("conductivity", ge=0.0)),
     Field("T_hot", quantity("temperature", gt=0.0)),
     Field("T_cold", quantity("temperature", gt=0.0)),
-    Field("radiation", section(RADIATION))),
+    Field("radiation", section(RADIATION)),
+    Field("extrapolation", choice("richardson", "none")),
+    Field("method", choice("amg", "explicit")),
+    Field("tolerance", quantity("dimensionless", gt=0.0, lt=1.0))),
     checks=(Check(("T_hot", "T_cold"), _temperatures),))
 
 

@@ -235,6 +235,12 @@ class SolverConfig:
     T_hot: float = 288.15
     T_cold: float = 278.15
     radiation: RadiationConfig = field(default_factory=RadiationConfig)
+    #: ``richardson``: k = 2 k(dx) - k(2 dx) for the conduction part; ``none``: k(dx)
+    extrapolation: Literal["richardson", "none"] = "richardson"
+    #: ``amg``: steady state by AMG-preconditioned CG; ``explicit``: time stepping (reference)
+    method: Literal["amg", "explicit"] = "amg"
+    #: relative residual of the linear solve
+    tolerance: float = 1e-9
 
     def __post_init__(self) -> None:
         if isinstance(self.direction, str):
@@ -246,6 +252,9 @@ class SolverConfig:
         _check(self.resolution > 0 and self.k_solid > 0 and self.k_gas >= 0,
                "need resolution > 0, k_solid > 0, k_gas >= 0")
         _check(0 < self.T_cold < self.T_hot, "need 0 K < T_cold < T_hot")
+        _check(self.extrapolation in ("richardson", "none"), "extrapolation: richardson | none")
+        _check(self.method in ("amg", "explicit"), "method: amg | explicit")
+        _check(0 < self.tolerance < 1, "tolerance must be within (0, 1)")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,212 @@
+"""Effective conductivity of a PoreSet (or a phase image) for a ``SolverConfig``.
+
+For each heat-flow axis of ``solver.direction``:
+
+1. particles on the cubic lattice of spacing ``solver.resolution`` (:mod:`.lattice`), gas in
+   the void and ``k_solid`` in the solid;
+2. conduction: the SPH operator (:mod:`.kernel`, :mod:`.conduction`) solved for the steady
+   state → ``k_conduction``;
+3. radiation (``solver.radiation.enabled``): exchange factors of the pore-surface triangles of
+   the sample mesh traced with embree (:mod:`.radiation`) → conductances added to the same
+   system → ``k_eff``;
+4. ``extrapolation: richardson``: the conduction solve is repeated on the lattice of spacing
+   ``2 dx`` and ``k_conduction = 2 k(dx) - k(2 dx)`` (the lattice error is O(dx): phases by
+   particle centre, interfaces half-way between particles); the radiative increment
+   ``k_eff(dx) - k_conduction(dx)`` is added unchanged.  The raw values are reported as well.
+   Needs an even number of particles along every axis (otherwise the coarse lattice would not
+   be cubic); with an odd number the result says ``extrapolation: none (odd lattice)``.
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from optiporous.errors import OptiporousError
+from optiporous.solver import lattice as lat
+from optiporous.solver.conduction import assemble, solve
+
+AXES = "xyz"
+#: Default edge length of the radiation mesh, in lattice spacings.
+RADIATION_EDGE = 2.0
+
+
+def _flow(grid: np.ndarray, axis: int) -> np.ndarray:
+    return np.ascontiguousarray(np.moveaxis(grid, axis, 0))
+
+
+def _conduct(kxyz: np.ndarray, dx: float, axis: int, solver, links=None):
+    system = assemble(_flow(kxyz, axis), dx)
+    return system, solve(system, links, tol=solver.tolerance, method=solver.method)
+
+
+def conductivity_grid(solid: np.ndarray, solver) -> np.ndarray:
+    """k per particle (W/m/K) from a boolean solid grid."""
+    lat.check_conductivities(solver.k_solid, solver.k_gas)
+    return np.where(solid, float(solver.k_solid), float(solver.k_gas))
+
+
+def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0,
+                 progress: Callable[[str], None] | None = None) -> dict:
+    """Solve every direction of ``solver`` for a sample given by a phase function.
+
+    Parameters
+    ----------
+    solid_of : callable(shape, dx) -> (nx, ny, nz) bool
+        Solid phase at the particle centres of a lattice.
+    shape : tuple of 3 int
+        Particles per axis at spacing ``dx``.
+    dx : float
+        Lattice spacing (m).
+    solver : SolverConfig
+    mesh : (vertices, faces), optional
+        Pore-surface triangles (normals into the void, box faces removed) for radiation.
+    seed : int
+        Seed of the ray tracing.
+
+    Returns
+    -------
+    dict
+        JSON-ready results (SI units in the key names); ``"fields"`` holds the (nx, ny, nz)
+        temperature field of each direction in K (not JSON).
+    """
+    from optiporous.solver import radiation as rad
+
+    say = progress or (lambda m: None)
+    lat.check_conductivities(solver.k_solid, solver.k_gas)
+    t0 = time.perf_counter()
+    solid = solid_of(shape, dx)
+    kxyz = conductivity_grid(solid, solver)
+    phase_s = time.perf_counter() - t0
+    box = np.asarray(shape, dtype=np.float64) * dx
+    coarse = None
+    if solver.extrapolation == "richardson":
+        if all(n % 2 == 0 and n >= 4 for n in shape):
+            t1 = time.perf_counter()
+            cshape = tuple(n // 2 for n in shape)
+            coarse = conductivity_grid(solid_of(cshape, 2 * dx), solver)
+            phase_s += time.perf_counter() - t1
+    dt = float(solver.T_hot - solver.T_cold)
+    t_mean = 0.5 * (solver.T_hot + solver.T_cold)
+    out: dict = {"n_particles": int(np.prod(shape)), "lattice": list(map(int, shape)),
+                 "resolution_m": float(dx), "solid_fraction": float(solid.mean()),
+                 "phase_s": phase_s,
+                 "extrapolation": solver.extrapolation if coarse is not None or
+                 solver.extrapolation == "none" else "none (odd lattice)"}
+    fields = {}
+    per_axis = {}
+    for name in solver.direction:
+        a = AXES.index(name)
+        say(f"solve {name}: {np.prod(shape):,} particles, conduction")
+        system, hc = _conduct(kxyz, dx, a, solver)
+        r = {"k_conduction_raw_W_mK": hc.k_eff, "assembly_s": hc.assembly_s,
+             "setup_s": hc.setup_s, "solve_s": hc.solve_s, "iterations": hc.iterations,
+             "residual": hc.residual, "heat_balance_error": hc.heat_balance_error,
+             "rays_s": 0.0}
+        theta = hc.theta
+        k_rad_increment = 0.0
+        if solver.radiation.enabled and mesh is not None and len(mesh[1]):
+            v, f = mesh
+            say(f"solve {name}: radiation, {len(f):,} triangles x "
+                f"{solver.radiation.rays_per_element} rays")
+            ex = rad.trace(v, f, box, a, solver.radiation, seed)
+            pid = rad.triangle_particles(v, f, ex.normals, solid, dx)
+            links, info = rad.radiative_links(ex, pid, shape, a, solver.radiation.emissivity,
+                                              t_mean)
+            he = solve(system, links, tol=solver.tolerance, method=solver.method)
+            k_rad_increment = he.k_eff - hc.k_eff
+            theta = he.theta
+            r.update(radiation=info, rays_s=info["rays_s"],
+                     solve_s=r["solve_s"] + he.setup_s + he.solve_s,
+                     iterations=r["iterations"] + he.iterations,
+                     residual=max(hc.residual, he.residual),
+                     heat_balance_error=max(hc.heat_balance_error, he.heat_balance_error))
+        r["k_radiation_W_mK"] = k_rad_increment
+        k_cond = hc.k_eff
+        if coarse is not None:
+            say(f"solve {name}: conduction at 2 dx (extrapolation)")
+            _, h2 = _conduct(coarse, 2 * dx, a, solver)
+            r["k_conduction_coarse_W_mK"] = h2.k_eff
+            r["solve_s"] += h2.setup_s + h2.solve_s
+            r["assembly_s"] += h2.assembly_s
+            k_cond = 2.0 * hc.k_eff - h2.k_eff
+        r["k_conduction_W_mK"] = k_cond
+        r["k_eff_W_mK"] = k_cond + k_rad_increment
+        fields[name] = np.moveaxis(solver.T_cold + dt * theta, 0, a)
+        per_axis[name] = r
+    first = per_axis[solver.direction[0]]
+    scalar = ("k_eff_W_mK", "k_conduction_W_mK", "k_radiation_W_mK", "k_conduction_raw_W_mK")
+    out.update({k: first[k] for k in scalar})
+    for key in ("heat_balance_error", "residual"):
+        out[key] = max(r[key] for r in per_axis.values())
+    out["iterations"] = sum(r["iterations"] for r in per_axis.values())
+    for key in ("assembly_s", "rays_s", "solve_s"):
+        out[key] = sum(r[key] for r in per_axis.values())
+    if len(per_axis) > 1:
+        for name, r in per_axis.items():
+            out[f"k_eff_{name}{name}_W_mK"] = r["k_eff_W_mK"]
+            out[f"k_conduction_{name}{name}_W_mK"] = r["k_conduction_W_mK"]
+    out["directions"] = per_axis
+    out["fields"] = fields
+    return out
+
+
+def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, seed: int = 0,
+                progress: Callable[[str], None] | None = None) -> dict:
+    """Effective conductivity of a PoreSet (phase void: pores are gas; solid: pores are solid).
+
+    ``mesh`` (a trimesh of the sample from :func:`optiporous.geometry.mesh.build_mesh`) is built
+    with ``edge_length`` when radiation needs it and none is given.  The default edge length is
+    :data:`RADIATION_EDGE` lattice spacings: a triangle of edge ``2 dx`` has about the area of
+    1.7 surface particles; the exchange runs between particles, so finer elements only add
+    rays (a mesh at edge ``dx`` has more triangles than the lattice has surface particles).
+    """
+    from optiporous.geometry.implicit import PoreIndex
+
+    shape = lat.lattice_shape(pores.box, solver.resolution)
+    dx = float(pores.box[0]) / shape[0]
+    index = PoreIndex(pores)
+    pores_are_solid = pores.phase == "solid"
+
+    def solid_of(sh, h):
+        inside = lat.phase_grid(index.inside, sh, h)
+        return inside if pores_are_solid else ~inside
+
+    tri = None
+    mesh_s = 0.0
+    if solver.radiation.enabled:
+        t0 = time.perf_counter()
+        if mesh is None:
+            from optiporous.geometry.mesh import build_mesh
+
+            mesh = build_mesh(pores, edge_length=edge_length or RADIATION_EDGE * dx,
+                              progress=progress)
+        from optiporous.solver.radiation import surface_triangles
+
+        v = np.asarray(mesh.vertices, dtype=np.float64)
+        tri = (v, surface_triangles(v, np.asarray(mesh.faces), np.asarray(pores.box)))
+        mesh_s = time.perf_counter() - t0
+    res = solve_phases(solid_of, shape, dx, solver, mesh=tri, seed=seed, progress=progress)
+    res["mesh_s"] = mesh_s
+    return res
+
+
+def solve_image(solid: np.ndarray, voxel_size: float, solver, *,
+                progress: Callable[[str], None] | None = None) -> dict:
+    """Effective conductivity of a boolean solid image (axes x, y, z; one particle per voxel).
+
+    Radiation needs a surface mesh and is not computed for images (``k_radiation = 0``).
+    """
+    solid = np.asarray(solid, dtype=bool)
+    if solid.ndim != 3:
+        raise OptiporousError(f"the image must be 3-D, but got shape {solid.shape}")
+
+    def solid_of(sh, h):
+        if tuple(sh) == solid.shape:
+            return solid
+        # 2x2x2 blocks by majority (ties count as solid): the coarse lattice of the extrapolation
+        s = solid[:2 * sh[0], :2 * sh[1], :2 * sh[2]].reshape(sh[0], 2, sh[1], 2, sh[2], 2)
+        return s.sum(axis=(1, 3, 5)) >= 4
+
+    return solve_phases(solid_of, solid.shape, float(voxel_size), solver, progress=progress)

@@ -1,0 +1,113 @@
+"""Radiative exchange in the pores as conductances between lattice particles.
+
+Every pore-surface triangle ``i`` (area ``A_i``, emissivity ``eps``) emits ``eps sigma A_i
+T_i^4`` with Lambert's cosine law; :func:`optiporous.solver._rays.exchange_factors` traces
+``rays_per_element`` rays per triangle and returns the fraction ``F_ij`` absorbed by triangle
+``j`` (``model: paper``: at the first hit; ``model: gray``: with probability ``eps`` per hit,
+diffusely reflected otherwise — then ``F_ij`` is Gebhart's absorption factor ``B_ij``) and the
+fractions absorbed by the black plates.  By reciprocity (``A_i F_ij = A_j F_ji``, gray:
+``eps A_i B_ij = eps A_j B_ji``) the net exchange between ``i`` and ``j`` is
+
+.. math::
+
+    Q_{ij} = \\varepsilon \\sigma A_i F_{ij} (T_i^4 - T_j^4)
+           \\approx G_{ij} (T_i - T_j), \\qquad G_{ij} = 4 \\sigma \\bar T^3 \\varepsilon A_i F_{ij},
+
+linearised at the mean plate temperature ``T̄ = (T_hot + T_cold)/2`` (the exact secant
+``sigma (T_i^2 + T_j^2)(T_i + T_j)`` differs by ``(Delta T / 2 T̄)^2``, 3e-4 for the paper's
+10 K).  The Monte-Carlo estimate is symmetrised, ``G = (G_ij + G_ji)/2``.  Each triangle
+exchanges through the solid particle under it: the lattice particle containing the point half
+a spacing behind its centroid (or, if that particle is gas, the nearest solid particle of the
+27 around it).  Two parallel faces then exchange ``4 eps sigma T̄^3`` (paper) or ``4 sigma T̄^3
+/ (2/eps - 1)`` (gray) per unit area — the validation tests.
+
+References: Modest, *Radiative Heat Transfer* (3rd ed., 2013), ch. 8 (Monte Carlo);
+Gebhart, *Heat Transfer* (1961).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from optiporous.solver._rays import Exchange, exchange_factors
+from optiporous.solver.conduction import Links
+
+#: Stefan-Boltzmann constant, W/m^2/K^4 (CODATA 2018, exact).
+SIGMA = 5.670374419e-8
+
+
+def surface_triangles(vertices: np.ndarray, faces: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Faces of a sample mesh that are pore surfaces (not lying in a face of the box)."""
+    from optiporous.geometry.mesh import _on_box_faces
+
+    return np.asarray(faces)[~_on_box_faces(vertices, faces, box)]
+
+
+def triangle_particles(vertices, faces, normals, solid: np.ndarray, dx: float) -> np.ndarray:
+    """Flat lattice index (xyz grid ``solid``) of the solid particle under each triangle.
+
+    ``-1`` where no solid particle lies within one spacing (the triangle then does not
+    exchange; never seen on meshes of the same geometry as the lattice).
+    """
+    shape = np.asarray(solid.shape)
+    c = vertices[faces].mean(axis=1) - 0.5 * dx * normals
+    base = np.clip(np.floor(c / dx).astype(np.int64), 0, shape - 1)
+    best = np.full(len(c), -1, dtype=np.int64)
+    dist = np.full(len(c), np.inf)
+    offs = np.array([(a, b, d) for a in (0, -1, 1) for b in (0, -1, 1) for d in (0, -1, 1)])
+    for o in offs:                       # (0, 0, 0) first: the common case wins ties
+        j = base + o
+        ok = np.all((j >= 0) & (j < shape), axis=1)
+        j = np.clip(j, 0, shape - 1)
+        flat = np.ravel_multi_index(j.T, tuple(shape))
+        d = (((j + 0.5) * dx - c) ** 2).sum(1)
+        better = ok & solid.ravel()[flat] & (d < dist - 1e-12 * dx * dx)
+        best[better] = flat[better]
+        dist[better] = d[better]
+    return best
+
+
+def radiative_links(ex: Exchange, particle_xyz: np.ndarray, shape_xyz, axis: int,
+                    emissivity: float, t_mean: float) -> tuple[Links, dict]:
+    """Links (W/K) in the flow frame of :func:`optiporous.solver.conduction.solve`.
+
+    Parameters
+    ----------
+    ex : Exchange
+        Exchange factors of the surface triangles.
+    particle_xyz : (F,) int64
+        Flat xyz-grid index of the particle of each triangle (-1: none).
+    shape_xyz : tuple
+        Lattice shape (nx, ny, nz).
+    axis : int
+        Heat-flow axis; the flow frame is ``np.moveaxis(grid, axis, 0)``.
+    emissivity, t_mean : float
+        Surface emissivity and linearisation temperature (K).
+    """
+    shape_xyz = tuple(int(s) for s in shape_xyz)
+    ff_shape = (shape_xyz[axis],) + tuple(s for a, s in enumerate(shape_xyz) if a != axis)
+    ok = particle_xyz >= 0
+    ijk = np.unravel_index(np.where(ok, particle_xyz, 0), shape_xyz)
+    order = [axis] + [a for a in range(3) if a != axis]
+    p_ff = np.ravel_multi_index(tuple(ijk[a] for a in order), ff_shape)
+    p_ff = np.where(ok, p_ff, -1)
+    coef = 4.0 * SIGMA * t_mean**3 * emissivity * ex.areas          # W/K per unit fraction
+    ps, pd = p_ff[ex.src], p_ff[ex.dst]
+    use = (ps >= 0) & (pd >= 0) & (ps != pd)
+    g = 0.5 * coef[ex.src[use]] * ex.fraction[use]
+    n = int(np.prod(ff_shape))
+    hot = np.zeros(n)
+    cold = np.zeros(n)
+    np.add.at(hot, p_ff[ok], (coef * ex.to_hot)[ok])
+    np.add.at(cold, p_ff[ok], (coef * ex.to_cold)[ok])
+    info = {"n_triangles": int(len(ex.areas)), "n_rays": int(ex.n_rays),
+            "rays_per_s": float(ex.rays_per_s), "n_backface": int(ex.n_backface),
+            "n_lost": int(ex.n_lost), "n_unmapped": int((~ok).sum()),
+            "rays_s": float(ex.trace_s)}
+    return Links(p=ps[use], q=pd[use], g=g, hot=hot, cold=cold), info
+
+
+def trace(vertices, faces, box, axis: int, radiation, seed: int) -> Exchange:
+    """Exchange factors of ``faces`` for a ``RadiationConfig``."""
+    return exchange_factors(vertices, faces, box, axis, emissivity=radiation.emissivity,
+                            model=radiation.model, rays_per_element=radiation.rays_per_element,
+                            seed=seed)
