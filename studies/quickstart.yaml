@@ -1,20 +1,25 @@
-# Quick start study: how the expansion of the pores opens the cells of a foam at fixed 60 %
-# porosity. Varies geometry.pores.expansion (1.0 = closed cells ... 1.6), holds the PSD
-# (monodisperse 100 um), the porosity and the 1 mm periodic box; 2 replicates per point
-# (6 jobs, about 30 s here). Until the solver lands a job is the geometry stage (packing,
-# modification, porosity calibration) and reports porosity, open-cell fraction and overlap.
-# Writes results/quickstart/results.csv, summary.csv, study.json and expansion.png.
+# Quick start study: effective thermal conductivity of a foam versus its porosity.
+# Varies geometry.pores.porosity (40 %, 55 %, 70 %); holds the pores (monodisperse 200 um,
+# expanded by 1.3 so the cells open), the 1 mm periodic box, air in the pores and the paper's
+# solid (k_solid 395.2 mW/m/K), radiation on (paper model, emissivity 0.9); 25 um particle
+# spacing (64,000 particles, Richardson-extrapolated). 2 replicates per point: 6 jobs, about
+# a minute here. Writes results/quickstart/results.csv, summary.csv, study.json, porosity.png.
 study: quickstart
 base:
   geometry:
     box: [1 mm, 1 mm, 1 mm]
     pores:
-      size_distribution: {kind: monodisperse, diameter: 100 um}
-      porosity: 0.60
+      size_distribution: {kind: monodisperse, diameter: 200 um}
+      porosity: 0.55
+      expansion: 1.3
     packing: {equilibration_collisions: 50, growth_rate: 0.05}
+  solver:
+    direction: z
+    resolution: 25 um
+    radiation: {enabled: true, model: paper, emissivity: 0.9, rays_per_element: 64}
 design:
   product:
-    geometry.pores.expansion: {values: [1.0, 1.3, 1.6]}
+    geometry.pores.porosity: {values: [0.40, 0.55, 0.70]}
 replicates: 2
 seed: 7
 output: results/quickstart

@@ -12,8 +12,9 @@ Study file (subset of DESIGN.md §5 available now)::
 A job is the fully resolved job config with its seed (``geometry.seed``, derived from the
 root seed with ``numpy.random.SeedSequence``: replicate r of every design point gets the
 same seed, common random numbers). Its id is the SHA-256 of the canonical JSON of the
-resolved config and ``RESULT_SCHEMA``. Until the solver lands a job is the geometry stage:
-packing, modifications and porosity calibration, reporting the geometry metrics.
+resolved config and ``RESULT_SCHEMA``. A job is the whole pipeline: packing, modifications,
+porosity calibration, (mesh,) conduction + radiation solve; it reports the conductivities and
+the geometry metrics.
 Finished jobs are stored atomically in ``output/jobs/<id>/result.json``; a rerun skips them.
 """
 from __future__ import annotations
@@ -34,10 +35,13 @@ from optiporous.config.load import Context, read_yaml, unknown_key_rule
 from optiporous.io import atomic_write_json, atomic_write_text
 from optiporous.study.space import expand_product, set_dotted
 
-RESULT_SCHEMA = "geometry-1"
+RESULT_SCHEMA = "job-2"
 TOP_KEYS = ("study", "base", "design", "replicates", "seed", "output")
-OUTPUTS = ("porosity", "porosity_error", "packing_fraction", "n_pores", "open_cell_fraction",
-           "mean_overlap", "mean_pore_diameter_m")
+OUTPUTS = ("k_eff_W_mK", "k_conduction_W_mK", "k_radiation_W_mK", "k_conduction_raw_W_mK",
+           "porosity", "porosity_error", "packing_fraction", "n_pores", "open_cell_fraction",
+           "mean_overlap", "mean_pore_diameter_m", "n_particles", "heat_balance_error")
+#: wall times per stage (s), after the outputs in results.csv
+TIMES = ("geometry_s", "mesh_s", "assembly_s", "rays_s", "solve_s", "job_s")
 
 
 def job_id(cfg) -> str:
@@ -106,15 +110,15 @@ def load_study(path) -> dict[str, Any]:
 
 
 def _evaluate(cfg) -> dict[str, Any]:
-    from optiporous.geometry.metrics import geometry_metrics
-    from optiporous.geometry.porosity import generate_pores
+    from optiporous.pipeline import build_geometry, solve_job
 
     t0 = time.perf_counter()
-    cg = generate_pores(cfg.geometry, heat_axis=cfg.solver.direction[0])
-    m = geometry_metrics(cg.pores, cg.porosity, cg.porosity_error)
-    m["packing_fraction"] = cg.packing_fraction
-    out = {k: m[k] for k in OUTPUTS}
-    out["geometry_s"] = time.perf_counter() - t0
+    pores, m = build_geometry(cfg)
+    res = solve_job(cfg, pores)
+    res.pop("fields")
+    out = {k: res[k] if k in res else m.get(k) for k in OUTPUTS}
+    out.update({k: res.get(k) for k in TIMES}, geometry_s=m["generate_s"],
+               job_s=time.perf_counter() - t0)
     return out
 
 
@@ -150,11 +154,12 @@ def run_study(path, *, force: bool = False, stream=None) -> int:
         eta = el / max(done + failed, 1) * (len(jobs) - n) if done + failed else 0.0
         print(f"[run] {n}/{len(jobs)} {job['id']} {res['status']} "
               f"{', '.join(f'{k}={v}' for k, v in job['design'].items())} "
+              f"k_eff={1e3 * (res.get('k_eff_W_mK') or float('nan')):.2f} mW/m/K "
               f"porosity={res.get('porosity', float('nan')):.4f} "
               f"(done {done}, cached {cached}, failed {failed}, ETA {eta:.0f} s)",
               file=stream, flush=True)
         rows.append({**job["design"], "replicate": job["replicate"],
-                     **{k: res.get(k) for k in (*OUTPUTS, "geometry_s")},
+                     **{k: res.get(k) for k in (*OUTPUTS, *TIMES)},
                      "job_id": job["id"], "seed": job["seed"], "status": res["status"],
                      "error": res.get("error", ""), "version": __version__})
     df = pd.DataFrame(rows)
@@ -165,7 +170,9 @@ def run_study(path, *, force: bool = False, stream=None) -> int:
         summary = g.mean().add_suffix("_mean").join(g.std().add_suffix("_std"))
         summary["n"] = g.size()
         atomic_write_text(out / "summary.csv", summary.reset_index().to_csv(index=False))
-        plot_study(ok, st["keys"][0], out / f"{st['keys'][0].split('.')[-1]}.png", st["name"])
+        base = jobs[0]["config"].solver
+        plot_study(ok, st["keys"][0], out / f"{st['keys'][0].split('.')[-1]}.png", st["name"],
+                   k_gas=base.k_gas, k_solid=base.k_solid)
     atomic_write_json(out / "study.json", {
         "study": st["name"], "optiporous_version": __version__, "root_seed": st["root_seed"],
         "command": sys.argv, "n_jobs": len(jobs), "python": sys.version.split()[0],
@@ -173,8 +180,11 @@ def run_study(path, *, force: bool = False, stream=None) -> int:
     return failed
 
 
-def plot_study(df, key: str, path, title: str) -> None:
-    """Geometry outputs versus the first swept variable; error bars over replicates."""
+def plot_study(df, key: str, path, title: str, k_gas: float | None = None,
+               k_solid: float | None = None) -> None:
+    """k_eff and k_conduction (mW/m/K) versus the first swept variable, error bars = replicate
+    standard deviation, dashed lines at k_gas and k_solid (the paper's figure style); beside
+    it the porosity and the open-cell fraction."""
     import io
 
     import matplotlib
@@ -187,15 +197,28 @@ def plot_study(df, key: str, path, title: str) -> None:
     g = df.groupby(key)
     x = np.array(sorted(g.groups))
     fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
-    for ax, col in zip(axes, ("porosity", "open_cell_fraction", "mean_overlap")):
-        ax.errorbar(x, g[col].mean().loc[x], yerr=g[col].std().fillna(0).loc[x], marker="o",
-                    capsize=3)
-        ax.set_xlabel(key)
+
+    def bars(ax, col, scale=1.0, **kw):
+        ax.errorbar(x, scale * g[col].mean().loc[x], yerr=scale * g[col].std().fillna(0).loc[x],
+                    marker="o", capsize=3, **kw)
+
+    ax = axes[0]
+    bars(ax, "k_eff_W_mK", 1e3, label="k_eff (conduction + radiation)")
+    bars(ax, "k_conduction_W_mK", 1e3, label="k_conduction", ls="--")
+    for k, name in ((k_gas, "k_gas"), (k_solid, "k_solid")):
+        if k is not None:
+            ax.axhline(1e3 * k, color="grey", ls=":", lw=1)
+            ax.annotate(name, (x[0], 1e3 * k), fontsize=8, color="grey",
+                        xytext=(2, 2), textcoords="offset points")
+    ax.set_ylabel("thermal conductivity (mW/m/K)")
+    ax.legend(fontsize=8)
+    for ax, col in zip(axes[1:], ("porosity", "open_cell_fraction")):
+        bars(ax, col)
         ax.set_ylabel(col)
+    for ax in axes:
+        ax.set_xlabel(key)
     fig.suptitle(title)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
-
-
