@@ -93,6 +93,7 @@ class System:
     offsets: np.ndarray
     weights: np.ndarray
     assembly_s: float
+    cache: dict = field(default_factory=dict)   # the AMG hierarchy of the conduction solve
 
 
 def assemble(k: np.ndarray, dx: float, h_ratio: float = H_RATIO) -> System:
@@ -165,7 +166,12 @@ def _anchored(A: sp.csr_matrix, anchor: np.ndarray) -> np.ndarray:
 
 
 class _AMG:
-    """AMG-preconditioned CG; the hierarchy is built once and reused by every call."""
+    """AMG-preconditioned CG; the hierarchy is built once and reused by every call.
+
+    ``matrix`` may differ from the matrix of the hierarchy: radiation adds conductances that
+    are small against conduction's, so the conduction hierarchy stays a good preconditioner
+    (and its set-up on the long-range radiation links would cost far more than the solve).
+    """
 
     def __init__(self, A):
         import pyamg
@@ -174,17 +180,24 @@ class _AMG:
         t0 = time.perf_counter()
         with threadpool_limits(1):
             self.ml = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", max_coarse=500)
+        self.A = A
         self.setup_s = time.perf_counter() - t0
         self.solve_s = 0.0
         self.iterations = 0
 
     def __call__(self, A, b, x0, tol, maxiter):
+        from pyamg.krylov import cg
         from threadpoolctl import threadpool_limits
 
         t0 = time.perf_counter()
         res: list[float] = []
         with threadpool_limits(1):
-            x = self.ml.solve(b, x0=x0, tol=tol, accel="cg", maxiter=maxiter, residuals=res)
+            if A is self.A:
+                x = self.ml.solve(b, x0=x0, tol=tol, accel="cg", maxiter=maxiter,
+                                  residuals=res)
+            else:
+                x, _ = cg(A, b, x0=x0, tol=tol, maxiter=maxiter, residuals=res,
+                          M=self.ml.aspreconditioner(cycle="V"))
         self.iterations += max(len(res) - 1, 0)
         self.solve_s += time.perf_counter() - t0
         return x
@@ -263,7 +276,17 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-9,
         Ar, br, x0 = A, b_full, x_lin
     if maxiter is None:
         maxiter = 500 if method == "amg" else 10**7
-    run = _AMG(Ar) if method == "amg" else _Explicit(Ar)
+    if method == "amg":
+        cached = system.cache.get("amg")
+        if cached is not None and np.array_equal(cached[0], free if free is not None else []):
+            run = cached[1]
+            run.setup_s, run.solve_s, run.iterations = 0.0, 0.0, 0
+        else:
+            run = _AMG(Ar)
+            if links is None:
+                system.cache["amg"] = (free if free is not None else np.zeros(0), run)
+    else:
+        run = _Explicit(Ar)
     nb = float(np.linalg.norm(br)) or 1.0
     theta = np.full(A.shape[0], np.nan)
     t, xr = tol, x0
@@ -285,7 +308,8 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-9,
         q_cold = -_sph._plate_heat(k, system.offsets, system.weights, system.dx, th0, 0.0, 1)
         q_cold += float((rc * th0).sum())
         q = 0.5 * (q_hot + q_cold)
-        balance = abs(q_hot - q_cold) / abs(q) if q else float("inf")
+        scale = max(abs(q), float((2.0 * hot + rh + rc).sum()) * 1e-12)   # q at rounding level
+        balance = abs(q_hot - q_cold) / scale if scale > 0 else 0.0
         if balance <= heat_balance or t < 1e-14:
             break
         t *= 0.01

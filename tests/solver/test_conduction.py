@@ -1,0 +1,169 @@
+"""Validation of the SPH conduction solver against independent references.
+
+References: exact layered means; Rayleigh (1892) for a simple-cubic array of spheres (the
+truncated formula with the phi^(10/3) term, accurate to < 0.5 % at phi <= 0.3); Maxwell-Eucken;
+Hashin-Shtrikman bounds; scale invariance of conduction.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from optiporous.config.schema import RadiationConfig, SolverConfig
+from optiporous.geometry.pores import PoreSet
+from optiporous.solver.conduction import ConvergenceError, assemble, solve
+from optiporous.solver.job import solve_phases, solve_pores
+from optiporous.solver.kernel import stencil
+
+KS, KG = 0.3952, 0.0262
+
+
+def cfg(**kw) -> SolverConfig:
+    kw.setdefault("radiation", RadiationConfig(enabled=False))
+    return SolverConfig(**kw)
+
+
+def rayleigh_sc(phi: float, alpha: float) -> float:
+    """Rayleigh's formula for a simple-cubic array of spheres (conductivity ratio alpha)."""
+    return 1 + 3 * phi / ((alpha + 2) / (alpha - 1) - phi
+                          - 0.525 * 3 * (alpha - 1) / (4 * alpha + 3) * phi ** (10 / 3))
+
+
+def sphere_cell(n: int, phi: float, k_in: float, k_out: float) -> np.ndarray:
+    r = (3 * phi / (4 * np.pi)) ** (1 / 3)
+    x = (np.arange(n) + 0.5) / n - 0.5
+    X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
+    return np.where(X * X + Y * Y + Z * Z < r * r, k_in, k_out)
+
+
+def test_stencil_normalised_and_symmetric():
+    offs, w = stencil()
+    assert len(offs) == 18                                   # faces and edges, h = 0.85 dx
+    for a in range(3):
+        assert np.isclose((w * offs[:, a] ** 2).sum(), 2.0)
+    k = np.random.default_rng(0).choice([KG, KS], size=(7, 5, 6))
+    A = assemble(k, 1e-5).A
+    assert abs(A - A.T).max() == 0.0
+    assert np.all(np.linalg.eigvalsh(A.toarray()) > 0)     # SPD with the plate ghosts
+
+
+@pytest.mark.parametrize("shape", [(6, 6, 6), (9, 4, 7)])
+def test_homogeneous_sample_is_exact(shape):
+    r = solve(assemble(np.full(shape, 0.7), 2e-5))
+    assert r.k_eff == pytest.approx(0.7, rel=1e-12)
+    assert r.heat_balance_error < 1e-12
+    # the temperature is the linear profile between the plates
+    n0 = shape[0]
+    assert np.allclose(r.theta[:, 0, 0], 1 - (np.arange(n0) + 0.5) / n0)
+
+
+def test_layers_series_and_parallel():
+    k = np.full((20, 8, 8), KS)
+    k[7:15] = KG                                             # a gas layer across the flow
+    series = 20 / (12 / KS + 8 / KG)
+    assert solve(assemble(k, 1e-5)).k_eff == pytest.approx(series, rel=1e-6)
+    k = np.full((10, 40, 8), KS)
+    k[:, 16:] = KG                                           # layers along the flow
+    parallel = (16 * KS + 24 * KG) / 40
+    assert solve(assemble(k, 1e-5)).k_eff == pytest.approx(parallel, rel=0.01)
+
+
+def test_direction_tensor_of_a_layered_sample():
+    def solid_of(shape, dx):
+        x = (np.arange(shape[0]) + 0.5) * dx
+        return np.broadcast_to((x < 0.5 * shape[0] * dx)[:, None, None], shape).copy()
+
+    res = solve_phases(solid_of, (12, 12, 12), 1e-5,
+                       cfg(direction=("x", "y", "z"), extrapolation="none"))
+    assert res["k_eff_xx_W_mK"] == pytest.approx(2 / (1 / KS + 1 / KG), rel=1e-6)
+    assert res["k_eff_yy_W_mK"] == pytest.approx(0.5 * (KS + KG), rel=0.01)
+    assert res["k_eff_zz_W_mK"] == pytest.approx(res["k_eff_yy_W_mK"], rel=1e-12)
+
+
+def test_explicit_and_implicit_agree():
+    k = sphere_cell(10, 0.3, KG, KS)
+    s = assemble(k, 1e-5)
+    a = solve(s, tol=1e-10)
+    b = solve(s, method="explicit", tol=1e-10)
+    assert b.k_eff == pytest.approx(a.k_eff, rel=1e-3)
+    assert b.iterations > 20 * a.iterations
+    assert a.heat_balance_error <= 1e-6 and b.heat_balance_error <= 1e-6
+
+
+@pytest.mark.parametrize("phi", [0.1, 0.3])
+@pytest.mark.parametrize("alpha", [KG / KS, 15.0])
+def test_simple_cubic_array_after_extrapolation(phi, alpha):
+    """One sphere in a unit cell between mirror plates is the exact symmetry cell."""
+    fine = solve(assemble(sphere_cell(48, phi, alpha, 1.0), 1 / 48)).k_eff
+    coarse = solve(assemble(sphere_cell(24, phi, alpha, 1.0), 1 / 24)).k_eff
+    assert 2 * fine - coarse == pytest.approx(rayleigh_sc(phi, alpha), rel=0.01)
+
+
+def test_error_decreases_with_resolution():
+    ref = rayleigh_sc(0.3, KG / KS)
+    err = [abs(solve(assemble(sphere_cell(n, 0.3, KG / KS, 1.0), 1 / n)).k_eff / ref - 1)
+           for n in (12, 24, 48)]
+    assert err[0] > err[1] > err[2]
+
+
+def _random_spheres(n, phi, box, rng, overlap=False):
+    """Non-overlapping (random sequential addition) spheres of one size at fraction phi."""
+    r = (3 * phi * box**3 / (4 * np.pi * n)) ** (1 / 3)
+    c = []
+    while len(c) < n:
+        p = rng.random(3) * box
+        if overlap or all(np.linalg.norm((p - q + box / 2) % box - box / 2) > 2.05 * r
+                          for q in c):
+            c.append(p)
+    return PoreSet(cell=np.full(3, box), box=np.full(3, box), centres=np.array(c),
+                   semi_axes=np.full((n, 3), r), rotations=np.tile(np.eye(3), (n, 1, 1)))
+
+
+def test_dilute_pores_approach_maxwell_eucken():
+    pores = _random_spheres(40, 0.08, 1e-3, np.random.default_rng(4))
+    res = solve_pores(pores, cfg(resolution=1e-3 / 48))
+    phi = 1 - res["solid_fraction"]
+    me = KS * (2 * KS + KG - 2 * phi * (KS - KG)) / (2 * KS + KG + phi * (KS - KG))
+    assert res["k_conduction_W_mK"] == pytest.approx(me, rel=0.02)
+
+
+def test_random_foam_inside_hashin_shtrikman_bounds():
+    pores = _random_spheres(60, 0.75, 1e-3, np.random.default_rng(5), overlap=True)
+    res = solve_pores(pores, cfg(resolution=1e-3 / 32))
+    phi = 1 - res["solid_fraction"]
+    upper = KS + phi / (1 / (KG - KS) + (1 - phi) / (3 * KS))
+    lower = KG + (1 - phi) / (1 / (KS - KG) + phi / (3 * KG))
+    assert lower < res["k_conduction_W_mK"] < upper
+    assert lower < res["k_conduction_raw_W_mK"] < upper
+
+
+def test_conduction_has_no_length_scale():
+    p = _random_spheres(30, 0.3, 1e-3, np.random.default_rng(6))
+    big = PoreSet(cell=3 * p.cell, box=3 * p.box, centres=3 * p.centres,
+                  semi_axes=3 * p.semi_axes, rotations=p.rotations)
+    a = solve_pores(p, cfg(resolution=1e-3 / 20))
+    b = solve_pores(big, cfg(resolution=3e-3 / 20))
+    assert b["k_conduction_W_mK"] == pytest.approx(a["k_conduction_W_mK"], rel=1e-9)
+
+
+def test_closed_pores_with_zero_gas_conductivity():
+    k = sphere_cell(16, 0.2, 0.0, KS)
+    r = solve(assemble(k, 1e-5))
+    assert np.isnan(r.theta[8, 8, 8]) and r.n_unknowns < k.size
+    assert 0 < r.k_eff < KS and r.heat_balance_error < 1e-6
+
+
+def test_blocked_sample_conducts_nothing():
+    k = np.full((6, 4, 4), KS)
+    k[2:4] = 0.0
+    r = solve(assemble(k, 1e-5))
+    assert r.k_eff == pytest.approx(0.0, abs=1e-14)        # zero to rounding
+    with pytest.raises(ConvergenceError, match="no heat path"):
+        solve(assemble(np.zeros((4, 4, 4)), 1e-5))
+    with pytest.raises(ConvergenceError, match="did not converge"):
+        solve(assemble(sphere_cell(12, 0.3, KG, KS), 1e-5), method="explicit", maxiter=200)
+
+
+def test_assemble_rejects_bad_conductivity():
+    with pytest.raises(ValueError, match=r"k must be finite and >= 0"):
+        assemble(np.full((4, 4, 4), -1.0), 1e-5)
