@@ -208,11 +208,29 @@ MESH = Section(s.MeshConfig, (
     Field("export", _export, nullable=True),
     Field("edge_length", quantity("length", gt=0.0), nullable=True)))
 
+def _lattice(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[Any, str]]:
+    """The particle lattice must fit the box: a cubic lattice of whole spacings."""
+    box, res = v["geometry"].box, v.get("solver", s.SolverConfig()).resolution
+    if not res < min(box):
+        yield ("solver", "resolution"), (f"must be < min(geometry.box) = {min(box):g} m "
+                                         f"(choose at most min(box)/10)")
+        return
+    for axis, edge in zip("xyz", box):
+        n = max(round(edge / res), 1)
+        if abs(n * res - edge) > 1e-6 * edge:
+            yield ("solver", "resolution"), (
+                f"must divide every box edge into whole spacings (a cubic lattice), but "
+                f"box {axis} = {edge:g} m is {edge / res:.4g} spacings; use e.g. "
+                f"{edge / n:g} m")
+            return
+
+
 #: The whole job configuration.
 JOB = Section(s.JobConfig, (
     Field("geometry", section(GEOMETRY), required=True),
     Field("solver", section(SOLVER)),
-    Field("mesh", section(MESH))))
+    Field("mesh", section(MESH))),
+    checks=(Check(("geometry", "solver"), _lattice),))
 
 
 # ---------------------------------------------------------------- public API

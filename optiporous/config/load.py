@@ -243,7 +243,7 @@ class Check:
 
     ``rule(values, given)`` gets the parsed values (defaults filled in) and the raw mapping
     as written, and yields ``(key, rule_text)`` for each problem; ``key`` names the
-    offending value.
+    offending value (a tuple of keys names a value in a nested mapping).
     """
 
     keys: tuple[str, ...]
@@ -397,7 +397,11 @@ class Context:
             if any(values.get(k, FAILED) is FAILED for k in check.keys):
                 continue
             for key, rule in check.rule(values, value):
-                self.problem((*path, key), rule, value.get(key, MISSING))
+                keys = key if isinstance(key, tuple) else (key,)   # a tuple: a nested key
+                raw: Any = value
+                for k in keys:
+                    raw = raw.get(k, MISSING) if isinstance(raw, Mapping) else MISSING
+                self.problem((*path, *keys), rule, raw)
                 failed = True
         if failed:
             return FAILED
