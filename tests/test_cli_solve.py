@@ -48,8 +48,8 @@ def test_solve_writes_result_and_picture(tmp_path):
 
 @pytest.mark.parametrize("edit, key, rule", [
     ("  resolution: 30 um", "solver.resolution", "must be < min"),
-    ("  resolution: 0.7 mm", "job.yaml:13: solver.resolution", "must be < min(geometry.box)"),
-    ("  resolution: 35 um", "job.yaml:13: solver.resolution", "whole spacings"),
+    ("  resolution: 0.7 mm", "job.yaml:10: solver.resolution", "must be < min(geometry.box)"),
+    ("  resolution: 35 um", "job.yaml:10: solver.resolution", "whole spacings"),
     ("  resolution: 30 um\n  k_gas: -1 mW/m/K", "solver.k_gas", ">= 0"),
     ("  resolution: 30 um\n  T_hot: 5 degC", "solver.T_hot", "T_hot > T_cold"),
     ("  resolution: 30 um\n  method: magic", "solver.method", "amg"),
