@@ -194,7 +194,8 @@ SOLVER = Section(s.SolverConfig, (
     Field("radiation", section(RADIATION)),
     Field("extrapolation", choice("richardson", "none")),
     Field("method", choice("amg", "explicit")),
-    Field("tolerance", quantity("dimensionless", gt=0.0, lt=1.0))),
+    Field("tolerance", quantity("dimensionless", gt=0.0, lt=1.0)),
+    Field("smoothing_length", quantity("dimensionless", gt=0.5, le=2.0))),
     checks=(Check(("T_hot", "T_cold"), _temperatures),))
 
 

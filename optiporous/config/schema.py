@@ -239,8 +239,10 @@ class SolverConfig:
     extrapolation: Literal["richardson", "none"] = "richardson"
     #: ``amg``: steady state by AMG-preconditioned CG; ``explicit``: time stepping (reference)
     method: Literal["amg", "explicit"] = "amg"
-    #: relative residual of the linear solve
-    tolerance: float = 1e-9
+    #: relative residual of the linear solve (tightened until the heat balance is <= 1e-7)
+    tolerance: float = 1e-7
+    #: SPH smoothing length over the particle spacing, h/dx (0.6: 6 neighbours, 0.85: 18)
+    smoothing_length: float = 0.6
 
     def __post_init__(self) -> None:
         if isinstance(self.direction, str):
@@ -255,6 +257,7 @@ class SolverConfig:
         _check(self.extrapolation in ("richardson", "none"), "extrapolation: richardson | none")
         _check(self.method in ("amg", "explicit"), "method: amg | explicit")
         _check(0 < self.tolerance < 1, "tolerance must be within (0, 1)")
+        _check(0.5 < self.smoothing_length <= 2.0, "smoothing_length must be within (0.5, 2]")
 
 
 @dataclass(frozen=True)

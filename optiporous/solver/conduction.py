@@ -11,7 +11,10 @@ T_cold)``; radiation adds pair conductances and conductances to the plates
 Steady state
 ------------
 Solved directly with conjugate gradients preconditioned by smoothed-aggregation algebraic
-multigrid (pyamg; Vanek, Mandel & Brezina 1996), from the linear profile, until
+multigrid (pyamg; Vanek, Mandel & Brezina 1996; one forward Gauss-Seidel sweep before and one
+backward sweep after each coarse correction, so the V-cycle stays symmetric; no candidate
+improvement: at 10^6 particles this halves the set-up and the cycle against pyamg's defaults
+for 30 % more iterations), from the linear profile, until
 ``||b - A theta|| <= tol ||b||``; BLAS is pinned to one thread during the solve (OpenBLAS
 thread wake-ups per CG iteration cost ~6x on two cores).  ``method="explicit"`` integrates the
 same operator in time, ``C dtheta/dt = b - A theta`` with forward Euler at the stability limit
@@ -179,7 +182,10 @@ class _AMG:
 
         t0 = time.perf_counter()
         with threadpool_limits(1):
-            self.ml = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", max_coarse=500)
+            self.ml = pyamg.smoothed_aggregation_solver(
+                A, symmetry="hermitian", max_coarse=500, improve_candidates=None,
+                presmoother=("gauss_seidel", {"sweep": "forward"}),
+                postsmoother=("gauss_seidel", {"sweep": "backward"}))
         self.A = A
         self.setup_s = time.perf_counter() - t0
         self.solve_s = 0.0
@@ -230,9 +236,9 @@ class _Explicit:
         return x
 
 
-def solve(system: System, links: Links | None = None, *, tol: float = 1e-9,
+def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
           method: str = "amg", maxiter: int | None = None,
-          heat_balance: float = 1e-7) -> HeatFlow:
+          heat_balance: float = 1e-7, x0: np.ndarray | None = None) -> HeatFlow:
     """Steady-state temperatures, heat flows and the effective conductivity.
 
     Parameters
@@ -251,6 +257,9 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-9,
         Largest accepted ``|Q_hot - Q_cold| / Q``: where the residual tolerance leaves a larger
         imbalance (heat flows tiny against the matrix entries, e.g. radiation across a gap),
         the solve continues with a 100x smaller tolerance.
+    x0 : (n0, n1, n2) array, optional
+        Initial temperatures (theta; nan allowed where no heat flows), e.g. the conduction
+        solution when radiation is added; default the linear profile.
 
     Raises
     ------
@@ -268,6 +277,9 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-9,
         raise ConvergenceError("no heat path: no particle with k > 0 touches a plate")
     x_lin = np.broadcast_to((1.0 - (np.arange(n0) + 0.5) / n0)[:, None, None],
                             k.shape).ravel().copy()
+    if x0 is not None:
+        given = np.asarray(x0, dtype=np.float64).ravel()
+        x_lin = np.where(np.isfinite(given), given, x_lin)
     free = _anchored(A, anchor) if (k.min() <= 0.0) else None
     if free is not None and not free.all():
         Ar, br, x0 = A[free][:, free].tocsr(), b_full[free], x_lin[free]

@@ -37,7 +37,7 @@ def _flow(grid: np.ndarray, axis: int) -> np.ndarray:
 
 
 def _conduct(kxyz: np.ndarray, dx: float, axis: int, solver, links=None):
-    system = assemble(_flow(kxyz, axis), dx)
+    system = assemble(_flow(kxyz, axis), dx, solver.smoothing_length)
     return system, solve(system, links, tol=solver.tolerance, method=solver.method)
 
 
@@ -108,13 +108,15 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
         k_rad_increment = 0.0
         if solver.radiation.enabled and mesh is not None and len(mesh[1]):
             v, f = mesh
-            say(f"solve {name}: radiation, {len(f):,} triangles x "
-                f"{solver.radiation.rays_per_element} rays")
-            ex = rad.trace(v, f, box, a, solver.radiation, seed)
+            say(f"solve {name}: radiation, {len(f):,} triangles, "
+                f"{solver.radiation.rays_per_element} rays per surface element")
+            rays, area = rad.element_rays(v, f, dx, solver.radiation.rays_per_element, seed)
+            ex = rad.trace(v, f, box, a, solver.radiation, seed, rays=rays)
             pid = rad.triangle_particles(v, f, ex.normals, solid, dx)
             links, info = rad.radiative_links(ex, pid, shape, a, solver.radiation.emissivity,
-                                              t_mean)
-            he = solve(system, links, tol=solver.tolerance, method=solver.method)
+                                              t_mean, area=area)
+            info["n_elements"] = int(round(rays.sum() / solver.radiation.rays_per_element))
+            he = solve(system, links, tol=solver.tolerance, method=solver.method, x0=hc.theta)
             k_rad_increment = he.k_eff - hc.k_eff
             theta = he.theta
             r.update(radiation=info, rays_s=info["rays_s"],

@@ -28,11 +28,15 @@ Wendland C2 in 3-D (Wendland 1995; Dehnen & Aly 2012), support radius ``2h``::
     W(q) = 21 / (16 pi h^3) (1 - q/2)^4 (1 + 2 q),   q = r/h < 2
     F(r) = 105 / (16 pi h^5) (1 - q/2)^3
 
-Smoothing length ``h = 0.85 dx`` (:data:`H_RATIO`): the support ``1.7 dx`` holds the 6 face
-and 12 edge neighbours (a 19-point stencil; the cube corners at ``sqrt(3) dx`` fall outside),
-which keeps the sparse operator compact — an SPH operator costs in memory and in multigrid
-set-up in proportion to its non-zeros.  Measured on the lattice, ``h/dx`` between 0.85 and 1.0
-gives the same accuracy on arrays of spheres (a wider kernel smears the interface more).
+Smoothing length ``h = 0.6 dx`` by default (:data:`H_RATIO`; ``solver.smoothing_length``):
+the support ``1.2 dx`` holds the six face neighbours only, and the pair form becomes the
+7-point finite-volume scheme with harmonic face conductivities — the most compact consistent
+SPH operator.  Wider kernels are available: ``h = 0.85 dx`` (support 1.7 dx: 6 face + 12 edge
+neighbours, edge weight 0.068 of a face weight), ``h = 1.0 dx`` (26 neighbours).  Measured on
+simple-cubic arrays of spheres (phi = 0.1, 0.3; conductivity ratios 0.066 and 15; 20-48
+particles per cell edge) the three give the same error to +-0.15 %, while an SPH operator costs
+in memory, multigrid set-up and iterations in proportion to its non-zeros: at 10^6 particles
+h = 0.85 dx has 18.7 M non-zeros against 6.9 M and takes 1.8x the time.
 
 Normalisation
 -------------
@@ -52,7 +56,7 @@ import math
 import numpy as np
 
 #: Smoothing length in units of the lattice spacing.
-H_RATIO = 0.85
+H_RATIO = 0.6
 #: Support radius of the Wendland C2 kernel in units of h.
 SUPPORT = 2.0
 

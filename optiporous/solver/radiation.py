@@ -13,7 +13,19 @@ fractions absorbed by the black plates.  By reciprocity (``A_i F_ij = A_j F_ji``
     Q_{ij} = \\varepsilon \\sigma A_i F_{ij} (T_i^4 - T_j^4)
            \\approx G_{ij} (T_i - T_j), \\qquad G_{ij} = 4 \\sigma \\bar T^3 \\varepsilon A_i F_{ij},
 
-linearised at the mean plate temperature ``T̄ = (T_hot + T_cold)/2`` (the exact secant
+Surface elements
+----------------
+An element is the pore surface inside one block of ``ELEMENT_CELLS^3`` lattice cells (2^3:
+about ``(2 dx)^2`` of surface); it emits ``rays_per_element`` rays, spread over its triangles
+in proportion to their areas (systematic sampling, so each element emits exactly that many),
+each ray carrying ``A_element / rays_per_element`` of area.  The exchange keeps the resolution
+of the lattice — every ray is attributed to the particles under its start and end points —
+while the number of rays follows the surface in lattice units, not the triangle count of the
+mesh (which is several times larger: boolean cuts make small triangles).
+
+Linearisation
+-------------
+The exchange is linearised at the mean plate temperature ``T̄ = (T_hot + T_cold)/2`` (the exact secant
 ``sigma (T_i^2 + T_j^2)(T_i + T_j)`` differs by ``(Delta T / 2 T̄)^2``, 3e-4 for the paper's
 10 K).  The Monte-Carlo estimate is symmetrised, ``G = (G_ij + G_ji)/2``.  Each triangle
 exchanges through the solid particle under it: the lattice particle containing the point half
@@ -33,6 +45,47 @@ from optiporous.solver.conduction import Links
 
 #: Stefan-Boltzmann constant, W/m^2/K^4 (CODATA 2018, exact).
 SIGMA = 5.670374419e-8
+#: Edge of a surface element's block, in lattice cells.
+ELEMENT_CELLS = 2
+
+
+def element_rays(vertices, faces, dx: float, rays_per_element: int, seed: int):
+    """Rays per triangle and the area each triangle's rays represent (m^2).
+
+    Triangles are grouped by the block of ``ELEMENT_CELLS^3`` lattice cells holding their
+    centroid; element ``b`` (area ``A_b``) gets exactly ``rays_per_element`` rays, triangle
+    ``i`` about ``R A_i / A_b`` of them (systematic sampling along the cumulative area with one
+    random offset per element), each worth ``A_b / R``.
+
+    Returns
+    -------
+    counts : (F,) int64
+    area : (F,) float64
+        ``counts * A_b / R``; sums to the total area (exactly per element).
+    """
+    f = np.asarray(faces)
+    v = np.asarray(vertices, dtype=np.float64)
+    a = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    key = np.floor(v[f].mean(axis=1) / (ELEMENT_CELLS * dx)).astype(np.int64)
+    _, elem = np.unique(key, axis=0, return_inverse=True)
+    order = np.argsort(elem.ravel(), kind="stable")
+    e, ar = elem.ravel()[order], a[order]
+    start = np.r_[0, np.flatnonzero(np.diff(e)) + 1]
+    size = np.diff(np.r_[start, len(e)])
+    total = np.add.reduceat(ar, start)
+    cum = np.cumsum(ar)
+    frac = (cum - np.repeat(cum[start] - ar[start], size)) / np.repeat(total, size)
+    frac[start + size - 1] = 1.0                           # exact end of every element
+    R = int(rays_per_element)
+    u = np.repeat(np.random.default_rng(seed).random(len(start)), size)
+    hi = np.floor(R * frac + u)
+    lo = np.r_[0.0, hi[:-1]]
+    lo[start] = 0.0                                         # floor(u) = 0
+    counts = np.empty(len(f), dtype=np.int64)
+    counts[order] = (hi - lo).astype(np.int64)
+    area = np.empty(len(f))
+    area[order] = (hi - lo) * np.repeat(total / R, size)
+    return counts, area
 
 
 def surface_triangles(vertices: np.ndarray, faces: np.ndarray, box: np.ndarray) -> np.ndarray:
@@ -67,7 +120,8 @@ def triangle_particles(vertices, faces, normals, solid: np.ndarray, dx: float) -
 
 
 def radiative_links(ex: Exchange, particle_xyz: np.ndarray, shape_xyz, axis: int,
-                    emissivity: float, t_mean: float) -> tuple[Links, dict]:
+                    emissivity: float, t_mean: float,
+                    area: np.ndarray | None = None) -> tuple[Links, dict]:
     """Links (W/K) in the flow frame of :func:`optiporous.solver.conduction.solve`.
 
     Parameters
@@ -82,6 +136,8 @@ def radiative_links(ex: Exchange, particle_xyz: np.ndarray, shape_xyz, axis: int
         Heat-flow axis; the flow frame is ``np.moveaxis(grid, axis, 0)``.
     emissivity, t_mean : float
         Surface emissivity and linearisation temperature (K).
+    area : (F,) float, optional
+        Area represented by each triangle's rays (:func:`element_rays`; default its area).
     """
     shape_xyz = tuple(int(s) for s in shape_xyz)
     ff_shape = (shape_xyz[axis],) + tuple(s for a, s in enumerate(shape_xyz) if a != axis)
@@ -90,7 +146,8 @@ def radiative_links(ex: Exchange, particle_xyz: np.ndarray, shape_xyz, axis: int
     order = [axis] + [a for a in range(3) if a != axis]
     p_ff = np.ravel_multi_index(tuple(ijk[a] for a in order), ff_shape)
     p_ff = np.where(ok, p_ff, -1)
-    coef = 4.0 * SIGMA * t_mean**3 * emissivity * ex.areas          # W/K per unit fraction
+    area = ex.areas if area is None else np.asarray(area, dtype=np.float64)
+    coef = 4.0 * SIGMA * t_mean**3 * emissivity * area              # W/K per unit fraction
     ps, pd = p_ff[ex.src], p_ff[ex.dst]
     use = (ps >= 0) & (pd >= 0) & (ps != pd)
     g = 0.5 * coef[ex.src[use]] * ex.fraction[use]
@@ -106,8 +163,9 @@ def radiative_links(ex: Exchange, particle_xyz: np.ndarray, shape_xyz, axis: int
     return Links(p=ps[use], q=pd[use], g=g, hot=hot, cold=cold), info
 
 
-def trace(vertices, faces, box, axis: int, radiation, seed: int) -> Exchange:
-    """Exchange factors of ``faces`` for a ``RadiationConfig``."""
+def trace(vertices, faces, box, axis: int, radiation, seed: int, rays=None) -> Exchange:
+    """Exchange factors of ``faces`` for a ``RadiationConfig`` (``rays``: per triangle)."""
     return exchange_factors(vertices, faces, box, axis, emissivity=radiation.emissivity,
-                            model=radiation.model, rays_per_element=radiation.rays_per_element,
-                            seed=seed)
+                            model=radiation.model, seed=seed,
+                            rays_per_element=radiation.rays_per_element if rays is None
+                            else rays)

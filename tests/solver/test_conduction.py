@@ -36,13 +36,14 @@ def sphere_cell(n: int, phi: float, k_in: float, k_out: float) -> np.ndarray:
     return np.where(X * X + Y * Y + Z * Z < r * r, k_in, k_out)
 
 
-def test_stencil_normalised_and_symmetric():
-    offs, w = stencil()
-    assert len(offs) == 18                                   # faces and edges, h = 0.85 dx
+@pytest.mark.parametrize("h, neighbours", [(0.6, 6), (0.85, 18), (1.0, 26)])
+def test_stencil_normalised_and_symmetric(h, neighbours):
+    offs, w = stencil(h)
+    assert len(offs) == neighbours
     for a in range(3):
         assert np.isclose((w * offs[:, a] ** 2).sum(), 2.0)
     k = np.random.default_rng(0).choice([KG, KS], size=(7, 5, 6))
-    A = assemble(k, 1e-5).A
+    A = assemble(k, 1e-5, h).A
     assert abs(A - A.T).max() == 0.0
     assert np.all(np.linalg.eigvalsh(A.toarray()) > 0)     # SPD with the plate ghosts
 
@@ -80,9 +81,10 @@ def test_direction_tensor_of_a_layered_sample():
     assert res["k_eff_zz_W_mK"] == pytest.approx(res["k_eff_yy_W_mK"], rel=1e-12)
 
 
-def test_explicit_and_implicit_agree():
+@pytest.mark.parametrize("h", [0.6, 0.85])
+def test_explicit_and_implicit_agree(h):
     k = sphere_cell(10, 0.3, KG, KS)
-    s = assemble(k, 1e-5)
+    s = assemble(k, 1e-5, h)
     a = solve(s, tol=1e-10)
     b = solve(s, method="explicit", tol=1e-10)
     assert b.k_eff == pytest.approx(a.k_eff, rel=1e-3)
@@ -92,10 +94,11 @@ def test_explicit_and_implicit_agree():
 
 @pytest.mark.parametrize("phi", [0.1, 0.3])
 @pytest.mark.parametrize("alpha", [KG / KS, 15.0])
-def test_simple_cubic_array_after_extrapolation(phi, alpha):
+@pytest.mark.parametrize("h", [0.6, 0.85])
+def test_simple_cubic_array_after_extrapolation(phi, alpha, h):
     """One sphere in a unit cell between mirror plates is the exact symmetry cell."""
-    fine = solve(assemble(sphere_cell(48, phi, alpha, 1.0), 1 / 48)).k_eff
-    coarse = solve(assemble(sphere_cell(24, phi, alpha, 1.0), 1 / 24)).k_eff
+    fine = solve(assemble(sphere_cell(48, phi, alpha, 1.0), 1 / 48, h), tol=1e-9).k_eff
+    coarse = solve(assemble(sphere_cell(24, phi, alpha, 1.0), 1 / 24, h), tol=1e-9).k_eff
     assert 2 * fine - coarse == pytest.approx(rayleigh_sc(phi, alpha), rel=0.01)
 
 

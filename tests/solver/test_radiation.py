@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from optiporous.solver.conduction import assemble, solve
-from optiporous.solver.radiation import (SIGMA, radiative_links, surface_triangles, trace,
-                                         triangle_particles)
+from optiporous.solver.radiation import (SIGMA, element_rays, radiative_links,
+                                         surface_triangles, trace, triangle_particles)
 
 NF, NS, DX, M, GAP, KS = 20, 6, 1e-4, 8, 4, 1e3
 TH, TC = 288.15, 278.15
@@ -25,7 +25,7 @@ def _plane(x, l1, l2, flip):
     return v, f
 
 
-def _gap_h(model: str, eps: float, axis: int = 0) -> tuple[float, float]:
+def _gap_h(model: str, eps: float, axis: int = 0, elements: bool = False):
     """Measured gap conductance per unit area (W/m^2/K) and the heat balance error."""
     box_ff = np.array([NF * DX, NS * DX, NS * DX])
     k = np.full((NF, NS, NS), KS)
@@ -38,10 +38,18 @@ def _gap_h(model: str, eps: float, axis: int = 0) -> tuple[float, float]:
     kxyz = np.moveaxis(k, 0, axis)
     if np.linalg.det(np.eye(3)[order]) < 0:                   # keep normals into the gap
         F = F[:, ::-1]
+    if elements:                   # refine: many triangles, grouped into 2x2x2-cell elements
+        import trimesh
+
+        V, F = trimesh.remesh.subdivide_to_size(V, F, DX / 1.5)
+        rays, area = element_rays(V, F, DX, 400, seed=2)
+        assert area.sum() == pytest.approx(2 * (NS * DX) ** 2, rel=1e-12)
+    else:
+        rays, area = None, None
     ex = trace(V, F, box, axis, SimpleNamespace(emissivity=eps, model=model,
-                                                rays_per_element=20000), seed=1)
+                                                rays_per_element=20000), seed=1, rays=rays)
     pid = triangle_particles(V, F, ex.normals, kxyz > 0, DX)
-    links, _ = radiative_links(ex, pid, kxyz.shape, axis, eps, 0.5 * (TH + TC))
+    links, _ = radiative_links(ex, pid, kxyz.shape, axis, eps, 0.5 * (TH + TC), area=area)
     r = solve(assemble(k, DX), links)
     r_solid = ((M - 0.5) + (NF - M - GAP - 0.5)) * DX / KS
     return 1.0 / (NF * DX / r.k_eff - r_solid), r.heat_balance_error
@@ -64,6 +72,14 @@ def test_gap_gray_model(eps):
 def test_gap_along_another_axis():
     h, _ = _gap_h("paper", 0.9, axis=2)
     assert h == pytest.approx(4 * 0.9 * SIGMA * (0.5 * (TH + TC)) ** 3, rel=0.03)
+
+
+@pytest.mark.parametrize("model", ["paper", "gray"])
+def test_gap_with_surface_elements(model):
+    eps = 0.7
+    h, _ = _gap_h(model, eps, elements=True)
+    ref = 4 * SIGMA * (0.5 * (TH + TC)) ** 3 * (eps if model == "paper" else 1 / (2 / eps - 1))
+    assert h == pytest.approx(ref, rel=0.03)
 
 
 def test_surface_triangles_drop_box_faces():

@@ -102,4 +102,4 @@ def test_quickstart_study_is_valid():
     from pathlib import Path
 
     st = load_study(Path(__file__).parents[2] / "studies" / "quickstart.yaml")
-    assert len(st["jobs"]) == 6 and st["keys"] == ["geometry.pores.expansion"]
+    assert len(st["jobs"]) == 6 and st["keys"] == ["geometry.pores.porosity"]

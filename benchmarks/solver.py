@@ -1,0 +1,133 @@
+"""Benchmark of the heat solver (issue: SPH conduction + ray-traced radiation).
+
+Foam: 1 mm periodic box, monodisperse 100 um pores expanded by 1.3, 75 % porosity, k_solid =
+395.2 mW/m/K, k_gas = 26.2 mW/m/K, heat flow along z; the lattice has n particles per edge
+(resolution 1 mm / n).  Each case runs in a fresh process (peak RSS = max RSS of that
+process, geometry generation included; the geometry is not timed).
+
+Cases:
+* ``conduction``: phases, assembly and AMG-CG solve (tol 1e-9), no extrapolation
+  (target at 10^6: assembly + solve <= 30 s, <= 6 GB);
+* ``explicit``: the same operator stepped in time to the same relative residual as AMG-CG
+  (1e-6 here: explicit stepping to 1e-9 takes hours), and the ratio of times (target >= 100);
+* ``radiation``: mesh (edge 2 dx), 64 rays per element, the traced rays per second and the
+  time radiation adds to the conduction solve (target <= 50 %).
+
+    python benchmarks/solver.py [--sizes 46 100 200] [--cases conduction explicit radiation]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import resource
+import subprocess
+import sys
+import time
+
+
+def _geometry():
+    from optiporous.config.job import job_config_from_dict
+    from optiporous.pipeline import build_geometry
+
+    cfg = job_config_from_dict({"geometry": {
+        "box": [1e-3] * 3, "seed": 1, "packing": {"growth_rate": 0.05},
+        "pores": {"size_distribution": {"kind": "monodisperse", "diameter": 1e-4},
+                  "porosity": 0.75, "expansion": 1.3}}})
+    pores, m = build_geometry(cfg)
+    return pores, m["porosity"]
+
+
+def _solver(n: int, **kw):
+    from optiporous.config.schema import RadiationConfig, SolverConfig
+
+    rad = kw.pop("radiation", False)
+    return SolverConfig(resolution=1e-3 / n, extrapolation="none",
+                        radiation=RadiationConfig(enabled=rad, rays_per_element=64), **kw)
+
+
+def _lattice(pores, n):
+    import numpy as np
+
+    from optiporous.geometry.implicit import PoreIndex
+    from optiporous.solver.lattice import phase_grid
+
+    t0 = time.perf_counter()
+    solid = ~phase_grid(PoreIndex(pores).inside, (n, n, n), 1e-3 / n)
+    k = np.where(solid, 0.3952, 0.0262)
+    return solid, np.ascontiguousarray(np.moveaxis(k, 2, 0)), time.perf_counter() - t0
+
+
+def worker(case: str, n: int) -> dict:
+    from optiporous.solver.conduction import assemble, solve
+
+    pores, porosity = _geometry()
+    row = {"case": case, "n": n, "n_particles": n**3, "porosity": porosity}
+    solid, k, phase_s = _lattice(pores, n)
+    dx = 1e-3 / n
+    if case == "conduction":
+        t0 = time.perf_counter()
+        s = assemble(k, dx)
+        r = solve(s, tol=1e-9)
+        row.update(phase_s=phase_s, assembly_s=s.assembly_s, setup_s=r.setup_s,
+                   solve_s=r.solve_s, assembly_plus_solve_s=time.perf_counter() - t0,
+                   iterations=r.iterations, k_W_mK=r.k_eff, nnz=int(s.A.nnz),
+                   heat_balance_error=r.heat_balance_error)
+    elif case == "explicit":
+        s = assemble(k, dx)
+        a = solve(s, tol=1e-6)
+        b = solve(s, tol=1e-6, method="explicit", maxiter=10**8)
+        t_amg = a.setup_s + a.solve_s
+        row.update(amg_s=t_amg, amg_iterations=a.iterations, explicit_s=b.solve_s,
+                   explicit_steps=b.iterations, k_amg=a.k_eff, k_explicit=b.k_eff,
+                   k_rel_diff=abs(a.k_eff / b.k_eff - 1), speedup=b.solve_s / t_amg)
+    elif case == "radiation":
+        from optiporous.geometry.mesh import build_mesh
+        from optiporous.solver.job import solve_pores
+
+        t0 = time.perf_counter()
+        mesh = build_mesh(pores, edge_length=2 * dx)
+        mesh_s = time.perf_counter() - t0
+        res = solve_pores(pores, _solver(n, radiation=True), mesh=mesh)
+        d = res["directions"]["z"]
+        cond = solve_pores(pores, _solver(n))["directions"]["z"]
+        t_cond = cond["setup_s"] + cond["solve_s"]
+        row.update(mesh_s=mesh_s, triangles=d["radiation"]["n_triangles"],
+                   rays=d["radiation"]["n_rays"], rays_per_s=d["radiation"]["rays_per_s"],
+                   rays_s=d["rays_s"], conduction_solve_s=t_cond,
+                   solve_with_radiation_s=d["solve_s"],
+                   added_fraction=(d["rays_s"] + d["solve_s"] - t_cond) / t_cond,
+                   k_conduction=res["k_conduction_W_mK"], k_eff=res["k_eff_W_mK"],
+                   heat_balance_error=res["heat_balance_error"])
+    row["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[46, 100])
+    ap.add_argument("--cases", nargs="+", default=["conduction", "explicit", "radiation"])
+    ap.add_argument("--worker", nargs=2, metavar=("CASE", "N"), help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.worker:
+        print(json.dumps(worker(a.worker[0], int(a.worker[1]))))
+        return
+    print(f"# {time.strftime('%Y-%m-%d')} {platform.machine()} python "
+          f"{platform.python_version()}")
+    subprocess.run([sys.executable, __file__, "--worker", "conduction", "12"], check=True,
+                   capture_output=True)                      # numba caches
+    for case in a.cases:
+        for n in a.sizes:
+            if case == "explicit" and n > 60:
+                continue                                     # explicit: 1e5 only
+            out = subprocess.run([sys.executable, __file__, "--worker", case, str(n)],
+                                 capture_output=True, text=True)
+            if out.returncode != 0:
+                print(json.dumps({"case": case, "n": n, "error": out.stderr[-2000:]}))
+                continue
+            print(out.stdout.strip().splitlines()[-1], flush=True)
+
+
+if __name__ == "__main__":
+    main()
