@@ -170,3 +170,21 @@ def test_blocked_sample_conducts_nothing():
 def test_assemble_rejects_bad_conductivity():
     with pytest.raises(ValueError, match=r"k must be finite and >= 0"):
         assemble(np.full((4, 4, 4), -1.0), 1e-5)
+
+
+def test_voxel_image_gives_the_same_lattice_as_the_pores():
+    from optiporous.geometry.implicit import voxelize
+    from optiporous.solver.job import solve_image
+
+    pores = _random_spheres(30, 0.4, 1e-3, np.random.default_rng(8), overlap=True)
+    c = cfg(resolution=1e-3 / 24, extrapolation="none", direction=("x", "z"))
+    a = solve_pores(pores, c)
+    b = solve_image(~voxelize(pores, 1e-3 / 24), 1e-3 / 24, c)
+    for axis in "xz":
+        assert b["directions"][axis]["k_eff_W_mK"] == pytest.approx(
+            a["directions"][axis]["k_eff_W_mK"], rel=1e-7)
+    r = solve_image(~voxelize(pores, 1e-3 / 24), 1e-3 / 24, cfg(resolution=1e-3 / 24))
+    d = r["directions"]["z"]
+    assert r["extrapolation"] == "richardson"
+    assert r["k_conduction_W_mK"] == pytest.approx(
+        2 * d["k_conduction_raw_W_mK"] - d["k_conduction_coarse_W_mK"])
