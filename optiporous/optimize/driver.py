@@ -1,0 +1,168 @@
+"""nlopt driver: bounded minimisation of an expensive, deterministic objective.
+
+The variables are mapped to the unit cube, ``u = (x - lo) / (hi - lo)``, so that one
+relative tolerance and one initial step (:data:`INITIAL_STEP` of the range) suit every
+variable and the global algorithms search a well-scaled box.  The objective is deterministic
+(common random numbers: every evaluation uses the same seeds), so derivative-free local
+methods (BOBYQA, COBYLA, Nelder-Mead) and global ones (DIRECT-L, CRS2) apply unchanged.
+
+Every evaluation is recorded; whatever ends the run — convergence, ``max_evals``, nlopt's
+``RoundoffLimited``, a ``ForcedStop``, a failed evaluation, Ctrl-C — the best point so far is
+returned with the reason (a failure or an interrupt is re-raised by the caller after the
+outputs are written).
+
+References: S. G. Johnson, *The NLopt nonlinear-optimization package*; Powell (2009) BOBYQA;
+Powell (1994) COBYLA; Gablonsky & Kelley (2001) DIRECT-L; Kaelo & Ali (2006) CRS2-LM.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+#: Algorithms offered by name (nlopt constants are looked up lazily).
+ALGORITHMS = ("LN_BOBYQA", "LN_COBYLA", "LN_NELDERMEAD", "LN_SBPLX", "GN_DIRECT_L",
+              "GN_CRS2_LM", "GN_ISRES")
+#: Initial step of the local algorithms, as a fraction of each variable's range.
+INITIAL_STEP = 0.2
+
+RESULT_NAMES = {1: "SUCCESS", 2: "STOPVAL_REACHED", 3: "FTOL_REACHED", 4: "XTOL_REACHED",
+                5: "MAXEVAL_REACHED", 6: "MAXTIME_REACHED", -1: "FAILURE",
+                -2: "INVALID_ARGS", -3: "OUT_OF_MEMORY", -4: "ROUNDOFF_LIMITED",
+                -5: "FORCED_STOP"}
+
+
+@dataclass
+class Evaluation:
+    """One objective evaluation (physical units)."""
+
+    index: int
+    x: tuple[float, ...]
+    value: float
+    std: float = 0.0
+    seconds: float = 0.0
+    info: dict = field(default_factory=dict)
+
+
+@dataclass
+class Outcome:
+    """Result of :func:`minimize`."""
+
+    x: tuple[float, ...] | None
+    value: float
+    std: float
+    result_code: int
+    result: str
+    evaluations: list[Evaluation]
+    error: BaseException | None = None
+
+    @property
+    def best(self) -> Evaluation | None:
+        ok = [e for e in self.evaluations if math.isfinite(e.value)]
+        return min(ok, key=lambda e: e.value) if ok else None
+
+
+class _Stop(Exception):
+    """Internal: carries an objective's exception through nlopt."""
+
+
+def minimize(objective: Callable[[np.ndarray], tuple[float, float, dict]],
+             lower: Sequence[float], upper: Sequence[float], *, algorithm: str = "LN_BOBYQA",
+             max_evals: int = 40, xtol_rel: float = 1e-3, ftol_rel: float = 1e-4,
+             x0: Sequence[float] | None = None, seed: int = 0,
+             on_evaluation: Callable[[Evaluation], None] | None = None) -> Outcome:
+    """Minimise ``objective(x) -> (mean, std, info)`` over the box ``[lower, upper]``.
+
+    Parameters
+    ----------
+    objective : callable
+        Takes the physical point (n,) and returns the objective value, its replicate standard
+        deviation and a dict of extra information.  An exception stops the run (kept in
+        :attr:`Outcome.error`).
+    lower, upper : sequence of float
+        Finite bounds, ``lower < upper``.
+    algorithm : str
+        One of :data:`ALGORITHMS`.
+    max_evals : int
+        Evaluation budget (>= 1).
+    xtol_rel, ftol_rel : float
+        nlopt's relative tolerances on the (unit-cube) variables and on the objective.
+    x0 : sequence of float, optional
+        Initial point (default the centre of the box); clipped into the box.
+    seed : int
+        nlopt's random seed (stochastic global methods).
+    on_evaluation : callable, optional
+        Called with each :class:`Evaluation` as it finishes (for tables and progress).
+    """
+    import nlopt
+
+    lo = np.asarray(lower, dtype=np.float64)
+    hi = np.asarray(upper, dtype=np.float64)
+    if lo.shape != hi.shape or lo.ndim != 1 or lo.size < 1:
+        raise ValueError(f"lower and upper must be 1-D of equal length, got {lo} and {hi}")
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
+        raise ValueError(f"lower < upper must hold (finite), but got lower={lo.tolist()}, "
+                         f"upper={hi.tolist()}")
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)}, but got "
+                         f"{algorithm!r}")
+    if not (isinstance(max_evals, int) and max_evals >= 1):
+        raise ValueError(f"max_evals >= 1 must hold, but got {max_evals!r}")
+    n = lo.size
+    span = hi - lo
+    u0 = np.full(n, 0.5) if x0 is None else np.clip((np.asarray(x0, float) - lo) / span, 0, 1)
+    evals: list[Evaluation] = []
+    failure: list[BaseException] = []
+
+    budget = []
+
+    def f(u, grad):
+        if len(evals) >= max_evals:          # nlopt's population methods may overshoot
+            budget.append(True)
+            raise nlopt.ForcedStop("max_evals reached")
+        x = lo + np.clip(u, 0.0, 1.0) * span
+        t0 = time.perf_counter()
+        try:
+            value, std, info = objective(x)
+        except BaseException as e:           # incl. KeyboardInterrupt: stop nlopt cleanly
+            failure.append(e)
+            raise nlopt.ForcedStop(str(e)) from e
+        ev = Evaluation(len(evals), tuple(float(a) for a in x), float(value), float(std),
+                        time.perf_counter() - t0, dict(info))
+        evals.append(ev)
+        if on_evaluation is not None:
+            on_evaluation(ev)
+        return float(value) if math.isfinite(value) else float("inf")
+
+    nlopt.srand(int(seed))
+    opt = nlopt.opt(getattr(nlopt, algorithm), n)
+    opt.set_lower_bounds(np.zeros(n))
+    opt.set_upper_bounds(np.ones(n))
+    opt.set_min_objective(f)
+    opt.set_maxeval(int(max_evals))
+    opt.set_xtol_rel(float(xtol_rel))
+    opt.set_ftol_rel(float(ftol_rel))
+    if algorithm.startswith("LN_"):
+        opt.set_initial_step(np.full(n, INITIAL_STEP))
+    code = 0
+    try:
+        opt.optimize(u0)
+        code = int(opt.last_optimize_result())
+    except nlopt.RoundoffLimited:
+        code = -4
+    except nlopt.ForcedStop:
+        code = 5 if budget and not failure else -5
+    except (ValueError, RuntimeError) as e:  # nlopt failure; keep what we have
+        if failure:
+            code = -5
+        else:
+            code, failure = -1, [e]
+    best = min((e for e in evals if math.isfinite(e.value)), key=lambda e: e.value,
+               default=None)
+    return Outcome(x=best.x if best else None, value=best.value if best else float("nan"),
+                   std=best.std if best else float("nan"), result_code=code,
+                   result=RESULT_NAMES.get(code, str(code)), evaluations=evals,
+                   error=failure[0] if failure else None)
