@@ -10,11 +10,10 @@ T_cold)``; radiation adds pair conductances and conductances to the plates
 
 Steady state
 ------------
-Solved directly with conjugate gradients preconditioned by smoothed-aggregation algebraic
-multigrid (pyamg; Vanek, Mandel & Brezina 1996; one forward Gauss-Seidel sweep before and one
-backward sweep after each coarse correction, so the V-cycle stays symmetric; no candidate
-improvement: at 10^6 particles this halves the set-up and the cycle against pyamg's defaults
-for 30 % more iterations), from the linear profile, until
+Solved directly with conjugate gradients preconditioned by smoothed-aggregation multigrid on
+the lattice's own 2x2x2 blocks (:func:`lattice_hierarchy`; cycles by pyamg: one forward
+Gauss-Seidel sweep before and one backward sweep after each coarse correction, so the V-cycle
+stays symmetric), from the linear profile, until
 ``||b - A theta|| <= tol ||b||``; BLAS is pinned to one thread during the solve (OpenBLAS
 thread wake-ups per CG iteration cost ~6x on two cores).  ``method="explicit"`` integrates the
 same operator in time, ``C dtheta/dt = b - A theta`` with forward Euler at the stability limit
@@ -168,6 +167,54 @@ def _anchored(A: sp.csr_matrix, anchor: np.ndarray) -> np.ndarray:
     return good[lab] & (A.diagonal() > 0)
 
 
+def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray, max_coarse: int = 1000,
+                      omega: float = 0.8):
+    """Smoothed-aggregation multigrid with the lattice's own 2x2x2 blocks as aggregates.
+
+    Vanek, Mandel & Brezina (1996) with geometric aggregates: the tentative prolongator
+    ``T`` maps every unknown to its 2x2x2 block (``coords // 2``), ``P = (I - omega D^-1 A)
+    T``, ``A_c = P^T A P`` (Galerkin, so the preconditioner is SPD for any conductivity
+    field), repeated on the block lattice.  Unknowns taken out of the system (no heat path)
+    simply leave their blocks smaller.  Against pyamg's algebraic aggregation this skips the
+    strength graph, the aggregation and the spectral-radius estimate (``omega = 0.8`` is safe:
+    ``rho(D^-1 A) <= 2`` by Gershgorin): at 10^6 particles set-up 2.3 s instead of 4.3 s and
+    9 CG iterations instead of 15.
+
+    Parameters
+    ----------
+    A : (N, N) csr_matrix
+        SPD system matrix.
+    coords : (N, 3) int
+        Lattice index of each unknown.
+    """
+    from pyamg.multilevel import MultilevelSolver
+    from pyamg.relaxation.smoothing import change_smoothers
+
+    levels = []
+    coords = np.asarray(coords, dtype=np.int64)
+    while A.shape[0] > max_coarse:
+        blocks, agg = np.unique(coords // 2, axis=0, return_inverse=True)
+        agg = agg.ravel()
+        if len(blocks) == A.shape[0]:
+            break
+        n = A.shape[0]
+        T = sp.csr_matrix((np.ones(n), (np.arange(n), agg)), shape=(n, len(blocks)))
+        P = (T - sp.diags(omega / A.diagonal()) @ (A @ T)).tocsr()
+        R = P.T.tocsr()
+        level = MultilevelSolver.Level()
+        level.A, level.P, level.R = A, P, R
+        levels.append(level)
+        A = (R @ (A @ P)).tocsr()
+        coords = blocks
+    level = MultilevelSolver.Level()
+    level.A = A
+    levels.append(level)
+    ml = MultilevelSolver(levels, coarse_solver="splu")
+    change_smoothers(ml, ("gauss_seidel", {"sweep": "forward"}),
+                     ("gauss_seidel", {"sweep": "backward"}))
+    return ml
+
+
 class _AMG:
     """AMG-preconditioned CG; the hierarchy is built once and reused by every call.
 
@@ -176,16 +223,12 @@ class _AMG:
     (and its set-up on the long-range radiation links would cost far more than the solve).
     """
 
-    def __init__(self, A):
-        import pyamg
+    def __init__(self, A, coords):
         from threadpoolctl import threadpool_limits
 
         t0 = time.perf_counter()
         with threadpool_limits(1):
-            self.ml = pyamg.smoothed_aggregation_solver(
-                A, symmetry="hermitian", max_coarse=500, improve_candidates=None,
-                presmoother=("gauss_seidel", {"sweep": "forward"}),
-                postsmoother=("gauss_seidel", {"sweep": "backward"}))
+            self.ml = lattice_hierarchy(A, coords)
         self.A = A
         self.setup_s = time.perf_counter() - t0
         self.solve_s = 0.0
@@ -294,7 +337,8 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
             run = cached[1]
             run.setup_s, run.solve_s, run.iterations = 0.0, 0.0, 0
         else:
-            run = _AMG(Ar)
+            idx = np.indices(k.shape).reshape(3, -1).T
+            run = _AMG(Ar, idx if free is None else idx[free])
             if links is None:
                 system.cache["amg"] = (free if free is not None else np.zeros(0), run)
     else:
