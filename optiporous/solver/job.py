@@ -3,7 +3,8 @@
 For each heat-flow axis of ``solver.direction``:
 
 1. particles on the cubic lattice of spacing ``solver.resolution`` (:mod:`.lattice`), gas in
-   the void and ``k_solid`` in the solid;
+   the void and ``k_solid`` in the solid, the pore surfaces offset so that the lattice holds
+   the geometry's pore fraction (:func:`.lattice.matched_phase_grid`);
 2. conduction: the SPH operator (:mod:`.kernel`, :mod:`.conduction`) solved for the steady
    state → ``k_conduction``;
 3. radiation (``solver.radiation.enabled``): exchange factors of the pore-surface triangles of
@@ -164,15 +165,16 @@ def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, s
     1.7 surface particles; the exchange runs between particles, so finer elements only add
     rays (a mesh at edge ``dx`` has more triangles than the lattice has surface particles).
     """
-    from optiporous.geometry.implicit import PoreIndex
+    from optiporous.geometry.implicit import union_porosity
 
     shape = lat.lattice_shape(pores.box, solver.resolution)
     dx = float(pores.box[0]) / shape[0]
-    index = PoreIndex(pores)
     pores_are_solid = pores.phase == "solid"
+    target, _, _ = union_porosity(pores, target_error=5e-4, rng=seed)
+    offsets = {}
 
     def solid_of(sh, h):
-        inside = lat.phase_grid(index.inside, sh, h)
+        inside, offsets[tuple(sh)] = lat.matched_phase_grid(pores, sh, h, target)
         return inside if pores_are_solid else ~inside
 
     tri = None
@@ -191,6 +193,8 @@ def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, s
         mesh_s = time.perf_counter() - t0
     res = solve_phases(solid_of, shape, dx, solver, mesh=tri, seed=seed, progress=progress)
     res["mesh_s"] = mesh_s
+    res["pore_fraction"] = float(target)
+    res["surface_offset"] = {"x".join(map(str, k)): v for k, v in offsets.items()}
     return res
 
 

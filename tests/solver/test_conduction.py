@@ -176,10 +176,18 @@ def test_voxel_image_gives_the_same_lattice_as_the_pores():
     from optiporous.geometry.implicit import voxelize
     from optiporous.solver.job import solve_image
 
+    from optiporous.geometry.implicit import union_porosity
+    from optiporous.solver.lattice import matched_phase_grid
+
     pores = _random_spheres(30, 0.4, 1e-3, np.random.default_rng(8), overlap=True)
     c = cfg(resolution=1e-3 / 24, extrapolation="none", direction=("x", "z"))
     a = solve_pores(pores, c)
-    b = solve_image(~voxelize(pores, 1e-3 / 24), 1e-3 / 24, c)
+    target = union_porosity(pores, target_error=5e-4, rng=0)[0]
+    inside, _ = matched_phase_grid(pores, (24, 24, 24), 1e-3 / 24, target)
+    b = solve_image(~inside, 1e-3 / 24, c)
+    # the plain voxelisation differs from the volume-matched lattice by a few particles only
+    plain = solve_image(~voxelize(pores, 1e-3 / 24), 1e-3 / 24, c)
+    assert plain["k_eff_W_mK"] == pytest.approx(a["k_eff_W_mK"], rel=0.02)
     for axis in "xz":
         assert b["directions"][axis]["k_eff_W_mK"] == pytest.approx(
             a["directions"][axis]["k_eff_W_mK"], rel=1e-7)
@@ -188,3 +196,25 @@ def test_voxel_image_gives_the_same_lattice_as_the_pores():
     assert r["extrapolation"] == "richardson"
     assert r["k_conduction_W_mK"] == pytest.approx(
         2 * d["k_conduction_raw_W_mK"] - d["k_conduction_coarse_W_mK"])
+
+
+@pytest.mark.parametrize("phi", [0.1, 0.3])
+@pytest.mark.parametrize("alpha", [KG / KS, 15.0])
+def test_simple_cubic_array_at_40_particles_with_matched_volume(phi, alpha):
+    """The solver's own route: a sphere PoreSet, volume-matched phases, Richardson 40/20."""
+    r = (3 * phi / (4 * np.pi)) ** (1 / 3) * 1e-3
+    cell = PoreSet(cell=np.full(3, 1e-3), box=np.full(3, 1e-3), centres=np.full((1, 3), 5e-4),
+                   semi_axes=np.full((1, 3), r), rotations=np.eye(3)[None])
+    res = solve_pores(cell, cfg(resolution=1e-3 / 40, k_solid=1.0, k_gas=alpha, tolerance=1e-9))
+    assert res["pore_fraction"] == pytest.approx(phi, abs=1.5e-3)
+    assert res["k_conduction_W_mK"] == pytest.approx(rayleigh_sc(phi, alpha), rel=0.01)
+
+
+def test_matched_phase_grid_holds_the_target_fraction():
+    from optiporous.solver.lattice import matched_phase_grid
+
+    pores = _random_spheres(20, 0.25, 1e-3, np.random.default_rng(9))
+    for target in (0.22, 0.25, 0.28):
+        g, delta = matched_phase_grid(pores, (30, 30, 30), 1e-3 / 30, target)
+        assert abs(g.mean() - target) <= 1.0 / 30**3
+        assert np.sign(delta) == np.sign(target - 0.25) or abs(delta) < 0.02
