@@ -1,0 +1,384 @@
+"""``optiporous optimize STUDY.yaml``: nlopt over dotted job keys, every evaluation a job.
+
+Study file: the usual ``study``, ``base``, ``replicates``, ``seed``, ``executor``, ``output``
+(no ``design``: the optimizer chooses the points) and::
+
+    optimize:
+      objective: k_eff_W_mK                 # a result column (default k_eff_W_mK), minimised
+      variables:                            # dotted job keys and their bounds [low, high]
+        geometry.pores.asphericity: [1.0, 2.0]
+        geometry.pores.orientation.polar: [0 deg, 90 deg]
+      initial: {geometry.pores.asphericity: 1.0}   # optional; default the centre
+      algorithm: LN_BOBYQA                  # LN_BOBYQA LN_COBYLA LN_NELDERMEAD LN_SBPLX
+                                            # GN_DIRECT_L GN_CRS2_LM GN_ISRES
+      max_evals: 40
+      xtol_rel: 1.0e-3
+      ftol_rel: 1.0e-4
+
+An evaluation at ``x`` is the mean (and standard deviation) of the objective over the
+``replicates`` jobs of ``base`` with ``x`` set — the same seeds at every ``x`` (common random
+numbers), so the objective is deterministic and nlopt's derivative-free methods apply.  The
+porosity stays at the base value: each job calibrates its packing to it.  Each job is stored
+like a study job (``output/jobs/<id>/``), so rerunning an interrupted optimization replays
+the finished evaluations from the store instantly (nlopt is deterministic for a given seed).
+
+Outputs in ``output``: ``evaluations.csv`` (rewritten after every evaluation: index, the
+variables, objective mean / std / n, seconds, job ids), ``best.json`` (design, objective,
+std, nlopt result code and name, evaluations), ``convergence.png``, and ``best/`` with the
+best design's geometry (replicate 0): pores.csv, metrics.json, slices.png, mesh (STL) and
+mesh.png.  A failed evaluation stops the run with its error; nlopt's RoundoffLimited /
+ForcedStop and Ctrl-C stop it too — every stop writes what it has.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from optiporous.config.job import job_config_to_dict, parse_job
+from optiporous.config.load import Context, read_yaml
+from optiporous.errors import OptiporousError
+from optiporous.io import atomic_write_json, atomic_write_text
+from optiporous.optimize.driver import ALGORITHMS, Evaluation, minimize
+
+OPT_KEYS = ("objective", "variables", "initial", "algorithm", "max_evals", "xtol_rel",
+            "ftol_rel", "seed")
+
+
+class EvaluationFailed(OptiporousError):
+    """A job of an evaluation failed: the optimization stops (exit code 1)."""
+
+    exit_code = 1
+
+
+@dataclass(frozen=True)
+class OptimizeSpec:
+    """A validated ``optimize`` block (bounds in SI units)."""
+
+    objective: str
+    keys: tuple[str, ...]
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    initial: tuple[float, ...] | None
+    algorithm: str
+    max_evals: int
+    xtol_rel: float
+    ftol_rel: float
+    seed: int
+
+
+def _si_value(ctx: Context, base: dict, key: str, raw: Any, path) -> float | None:
+    """The SI number the job schema makes of ``raw`` at ``key`` (problems go to ``ctx``)."""
+    from optiporous.study.space import get_dotted, set_dotted
+
+    d = copy.deepcopy(base)
+    set_dotted(d, key, raw)
+    sub = Context(ctx.source, ctx.lines, ctx.key_lines, ctx.base_dir)
+    cfg = parse_job(sub, (), d)
+    if sub.problems:
+        rule = sub.problems[0].split(": ", 2)[-1]
+        ctx.problem(path, f"is not a valid value of the job key {key} ({rule})", raw)
+        return None
+    try:
+        v = get_dotted(job_config_to_dict(cfg), key)
+    except KeyError:
+        ctx.problem(path, f"{key} is not a key of the job config (see DESIGN.md §5)", raw)
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        ctx.problem(path, f"{key} must be a continuous number to be optimized", raw)
+        return None
+    return float(v)
+
+
+def parse_optimize(path: str | Path, study) -> OptimizeSpec:
+    """Validate the ``optimize`` block of a study file (file:line, key, rule, value)."""
+    from optiporous.study.tables import OUTPUTS
+
+    doc = read_yaml(path)
+    ctx = Context.for_document(doc)
+    block = study.optimize
+    if not isinstance(block, dict):
+        ctx.problem(("optimize",), "expected a mapping with keys " + ", ".join(OPT_KEYS),
+                    block)
+        ctx.raise_if_problems()
+    for k in block:
+        if k not in OPT_KEYS:
+            ctx.problem(("optimize", k), f"unknown key (allowed: {', '.join(OPT_KEYS)})", k,
+                        key=True)
+    objective = block.get("objective", "k_eff_W_mK")
+    if objective not in OUTPUTS:
+        ctx.problem(("optimize", "objective"), f"must be a result column: "
+                    f"{', '.join(OUTPUTS)}", objective)
+    algorithm = block.get("algorithm", "LN_BOBYQA")
+    if algorithm not in ALGORITHMS:
+        ctx.problem(("optimize", "algorithm"), f"must be one of {', '.join(ALGORITHMS)}",
+                    algorithm)
+
+    def number(key, default, lo, integer=False):
+        v = block.get(key, default)
+        ok = (not isinstance(v, bool) and isinstance(v, (int, float)) and v > lo
+              and (not integer or isinstance(v, int)))
+        if not ok:
+            ctx.problem(("optimize", key), f"must be {'an integer' if integer else 'a number'}"
+                        f" > {lo}", v)
+        return v
+
+    max_evals = number("max_evals", 40, 0, integer=True)
+    xtol = number("xtol_rel", 1e-3, 0.0)
+    ftol = number("ftol_rel", 1e-4, 0.0)
+    seed = block.get("seed", study.seed)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        ctx.problem(("optimize", "seed"), "must be an integer >= 0", seed)
+    variables = block.get("variables")
+    keys, lower, upper = [], [], []
+    if not isinstance(variables, dict) or not variables:
+        ctx.problem(("optimize", "variables"), "expected a mapping {dotted.job.key: "
+                    "[low, high]} with at least one variable", variables)
+        variables = {}
+    for key, bounds in variables.items():
+        p = ("optimize", "variables", key)
+        if not (isinstance(bounds, list) and len(bounds) == 2):
+            ctx.problem(p, "expected bounds [low, high]", bounds)
+            continue
+        lo = _si_value(ctx, study.base, str(key), bounds[0], (*p, 0))
+        hi = _si_value(ctx, study.base, str(key), bounds[1], (*p, 1))
+        if lo is None or hi is None:
+            continue
+        if not lo < hi:
+            ctx.problem(p, f"low < high must hold, but got low={lo:g}, high={hi:g} (SI); "
+                        f"swap the bounds", bounds)
+            continue
+        keys.append(str(key))
+        lower.append(lo)
+        upper.append(hi)
+    initial = block.get("initial")
+    x0 = None
+    if initial is not None:
+        if not isinstance(initial, dict):
+            ctx.problem(("optimize", "initial"), "expected a mapping {variable: value}",
+                        initial)
+        else:
+            x0 = [0.5 * (a + b) for a, b in zip(lower, upper)]
+            for key, raw in initial.items():
+                p = ("optimize", "initial", key)
+                if key not in keys:
+                    ctx.problem(p, f"is not one of the variables ({', '.join(keys)})", key,
+                                key=True)
+                    continue
+                v = _si_value(ctx, study.base, str(key), raw, p)
+                i = keys.index(key)
+                if v is not None and not lower[i] <= v <= upper[i]:
+                    ctx.problem(p, f"must lie within the bounds [{lower[i]:g}, {upper[i]:g}]",
+                                raw)
+                elif v is not None:
+                    x0[i] = v
+    ctx.raise_if_problems()
+    return OptimizeSpec(objective, tuple(keys), tuple(lower), tuple(upper),
+                        None if x0 is None else tuple(x0), algorithm, int(max_evals),
+                        float(xtol), float(ftol), int(seed))
+
+
+class _Jobs:
+    """Evaluations as stored study jobs (cached by id), run with the study's executor."""
+
+    def __init__(self, study, spec: OptimizeSpec, executor, stream):
+        from optiporous.study.jobs import replicate_seeds
+        from optiporous.study.store import JobStore
+
+        self.study, self.spec, self.executor, self.stream = study, spec, executor, stream
+        self.seeds = replicate_seeds(study.seed, study.replicates)
+        self.store = JobStore(study.output)
+        self.replayed = 0
+        self.ran = 0
+
+    def configs(self, x) -> list[dict]:
+        """Canonical config dicts of the replicates at ``x``."""
+        from optiporous.study.space import set_dotted
+
+        d = copy.deepcopy(self.study.base)
+        for key, v in zip(self.spec.keys, x):
+            set_dotted(d, key, float(v))
+        out = []
+        for s in self.seeds:
+            set_dotted(d, "geometry.seed", int(s))
+            ctx = Context(str(self.study.source), [], {}, Path(self.study.source).parent)
+            cfg = parse_job(ctx, (), copy.deepcopy(d))
+            if ctx.problems:
+                raise EvaluationFailed(f"the point {dict(zip(self.spec.keys, x))} gives an "
+                                       f"invalid job: {ctx.problems[0]}")
+            out.append(job_config_to_dict(cfg))
+        return out
+
+    def __call__(self, x) -> tuple[float, float, dict]:
+        from optiporous.study.jobs import config_id
+        from optiporous.study.runner import run_job
+
+        configs = self.configs(x)
+        ids = [config_id(c) for c in configs]
+        records = {i: self.store.load(i) for i in ids}
+        todo = [{"id": i, "config": c} for i, c in zip(ids, configs)
+                if records[i] is None or records[i].get("status") != "ok"]
+        self.replayed += len(ids) - len(todo)
+
+        def crashed(payload, exc):
+            return {"id": payload["id"], "status": "failed", "result": {}, "log": [],
+                    "error": f"the executor lost this job: {type(exc).__name__}: {exc}"}
+
+        for pos, rec in self.executor.map_unordered(run_job, todo, crashed):
+            payload = todo[pos]
+            log = "\n".join(rec.get("log", []))
+            if rec.get("traceback"):
+                log += "\n" + rec["traceback"]
+            stored = {k: v for k, v in rec.items() if k not in ("log", "traceback")}
+            self.store.save(payload["id"], payload["config"], stored, log)
+            records[payload["id"]] = stored
+            self.ran += 1
+        bad = [i for i in ids if records[i].get("status") != "ok"]
+        if bad:
+            raise EvaluationFailed(f"job {bad[0]} of the evaluation at "
+                                   f"{dict(zip(self.spec.keys, map(float, x)))} failed: "
+                                   f"{records[bad[0]].get('error')} (log: "
+                                   f"{self.store.folder(bad[0]) / 'log.txt'})")
+        vals = np.array([float(records[i]["result"][self.spec.objective]) for i in ids])
+        std = float(vals.std(ddof=1)) if len(vals) > 1 else 0.0
+        return float(vals.mean()), std, {"job_ids": ids, "n": len(vals)}
+
+
+def _evaluations_csv(spec: OptimizeSpec, evals: list[Evaluation]) -> str:
+    import pandas as pd
+
+    rows = [{"evaluation": e.index, **dict(zip(spec.keys, e.x)),
+             f"{spec.objective}_mean": e.value, f"{spec.objective}_std": e.std,
+             "n": e.info.get("n"), "seconds": e.seconds,
+             "job_ids": " ".join(e.info.get("job_ids", []))} for e in evals]
+    cols = ["evaluation", *spec.keys, f"{spec.objective}_mean", f"{spec.objective}_std", "n",
+            "seconds", "job_ids"]
+    return pd.DataFrame(rows, columns=cols).to_csv(index=False)
+
+
+def plot_convergence(spec: OptimizeSpec, evals: list[Evaluation], path: Path) -> None:
+    """Objective of every evaluation (error bars: replicate std) and the best so far."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from optiporous.io import atomic_write_bytes
+
+    i = np.array([e.index for e in evals])
+    v = np.array([e.value for e in evals])
+    s = np.array([e.std for e in evals])
+    scale = 1e3 if spec.objective.endswith("_W_mK") else 1.0
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    ax.errorbar(i, scale * v, yerr=scale * s, fmt="o", ms=4, capsize=2, label="evaluation")
+    ax.step(i, scale * np.minimum.accumulate(v), where="post", label="best so far")
+    ax.set_xlabel("evaluation")
+    ax.set_ylabel(spec.objective.replace("_W_mK", " (mW/m/K)") if scale != 1 else
+                  spec.objective)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def optimize_study(path: str | Path, *, executor: str | None = None, workers: int | None = None,
+                   scheduler: str | None = None, stream=None, best_geometry: bool = True) -> int:
+    """Run the optimization of a study file; returns the exit code (0, or 1 after a failed
+    evaluation; 130 after Ctrl-C)."""
+    from optiporous.study.executors import make_executor
+    from optiporous.study.schema import load_study
+
+    stream = stream or sys.stderr
+    study = load_study(path)
+    spec = parse_optimize(path, study)
+    out = Path(study.output)
+    ex_spec = study.executor
+    if executor is not None or workers is not None or scheduler is not None:
+        from dataclasses import replace
+
+        ex_spec = replace(ex_spec, **{k: v for k, v in (("kind", executor), ("workers", workers),
+                                                        ("scheduler", scheduler)) if v is not None})
+    t0 = time.perf_counter()
+    evals: list[Evaluation] = []
+
+    def record(ev: Evaluation) -> None:
+        evals.append(ev)
+        atomic_write_text(out / "evaluations.csv", _evaluations_csv(spec, evals))
+        best = min(e.value for e in evals)
+        print(f"[optimize] {ev.index + 1}/{spec.max_evals} "
+              + " ".join(f"{k.split('.')[-1]}={v:.4g}" for k, v in zip(spec.keys, ev.x))
+              + f" {spec.objective}={ev.value:.6g} ± {ev.std:.2g} (best {best:.6g}, "
+                f"{ev.seconds:.1f} s)", file=stream, flush=True)
+
+    with make_executor(ex_spec, study.replicates) as ex:
+        jobs = _Jobs(study, spec, ex, stream)
+        print(f"[optimize] {study.name}: {spec.algorithm}, {len(spec.keys)} variables, "
+              f"{study.replicates} replicates per evaluation, {ex.describe()}", file=stream,
+              flush=True)
+        outcome = minimize(jobs, spec.lower, spec.upper, algorithm=spec.algorithm,
+                           max_evals=spec.max_evals, xtol_rel=spec.xtol_rel,
+                           ftol_rel=spec.ftol_rel, x0=spec.initial, seed=spec.seed,
+                           on_evaluation=record)
+    best = outcome.best
+    result = {
+        "study": study.name, "objective": spec.objective, "algorithm": spec.algorithm,
+        "result_code": outcome.result_code, "result": outcome.result,
+        "design": dict(zip(spec.keys, best.x)) if best else None,
+        "objective_mean": best.value if best else None,
+        "objective_std": best.std if best else None,
+        "best_evaluation": best.index if best else None,
+        "evaluations": len(outcome.evaluations), "replicates": study.replicates,
+        "jobs_run": jobs.ran, "jobs_replayed": jobs.replayed,
+        "start": dict(zip(spec.keys, outcome.evaluations[0].x)) if outcome.evaluations
+        else None,
+        "start_objective_mean": outcome.evaluations[0].value if outcome.evaluations else None,
+        "start_objective_std": outcome.evaluations[0].std if outcome.evaluations else None,
+        "error": None if outcome.error is None else
+        f"{type(outcome.error).__name__}: {outcome.error}",
+        "wall_s": time.perf_counter() - t0, "best_job_ids": best.info["job_ids"] if best
+        else None}
+    atomic_write_json(out / "best.json", result)
+    if outcome.evaluations:
+        plot_convergence(spec, outcome.evaluations, out / "convergence.png")
+    interrupted = isinstance(outcome.error, KeyboardInterrupt)
+    if best is not None and best_geometry and not interrupted:
+        _best_geometry(study, best, out / "best", stream)
+    msg = (f"[optimize] {outcome.result} after {len(outcome.evaluations)} evaluations "
+           f"({jobs.ran} jobs run, {jobs.replayed} replayed): ")
+    if best is not None:
+        msg += ", ".join(f"{k}={v:.4g}" for k, v in zip(spec.keys, best.x)) + \
+            f" -> {spec.objective} = {best.value:.6g} ± {best.std:.2g}"
+    print(msg + f" -> {out / 'best.json'}", file=stream, flush=True)
+    if interrupted:
+        return 130
+    if outcome.error is not None:
+        if isinstance(outcome.error, (EvaluationFailed, OptiporousError)):
+            print(f"optiporous optimize: error: {outcome.error}", file=stream)
+            return 1
+        raise outcome.error
+    return 0
+
+
+def _best_geometry(study, best: Evaluation, folder: Path, stream) -> None:
+    """Geometry files of the best design (replicate 0), with its mesh as STL."""
+    from optiporous.cli import _geometry_outputs
+    from optiporous.config.job import job_config_from_dict
+    from optiporous.study.space import set_dotted
+    from optiporous.study.store import JobStore
+
+    cfg_dict = json.loads((JobStore(study.output).folder(best.info["job_ids"][0])
+                           / "config.json").read_text())
+    set_dotted(cfg_dict, "mesh.export", "pores.stl")
+    cfg = job_config_from_dict(cfg_dict, source="best design")
+    _geometry_outputs(cfg, folder, lambda m: None, need_mesh=False)
+    print(f"[optimize] best geometry -> {folder}", file=stream, flush=True)

@@ -1,0 +1,142 @@
+"""`optiporous optimize` through the study job machinery (cheap analytic jobs), resume,
+failures and bad optimize blocks."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from optiporous.optimize.run import optimize_study
+
+BASE = """\
+study: opt_test
+base:
+  geometry:
+    box: [0.3 mm, 0.3 mm, 0.3 mm]
+    pores:
+      size_distribution: {kind: monodisperse, diameter: 100 um}
+      porosity: 0.3
+    packing: {equilibration_collisions: 10, growth_rate: 0.05}
+  solver: {resolution: 30 um, radiation: {enabled: false}}
+replicates: 2
+seed: 3
+executor: {kind: serial}
+output: OUT
+optimize:
+  variables:
+    geometry.pores.asphericity: [1.0, 2.5]
+    geometry.pores.orientation.polar: [0 deg, 90 deg]
+  algorithm: ALGO
+  max_evals: EVALS
+  xtol_rel: 1.0e-6
+  ftol_rel: 1.0e-10
+"""
+
+
+def analytic(cfg, progress=None):
+    """k_eff with a known minimum at asphericity 1.7, polar 0.4 rad, plus replicate noise
+    that depends on the seed only (common random numbers keep the objective smooth)."""
+    p = cfg.geometry.pores
+    a, polar = p.asphericity, p.orientation.polar
+    noise = 1e-4 * ((cfg.geometry.seed % 7) - 3)
+    return {"k_eff_W_mK": 0.05 + 0.01 * ((a - 1.7) ** 2 + (polar - 0.4) ** 2) + noise,
+            "k_conduction_W_mK": 0.05, "porosity": 0.3}
+
+
+@pytest.fixture
+def cheap_jobs(monkeypatch):
+    import optiporous.study.runner as runner
+
+    monkeypatch.setattr(runner, "evaluate", analytic)
+
+
+def _study(tmp_path: Path, algo="LN_BOBYQA", evals=120, text=BASE) -> Path:
+    p = tmp_path / "opt.yaml"
+    p.write_text(text.replace("OUT", str(tmp_path / "out")).replace("ALGO", algo)
+                 .replace("EVALS", str(evals)))
+    return p
+
+
+@pytest.mark.parametrize("algo, evals", [("LN_BOBYQA", 80), ("LN_COBYLA", 120),
+                                         ("LN_NELDERMEAD", 150), ("GN_DIRECT_L", 150),
+                                         ("GN_CRS2_LM", 250)])
+def test_finds_the_known_minimum(tmp_path, cheap_jobs, algo, evals):
+    code = optimize_study(_study(tmp_path, algo, evals), best_geometry=False)
+    assert code == 0
+    best = json.loads((tmp_path / "out" / "best.json").read_text())
+    d = best["design"]
+    assert d["geometry.pores.asphericity"] == pytest.approx(1.7, abs=0.05)
+    assert d["geometry.pores.orientation.polar"] == pytest.approx(0.4, abs=0.05)
+    ev = pd.read_csv(tmp_path / "out" / "evaluations.csv")
+    assert len(ev) == best["evaluations"] <= evals
+    assert ev["geometry.pores.asphericity"].between(1.0, 2.5).all()
+    assert ev["geometry.pores.orientation.polar"].between(0, math.pi / 2 + 1e-12).all()
+    assert (ev["k_eff_W_mK_std"] > 0).all() and (ev["n"] == 2).all()
+    assert (tmp_path / "out" / "convergence.png").stat().st_size > 0
+
+
+def test_rerun_replays_the_stored_jobs(tmp_path, cheap_jobs, monkeypatch):
+    study = _study(tmp_path, evals=30)
+    assert optimize_study(study, best_geometry=False) == 0
+    first = json.loads((tmp_path / "out" / "best.json").read_text())
+    assert first["jobs_run"] == 2 * first["evaluations"] and first["jobs_replayed"] == 0
+    import optiporous.study.runner as runner
+
+    monkeypatch.setattr(runner, "evaluate", lambda *a, **k: pytest.fail("job was rerun"))
+    assert optimize_study(study, best_geometry=False) == 0
+    second = json.loads((tmp_path / "out" / "best.json").read_text())
+    assert second["jobs_run"] == 0 and second["design"] == first["design"]
+
+
+def test_failed_evaluation_stops_and_keeps_the_best(tmp_path, monkeypatch, capsys):
+    import optiporous.study.runner as runner
+
+    calls = []
+
+    def flaky(cfg, progress=None):
+        calls.append(1)
+        if len(calls) > 6:
+            raise RuntimeError("solver blew up")
+        return analytic(cfg)
+
+    monkeypatch.setattr(runner, "evaluate", flaky)
+    assert optimize_study(_study(tmp_path, evals=30), best_geometry=False) == 1
+    best = json.loads((tmp_path / "out" / "best.json").read_text())
+    assert best["evaluations"] == 3 and "solver blew up" in best["error"]
+    assert best["design"] is not None
+    assert "solver blew up" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("edit, match", [
+    (("geometry.pores.asphericity: [1.0, 2.5]", "geometry.pores.asphericty: [1.0, 2.5]"),
+     r"opt.yaml:\d+: optimize.variables.geometry.pores.asphericty.0: .*(unknown|not a key)"),
+    (("geometry.pores.asphericity: [1.0, 2.5]", "geometry.pores.asphericity: [2.5, 1.0]"),
+     r"opt.yaml:\d+: optimize.variables.geometry.pores.asphericity: low < high must hold"),
+    (("algorithm: ALGO", "algorithm: LN_MAGIC"), r"optimize.algorithm: must be one of"),
+    (("max_evals: EVALS", "max_evals: 0"), r"optimize.max_evals: must be an integer > 0"),
+])
+def test_bad_optimize_block_exits_2(tmp_path, capsys, edit, match):
+    from optiporous.cli import main
+
+    p = _study(tmp_path, text=BASE.replace(*edit))
+    assert main(["optimize", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    import re
+
+    assert re.search(match, err), err
+
+
+def test_tiny_real_optimization_end_to_end(tmp_path):
+    text = BASE.replace("replicates: 2", "replicates: 1").replace(
+        "    geometry.pores.orientation.polar: [0 deg, 90 deg]\n", "")
+    assert optimize_study(_study(tmp_path, "LN_BOBYQA", 2, text)) == 0
+    best = json.loads((tmp_path / "out" / "best.json").read_text())
+    assert best["evaluations"] == 2 and 0 < best["objective_mean"] < 0.3952
+    for f in ("pores.csv", "metrics.json", "slices.png", "pores.stl"):
+        assert (tmp_path / "out" / "best" / f).stat().st_size > 0
+    assert np.isfinite(pd.read_csv(tmp_path / "out" / "evaluations.csv")["k_eff_W_mK_mean"]).all()
