@@ -209,10 +209,7 @@ def solve_image(solid: np.ndarray, voxel_size: float, solver, *,
         raise OptiporousError(f"the image must be 3-D, but got shape {solid.shape}")
 
     def solid_of(sh, h):
-        if tuple(sh) == solid.shape:
-            return solid
-        # 2x2x2 blocks by majority (ties count as solid): the coarse lattice of the extrapolation
-        s = solid[:2 * sh[0], :2 * sh[1], :2 * sh[2]].reshape(sh[0], 2, sh[1], 2, sh[2], 2)
-        return s.sum(axis=(1, 3, 5)) >= 4
+        # the coarse lattice of the extrapolation keeps the solid fraction (volume-matched)
+        return solid if tuple(sh) == solid.shape else lat.coarsen_solid(solid, 2)
 
     return solve_phases(solid_of, solid.shape, float(voxel_size), solver, progress=progress)

@@ -149,3 +149,44 @@ def check_conductivities(k_solid: float, k_gas: float) -> None:
         raise OptiporousError(f"solver.k_solid > 0 must hold, but got {k_solid!r} W/m/K")
     if not (np.isfinite(k_gas) and k_gas >= 0):
         raise OptiporousError(f"solver.k_gas >= 0 must hold, but got {k_gas!r} W/m/K")
+
+
+def coarsen_solid(solid: np.ndarray, n: int) -> np.ndarray:
+    """Volume-matched coarsening of a solid image by ``n x n x n`` blocks.
+
+    Each coarse particle (the centre of its block) gets the score ``s`` = solid fraction of its
+    block widened by a one-voxel halo (``(n + 2)^3`` voxels, clamped at the image faces), and
+    the ``round(phi_s N)`` coarse particles of highest score are solid (``phi_s`` the solid
+    fraction of the cropped fine image, ``N`` the coarse count; ties by C order).  So the
+    coarse lattice keeps the fine solid fraction — as the solver's own lattice of analytic pores
+    does (:func:`optiporous.solver.lattice.matched_phase_grid`) — where a plain majority with
+    ties counted as solid adds solid (at 5 particles per pore diameter it raised a Richardson-
+    extrapolated conductivity by 5-12 %).  The halo breaks most of the ties of the plain block
+    count.
+
+    Parameters
+    ----------
+    solid : ndarray of bool, shape (nx, ny, nz)
+    n : int
+        Block edge in voxels (1: unchanged); trailing voxels that do not fill a block are cropped.
+
+    Returns
+    -------
+    ndarray of bool, shape (nx // n, ny // n, nz // n)
+    """
+    from scipy import ndimage
+
+    if n <= 1:
+        return solid
+    sx, sy, sz = (d // n for d in solid.shape)
+    if min(sx, sy, sz) < 1:
+        raise OptiporousError(f"the image ({solid.shape}) is smaller than one {n}^3 block of "
+                              "the solver resolution; choose a finer solver.resolution")
+    s = np.ascontiguousarray(solid[:sx * n, :sy * n, :sz * n], dtype=np.float32)
+    # output i averages input [i - 1, i + n]: origin 1 - (n + 2) // 2 (scipy's convention)
+    m = ndimage.uniform_filter(s, size=n + 2, mode="nearest", origin=1 - (n + 2) // 2)
+    score = m[::n, ::n, ::n][:sx, :sy, :sz].ravel()
+    k = int(round(float(s.mean()) * score.size))
+    out = np.zeros(score.size, dtype=np.bool_)
+    out[np.argsort(-score, kind="stable")[:k]] = True
+    return out.reshape(sx, sy, sz)

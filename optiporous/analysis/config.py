@@ -1,0 +1,434 @@
+"""The image configuration (what ``optiporous analyze|replicate`` read; DESIGN.md §5).
+
+``load_image_config("scan.yaml")`` returns an :class:`ImageConfig` or raises one
+:class:`~optiporous.errors.ConfigError` listing every problem, each as
+``<file>:<line>: <dotted.key>: <rule>, but got <value>`` (the strict loader of
+:mod:`optiporous.config.load`: unknown keys, duplicate keys, wrong types and out-of-range values
+are all reported at once).  Problems that only the image data can reveal (a raw file whose size
+does not match ``shape`` and ``dtype``, a grey-level image without a threshold, an empty pore
+phase) are raised later by :meth:`ImageConfig.error`, still located at the key's line.
+
+Keys (see :mod:`optiporous.analysis` for the full description)::
+
+    image:      {path, voxel_size, pore, threshold, shape, dtype, header_bytes, byte_order}
+    spheres:    {coverage, min_gain, min_radius, max_spheres}      # sphere fitting
+    statistics: {bins, border}                                      # PSD / overlap
+    solver:     {...}     # the job solver section (optiporous.config.job.SOLVER)
+    replicate:  {box, size_distribution, seed, expansion, max_generations,
+                 overlap_tolerance, measure, packing}
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from optiporous.config import schema as s
+from optiporous.config.fields import choice, integer, quantity, section, sequence
+from optiporous.config.job import PACKING, SOLVER
+from optiporous.config.load import (FAILED, Check, Context, Field, Invalid, KeyPath, Section,
+                                    read_yaml)
+from optiporous.config.units import format_quantity, is_number
+from optiporous.errors import ConfigError
+
+__all__ = ["DTYPES", "IMAGE_SUFFIXES", "ImageConfig", "ImageSource", "PoreValue",
+           "ReplicateConfig", "SphereFitConfig", "StatisticsConfig", "image_config_from_dict",
+           "load_image_config"]
+
+#: File types read by :func:`optiporous.analysis.image.open_image` (a folder of 2-D TIFF
+#: slices is accepted as well).
+IMAGE_SUFFIXES = (".tif", ".tiff", ".npy", ".raw")
+#: Element types of ``.raw`` volumes.
+DTYPES = ("uint8", "uint16", "uint32", "int8", "int16", "int32", "float32", "float64")
+SIZE_DISTRIBUTION_CHOICES = ("fit", "exponential", "lognormal", "table")
+
+
+# ---------------------------------------------------------------- dataclasses
+@dataclass(frozen=True)
+class PoreValue:
+    """``pore: {value: v}``: the voxels equal to ``v`` are pore, all others solid."""
+
+    value: float
+
+
+@dataclass(frozen=True)
+class ImageSource:
+    """Where the image is and how to read and binarise it (lengths in m).
+
+    Attributes
+    ----------
+    path
+        A ``.tif``/``.tiff`` stack, a folder of 2-D TIFF slices (sorted by name: the z order),
+        a ``.npy`` array or a ``.raw`` volume; arrays are ``[z, y, x]``.
+    voxel_size
+        Edge of the (cubic) voxels, m.
+    pore
+        ``"dark"`` (pore = grey value <= threshold, or the lower of two values),
+        ``"bright"`` (pore = grey value > threshold, or the higher of two values), or a
+        :class:`PoreValue`.
+    threshold
+        ``"otsu"``, a grey value, or ``None`` (only for binary images and ``pore: {value}``).
+    shape, dtype, header_bytes, byte_order
+        ``.raw`` only: ``[z, y, x]`` voxel counts, element type, bytes to skip at the start,
+        ``little`` or ``big`` endian.
+    """
+
+    path: Path
+    voxel_size: float
+    pore: str | PoreValue = "dark"
+    threshold: str | float | None = None
+    shape: tuple[int, int, int] | None = None
+    dtype: str | None = None
+    header_bytes: int = 0
+    byte_order: Literal["little", "big"] = "little"
+
+    @property
+    def kind(self) -> str:
+        """``"tiff"``, ``"tiff-folder"``, ``"npy"`` or ``"raw"``."""
+        if self.path.is_dir():
+            return "tiff-folder"
+        suffix = self.path.suffix.lower()
+        return {".tif": "tiff", ".tiff": "tiff", ".npy": "npy", ".raw": "raw"}[suffix]
+
+
+@dataclass(frozen=True)
+class SphereFitConfig:
+    """Greedy sphere coverage of the pore space (:func:`optiporous.analysis.spheres.fit_spheres`).
+
+    Attributes
+    ----------
+    coverage
+        Stop once the accepted spheres cover this fraction of the pore voxels.
+    min_gain
+        Accept a sphere only if at least this fraction of its voxels is not yet covered.
+    min_radius
+        Smallest sphere radius (m); ``None``: 2 voxels.
+    max_spheres
+        Stop after this many spheres (``None``: no limit).
+    """
+
+    coverage: float = 0.95
+    min_gain: float = 0.1
+    min_radius: float | None = None
+    max_spheres: int | None = None
+
+
+@dataclass(frozen=True)
+class StatisticsConfig:
+    """Statistics of the fitted spheres.
+
+    Attributes
+    ----------
+    bins
+        Logarithmic diameter bins of the PSD and of the overlap versus diameter.
+    border
+        ``weighted``: only spheres inside the image, with Miles-Lantuéjoul edge-correction
+        weights (pores cut by the image faces are seen too small); ``include``: all spheres.
+    """
+
+    bins: int = 20
+    border: Literal["weighted", "include"] = "weighted"
+
+
+@dataclass(frozen=True)
+class ReplicateConfig:
+    """``replicate``: an artificial geometry with the image's statistics.
+
+    Attributes
+    ----------
+    box
+        Sample (= periodic generation cell) in m; ``None``: the image's extent (cropped to whole
+        solver spacings when there is a solver).
+    size_distribution
+        ``fit`` (the better of the two fits by AIC), ``exponential``, ``lognormal`` (the
+        fits), or ``table`` (the fitted sphere diameters themselves).
+    seed
+        Seed of the packing.
+    expansion
+        ``None`` (``auto``): searched in [1, 3] so that the mean overlap matches the image's;
+        a number fixes it.
+    max_generations
+        Geometries generated by the search at most.
+    overlap_tolerance
+        Stop the search once the relative overlap difference is below this.
+    measure
+        ``analysis``: the replica is voxelised at the image's voxel size and analysed exactly
+        like the image (like with like, the default); ``pores``: its own pores are measured.
+    packing
+        Lubachevsky-Stillinger parameters of the generator.
+    """
+
+    box: tuple[float, float, float] | None = None
+    size_distribution: str = "fit"
+    seed: int = 1
+    expansion: float | None = None
+    max_generations: int = 6
+    overlap_tolerance: float = 0.02
+    measure: Literal["analysis", "pores"] = "analysis"
+    packing: s.PackingConfig = field(default_factory=lambda: s.PackingConfig(**REPLICA_PACKING))
+
+
+@dataclass(frozen=True)
+class ImageConfig:
+    """A whole image configuration, in SI units.
+
+    ``solver`` is ``None`` without a ``solver:`` block; with one, ``solver.resolution`` is the
+    voxel size unless given (then a whole multiple of it: the image is coarsened by majority of
+    ``n x n x n`` blocks).  ``replicate`` is ``None`` without a ``replicate:`` block
+    (``optiporous replicate`` then uses the defaults).
+    """
+
+    image: ImageSource
+    spheres: SphereFitConfig = field(default_factory=SphereFitConfig)
+    statistics: StatisticsConfig = field(default_factory=StatisticsConfig)
+    solver: s.SolverConfig | None = None
+    replicate: ReplicateConfig | None = None
+    source: str = field(default="<dict>", compare=False)
+    lines: Mapping[KeyPath, int] = field(default_factory=dict, compare=False, repr=False)
+    key_lines: Mapping[KeyPath, int] = field(default_factory=dict, compare=False, repr=False)
+
+    def problem(self, path: KeyPath, rule: str, value: Any) -> ConfigError:
+        """A :class:`ConfigError` located at ``path`` of this file (to ``raise``)."""
+        ctx = Context(self.source, self.lines, self.key_lines)
+        ctx.problem(path, rule, value)
+        return ConfigError(ctx.problems)
+
+    @property
+    def min_radius(self) -> float:
+        """Smallest fitted sphere radius (m): ``spheres.min_radius`` or 2 voxels."""
+        r = self.spheres.min_radius
+        return 2.0 * self.image.voxel_size if r is None else float(r)
+
+    @property
+    def coarsening(self) -> int:
+        """Voxels per solver spacing along each axis (1 without a solver)."""
+        if self.solver is None:
+            return 1
+        return max(1, int(round(self.solver.resolution / self.image.voxel_size)))
+
+
+# ---------------------------------------------------------------- parsers
+def _image_path(ctx: Context, path: KeyPath, value: Any) -> Path:
+    if not isinstance(value, str) or not value.strip():
+        raise Invalid("expected a file path (.tif, .tiff, .npy, .raw or a folder of .tif "
+                      "slices)")
+    p = Path(value).expanduser()
+    if not p.is_absolute():
+        p = (ctx.base_dir or Path.cwd()) / p
+    p = p.resolve()
+    if p.is_dir():
+        if not any(q.suffix.lower() in (".tif", ".tiff") for q in p.iterdir()):
+            raise Invalid(f"the folder holds no .tif/.tiff slices (looked in '{p}')")
+        return p
+    if p.suffix.lower() not in IMAGE_SUFFIXES:
+        raise Invalid(f"must end in {', '.join(IMAGE_SUFFIXES)} (or name a folder of .tif "
+                      "slices)")
+    if not p.is_file():
+        raise Invalid(f"file not found (looked for '{p}')")
+    return p
+
+
+def _number(ctx: Context, path: KeyPath, value: Any) -> float | int:
+    if not is_number(value) or not math.isfinite(value):
+        raise Invalid("expected a finite number (a grey value)")
+    return value
+
+
+PORE_VALUE = Section(PoreValue, (Field("value", _number, required=True),))
+
+
+def _pore(ctx: Context, path: KeyPath, value: Any) -> Any:
+    if isinstance(value, dict):
+        return ctx.section(path, value, PORE_VALUE)
+    if value not in ("dark", "bright"):
+        raise Invalid("expected dark, bright or a mapping {value: <grey value>}")
+    return value
+
+
+def _threshold(ctx: Context, path: KeyPath, value: Any) -> Any:
+    if value == "otsu":
+        return value
+    if is_number(value) and math.isfinite(value):
+        return value
+    raise Invalid("expected otsu or a grey value (a number)")
+
+
+def _raw_keys(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
+    p = v["path"]
+    raw = not p.is_dir() and p.suffix.lower() == ".raw"
+    if raw:
+        for key in ("shape", "dtype"):
+            if v.get(key) is None:
+                yield key, (f"required for a .raw volume (give {key}: "
+                            + ("[z, y, x] voxel counts)" if key == "shape" else
+                               f"one of {', '.join(DTYPES)})"))
+    else:
+        for key in ("shape", "dtype", "header_bytes", "byte_order"):
+            if key in given:
+                yield key, ("only for .raw volumes (TIFF and .npy files carry their own shape "
+                            "and type); remove it")
+
+
+def _pore_value_threshold(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
+    if isinstance(v["pore"], PoreValue) and v.get("threshold") is not None:
+        yield "threshold", ("cannot be used with pore: {value: ...} (the voxels equal to the "
+                            "value are pore); remove threshold or use pore: dark | bright")
+
+
+IMAGE = Section(ImageSource, (
+    Field("path", _image_path, required=True),
+    Field("voxel_size", quantity("length", gt=0.0), required=True),
+    Field("pore", _pore),
+    Field("threshold", _threshold, nullable=True),
+    Field("shape", sequence(integer(ge=1), length=3, what="voxel counts [z, y, x]"),
+          nullable=True),
+    Field("dtype", choice(*DTYPES), nullable=True),
+    Field("header_bytes", integer(ge=0)),
+    Field("byte_order", choice("little", "big"))),
+    checks=(Check(("path",), _raw_keys), Check(("pore",), _pore_value_threshold)))
+
+SPHERES = Section(SphereFitConfig, (
+    Field("coverage", quantity("dimensionless", gt=0.0, le=1.0)),
+    Field("min_gain", quantity("dimensionless", gt=0.0, le=1.0)),
+    Field("min_radius", quantity("length", gt=0.0), nullable=True),
+    Field("max_spheres", integer(ge=1), nullable=True)))
+
+STATISTICS = Section(StatisticsConfig, (Field("bins", integer(ge=1, le=200)),
+                                         Field("border", choice("weighted", "include"))))
+
+
+def _expansion(ctx: Context, path: KeyPath, value: Any) -> Any:
+    if value == "auto":
+        return None
+    if is_number(value) and math.isfinite(value) and value >= 1.0:
+        return float(value)
+    raise Invalid("expected auto or a number >= 1")
+
+
+#: Packing defaults of the replica (faster than the job's 50 collisions and rate 0.01; the
+#: statistics of a replica do not depend on them).
+REPLICA_PACKING = {"equilibration_collisions": 20, "growth_rate": 0.05}
+
+
+def _replica_packing(ctx: Context, path: KeyPath, value: Any) -> Any:
+    if not isinstance(value, dict):
+        raise Invalid("expected a mapping with keys equilibration_collisions, growth_rate, "
+                      "n_spheres")
+    return ctx.section(path, {**REPLICA_PACKING, **value}, PACKING)
+
+
+REPLICATE = Section(ReplicateConfig, (
+    Field("box", sequence(quantity("length", gt=0.0, rule="must be a positive length"),
+                          length=3, what="lengths (x, y, z) such as [1 mm, 1 mm, 1 mm]"),
+          nullable=True),
+    Field("size_distribution", choice(*SIZE_DISTRIBUTION_CHOICES)),
+    Field("seed", integer(ge=0)),
+    Field("expansion", _expansion, nullable=True),
+    Field("max_generations", integer(ge=1, le=50)),
+    Field("overlap_tolerance", quantity("dimensionless", gt=0.0, lt=1.0)),
+    Field("measure", choice("analysis", "pores")),
+    Field("packing", _replica_packing)))
+
+
+def _whole_multiple(x: float, step: float) -> int | None:
+    n = round(x / step)
+    return int(n) if n >= 1 and abs(n * step - x) <= 1e-6 * x else None
+
+
+def _solver_lattice(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[Any, str]]:
+    solver, image = v.get("solver"), v["image"]
+    if solver is None or solver is FAILED or not isinstance(given.get("solver"), Mapping) \
+            or "resolution" not in given["solver"]:
+        return
+    vs = image.voxel_size
+    n = _whole_multiple(solver.resolution, vs)
+    if n is None:
+        yield ("solver", "resolution"), (
+            f"must be a whole multiple of image.voxel_size = {format_quantity(vs, 'length')} "
+            "(the image is solved with one particle per voxel, or per n x n x n block); omit "
+            "it to use the voxel size")
+        return
+    rep = v.get("replicate")
+    if rep is not None and rep is not FAILED and rep.box is not None:
+        for axis, edge in zip("xyz", rep.box):
+            if _whole_multiple(edge, solver.resolution) is None:
+                yield ("replicate", "box"), (
+                    f"every edge must be a whole number of solver.resolution = "
+                    f"{format_quantity(solver.resolution, 'length')} steps, but box {axis} = "
+                    f"{edge:g} m is {edge / solver.resolution:.4g} steps")
+                return
+
+
+def _top(**values: Any) -> dict[str, Any]:
+    return values
+
+
+TOP = Section(_top, (
+    Field("image", section(IMAGE), required=True),
+    Field("spheres", section(SPHERES)),
+    Field("statistics", section(STATISTICS)),
+    Field("solver", section(SOLVER), nullable=True),
+    Field("replicate", section(REPLICATE), nullable=True)),
+    checks=(Check(("image",), _solver_lattice),))
+
+
+def _build(ctx: Context, data: Any) -> ImageConfig | Any:
+    values = ctx.section((), data, TOP)
+    if values is FAILED:
+        return FAILED
+    solver = values.get("solver")
+    if solver is not None and not ("resolution" in (data.get("solver") or {})):
+        solver = dataclasses.replace(solver, resolution=values["image"].voxel_size)
+    return ImageConfig(image=values["image"], spheres=values.get("spheres") or SphereFitConfig(),
+                       statistics=values.get("statistics") or StatisticsConfig(),
+                       solver=solver, replicate=values.get("replicate"), source=ctx.source,
+                       lines=dict(ctx.lines), key_lines=dict(ctx.key_lines))
+
+
+def load_image_config(path: str | Path) -> ImageConfig:
+    """Read and validate an image configuration file.
+
+    Parameters
+    ----------
+    path
+        YAML file; ``image.path`` is resolved against its folder.
+
+    Returns
+    -------
+    ImageConfig
+
+    Raises
+    ------
+    ConfigError
+        With every problem, each as ``<file>:<line>: <key.path>: <rule>, but got <value>``.
+    """
+    doc = read_yaml(path)
+    ctx = Context.for_document(doc)
+    if doc.data is None and doc.problems:
+        ctx.raise_if_problems()
+    cfg = _build(ctx, doc.data)
+    ctx.raise_if_problems()
+    return cfg
+
+
+def image_config_from_dict(data: dict[str, Any], source: str = "<dict>", *,
+                           base_dir: str | Path | None = None) -> ImageConfig:
+    """Validate an image configuration given as plain data (as YAML would parse it).
+
+    Parameters
+    ----------
+    data
+        Mapping with ``image`` and optionally ``spheres``, ``statistics``, ``solver``,
+        ``replicate``.
+    source
+        Name used in problem messages (no line numbers).
+    base_dir
+        Folder for a relative ``image.path`` (default: the working directory).
+    """
+    ctx = Context(source, base_dir=Path(base_dir) if base_dir is not None else None)
+    cfg = _build(ctx, data)
+    ctx.raise_if_problems()
+    return cfg

@@ -1,0 +1,167 @@
+"""One image end to end: read and binarise → fit spheres → statistics → (conductivity).
+
+Used by ``optiporous analyze`` and ``optiporous replicate``.  Results are JSON-ready dicts with
+SI units in the key names.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from optiporous.analysis.config import ImageConfig
+from optiporous.analysis.image import PoreImage, coarsen_solid, read_image
+from optiporous.analysis.spheres import SphereFit, fit_spheres
+from optiporous.analysis.stats import sphere_statistics
+
+__all__ = ["ImageAnalysis", "analyse", "analyse_pores", "image_conductivity"]
+
+
+@dataclass
+class ImageAnalysis:
+    """Everything measured on one image.
+
+    Attributes
+    ----------
+    cfg : ImageConfig
+    image : PoreImage
+    fit : SphereFit
+    stats : dict
+        :func:`optiporous.analysis.stats.sphere_statistics` of the fitted spheres at the
+        image's voxel porosity.
+    conductivity : dict or None
+        :func:`image_conductivity` (without the temperature fields), with a solver block.
+    timings : dict
+    """
+
+    cfg: ImageConfig
+    image: PoreImage
+    fit: SphereFit
+    stats: dict
+    conductivity: dict | None = None
+    timings: dict = field(default_factory=dict)
+
+    def metrics(self) -> dict[str, Any]:
+        """metrics.json content."""
+        img, src = self.image, self.cfg.image
+        out: dict[str, Any] = {
+            "image": {"path": str(src.path), "format": src.kind,
+                      "file_shape_zyx": list(img.file_shape), "shape_xyz": list(img.shape),
+                      "voxel_size_m": img.voxel_size, "box_m": img.box.tolist(),
+                      "dtype": img.dtype, "grey_min": img.grey_min, "grey_max": img.grey_max,
+                      "binary": img.binary, "threshold": img.threshold, "pore_rule": img.rule,
+                      "axes": img.axes()},
+            "porosity": img.porosity,
+            "n_spheres": self.fit.n,
+            "coverage": self.fit.coverage,
+            "sphere_fit": self.fit.summary(),
+            **{k: v for k, v in self.stats.items() if k not in ("porosity", "n_spheres")},
+            "timings": self.timings,
+        }
+        if self.conductivity is not None:
+            c = self.conductivity
+            out["conductivity"] = c
+            for key in ("k_eff_W_mK", "k_conduction_W_mK"):
+                out[key] = c[key]
+            for name in c.get("directions", {}):
+                out[f"k_eff_{name}{name}_W_mK"] = c["directions"][name]["k_eff_W_mK"]
+        return out
+
+
+def analyse_pores(pore: np.ndarray, voxel_size: float, cfg: ImageConfig, *,
+                  edges: np.ndarray | None = None, fits: bool = True,
+                  progress: Callable[[str], None] | None = None):
+    """Sphere fit and statistics of a boolean pore grid (axes x, y, z) with ``cfg``'s settings.
+
+    Returns
+    -------
+    (SphereFit, dict)
+    """
+    sp = cfg.spheres
+    fit = fit_spheres(pore, voxel_size, coverage=sp.coverage, min_gain=sp.min_gain,
+                      min_radius=cfg.min_radius, max_spheres=sp.max_spheres, progress=progress)
+    porosity = float(np.count_nonzero(pore)) / pore.size
+    st = sphere_statistics(fit.centres, fit.radii, porosity, bins=cfg.statistics.bins,
+                           edges=edges, window=fit.box, border=cfg.statistics.border, fits=fits)
+    st["coverage"] = fit.coverage
+    return fit, st
+
+
+def image_conductivity(cfg: ImageConfig, image: PoreImage,
+                       progress: Callable[[str], None] | None = None) -> dict:
+    """Effective conductivity of the image itself (one particle per voxel, or per block).
+
+    The solid is every voxel that is not pore, on the axes x, y, z of
+    :attr:`PoreImage.pore`.  With ``solver.resolution = n * voxel_size`` the image is first
+    coarsened to ``n x n x n`` blocks by :func:`~optiporous.analysis.image.coarsen_solid`
+    (volume-matched; trailing voxels cropped).  The solve is
+    :func:`optiporous.solver.job.solve_phases` — what
+    :func:`~optiporous.solver.job.solve_image` runs — except that the coarse lattice of the
+    Richardson extrapolation (spacing ``2 dx``) is volume-matched the same way instead of a
+    plain 2 x 2 x 2 majority, like the solver's lattice of analytic pores; on voxelised
+    geometries this agrees with :func:`~optiporous.solver.job.solve_pores` on the same pores to
+    < 1 %.  Radiation is not computed for images (it needs a surface mesh): ``k_eff`` is the
+    conduction value.
+
+    Returns
+    -------
+    dict
+        The solver's results without the temperature fields, plus ``coarsening``,
+        ``solved_shape_xyz``, ``solved_porosity``, ``radiation``.
+    """
+    from optiporous.solver.job import solve_phases
+
+    assert cfg.solver is not None
+    n = cfg.coarsening
+    solid = coarsen_solid(~image.pore, n)
+    if solid.ndim != 3 or min(solid.shape) < 2:
+        raise cfg.problem(("solver", "resolution"), "leaves fewer than 2 particles along an "
+                          f"axis of the image (solved shape {solid.shape}); choose a finer "
+                          "resolution", cfg.solver.resolution)
+
+    def solid_of(shape, h):
+        return solid if tuple(shape) == solid.shape else coarsen_solid(solid, 2)
+
+    t0 = time.perf_counter()
+    res = solve_phases(solid_of, solid.shape, float(cfg.solver.resolution), cfg.solver,
+                       progress=progress)
+    res.pop("fields", None)
+    res.update({"coarsening": n, "solved_shape_xyz": list(solid.shape),
+                "solved_porosity": float(1.0 - solid.mean()),
+                "radiation": "not computed for images (no surface mesh); k_eff = conduction",
+                "solve_wall_s": time.perf_counter() - t0})
+    return res
+
+
+def analyse(cfg: ImageConfig, *, conductivity: bool = True,
+            progress: Callable[[str], None] | None = None) -> ImageAnalysis:
+    """Read, binarise, fit spheres, measure; and solve the image when ``cfg.solver`` is set.
+
+    Raises
+    ------
+    ConfigError, OptiporousError
+        Bad inputs (see :func:`optiporous.analysis.image.read_image`), pores too small for
+        ``spheres.min_radius``.
+    """
+    from optiporous.analysis.spheres import NoSphereError
+
+    t0 = time.perf_counter()
+    img = read_image(cfg, progress=progress)
+    t1 = time.perf_counter()
+    try:
+        fit, st = analyse_pores(img.pore, img.voxel_size, cfg, progress=progress)
+    except NoSphereError as exc:
+        given = cfg.spheres.min_radius is not None
+        raise cfg.problem(("spheres", "min_radius") if given else ("image", "voxel_size"),
+                          str(exc), cfg.spheres.min_radius if given
+                          else cfg.image.voxel_size) from None
+    t2 = time.perf_counter()
+    cond = None
+    if conductivity and cfg.solver is not None:
+        cond = image_conductivity(cfg, img, progress=progress)
+    t3 = time.perf_counter()
+    return ImageAnalysis(cfg, img, fit, st, cond,
+                         {"read_s": t1 - t0, "fit_and_statistics_s": t2 - t1,
+                          "conductivity_s": t3 - t2})
