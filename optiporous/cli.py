@@ -153,8 +153,39 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from optiporous.study.runner import run_study
 
-    failed = run_study(args.study, force=args.force)
-    return 1 if failed else 0
+    command = ["optiporous", "run", args.study]
+    for flag in ("executor", "workers", "scheduler"):
+        if getattr(args, flag) is not None:
+            command += [f"--{flag}", str(getattr(args, flag))]
+    command += [f for f, on in (("--force", args.force), ("--rerun-failed", args.rerun_failed))
+                if on]
+    report = run_study(args.study, executor=args.executor, workers=args.workers,
+                       scheduler=args.scheduler, force=args.force,
+                       rerun_failed=args.rerun_failed, command=command)
+    return 1 if report.failed else 0
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from optiporous.study.runner import plan_study
+
+    plan_study(args.study)
+    return 0
+
+
+def _cmd_optimize(args: argparse.Namespace) -> int:
+    from optiporous.optimize.run import optimize_study
+
+    executor = "dask" if args.scheduler and not args.executor else args.executor
+    return optimize_study(args.study, executor=executor, workers=args.workers,
+                          scheduler=args.scheduler)
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from optiporous.study.plots import plot_results_file
+
+    for p in plot_results_file(args.results, args.out):
+        print(p)
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -191,13 +222,49 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cmd_solve)
     p = sub.add_parser("run", help="run a study: design space -> cached jobs -> CSV + plots",
-                       description="Expand the study's design (product of values / linspace / "
-                       "logspace / range over dotted job keys) and replicates, run every job "
-                       "not yet stored (geometry stage until the solver lands) and write "
-                       "OUTPUT/results.csv, summary.csv, study.json and a plot.")
+                       description="Expand the study's design (product / zip of values, "
+                       "linspace, logspace, range; lhs / sobol samples) and replicates, run "
+                       "every job not yet stored in OUTPUT/jobs/<id>/ and write "
+                       "OUTPUT/results.csv, summary.csv, study.json and one plot per design "
+                       "key. Exit code 1 if a job failed, 2 for a bad study.")
     p.add_argument("study", help="study file (YAML)")
+    p.add_argument("--executor", choices=("serial", "process", "dask"),
+                   help="where the jobs run (default: the study's executor, else process)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes (default: the study's, else one per CPU core)")
+    p.add_argument("--scheduler", metavar="ADDR",
+                   help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (implies dask)")
     p.add_argument("--force", action="store_true", help="rerun jobs that are stored")
+    p.add_argument("--rerun-failed", action="store_true",
+                   help="rerun stored jobs that failed (they are skipped otherwise)")
     p.set_defaults(func=_cmd_run)
+    p = sub.add_parser("plan", help="list a study's jobs (id, design, seed, cached); run nothing",
+                       description="Validate a study and print every job: index, id, "
+                       "replicate, seed, whether OUTPUT/jobs/<id> holds its result, design "
+                       "values; then a count line.")
+    p.add_argument("study", help="study file (YAML)")
+    p.set_defaults(func=_cmd_plan)
+    p = sub.add_parser("plot", help="plots of a study's results.csv",
+                       description="k_eff and k_conduction versus each design variable of a "
+                       "results.csv (error bars = replicate std, dashed k_gas and k_solid), "
+                       "one PNG per design key.")
+    p.add_argument("results", help="results.csv of a study")
+    p.add_argument("--out", help="folder for the PNG files (default: the table's folder)")
+    p.set_defaults(func=_cmd_plot)
+    p = sub.add_parser("optimize", help="minimise a result column over dotted job keys (nlopt)",
+                       description="Run the study's optimize block: every evaluation is the "
+                       "mean over the replicates (same seeds everywhere), every job is stored "
+                       "and replayed on a rerun; writes OUTPUT/evaluations.csv, best.json, "
+                       "convergence.png and the best geometry in OUTPUT/best/.")
+    p.add_argument("study", help="study file (YAML) with an optimize block")
+    p.add_argument("--executor", choices=("serial", "process", "dask"),
+                   help="how the replicates of an evaluation run (default: the study's)")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes")
+    p.add_argument("--scheduler", metavar="ADDR", help="a running Dask scheduler")
+    p.set_defaults(func=_cmd_optimize)
+    from optiporous.analysis.commands import add_subcommands
+
+    add_subcommands(sub)
     return ap
 
 

@@ -2,8 +2,11 @@
 # radiation) over the pore expansion (1.2 - 3.0), the asphericity (1.0 - 2.0) and the polar
 # angle of the long axes from the heat flow (0 - 90 deg) at 75 % porosity with the paper's
 # exponential PSD, 1.5 mm box, 25 um spacing. Every evaluation is the mean over 2 replicates
-# with common random numbers (the same seeds at every point). Starts from spherical pores
-# (the baseline). LN_BOBYQA, at most 24 evaluations: ~48 jobs, ~10 min here.
+# with common random numbers (the same seeds at every point). GN_DIRECT_L (global: a local
+# method started at spherical pores stopped after 8 evaluations in the flat region around
+# them, where elongating the pores at 45 deg raises k), at most 30 evaluations: 60 jobs,
+# ~12 min here. The spherical-pore baseline at the same porosity is
+# results/paper_asphericity (asphericity 1.0).
 study: optimize_insulation
 base:
   geometry:
@@ -27,11 +30,7 @@ optimize:
     geometry.pores.expansion: [1.2, 3.0]
     geometry.pores.asphericity: [1.0, 2.0]
     geometry.pores.orientation.polar: [0 deg, 90 deg]
-  initial:
-    geometry.pores.expansion: 1.5
-    geometry.pores.asphericity: 1.0
-    geometry.pores.orientation.polar: 45 deg
-  algorithm: LN_BOBYQA
-  max_evals: 24
-  xtol_rel: 0.01
-  ftol_rel: 0.001
+  algorithm: GN_DIRECT_L
+  max_evals: 30
+  xtol_rel: 1.0e-4
+  ftol_rel: 1.0e-6

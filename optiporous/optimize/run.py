@@ -83,7 +83,11 @@ def _si_value(ctx: Context, base: dict, key: str, raw: Any, path) -> float | Non
     cfg = parse_job(sub, (), d)
     if sub.problems:
         rule = sub.problems[0].split(": ", 2)[-1]
-        ctx.problem(path, f"is not a valid value of the job key {key} ({rule})", raw)
+        if "unknown key" in rule:
+            ctx.problem(path[:-1], f"is not a key of the job config ({rule.split(', but got')[0]})",
+                        key, key=True)
+        else:
+            ctx.problem(path, f"is not a valid value of the job key {key} ({rule})", raw)
         return None
     try:
         v = get_dotted(job_config_to_dict(cfg), key)
@@ -147,6 +151,8 @@ def parse_optimize(path: str | Path, study) -> OptimizeSpec:
             ctx.problem(p, "expected bounds [low, high]", bounds)
             continue
         lo = _si_value(ctx, study.base, str(key), bounds[0], (*p, 0))
+        if lo is None:
+            continue
         hi = _si_value(ctx, study.base, str(key), bounds[1], (*p, 1))
         if lo is None or hi is None:
             continue

@@ -1,224 +1,495 @@
-"""Run a study: expand the design, run each job once (cached by its id), write the tables.
+"""Run a study: every job not yet stored, on an executor; the tables, provenance and plots.
 
-Study file (subset of DESIGN.md §5 available now)::
+``run_study(path)`` loads the study (:mod:`optiporous.study.schema`), looks up which jobs are
+stored (:mod:`optiporous.study.store`), runs the others with :func:`run_job` on the chosen
+executor (:mod:`optiporous.study.executors`) and, as each job finishes:
 
-    study: name
-    base: {geometry: ..., solver: ..., mesh: ...}    # a job config
-    design: {product: {geometry.pores.expansion: {values: [1.0, 1.3]}, ...}}
-    replicates: 2                                    # seeds per design point
-    seed: 7                                          # root seed
-    output: results/name                             # relative to the current folder
+* stores it atomically in ``output/jobs/<id>/`` (config.json, log.txt, result.json);
+* prints one progress line on stderr::
 
-A job is the fully resolved job config with its seed (``geometry.seed``, derived from the
-root seed with ``numpy.random.SeedSequence``: replicate r of every design point gets the
-same seed, common random numbers). Its id is the SHA-256 of the canonical JSON of the
-resolved config and ``RESULT_SCHEMA``. A job is the whole pipeline: packing, modifications,
-porosity calibration, (mesh,) conduction + radiation solve; it reports the conductivities and
-the geometry metrics.
-Finished jobs are stored atomically in ``output/jobs/<id>/result.json``; a rerun skips them.
+    [run] 3/12 1f0c9a4be2d87c35 ok geometry.pores.porosity=0.55 replicate=0 k_eff=41.27 mW/m/K
+          (done 2, cached 1, failed 0, remaining 9, ETA 38 s)
+
+* rewrites ``results.csv`` atomically (a killed run leaves a complete, parseable table of what
+  finished; when jobs finish faster than the table can be written, rewrites are spaced so that
+  writing takes at most a fifth of the time).
+
+At the end (also after ``on_error: stop`` or Ctrl-C) it writes ``results.csv``,
+``summary.csv`` and ``study.json`` (provenance of this run and counts, with the command,
+executor, times and counts of the earlier runs of the same study in ``runs``), then one plot
+per design key.
+
+A job is the whole pipeline, :func:`evaluate`: packing, modifications, porosity calibration,
+(mesh,) conduction + radiation solve. Tests replace :func:`evaluate` (a module-level function,
+looked up at call time) to run studies of cheap jobs with the serial executor.
 """
 from __future__ import annotations
 
-import copy
-import hashlib
-import json
+import contextlib
+import datetime as _dt
+import os
+import platform
 import sys
 import time
+import traceback
+import warnings
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import Any, Callable, Sequence, TextIO
 
 from optiporous import __version__
-from optiporous.config.job import job_config_to_dict, parse_job
-from optiporous.config.load import Context, read_yaml, unknown_key_rule
-from optiporous.io import atomic_write_json, atomic_write_text
-from optiporous.study.space import expand_product, set_dotted
+from optiporous.config.job import job_config_from_dict
+from optiporous.io import atomic_write_json
+from optiporous.study.jobs import RESULT_SCHEMA, Job, JobSet, job_id  # noqa: F401 (re-export)
+from optiporous.study.schema import Study, load_study
+from optiporous.study.store import JobStore, json_ready
+from optiporous.study.tables import OUTPUTS, TIMES, write_results, write_summary
 
-RESULT_SCHEMA = "job-2"
-TOP_KEYS = ("study", "base", "design", "replicates", "seed", "output")
-OUTPUTS = ("k_eff_W_mK", "k_conduction_W_mK", "k_radiation_W_mK", "k_conduction_raw_W_mK",
-           "porosity", "porosity_error", "packing_fraction", "n_pores", "open_cell_fraction",
-           "mean_overlap", "mean_pore_diameter_m", "n_particles", "heat_balance_error")
-#: wall times per stage (s), after the outputs in results.csv
-TIMES = ("geometry_s", "mesh_s", "assembly_s", "rays_s", "solve_s", "job_s")
+__all__ = ["OUTPUTS", "RESULT_SCHEMA", "TIMES", "RunReport", "evaluate", "job_id",
+           "load_study", "run_job", "run_study", "warm_up"]
 
 
-def job_id(cfg) -> str:
-    text = json.dumps({"schema": RESULT_SCHEMA, "job": job_config_to_dict(cfg)},
-                      sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+# ---------------------------------------------------------------- one job
+def evaluate(cfg, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Run one job end to end and return its outputs.
 
+    Parameters
+    ----------
+    cfg
+        The job's :class:`~optiporous.config.schema.JobConfig`.
+    progress
+        Receives progress lines of the stages (they go to the job's log).
 
-def load_study(path) -> dict[str, Any]:
-    """Validate a study file; returns name, output, design keys and the resolved jobs.
-    Every problem (file:line, dotted key, rule, value) is reported at once."""
-    doc = read_yaml(path)
-    ctx = Context.for_document(doc)
-    data = doc.data
-    if not isinstance(data, dict):
-        ctx.problem((), f"expected a mapping with keys {', '.join(TOP_KEYS)}", data)
-        ctx.raise_if_problems()
-    for k in data:
-        if k not in TOP_KEYS:
-            ctx.problem((k,), unknown_key_rule(k, TOP_KEYS), k, key=True)
-    name = data.get("study")
-    if not isinstance(name, str) or not name.strip():
-        ctx.problem(("study",), "expected a non-empty name", name)
-    reps = data.get("replicates", 1)
-    if isinstance(reps, bool) or not isinstance(reps, int) or reps < 1:
-        ctx.problem(("replicates",), "must be an integer >= 1", reps)
-        reps = 1
-    seed = data.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        ctx.problem(("seed",), "must be an integer >= 0", seed)
-        seed = 0
-    out = data.get("output", f"results/{name}")
-    base = data.get("base")
-    if not isinstance(base, dict):
-        ctx.problem(("base",), "expected a job config (geometry, solver, mesh)", base)
-        ctx.raise_if_problems()
-    design = data.get("design", {}) or {}
-    keys, points = [], [()]
-    if not isinstance(design, dict) or any(k != "product" for k in design):
-        ctx.problem(("design",), "expected {product: {dotted.key: {values|linspace|logspace|"
-                    "range: ...}}} (zip and samplers come with the full study runner)", design)
-    elif "product" in design:
-        keys, points = expand_product(ctx, ("design", "product"), design["product"])
-    parse_job(ctx, ("base",), base)  # the base itself must be valid
-    ctx.raise_if_problems()
-    seeds = np.random.SeedSequence(seed).generate_state(reps).tolist()
-    jobs = []
-    for values in points:
-        for r in range(reps):
-            d = copy.deepcopy(base)
-            for k, v in zip(keys, values):
-                set_dotted(d, k, v)
-            set_dotted(d, "geometry.seed", int(seeds[r]) % (2**31))
-            sub = Context(doc.source, doc.lines, doc.key_lines, doc.base_dir)
-            cfg = parse_job(sub, (), d)
-            if sub.problems:
-                at = ", ".join(f"{k}={v!r}" for k, v in zip(keys, values))
-                for p in sub.problems:
-                    ctx.problem(("design", "product"), f"the design point {at} gives an "
-                                f"invalid job ({p.split(': ', 1)[-1]})", list(values))
-                continue
-            jobs.append({"design": dict(zip(keys, values)), "replicate": r,
-                         "seed": cfg.geometry.seed, "config": cfg, "id": job_id(cfg)})
-    ctx.raise_if_problems()
-    return {"name": name, "output": Path(out), "keys": keys, "jobs": jobs, "root_seed": seed}
-
-
-def _evaluate(cfg) -> dict[str, Any]:
+    Returns
+    -------
+    dict
+        :data:`OUTPUTS` and :data:`TIMES` (SI units, seconds).
+    """
     from optiporous.pipeline import build_geometry, solve_job
 
     t0 = time.perf_counter()
-    pores, m = build_geometry(cfg)
-    res = solve_job(cfg, pores)
-    res.pop("fields")
+    pores, m = build_geometry(cfg, progress=progress)
+    res = solve_job(cfg, pores, progress=progress)
+    res.pop("fields", None)
     out = {k: res[k] if k in res else m.get(k) for k in OUTPUTS}
     out.update({k: res.get(k) for k in TIMES}, geometry_s=m["generate_s"],
                job_s=time.perf_counter() - t0)
     return out
 
 
-def run_study(path, *, force: bool = False, stream=None) -> int:
-    """Run every job not yet stored; write results.csv, summary.csv, study.json and plots.
-    Returns the number of failed jobs."""
-    import pandas as pd
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def run_job(payload: dict[str, Any]) -> dict[str, Any]:
+    """Run one job in this process (what the executors call); never raises for the job.
+
+    Parameters
+    ----------
+    payload
+        ``{"id": job id, "config": canonical job config dict}``.
+
+    Returns
+    -------
+    dict
+        ``id``, ``status`` (ok | failed), ``error`` (one line), ``result`` (outputs),
+        ``log`` (lines), ``traceback`` (or None), ``started``, ``wall_s``, ``host``, ``pid``.
+    """
+    started, t0 = _now(), time.perf_counter()
+    lines: list[str] = [f"job {payload['id']} on {platform.node()} (pid {os.getpid()}), "
+                        f"optiporous {__version__}, started {started}"]
+
+    def say(msg: str) -> None:
+        lines.append(f"{time.perf_counter() - t0:8.2f} s  {msg}")
+
+    status, error, tb, result = "ok", "", None, {}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        try:
+            cfg = job_config_from_dict(payload["config"], source=f"job {payload['id']}")
+            result = dict(evaluate(cfg, progress=say))
+        except Exception as exc:  # noqa: BLE001 - a failed job is a row, not the end
+            status, error, tb = "failed", _one_line(exc), traceback.format_exc()
+    for w in caught:
+        lines.append(f"warning: {w.category.__name__}: {w.message} ({w.filename}:{w.lineno})")
+    wall = time.perf_counter() - t0
+    result.setdefault("job_s", wall)
+    lines.append(f"{wall:8.2f} s  {status}" + (f": {error}" if error else ""))
+    return {"id": payload["id"], "status": status, "error": error, "result": result,
+            "log": lines, "traceback": tb, "started": started, "wall_s": wall,
+            "host": platform.node(), "pid": os.getpid()}
+
+
+def _crashed(payload: dict[str, Any], exc: BaseException) -> dict[str, Any]:
+    tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    err = f"the executor lost this job: {_one_line(exc)}"
+    return {"id": payload["id"], "status": "failed", "error": err, "result": {},
+            "log": [f"job {payload['id']}: {err}"], "traceback": tb, "started": _now(),
+            "wall_s": 0.0, "host": None, "pid": None}
+
+
+WARM_UP_JOB = {
+    "geometry": {"box": [3e-4] * 3, "seed": 1,
+                 "pores": {"size_distribution": {"kind": "monodisperse", "diameter": 1e-4},
+                           "porosity": 0.3},
+                 "packing": {"equilibration_collisions": 10, "growth_rate": 0.05}},
+    "solver": {"resolution": 3e-5, "radiation": {"enabled": False}}}
+
+
+def warm_up() -> float:
+    """Run one tiny job (no radiation) so that its numba kernels are loaded in this process;
+    returns the seconds it took."""
+    t0 = time.perf_counter()
+    evaluate(job_config_from_dict(WARM_UP_JOB, source="warm-up job"))
+    return time.perf_counter() - t0
+
+
+# ---------------------------------------------------------------- the study
+@dataclass
+class RunReport:
+    """What a run did.
+
+    Attributes
+    ----------
+    n_jobs
+        Jobs in the study.
+    done, cached, failed
+        Jobs computed now (ok), taken from the store (ok or failed) and failed (computed now
+        or stored failures), so ``failed > 0`` means the table has failed rows.
+    stopped
+        Whether ``on_error: stop`` cancelled pending jobs.
+    not_run
+        Jobs without a result at the end (after a stop or an interruption).
+    output
+        The output folder.
+    wall_s
+        Seconds of the whole run.
+    job_s
+        Sum of the computed jobs' own times (seconds).
+    """
+
+    n_jobs: int
+    done: int = 0
+    cached: int = 0
+    failed: int = 0
+    stopped: bool = False
+    not_run: int = 0
+    output: Path = Path(".")
+    wall_s: float = 0.0
+    job_s: float = 0.0
+
+
+class _Payloads(Sequence):
+    """Job payloads, built when the executor asks for them."""
+
+    def __init__(self, jobset: JobSet, jobs: list[Job]):
+        self._set, self._jobs = jobset, jobs
+
+    def __len__(self) -> int:
+        return len(self._jobs)
+
+    def __getitem__(self, i):
+        j = self._jobs[i]
+        return {"id": j.id, "index": j.index, "config": self._set.config(j)}
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
+def _row(jobs: JobSet, job: Job, rec: dict[str, Any]) -> dict[str, Any]:
+    return {**jobs.design(job), "replicate": job.replicate,
+            **{k: rec.get(k) for k in (*OUTPUTS, *TIMES)},
+            "job_id": job.id, "seed": job.seed, "status": rec.get("status"),
+            "error": rec.get("error") or "", "version": rec.get("version", __version__)}
+
+
+def _stored_record(jobs: JobSet, job: Job, out: dict[str, Any]) -> dict[str, Any]:
+    res = out.get("result") or {}
+    return {**res, "job_id": job.id, "status": out["status"], "error": out["error"],
+            "design": jobs.design(job), "replicate": job.replicate, "seed": job.seed,
+            "version": __version__, "result_schema": RESULT_SCHEMA,
+            "started": out.get("started"), "wall_s": out.get("wall_s"),
+            "host": out.get("host"), "pid": out.get("pid")}
+
+
+class _Progress:
+    """The per-job progress lines and counters."""
+
+    def __init__(self, n: int, stream: TextIO):
+        self.n, self.stream = n, stream
+        self.i = self.done = self.cached = self.failed = 0
+        self.t_compute: float | None = None
+        self.computed = 0
+
+    def start_compute(self) -> None:
+        self.t_compute = time.perf_counter()
+
+    def line(self, job: Job, jobs: JobSet, what: str, rec: dict[str, Any]) -> None:
+        self.i += 1
+        if what == "cached":
+            self.cached += 1
+            self.failed += rec.get("status") == "failed"
+        else:
+            self.computed += 1
+            self.done += what == "ok"
+            self.failed += what == "failed"
+        rem = self.n - self.i
+        if self.computed and self.t_compute is not None:
+            rate = (time.perf_counter() - self.t_compute) / self.computed
+            eta = f"ETA {rate * rem:.0f} s"
+        else:
+            eta = "ETA ?" if rem else "ETA 0 s"
+        design = " ".join(f"{k}={_fmt(v)}" for k, v in jobs.design(job).items())
+        design = f"{design} replicate={job.replicate}".strip()
+        if rec.get("status") == "failed":
+            err = rec.get("error") or ""
+            value = "error=" + (err if len(err) <= 160 else err[:157] + "...")
+        else:
+            k = rec.get("k_eff_W_mK")
+            value = f"k_eff={1e3 * k:.2f} mW/m/K" if isinstance(k, (int, float)) else "k_eff=nan"
+        print(f"[run] {self.i}/{self.n} {job.id} {what} {design} {value} "
+              f"(done {self.done}, cached {self.cached}, failed {self.failed}, "
+              f"remaining {rem}, {eta})", file=self.stream, flush=True)
+
+
+class _Table:
+    """results.csv, rewritten after finished jobs (spaced when writing would dominate)."""
+
+    def __init__(self, path: Path, keys: list[str], n: int):
+        self.path, self.keys = path, keys
+        self.rows: list[dict[str, Any] | None] = [None] * n
+        self.t_last = -1e18
+        self.cost = 0.0
+
+    def set(self, index: int, row: dict[str, Any]) -> None:
+        self.rows[index] = row
+
+    def ordered(self) -> list[dict[str, Any]]:
+        return [r for r in self.rows if r is not None]
+
+    def write(self, *, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not force and now - self.t_last < 4.0 * self.cost:
+            return
+        write_results(self.path, self.keys, self.ordered())
+        self.t_last = time.perf_counter()
+        self.cost = self.t_last - now
+
+
+_HISTORY = 50   # runs kept in study.json
+
+
+def _raise_on_sigterm():
+    """While a study runs, SIGTERM (a batch system ending the run) acts like Ctrl-C: the
+    tables of what finished are written and the workers are ended."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):
+        return None
+
+
+def _restore_sigterm(old) -> None:
+    import signal
+
+    if old is not None:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _history(path: Path, study_hash: str) -> list[dict[str, Any]]:
+    """Earlier runs of the same study recorded in study.json (for a changed study: none)."""
+    try:
+        import json
+
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return []
+    if not isinstance(old, dict) or old.get("study_hash") != study_hash:
+        return []
+    runs = old.get("runs")
+    return runs if isinstance(runs, list) else []
+
+
+def _compute(ex, jobs: JobSet, todo: list[Job], store: JobStore, table: _Table,
+             prog: _Progress, report: RunReport, on_error: str, stream: TextIO) -> None:
+    """Run the jobs on the executor; store, tabulate and report each as it finishes."""
+    prog.start_compute()
+    payloads = _Payloads(jobs, todo)
+    for pos, res in ex.map_unordered(run_job, payloads, _crashed):
+        job = todo[pos]
+        rec = _stored_record(jobs, job, res)
+        log = "\n".join(res["log"]) + ("\n\n" + res["traceback"] if res.get("traceback")
+                                       else "")
+        store.save(job.id, payloads[pos]["config"], rec, log)
+        report.job_s += float(res["result"].get("job_s") or 0.0)
+        table.set(job.index, _row(jobs, job, rec))
+        table.write()
+        prog.line(job, jobs, res["status"], rec)
+        if res["status"] == "failed" and on_error == "stop" and not report.stopped:
+            report.stopped = True
+            ex.stop()
+            print(f"[run] a job failed and on_error is stop: starting no further jobs "
+                  f"({job.id}: {res['error']})", file=stream, flush=True)
+
+
+def run_study(path: str | os.PathLike, *, executor: str | None = None,
+              workers: int | None = None, scheduler: str | None = None, force: bool = False,
+              rerun_failed: bool = False, stream: TextIO | None = None,
+              command: list[str] | None = None, plots: bool = True) -> RunReport:
+    """Run every job of a study that is not stored yet; write the tables and plots.
+
+    Parameters
+    ----------
+    path
+        The study file.
+    executor, workers, scheduler
+        Override the study's ``executor`` (None keeps the file's choice).
+    force
+        Recompute stored jobs too.
+    rerun_failed
+        Recompute stored failed jobs.
+    stream
+        Where the progress lines go (default stderr).
+    command
+        The command line recorded in study.json (default ``sys.argv``).
+    plots
+        Write the plots at the end.
+
+    Returns
+    -------
+    RunReport
+
+    Raises
+    ------
+    ConfigError, OptiporousError
+        For a bad study or executor (nothing has run then).
+    """
+    from optiporous.study.executors import make_executor
+    from optiporous.study.provenance import provenance
 
     stream = stream or sys.stderr
-    st = load_study(path)
-    out = st["output"]
-    jobs = st["jobs"]
-    t0 = time.perf_counter()
-    rows, failed, done, cached = [], 0, 0, 0
-    for n, job in enumerate(jobs, start=1):
-        f = out / "jobs" / job["id"] / "result.json"
-        if f.exists() and not force:
-            res = json.loads(f.read_text())
-            cached += 1
-        else:
-            try:
-                res = {"status": "ok", "error": "", **_evaluate(job["config"])}
-            except Exception as e:  # a failed job is a row, not the end of the study
-                res = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
-                failed += 1
-            else:
-                done += 1
-            atomic_write_json(out / "jobs" / job["id"] / "config.json",
-                              job_config_to_dict(job["config"]))
-            if res["status"] == "ok":
-                atomic_write_json(f, res)
-        el = time.perf_counter() - t0
-        eta = el / max(done + failed, 1) * (len(jobs) - n) if done + failed else 0.0
-        print(f"[run] {n}/{len(jobs)} {job['id']} {res['status']} "
-              f"{', '.join(f'{k}={v}' for k, v in job['design'].items())} "
-              f"k_eff={1e3 * (res.get('k_eff_W_mK') or float('nan')):.2f} mW/m/K "
-              f"porosity={res.get('porosity', float('nan')):.4f} "
-              f"(done {done}, cached {cached}, failed {failed}, ETA {eta:.0f} s)",
-              file=stream, flush=True)
-        rows.append({**job["design"], "replicate": job["replicate"],
-                     **{k: res.get(k) for k in (*OUTPUTS, *TIMES)},
-                     "job_id": job["id"], "seed": job["seed"], "status": res["status"],
-                     "error": res.get("error", ""), "version": __version__})
-    df = pd.DataFrame(rows)
-    atomic_write_text(out / "results.csv", df.to_csv(index=False))
-    ok = df[df["status"] == "ok"]
-    if st["keys"] and len(ok):
-        g = ok.groupby(st["keys"])[list(OUTPUTS)]
-        summary = g.mean().add_suffix("_mean").join(g.std().add_suffix("_std"))
-        summary["n"] = g.size()
-        atomic_write_text(out / "summary.csv", summary.reset_index().to_csv(index=False))
-        base = jobs[0]["config"].solver
-        plot_study(ok, st["keys"][0], out / f"{st['keys'][0].split('.')[-1]}.png", st["name"],
-                   k_gas=base.k_gas, k_solid=base.k_solid)
-    atomic_write_json(out / "study.json", {
-        "study": st["name"], "optiporous_version": __version__, "root_seed": st["root_seed"],
-        "command": sys.argv, "n_jobs": len(jobs), "python": sys.version.split()[0],
-        "result_schema": RESULT_SCHEMA})
-    return failed
+    t_start = time.perf_counter()
+    study = load_study(path)
+    spec = study.executor.override(executor, workers, scheduler)
+    jobs = study.jobs
+    out = study.output
+    store = JobStore(out)
+    stored = {} if force else store.records(j.id for j in jobs)
+    todo = [j for j in jobs
+            if j.id not in stored or (rerun_failed and stored[j.id]["status"] == "failed")]
+    todo_ids = {j.id for j in todo}
+    cached = [(j, stored[j.id]) for j in jobs if j.id not in todo_ids]
+    report = RunReport(n_jobs=len(jobs), output=out)
+    table = _Table(out / "results.csv", list(study.keys), len(jobs))
+    prog = _Progress(len(jobs), stream)
+
+    ex = make_executor(spec, n_jobs=len(todo)) if todo else None
+    with ex if ex is not None else contextlib.nullcontext():
+        info = provenance(study, command=command or list(sys.argv),
+                          executor=ex.describe() if ex else "none (every job stored)")
+        history = _history(out / "study.json", info["study_hash"])
+        atomic_write_json(out / "study.json", json_ready({**info, "status": "running"}))
+        print(f"[run] {study.name}: {len(jobs)} jobs ({jobs.n_points} design points x "
+              f"{study.replicates} replicates), {len(cached)} stored, {len(todo)} to run"
+              + (f" on {ex.describe()}" if ex else "") + f" -> {out}", file=stream, flush=True)
+        status = "finished"
+        old_term = _raise_on_sigterm()
+        try:
+            for j, rec in cached:
+                table.set(j.index, _row(jobs, j, rec))
+                prog.line(j, jobs, "cached", rec)
+            table.write(force=True)
+            if ex is not None:
+                _compute(ex, jobs, todo, store, table, prog, report, study.on_error, stream)
+        except BaseException:
+            status = "interrupted"
+            raise
+        finally:
+            _restore_sigterm(old_term)
+            rows = table.ordered()
+            report.not_run = len(jobs) - len(rows)
+            write_results(out / "results.csv", study.keys, rows)
+            write_summary(out / "summary.csv", study.keys, rows)
+            report.done, report.cached, report.failed = prog.done, prog.cached, prog.failed
+            report.wall_s = time.perf_counter() - t_start
+            if status == "finished" and report.stopped:
+                status = "stopped"
+            counts = {"jobs": len(jobs), "finished": len(rows), "done": report.done,
+                      "cached": report.cached, "failed": report.failed,
+                      "not_run": report.not_run}
+            this = {"command": info["command"], "executor": info["executor"],
+                    "started": info["started"], "finished": _now(), "status": status,
+                    "counts": counts}
+            atomic_write_json(out / "study.json", json_ready({
+                **info, "status": status, "finished": this["finished"],
+                "wall_s": report.wall_s, "counts": counts,
+                "runs": (history + [this])[-_HISTORY:]}))
+    pictures: list[Path] = []
+    if plots and study.keys:
+        from optiporous.study.plots import plot_results
+
+        pictures = plot_results(rows, study.keys, out, title=study.name,
+                                k_gas=info["k_gas_W_mK"], k_solid=info["k_solid_W_mK"])
+    print(f"[run] {status}: {len(rows)} of {len(jobs)} jobs in {report.wall_s:.1f} s (done "
+          f"{report.done}, cached {report.cached}, failed {report.failed}"
+          + (f", not run {report.not_run}" if report.not_run else "")
+          + f") -> {out / 'results.csv'}"
+          + (f", {', '.join(p.name for p in pictures)}" if pictures else ""),
+          file=stream, flush=True)
+    if report.failed:
+        print(f"[run] {report.failed} job{'s' if report.failed != 1 else ''} failed: see the "
+              f"error column of results.csv and {out / 'jobs'}/<id>/log.txt; fix the cause and "
+              "rerun them with --rerun-failed", file=stream, flush=True)
+    return report
 
 
-def plot_study(df, key: str, path, title: str, k_gas: float | None = None,
-               k_solid: float | None = None) -> None:
-    """k_eff and k_conduction (mW/m/K) versus the first swept variable, error bars = replicate
-    standard deviation, dashed lines at k_gas and k_solid (the paper's figure style); beside
-    it the porosity and the open-cell fraction."""
-    import io
+def plan_study(path: str | os.PathLike, stream: TextIO | None = None) -> Study:
+    """Print every job of a study (index, id, design values, replicate, seed, whether it is
+    stored) and a count line; runs nothing.
 
-    import matplotlib
+    Parameters
+    ----------
+    path
+        The study file.
+    stream
+        Where to print (default stdout).
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from optiporous.io import atomic_write_bytes
-
-    g = df.groupby(key)
-    x = np.array(sorted(g.groups))
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
-
-    def bars(ax, col, scale=1.0, **kw):
-        ax.errorbar(x, scale * g[col].mean().loc[x], yerr=scale * g[col].std().fillna(0).loc[x],
-                    marker="o", capsize=3, **kw)
-
-    ax = axes[0]
-    bars(ax, "k_eff_W_mK", 1e3, label="k_eff (conduction + radiation)")
-    bars(ax, "k_conduction_W_mK", 1e3, label="k_conduction", ls="--")
-    for k, name in ((k_gas, "k_gas"), (k_solid, "k_solid")):
-        if k is not None:
-            ax.axhline(1e3 * k, color="grey", ls=":", lw=1)
-            ax.annotate(name, (x[0], 1e3 * k), fontsize=8, color="grey",
-                        xytext=(2, 2), textcoords="offset points")
-    ax.set_ylabel("thermal conductivity (mW/m/K)")
-    ax.legend(fontsize=8)
-    for ax, col in zip(axes[1:], ("porosity", "open_cell_fraction")):
-        bars(ax, col)
-        ax.set_ylabel(col)
-    for ax in axes:
-        ax.set_xlabel(key)
-    fig.suptitle(title)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    Returns
+    -------
+    Study
+    """
+    stream = stream or sys.stdout
+    study = load_study(path)
+    jobs = study.jobs
+    stored = JobStore(study.output).statuses(j.id for j in jobs)
+    shown = {"ok": "yes", "failed": "failed"}
+    w = len(str(len(jobs) - 1))
+    lines = [f"{'#':>{w}}  {'job_id':16}  replicate  {'seed':>10}  cached  design"]
+    for j in jobs:
+        design = " ".join(f"{k}={_fmt(v)}" for k, v in jobs.design(j).items())
+        lines.append(f"{j.index:>{w}}  {j.id}  {j.replicate:>9}  {j.seed:>10}  "
+                     f"{shown.get(stored.get(j.id), 'no'):>6}  {design}")
+    n_ok = sum(s == "ok" for s in stored.values())
+    n_failed = len(stored) - n_ok
+    failed = (f", {n_failed} failed (stored; `run --rerun-failed` recomputes them)"
+              if n_failed else "")
+    lines.append(f"plan: {len(jobs)} jobs ({jobs.n_points} design points x {study.replicates} "
+                 f"replicates): {n_ok} cached{failed}, {len(jobs) - len(stored)} to run "
+                 f"-> {study.output}")
+    stream.write("\n".join(lines) + "\n")
+    stream.flush()
+    return study

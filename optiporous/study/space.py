@@ -1,71 +1,454 @@
-"""Design grammar (first part): ``product`` of dotted job keys with ``values``, ``linspace``,
-``logspace`` or ``range``; every combination is one design point."""
+"""Design grammar of a study: which values each swept job key takes, and their combinations.
+
+A study's ``design`` is a mapping of *blocks*; the design points are the Cartesian product of
+the blocks, the first block varying slowest::
+
+    design:
+      product:                                  # every combination of its axes
+        geometry.pores.porosity: {linspace: [0.30, 0.85, 12]}
+        solver.radiation.enabled: {values: [true, false]}
+      zip:                                      # coupled axes of equal length (one tuple each)
+        geometry.pores.size_distribution.diameter: {values: [50 um, 100 um]}
+        solver.resolution: {values: [5 um, 10 um]}
+      sampler:                                  # a space-filling sample of a box
+        kind: lhs                               # lhs | sobol (n a power of two)
+        n: 16
+        seed: 3                                 # default: the study's root seed
+        bounds: {geometry.pores.expansion: [1.0, 1.4], geometry.pores.asphericity: [1, 3, log]}
+
+An *axis* is one of ``{values: [...]}``, ``{linspace: [start, stop, n]}``,
+``{logspace: [start, stop, n]}`` (geometric, bounds > 0) or ``{range: [start, stop, step]}``
+(``stop`` included when hit). Bounds may be plain numbers or quantities with one unit,
+``{linspace: [20 um, 100 um, 5]}``; generated values then carry that unit. Sampler bounds are
+``[lo, hi]`` (uniform), ``[lo, hi, log]`` (log-uniform, bounds > 0); integer bounds give
+integer samples (uniform over ``lo..hi``).
+
+Only the grammar lives here: the values are checked against the job schema by
+:mod:`optiporous.study.jobs`.
+"""
 from __future__ import annotations
 
 import itertools
+import math
+import re
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from optiporous.config.load import Context
+from optiporous.config.load import Context, KeyPath, unknown_key_rule
 
-KINDS = ("values", "linspace", "logspace", "range")
+__all__ = ["AXIS_KINDS", "BLOCKS", "Axis", "DesignSpace", "expand_product", "get_dotted",
+           "parse_design", "set_dotted", "with_dotted"]
+
+AXIS_KINDS = ("values", "linspace", "logspace", "range")
+BLOCKS = ("product", "zip", "sampler")
+SAMPLERS = ("lhs", "sobol")
+_SAMPLER_KEYS = ("kind", "n", "seed", "bounds")
+_QUANTITY = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(\S.*?)?\s*$")
 
 
-def _axis(ctx: Context, path, spec: Any) -> list | None:
-    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in KINDS:
-        ctx.problem(path, f"expected one of {{{', '.join(KINDS)}: ...}}", spec)
+@dataclass
+class Axis:
+    """The values of one dotted job key, with where each was written.
+
+    Attributes
+    ----------
+    key
+        Dotted job key, e.g. ``"geometry.pores.porosity"``.
+    values
+        Raw values as a job config would hold them (numbers, strings with units, mappings).
+    paths
+        Key path in the study document of each value (for file:line messages).
+    at
+        Key path of the key itself.
+    ends
+        For a generated axis (linspace, logspace, range, sampler), its first and last value
+        or its bounds ``(lo, hi)`` as job values: the job schema checks these on their own
+        and every design point as a whole, not every value on its own.
+    """
+
+    key: str
+    values: list[Any]
+    paths: list[KeyPath]
+    at: KeyPath = ()
+    ends: tuple[Any, Any] | None = None
+
+
+@dataclass
+class DesignSpace:
+    """Design points: ``points[i][j]`` is the value of ``keys[j]`` at point ``i``.
+
+    Attributes
+    ----------
+    keys
+        Dotted job keys in the order of the study file.
+    axes
+        One :class:`Axis` per key (its distinct values are what the job schema checks).
+    points
+        Index tuples into each axis' values, one tuple per design point.
+    """
+
+    keys: list[str] = field(default_factory=list)
+    axes: list[Axis] = field(default_factory=list)
+    points: list[tuple[int, ...]] = field(default_factory=lambda: [()])
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def values(self, i: int) -> tuple[Any, ...]:
+        """Raw values of design point ``i`` (in the order of :attr:`keys`)."""
+        return tuple(a.values[j] for a, j in zip(self.axes, self.points[i]))
+
+
+# ---------------------------------------------------------------- numbers with units
+def _number_unit(x: Any) -> tuple[float, str | None] | None:
+    """``2`` -> ``(2.0, None)``, ``"20 um"`` -> ``(20.0, "um")``; None if neither."""
+    if isinstance(x, (int, float)) and not isinstance(x, bool):
+        return float(x), None
+    if isinstance(x, str):
+        m = _QUANTITY.match(x)
+        if m:
+            return float(m.group(1)), m.group(2)
+    return None
+
+
+def _bounds(ctx: Context, path: KeyPath, items: list[Any], what: str) -> tuple[list[float],
+                                                                               str | None] | None:
+    parsed = [_number_unit(x) for x in items]
+    if any(p is None for p in parsed):
+        ctx.problem(path, f"expected {what} (numbers, or quantities with one unit such as "
+                    "'20 um')", items)
+        return None
+    units = {u for _, u in parsed}
+    if len(units) > 1:
+        ctx.problem(path, "the bounds must share one unit (or all be plain numbers)", items)
+        return None
+    return [v for v, _ in parsed], units.pop()
+
+
+def _with_unit(x: float, unit: str | None) -> Any:
+    return x if unit is None else f"{x!r} {unit}"
+
+
+def _tidy(x: float) -> float:
+    """``0.30000000000000004`` -> ``0.3``: generated grid values as a user would write them
+    (12 significant digits), so that equal jobs of different studies share one id."""
+    return float(f"{float(x):.12g}")
+
+
+# ---------------------------------------------------------------- axes
+def _axis(ctx: Context, path: KeyPath, key: str, spec: Any) -> Axis | None:
+    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in AXIS_KINDS:
+        ctx.problem(path, f"expected one of {{{', '.join(AXIS_KINDS)}: ...}} (e.g. "
+                    "{values: [0.5, 0.6]} or {linspace: [0.3, 0.8, 6]})", spec)
         return None
     kind, arg = next(iter(spec.items()))
     p = (*path, kind)
     if kind == "values":
         if not isinstance(arg, list) or not arg:
-            ctx.problem(p, "expected a non-empty list", arg)
+            ctx.problem(p, "expected a non-empty list of values", arg)
             return None
-        return list(arg)
-    if not (isinstance(arg, list) and len(arg) == 3 and all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) for x in arg)):
-        ctx.problem(p, "expected three numbers [start, stop, count or step]", arg)
+        return Axis(key, list(arg), [(*p, i) for i in range(len(arg))], path)
+    third = "count" if kind in ("linspace", "logspace") else "step"
+    if not (isinstance(arg, list) and len(arg) == 3):
+        ctx.problem(p, f"expected three numbers [start, stop, {third}]", arg)
         return None
-    a, b, c = arg
+    b = _bounds(ctx, p, arg[:2], "start and stop")
+    if b is None:
+        return None
+    (a, z), unit = b
+    c = arg[2]
     if kind in ("linspace", "logspace"):
-        if not (isinstance(c, int) and c >= 1):
-            ctx.problem(p, "the count must be an integer >= 1", c)
+        if isinstance(c, bool) or not isinstance(c, int) or c < 1:
+            ctx.problem(p, "the count (third number) must be an integer >= 1", c)
             return None
         if kind == "logspace":
-            if a <= 0 or b <= 0:
-                ctx.problem(p, "logspace bounds must be > 0", arg)
+            if not (a > 0 and z > 0):
+                ctx.problem(p, "logspace bounds must be > 0 (a geometric sequence; use "
+                            "linspace to include 0 or negative values)", arg)
                 return None
-            return [float(x) for x in np.geomspace(a, b, c)]
-        return [float(x) for x in np.linspace(a, b, c)]
-    if c <= 0 or b < a:  # range
-        ctx.problem(p, "range needs start <= stop and step > 0", arg)
+            xs = np.geomspace(a, z, c)
+        else:
+            xs = np.linspace(a, z, c)
+        vals = [_with_unit(_tidy(x), unit) for x in xs]
+        return Axis(key, vals, [p] * len(vals), path, (vals[0], vals[-1]))
+    s = _number_unit(c)
+    if s is None or s[1] not in (None, unit) or not s[0] > 0 or not z >= a:
+        ctx.problem(p, "range needs [start, stop, step] with start <= stop and step > 0 "
+                    "(in the unit of start and stop)", arg)
         return None
-    n = int(np.floor((b - a) / c + 1e-9)) + 1
-    return [a + k * c for k in range(n)]
+    step = s[0]
+    n = int(math.floor((z - a) / step + 1e-9)) + 1
+    if n > 1_000_000:
+        ctx.problem(p, f"range gives {n:,} values (at most 1,000,000); use a larger step", arg)
+        return None
+    if all(isinstance(x, int) and not isinstance(x, bool) for x in arg):
+        vals: list[Any] = [arg[0] + k * arg[2] for k in range(n)]      # integers stay integers
+    else:
+        vals = [_with_unit(_tidy(a + k * step), unit) for k in range(n)]
+    return Axis(key, vals, [p] * len(vals), path, (vals[0], vals[-1]))
 
 
-def expand_product(ctx: Context, path, product: Any) -> tuple[list[str], list[tuple]]:
-    """Dotted keys and the list of their value combinations (problems go to ``ctx``)."""
-    if not isinstance(product, dict) or not product:
-        ctx.problem(path, "expected a mapping of dotted job keys to value specs", product)
-        return [], []
-    keys, axes = [], []
-    for k, spec in product.items():
-        vals = _axis(ctx, (*path, k), spec)
-        if vals is not None:
-            keys.append(str(k))
-            axes.append(vals)
-    return keys, list(itertools.product(*axes))
+def _axes(ctx: Context, path: KeyPath, block: Any, what: str) -> list[Axis] | None:
+    if not isinstance(block, dict) or not block:
+        ctx.problem(path, f"expected a mapping of dotted job keys to value specs ({what})",
+                    block)
+        return None
+    out = []
+    for k, spec in block.items():
+        if not _check_key(ctx, (*path, k), k):
+            continue
+        a = _axis(ctx, (*path, k), k, spec)
+        if a is not None:
+            out.append(a)
+    return out
 
 
+def _check_key(ctx: Context, path: KeyPath, key: Any) -> bool:
+    if not isinstance(key, str) or not key or any(not p for p in key.split(".")):
+        ctx.problem(path, "a design key must be a dotted job key such as "
+                    "geometry.pores.porosity", key, key=True)
+        return False
+    if key == "geometry.seed":
+        ctx.problem(path, "the job seed is derived from the study's `seed` for each replicate; "
+                    "set `seed` and `replicates` instead of sweeping geometry.seed", key,
+                    key=True)
+        return False
+    return True
+
+
+# ---------------------------------------------------------------- blocks
+def _zip(ctx: Context, path: KeyPath, block: Any) -> tuple[list[Axis], list[tuple]] | None:
+    axes = _axes(ctx, path, block, "coupled lists of equal length")
+    if not axes:
+        return None
+    n = {len(a.values) for a in axes}
+    if len(n) > 1:
+        lengths = ", ".join(f"{a.key}: {len(a.values)}" for a in axes)
+        ctx.problem(path, f"zip needs axes of equal length ({lengths}); use product for "
+                    "every combination", {a.key: len(a.values) for a in axes})
+        return None
+    m = n.pop()
+    return axes, [(i,) * len(axes) for i in range(m)]
+
+
+def _sampler(ctx: Context, path: KeyPath, spec: Any, root_seed: int
+             ) -> tuple[list[Axis], list[tuple]] | None:
+    if not isinstance(spec, dict):
+        ctx.problem(path, "expected {kind: lhs | sobol, n: <samples>, seed: <int>, bounds: "
+                    "{dotted.key: [lo, hi], ...}}", spec)
+        return None
+    ok = True
+    for k in spec:
+        if k not in _SAMPLER_KEYS:
+            ctx.problem((*path, k), unknown_key_rule(k, _SAMPLER_KEYS), k, key=True)
+            ok = False
+    kind = spec.get("kind")
+    if kind not in SAMPLERS:
+        ctx.problem((*path, "kind"), f"must be one of {', '.join(SAMPLERS)}", kind)
+        ok = False
+    n = spec.get("n")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        ctx.problem((*path, "n"), "the number of samples must be an integer >= 1", n)
+        ok = False
+    elif kind == "sobol" and n & (n - 1):
+        lo = 1 << (n.bit_length() - 1)
+        ctx.problem((*path, "n"), f"a Sobol sample needs a power of two (e.g. {lo} or "
+                    f"{2 * lo}) to stay balanced", n)
+        ok = False
+    seed = spec.get("seed", root_seed)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        ctx.problem((*path, "seed"), "must be an integer >= 0", seed)
+        ok = False
+    bounds = spec.get("bounds")
+    if not isinstance(bounds, dict) or not bounds:
+        ctx.problem((*path, "bounds"), "expected a mapping {dotted.key: [lo, hi] or "
+                    "[lo, hi, log]}", bounds)
+        return None
+    dims = []
+    for key, b in bounds.items():
+        p = (*path, "bounds", key)
+        if not _check_key(ctx, p, key):
+            ok = False
+            continue
+        log = isinstance(b, list) and len(b) == 3 and b[2] == "log"
+        if not (isinstance(b, list) and (len(b) == 2 or log)):
+            ctx.problem(p, "expected [lo, hi] or [lo, hi, log]", b)
+            ok = False
+            continue
+        r = _bounds(ctx, p, b[:2], "[lo, hi]")
+        if r is None:
+            ok = False
+            continue
+        (lo, hi), unit = r
+        if not lo < hi:
+            ctx.problem(p, "needs lo < hi", b)
+            ok = False
+            continue
+        if log and not lo > 0:
+            ctx.problem(p, "log bounds must be > 0", b)
+            ok = False
+            continue
+        ints = unit is None and all(isinstance(x, int) and not isinstance(x, bool)
+                                    for x in b[:2])
+        dims.append((key, lo, hi, unit, log, ints, p))
+    if not ok or not dims:
+        return None
+    u = sample_unit_cube(kind, len(dims), n, seed)
+    axes = []
+    for j, (key, lo, hi, unit, log, ints, p) in enumerate(dims):
+        x = u[:, j]
+        if ints:
+            if log:
+                v = np.floor(np.exp(np.log(lo) + x * (np.log(hi + 1) - np.log(lo))))
+            else:
+                v = np.floor(lo + x * (hi - lo + 1))
+            vals = [int(min(max(t, lo), hi)) for t in v]
+        else:
+            v = np.exp(np.log(lo) + x * (np.log(hi) - np.log(lo))) if log else lo + x * (hi - lo)
+            vals = [_with_unit(float(t), unit) for t in v]
+        ends = (int(lo), int(hi)) if ints else (_with_unit(lo, unit), _with_unit(hi, unit))
+        axes.append(Axis(key, vals, [p] * n, p, ends))
+    return axes, [(i,) * len(axes) for i in range(n)]
+
+
+def sample_unit_cube(kind: str, d: int, n: int, seed: int) -> np.ndarray:
+    """``n`` points in ``[0, 1)^d``: Latin hypercube or scrambled Sobol (``scipy.stats.qmc``).
+
+    Parameters
+    ----------
+    kind
+        ``"lhs"`` or ``"sobol"`` (``n`` a power of two).
+    d, n
+        Dimension and number of points.
+    seed
+        Seed of the randomisation (the same seed gives the same sample).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(n, d)``.
+    """
+    from scipy.stats import qmc
+
+    rng = np.random.default_rng(seed)
+    if kind == "sobol":
+        return qmc.Sobol(d, scramble=True, rng=rng).random_base2(int(n).bit_length() - 1)
+    return qmc.LatinHypercube(d, rng=rng).random(n)
+
+
+def parse_design(ctx: Context, path: KeyPath, design: Any, root_seed: int = 0) -> DesignSpace:
+    """Parse a study's ``design`` mapping into a :class:`DesignSpace`.
+
+    Parameters
+    ----------
+    ctx
+        Collects the problems (file:line, dotted key, rule, value).
+    path
+        Key path of ``design`` in the document, usually ``("design",)``.
+    design
+        The mapping as read (``None`` or ``{}``: one design point, the base itself).
+    root_seed
+        Default seed of a sampler.
+
+    Returns
+    -------
+    DesignSpace
+        Empty (one point, no keys) where the design has problems.
+    """
+    if design is None or design == {}:
+        return DesignSpace()
+    if not isinstance(design, dict):
+        ctx.problem(path, f"expected a mapping with blocks {', '.join(BLOCKS)}", design)
+        return DesignSpace()
+    blocks: list[tuple[list[Axis], list[tuple]]] = []
+    for name, block in design.items():
+        p = (*path, name)
+        if name not in BLOCKS:
+            ctx.problem(p, unknown_key_rule(name, BLOCKS), name, key=True)
+            continue
+        if name == "product":
+            axes = _axes(ctx, p, block, "every combination")
+            if axes:
+                idx = itertools.product(*(range(len(a.values)) for a in axes))
+                blocks.append((axes, list(idx)))
+        elif name == "zip":
+            got = _zip(ctx, p, block)
+            if got:
+                blocks.append(got)
+        else:
+            got = _sampler(ctx, p, block, root_seed)
+            if got:
+                blocks.append(got)
+    space = DesignSpace(keys=[], axes=[], points=[()])
+    seen: dict[str, KeyPath] = {}
+    for axes, _ in blocks:
+        for a in axes:
+            for other, where in seen.items():
+                if a.key == other or a.key.startswith(other + ".") or \
+                        other.startswith(a.key + "."):
+                    ctx.problem(a.at, f"overlaps the design key {other} (line "
+                                f"{ctx.line_of(where, key=True)}; each job key may be set by "
+                                "one axis only)", a.key, key=True)
+            seen[a.key] = a.at
+            space.keys.append(a.key)
+            space.axes.append(a)
+    n = math.prod(len(pts) for _, pts in blocks) if blocks else 1
+    if n > 5_000_000:
+        ctx.problem(path, f"the design has {n:,} points (at most 5,000,000)", n)
+        return DesignSpace()
+    space.points = [tuple(itertools.chain.from_iterable(combo))
+                    for combo in itertools.product(*(pts for _, pts in blocks))]
+    return space
+
+
+def expand_product(ctx: Context, path: KeyPath, product: Any) -> tuple[list[str], list[tuple]]:
+    """Dotted keys and the list of their value combinations of one ``product`` block.
+
+    Kept for callers of the first runner; :func:`parse_design` handles whole designs.
+    """
+    axes = _axes(ctx, path, product, "every combination") or []
+    return ([a.key for a in axes], list(itertools.product(*(a.values for a in axes))))
+
+
+# ---------------------------------------------------------------- dotted keys
 def set_dotted(data: dict, key: str, value: Any) -> None:
-    """``data["a"]["b"]["c"] = value`` for ``key = "a.b.c"`` (creating mappings)."""
+    """``data["a"]["b"]["c"] = value`` for ``key = "a.b.c"`` (creating mappings in place)."""
     parts = key.split(".")
     for p in parts[:-1]:
         nxt = data.get(p)
         if not isinstance(nxt, dict):
-            nxt = {} if nxt is None or isinstance(nxt, str) else nxt
+            nxt = {}
             data[p] = nxt
         data = nxt
     data[parts[-1]] = value
+
+
+def with_dotted(data: dict, key: str, value: Any) -> dict:
+    """A copy of ``data`` with ``key`` set; only the mappings along the key are copied."""
+    parts = key.split(".")
+    top = dict(data)
+    cur = top
+    for p in parts[:-1]:
+        nxt = cur.get(p)
+        nxt = dict(nxt) if isinstance(nxt, dict) else {}
+        cur[p] = nxt
+        cur = nxt
+    cur[parts[-1]] = value
+    return top
+
+
+_ABSENT = object()
+
+
+def get_dotted(data: Any, key: str, default: Any = _ABSENT) -> Any:
+    """``data["a"]["b"]["c"]`` for ``key = "a.b.c"``; ``default`` (or KeyError) if absent."""
+    cur = data
+    for p in key.split("."):
+        if not isinstance(cur, dict) or p not in cur:
+            if default is _ABSENT:
+                raise KeyError(key)
+            return default
+        cur = cur[p]
+    return cur

@@ -113,7 +113,8 @@ def test_failed_evaluation_stops_and_keeps_the_best(tmp_path, monkeypatch, capsy
 
 @pytest.mark.parametrize("edit, match", [
     (("geometry.pores.asphericity: [1.0, 2.5]", "geometry.pores.asphericty: [1.0, 2.5]"),
-     r"opt.yaml:\d+: optimize.variables.geometry.pores.asphericty.0: .*(unknown|not a key)"),
+     r"opt.yaml:\d+: optimize.variables.geometry.pores.asphericty: is not a key of the job "
+     r"config \(unknown key, did you mean 'asphericity'"),
     (("geometry.pores.asphericity: [1.0, 2.5]", "geometry.pores.asphericity: [2.5, 1.0]"),
      r"opt.yaml:\d+: optimize.variables.geometry.pores.asphericity: low < high must hold"),
     (("algorithm: ALGO", "algorithm: LN_MAGIC"), r"optimize.algorithm: must be one of"),

@@ -1,105 +1,175 @@
-"""Study runner (first part): grammar, validation, cached jobs, tables."""
+"""Running studies in this process with a fake job: tables, cache, failures, plan, plots."""
 from __future__ import annotations
+
+import io
+import json
+import re
 
 import pandas as pd
 import pytest
 
 from optiporous.cli import main
-from optiporous.config.load import Context
-from optiporous.errors import ConfigError
-from optiporous.study.runner import load_study
-from optiporous.study.space import expand_product
+from optiporous.study.runner import plan_study, run_study
+from optiporous.study.tables import OUTPUTS, TIMES
 
-BASE = """\
-study: t
-base:
-  geometry:
-    box: [0.4 mm, 0.4 mm, 0.4 mm]
-    pores:
-      size_distribution: {kind: monodisperse, diameter: 100 um}
-      porosity: 0.5
-    packing: {equilibration_collisions: 5, growth_rate: 0.05}
-design:
-  product:
-    geometry.pores.expansion: {values: [1.0, 1.2]}
-replicates: 2
-seed: 3
-"""
+from study_helpers import BASE, write_study
+
+ROW = re.compile(r"^\[run\] (\d+)/(\d+) ([0-9a-f]{16}) (ok|failed|cached) (.*) "
+                 r"\(done (\d+), cached (\d+), failed (\d+), remaining (\d+), ETA (?:\d+ s|\?)\)$")
 
 
-def _study(tmp_path, text, name="s.yaml"):
-    p = tmp_path / name
-    p.write_text(text.replace("study: t", f"study: t\noutput: {tmp_path / 'out'}"))
-    return p
+def _lines(err):
+    return [ROW.match(line) for line in err.splitlines() if ROW.match(line)]
 
 
-def test_grammar():
-    ctx = Context("<t>")
-    keys, pts = expand_product(ctx, ("design", "product"), {
-        "a": {"linspace": [0, 1, 3]}, "b": {"logspace": [1, 100, 3]},
-        "c": {"range": [1, 2, 0.5]}, "d": {"values": ["x"]}})
-    assert not ctx.problems
-    assert keys == ["a", "b", "c", "d"] and len(pts) == 3 * 3 * 3
-    assert sorted({p[1] for p in pts}) == pytest.approx([1.0, 10.0, 100.0])
-    assert sorted({p[2] for p in pts}) == [1.0, 1.5, 2.0]
+def test_run_writes_tables_provenance_and_plots(tmp_path, fake, capsys):
+    study = write_study(tmp_path, BASE)
+    assert main(["run", str(study)]) == 0
+    out = tmp_path / "out"
+    df = pd.read_csv(out / "results.csv")
+    assert list(df.columns) == ["geometry.pores.expansion", "replicate", *OUTPUTS, *TIMES,
+                                "job_id", "seed", "status", "error", "version"]
+    assert len(df) == 4 and (df["status"] == "ok").all() and len(fake.calls) == 4
+    assert list(df["geometry.pores.expansion"]) == [1.0, 1.0, 1.2, 1.2]
+    assert list(df["replicate"]) == [0, 1, 0, 1]
+    assert df["k_eff_W_mK"].iloc[2] == pytest.approx(0.032 + 1e-4 * (df["seed"].iloc[2] % 7))
+    for j in df["job_id"]:
+        folder = out / "jobs" / j
+        rec = json.loads((folder / "result.json").read_text())
+        assert rec["status"] == "ok" and rec["job_id"] == j
+        assert json.loads((folder / "config.json").read_text())["geometry"]["seed"] == \
+            rec["seed"]
+        assert "fake job at expansion" in (folder / "log.txt").read_text()
+    s = pd.read_csv(out / "summary.csv")
+    assert list(s["n"]) == [2, 2] and list(s.columns[:2]) == ["geometry.pores.expansion",
+                                                              "k_eff_W_mK_mean"]
+    assert s["k_eff_W_mK_mean"].iloc[1] == pytest.approx(
+        df["k_eff_W_mK"].iloc[2:].mean())
+    assert s["k_eff_W_mK_std"].iloc[1] == pytest.approx(df["k_eff_W_mK"].iloc[2:].std())
+    info = json.loads((out / "study.json").read_text())
+    assert info["study"] == "t" and info["root_seed"] == 3 and info["n_jobs"] == 4
+    assert info["command"][:2] == ["optiporous", "run"] and info["status"] == "finished"
+    assert len(info["study_hash"]) == 64 and info["python"].count(".") == 2
+    for dep in ("numpy", "numba", "scipy", "nlopt", "trimesh", "manifold3d", "embreex",
+                "pandas", "PyYAML", "pyamg"):
+        assert dep in info["dependencies"]
+    assert "git_commit" in info and info["counts"]["done"] == 4
+    assert (out / "expansion.png").read_bytes()[:4] == b"\x89PNG"
+    lines = _lines(capsys.readouterr().err)
+    assert [m.group(4) for m in lines] == ["ok"] * 4
+    assert [int(m.group(9)) for m in lines] == [3, 2, 1, 0]
+    assert "k_eff=" in lines[0].group(5) and "geometry.pores.expansion=1 replicate=0" in \
+        lines[0].group(5)
 
 
-@pytest.mark.parametrize("design, match", [
-    ("geometry.pores.expansion: {logspace: [0, 2, 3]}", r"logspace bounds must be > 0"),
-    ("geometry.pores.expansion: {linspace: [1, 2]}", r"expected three numbers"),
-    ("geometry.pores.expansion: {values: [0.5]}", r"geometry\.pores\.expansion"),
-    ("geometry.pores.expnsion: {values: [1.1]}", r"expnsion"),
-])
-def test_bad_design_names_file_line_and_key(tmp_path, design, match):
-    text = BASE.replace("geometry.pores.expansion: {values: [1.0, 1.2]}", design)
-    with pytest.raises(ConfigError, match=match) as ei:
-        load_study(_study(tmp_path, text))
-    assert "s.yaml:" in str(ei.value)
-
-
-def test_unknown_top_key_and_bad_replicates_reported_together(tmp_path):
-    text = BASE.replace("replicates: 2", "replicates: 0\nreplicate: 2")
-    with pytest.raises(ConfigError) as ei:
-        load_study(_study(tmp_path, text))
-    msg = str(ei.value)
-    assert "2 problems" in msg and "replicates: must be an integer >= 1" in msg
-    assert "replicate: unknown key" in msg
-
-
-def test_job_ids_stable_and_sensitive(tmp_path):
-    a = load_study(_study(tmp_path, BASE))
-    b = load_study(_study(tmp_path, BASE.replace("seed: 3", "seed: 3\n# a comment")))
-    c = load_study(_study(tmp_path, BASE.replace("porosity: 0.5", "porosity: 0.51")))
-    ids = [j["id"] for j in a["jobs"]]
-    assert len(set(ids)) == 4  # 2 points x 2 replicates
-    assert ids == [j["id"] for j in b["jobs"]]
-    assert not set(ids) & {j["id"] for j in c["jobs"]}
-    # common random numbers: replicate r has the same seed at every design point
-    assert [j["seed"] for j in a["jobs"][:2]] == [j["seed"] for j in a["jobs"][2:]]
-
-
-def test_run_writes_tables_and_rerun_uses_the_cache(tmp_path, capsys):
-    study = _study(tmp_path, BASE)
+def test_rerun_uses_the_store_and_force_recomputes(tmp_path, fake, capsys):
+    study = write_study(tmp_path, BASE)
     assert main(["run", str(study)]) == 0
     df = pd.read_csv(tmp_path / "out" / "results.csv")
-    assert list(df.columns[:2]) == ["geometry.pores.expansion", "replicate"]
-    assert len(df) == 4 and (df["status"] == "ok").all()
-    assert (abs(df["porosity"] - 0.5) <= 0.005).all()
-    closed = df[df["geometry.pores.expansion"] == 1.0]
-    assert (closed["open_cell_fraction"] == 0).all()  # no overlaps without expansion
-    assert (df[df["geometry.pores.expansion"] == 1.2]["open_cell_fraction"] > 0.5).all()
-    s = pd.read_csv(tmp_path / "out" / "summary.csv")
-    assert list(s["n"]) == [2, 2]
-    assert (tmp_path / "out" / "expansion.png").read_bytes()[:4] == b"\x89PNG"
     capsys.readouterr()
     assert main(["run", str(study)]) == 0
     err = capsys.readouterr().err
-    assert "cached 4" in err and "done 0" in err
+    assert "cached 4" in err and "done 0" in err and len(fake.calls) == 4
     assert pd.read_csv(tmp_path / "out" / "results.csv").equals(df)
+    info = json.loads((tmp_path / "out" / "study.json").read_text())
+    assert [r["counts"]["done"] for r in info["runs"]] == [4, 0]
+    assert main(["run", str(study), "--force"]) == 0
+    assert len(fake.calls) == 8 and "done 4" in capsys.readouterr().err
+    # a new design point reuses the stored ones
+    assert main(["run", str(write_study(tmp_path, BASE.replace("[1.0, 1.2]", "[1.0, 1.2, 1.4]"),
+                                        name="s2.yaml"))]) == 0
+    assert len(fake.calls) == 10
+    assert len(pd.read_csv(tmp_path / "out" / "results.csv")) == 6
 
 
-def test_quickstart_study_is_valid():
-    from pathlib import Path
+def test_failed_jobs_continue_and_rerun_failed(tmp_path, fake, capsys):
+    fake.fail = {1.2}
+    study = write_study(tmp_path, BASE)
+    assert main(["run", str(study)]) == 1
+    out = tmp_path / "out"
+    df = pd.read_csv(out / "results.csv", keep_default_na=False)
+    assert list(df["status"]) == ["ok", "ok", "failed", "failed"]
+    assert df["error"].iloc[2] == "ValueError: cannot do expansion 1.2 second line"
+    log = (out / "jobs" / df["job_id"].iloc[2] / "log.txt").read_text()
+    assert "Traceback (most recent call last)" in log and "ValueError" in log
+    rec = json.loads((out / "jobs" / df["job_id"].iloc[2] / "result.json").read_text())
+    assert rec["status"] == "failed"
+    err = capsys.readouterr().err
+    assert "2 jobs failed" in err and "--rerun-failed" in err
+    assert pd.read_csv(out / "summary.csv")["n"].tolist() == [2]   # ok points only
+    # stored failures are shown, not recomputed, and still fail the run
+    assert main(["run", str(study)]) == 1 and len(fake.calls) == 4
+    assert "error=ValueError" in capsys.readouterr().err
+    fake.fail = set()
+    assert main(["run", str(study), "--rerun-failed"]) == 0
+    assert len(fake.calls) == 6
+    assert (pd.read_csv(out / "results.csv")["status"] == "ok").all()
 
-    st = load_study(Path(__file__).parents[2] / "studies" / "quickstart.yaml")
-    assert len(st["jobs"]) == 6 and st["keys"] == ["geometry.pores.porosity"]
+
+def test_on_error_stop_cancels_the_pending_jobs(tmp_path, fake, capsys):
+    fake.fail = {1.0}
+    study = write_study(tmp_path, BASE.replace("seed: 3", "seed: 3\non_error: stop"))
+    assert main(["run", str(study)]) == 1
+    df = pd.read_csv(tmp_path / "out" / "results.csv")
+    assert list(df["status"]) == ["failed"] and len(fake.calls) == 1
+    err = capsys.readouterr().err
+    assert "on_error is stop" in err and "not run 3" in err
+    info = json.loads((tmp_path / "out" / "study.json").read_text())
+    assert info["status"] == "stopped" and info["counts"]["not_run"] == 3
+
+
+def test_plan_lists_ids_of_run_and_cached_flags(tmp_path, fake, capsys):
+    study = write_study(tmp_path, BASE)
+    assert main(["plan", str(study)]) == 0
+    text = capsys.readouterr().out
+    rows = [line.split() for line in text.splitlines()[1:-1]]
+    assert len(rows) == 4 and [r[4] for r in rows] == ["no"] * 4
+    assert text.splitlines()[-1].startswith("plan: 4 jobs (2 design points x 2 replicates): "
+                                            "0 cached, 4 to run")
+    assert not fake.calls and not (tmp_path / "out").exists()
+    fake.fail = {1.2}
+    run_study(study, stream=io.StringIO())
+    ids = pd.read_csv(tmp_path / "out" / "results.csv")["job_id"].tolist()
+    assert [r[1] for r in rows] == ids
+    assert [int(r[3]) for r in rows] == pd.read_csv(tmp_path / "out" / "results.csv")[
+        "seed"].tolist()
+    buf = io.StringIO()
+    plan_study(study, stream=buf)
+    lines = buf.getvalue().splitlines()
+    assert [line.split()[4] for line in lines[1:-1]] == ["yes", "yes", "failed", "failed"]
+    assert "2 cached, 2 failed" in lines[-1] and "0 to run" in lines[-1]
+    assert "geometry.pores.expansion=1.2" in lines[3]
+
+
+def test_plot_command(tmp_path, fake, capsys):
+    text = BASE.replace("geometry.pores.expansion: {values: [1.0, 1.2]}",
+                        "geometry.pores.expansion: {values: [1.0, 1.2, 1.4]}\n"
+                        "    solver.radiation.enabled: {values: [true, false]}")
+    study = write_study(tmp_path, text)
+    assert main(["run", str(study)]) == 0
+    out = tmp_path / "out"
+    assert (out / "expansion.png").exists() and (out / "enabled.png").exists()
+    capsys.readouterr()
+    assert main(["plot", str(out / "results.csv"), "--out", str(tmp_path / "pics")]) == 0
+    printed = capsys.readouterr().out.split()
+    assert sorted(p.rsplit("/", 1)[-1] for p in printed) == ["enabled.png", "expansion.png"]
+    assert (tmp_path / "pics" / "expansion.png").read_bytes()[:4] == b"\x89PNG"
+    # without study.json, k_gas and k_solid come from a job's config
+    (out / "study.json").unlink()
+    assert main(["plot", str(out / "results.csv")]) == 0
+    assert main(["plot", str(tmp_path / "nope.csv")]) == 2
+    (tmp_path / "x.csv").write_text("a,b\n1,2\n")
+    assert main(["plot", str(tmp_path / "x.csv")]) == 2
+    assert "not a study's results table" in capsys.readouterr().err
+
+
+def test_a_sampled_study_runs_and_plots(tmp_path, fake):
+    text = BASE.replace("  product:\n    geometry.pores.expansion: {values: [1.0, 1.2]}\n",
+                        "  sampler: {kind: lhs, n: 16, bounds: {geometry.pores.expansion: "
+                        "[1.0, 1.5], geometry.pores.porosity: [0.3, 0.5]}}\n")
+    study = write_study(tmp_path, text.replace("replicates: 2", "replicates: 1"))
+    report = run_study(study, stream=io.StringIO())
+    assert report.done == 16 and report.failed == 0
+    df = pd.read_csv(tmp_path / "out" / "results.csv")
+    assert df["geometry.pores.expansion"].between(1.0, 1.5).all()
+    assert (tmp_path / "out" / "porosity.png").exists()

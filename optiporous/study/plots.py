@@ -1,0 +1,202 @@
+"""Plots of a study's results table, in the paper's figure style.
+
+One PNG per design key, ``<last part of the key>.png`` (the whole dotted key where two keys
+share their last part): k_eff and k_conduction (mW/m/K) versus the key with the replicate
+standard deviation as error bars, dashed lines at k_gas and k_solid; beside it the porosity and
+the open-cell fraction. Other design keys: one curve per combination of their values when
+there are at most six, else the mean over them at each value of the key; a space-filling
+sample (each value of the key at one design point) is drawn as points, not curves.
+"""
+from __future__ import annotations
+
+import io
+import json
+import os
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from optiporous.errors import OptiporousError
+
+__all__ = ["plot_results", "plot_results_file"]
+
+_MAX_CURVES = 6
+
+
+def _file_names(keys: Sequence[str]) -> dict[str, str]:
+    last = [k.split(".")[-1] for k in keys]
+    return {k: (s if last.count(s) == 1 else k) + ".png" for k, s in zip(keys, last)}
+
+
+def _xvalues(col) -> tuple[np.ndarray, list[str] | None]:
+    """Numeric x positions of a column, and tick labels where it is not numeric."""
+    import pandas as pd
+
+    num = pd.to_numeric(col, errors="coerce")
+    if num.notna().all() and col.map(lambda v: not isinstance(v, (bool, np.bool_))).all():
+        return num.to_numpy(dtype=float), None
+    labels = sorted({str(v) for v in col})
+    pos = {s: i for i, s in enumerate(labels)}
+    return np.array([pos[str(v)] for v in col], dtype=float), labels
+
+
+def _plot_key(df, key: str, others: list[str], path: Path, title: str,
+              k_gas: float | None, k_solid: float | None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from optiporous.io import atomic_write_bytes
+
+    x, labels = _xvalues(df[key])
+    d = df.assign(_x=x)
+    combos = d.groupby(others, dropna=False, sort=True) if others else None
+    n_combo = combos.ngroups if combos is not None else 1
+    # sampled jointly with the other keys (each value of x at one design point): points with
+    # replicate error bars, not curves through unrelated design points
+    scatter = bool(others) and len(np.unique(x)) > 12 and \
+        int(d.groupby("_x")[others].nunique(dropna=False).max().max()) <= 1
+    if combos is not None and n_combo <= _MAX_CURVES and not scatter:
+        series = [(", ".join(f"{k.split('.')[-1]}={v}" for k, v in
+                             zip(others, g if isinstance(g, tuple) else (g,))), sub)
+                  for g, sub in combos]
+    else:
+        series = [("", d)]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for n, (label, sub) in enumerate(series):
+        c = colors[n % len(colors)]
+        # one curve: k_eff and k_conduction in two colours; several: one colour per curve
+        c2 = colors[1] if len(series) == 1 else c
+        suffix = f" ({label})" if label else ""
+        for ax, col, scale, ls, mk, cc, name in (
+                (axes[0], "k_eff_W_mK", 1e3, "-", "o", c, "k_eff (conduction + radiation)"),
+                (axes[0], "k_conduction_W_mK", 1e3, "--", "s", c2, "k_conduction"),
+                (axes[1], "porosity", 1.0, "-", "o", c, None),
+                (axes[2], "open_cell_fraction", 1.0, "-", "o", c, None)):
+            y = scale * sub[col].astype(float)
+            lab = f"{name}{suffix}" if name else (label or None)
+            g = y.groupby(sub["_x"])
+            xs = np.array(sorted(g.groups))
+            ax.errorbar(xs, g.mean().loc[xs], yerr=g.std().fillna(0).loc[xs], marker=mk,
+                        ms=4, capsize=3, ls="none" if scatter else ls, color=cc, label=lab,
+                        mfc="none" if mk == "s" else cc)
+    ax = axes[0]
+    for k, name in ((k_gas, "k_gas"), (k_solid, "k_solid")):
+        if k is not None:
+            ax.axhline(1e3 * k, color="grey", ls="--", lw=1)
+            ax.annotate(name, (0.01, 1e3 * k), xycoords=("axes fraction", "data"),
+                        fontsize=8, color="grey", xytext=(2, 2), textcoords="offset points")
+    ax.set_ylabel("thermal conductivity (mW/m/K)")
+    ax.legend(fontsize=7)
+    axes[1].set_ylabel("porosity")
+    axes[2].set_ylabel("open-cell fraction")
+    if len(series) > 1:
+        axes[1].legend(fontsize=7)
+    for ax in axes:
+        ax.set_xlabel(key)
+        if labels is not None:
+            ax.set_xticks(range(len(labels)), labels)
+    fig.suptitle(title)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def plot_results(rows, keys: Sequence[str], out_dir: str | os.PathLike, title: str = "",
+                 k_gas: float | None = None, k_solid: float | None = None) -> list[Path]:
+    """Write one PNG per design key from results rows (dicts) or a DataFrame.
+
+    Parameters
+    ----------
+    rows
+        results.csv rows (only those with status ok are drawn).
+    keys
+        Dotted design keys (the x axes).
+    out_dir
+        Folder of the PNG files.
+    title
+        Figure title (the study's name).
+    k_gas, k_solid
+        Dashed reference lines (W/m/K), or None.
+
+    Returns
+    -------
+    list of Path
+        The files written (none when no job succeeded).
+    """
+    import pandas as pd
+
+    df = rows if isinstance(rows, pd.DataFrame) else pd.DataFrame(list(rows))
+    if df.empty or "status" not in df:
+        return []
+    ok = df[df["status"] == "ok"]
+    if ok.empty:
+        return []
+    names = _file_names(keys)
+    out = []
+    for key in keys:
+        p = Path(out_dir) / names[key]
+        _plot_key(ok, key, [k for k in keys if k != key], p, title, k_gas, k_solid)
+        out.append(p)
+    return out
+
+
+def _reference_lines(folder: Path, df) -> tuple[str, float | None, float | None]:
+    """Title, k_gas and k_solid from study.json next to the table, else a job's config."""
+    try:
+        info = json.loads((folder / "study.json").read_text())
+        return info.get("study", ""), info.get("k_gas_W_mK"), info.get("k_solid_W_mK")
+    except (OSError, ValueError):
+        pass
+    for jid in df.get("job_id", []):
+        try:
+            cfg = json.loads((folder / "jobs" / str(jid) / "config.json").read_text())
+            s = cfg.get("solver", {})
+            return folder.name, s.get("k_gas"), s.get("k_solid")
+        except (OSError, ValueError):
+            continue
+    return folder.name, None, None
+
+
+def plot_results_file(path: str | os.PathLike, out_dir: str | os.PathLike | None = None
+                      ) -> list[Path]:
+    """The plots of a results.csv (``optiporous plot``).
+
+    Parameters
+    ----------
+    path
+        A study's results.csv; the design keys are its columns before ``replicate``.
+    out_dir
+        Folder of the PNG files (default: the table's folder).
+
+    Raises
+    ------
+    OptiporousError
+        If the file cannot be read or is not a study's results table.
+    """
+    import pandas as pd
+
+    path = Path(path)
+    try:
+        df = pd.read_csv(path)
+    except (OSError, ValueError) as exc:
+        raise OptiporousError(f"{path}: cannot read the results table ({exc}); give the "
+                              "results.csv that `optiporous run` wrote") from None
+    need = {"replicate", "status", "k_eff_W_mK", "k_conduction_W_mK"}
+    if not need <= set(df.columns):
+        raise OptiporousError(f"{path}: not a study's results table (missing columns "
+                              f"{', '.join(sorted(need - set(df.columns)))}); give the "
+                              "results.csv that `optiporous run` wrote")
+    keys = list(df.columns[:list(df.columns).index("replicate")])
+    if not keys:
+        raise OptiporousError(f"{path}: the table has no design variables (columns before "
+                              "'replicate'), so there is nothing to plot against")
+    if not (df["status"] == "ok").any():
+        raise OptiporousError(f"{path}: no job with status ok, nothing to plot")
+    title, k_gas, k_solid = _reference_lines(path.parent, df)
+    return plot_results(df, keys, Path(out_dir) if out_dir else path.parent, title,
+                        k_gas, k_solid)

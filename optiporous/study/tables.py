@@ -1,0 +1,82 @@
+"""The study's tables: ``results.csv`` (one row per job) and ``summary.csv`` (per design point).
+
+``results.csv`` columns, in order: the design variables by their dotted names, ``replicate``,
+the outputs (:data:`OUTPUTS`, SI units in the names), the wall times per stage
+(:data:`TIMES`, seconds), then ``job_id``, ``seed``, ``status`` (ok | failed), ``error`` (one
+line) and ``version`` (of optiporous that computed the job). Rows are in study order; only
+finished jobs have a row.
+
+``summary.csv``: one row per design point (over the jobs with status ok): the design
+variables, then ``<output>_mean`` of every output, ``<output>_std`` of every output (sample
+standard deviation over the replicates; empty for one replicate) and ``n`` (ok replicates).
+"""
+from __future__ import annotations
+
+import csv
+import io
+import os
+from typing import Any, Sequence
+
+from optiporous.io import atomic_write_text
+
+__all__ = ["META", "OUTPUTS", "TIMES", "columns", "write_results", "write_summary"]
+
+#: Outputs of a job (results.csv columns after the design variables and ``replicate``).
+OUTPUTS = ("k_eff_W_mK", "k_conduction_W_mK", "k_radiation_W_mK", "k_conduction_raw_W_mK",
+           "porosity", "porosity_error", "packing_fraction", "n_pores", "open_cell_fraction",
+           "mean_overlap", "mean_pore_diameter_m", "n_particles", "heat_balance_error")
+#: Wall times per stage (s), after the outputs.
+TIMES = ("geometry_s", "mesh_s", "assembly_s", "rays_s", "solve_s", "job_s")
+#: Metadata columns, last.
+META = ("job_id", "seed", "status", "error", "version")
+
+
+def columns(keys: Sequence[str]) -> list[str]:
+    """The results.csv header for the given design keys."""
+    return [*keys, "replicate", *OUTPUTS, *TIMES, *META]
+
+
+def _cell(v: Any) -> Any:
+    if v is None:
+        return ""
+    if isinstance(v, float) and v != v:  # NaN
+        return ""
+    if isinstance(v, str):
+        return " ".join(v.split("\n")) if "\n" in v else v
+    return v
+
+
+def write_results(path: str | os.PathLike, keys: Sequence[str],
+                  rows: Sequence[dict[str, Any]]) -> None:
+    """Write results.csv atomically (a reader never sees a partial table)."""
+    cols = columns(keys)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([_cell(r.get(c)) for c in cols])
+    atomic_write_text(path, buf.getvalue())
+
+
+def write_summary(path: str | os.PathLike, keys: Sequence[str],
+                  rows: Sequence[dict[str, Any]]) -> bool:
+    """Write summary.csv atomically; False (and no file) when no job succeeded."""
+    import pandas as pd
+
+    ok = [r for r in rows if r.get("status") == "ok"]
+    if not ok:
+        return False
+    df = pd.DataFrame(ok, columns=columns(keys))
+    vals = df[list(OUTPUTS)].apply(pd.to_numeric, errors="coerce")
+    if keys:
+        g = vals.join(df[list(keys)]).groupby(list(keys), sort=False, dropna=False)
+        summary = g.mean().add_suffix("_mean").join(g.std().add_suffix("_std"))
+        summary["n"] = g.size()
+        summary = summary.reset_index()
+    else:
+        summary = pd.concat([vals.mean().add_suffix("_mean"), vals.std().add_suffix("_std")])
+        summary = summary.to_frame().T
+        summary["n"] = len(ok)
+    order = [*keys, *(f"{o}_mean" for o in OUTPUTS), *(f"{o}_std" for o in OUTPUTS), "n"]
+    atomic_write_text(path, summary[order].to_csv(index=False))
+    return True

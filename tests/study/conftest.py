@@ -1,0 +1,16 @@
+"""Fixtures of the study tests."""
+from __future__ import annotations
+
+import pytest
+
+from study_helpers import FakeJob
+
+
+@pytest.fixture
+def fake(monkeypatch):
+    """Replace the job by :class:`FakeJob` (serial executor only: same process)."""
+    from optiporous.study import runner
+
+    job = FakeJob()
+    monkeypatch.setattr(runner, "evaluate", job)
+    return job
