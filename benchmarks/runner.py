@@ -10,7 +10,8 @@ Cases (each in a fresh process; peak RSS = max RSS of that process and its child
   2 porosities x 2 expansions x 2 replicates, 512,000 particles at 12.5 um, no radiation; ~3-5 s
   each) run by ``optiporous run`` (interpreter start included) serially, on a 2-worker process
   pool and on a 2-worker Dask LocalCluster; speedup = serial wall / parallel wall, target >= 1.7;
-  the tables must hold the same k values.
+  the tables must hold the same k values. The CPU time of the run's process tree and of all
+  other processes during the run (sampled from /proc) shows whether the machine was idle.
 * ``plan``: ``optiporous plan`` (interpreter start included, output to a pipe) on 10,000-job
   design spaces: 2,500 points x 4 replicates (product of a geometry and a solver key), 10,000
   points of two geometry keys, 10,000 Latin-hypercube samples; target <= 2 s.
@@ -108,6 +109,76 @@ replicates: 1
 """
 
 
+class _CpuByTree:
+    """Samples /proc every 0.2 s: CPU seconds used by the process tree of ``root`` and by
+    every other process (the machine is shared; other work distorts the ratios)."""
+
+    def __init__(self):
+        import threading
+
+        self._tick = os.sysconf("SC_CLK_TCK")
+        self._base = self._snapshot()
+        self._last: dict[int, tuple[int, float]] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+
+    def _snapshot(self) -> dict[int, tuple[int, float]]:
+        out = {}
+        for d in os.listdir("/proc"):
+            if not d.isdigit():
+                continue
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    parts = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            out[int(d)] = (int(parts[1]), (int(parts[11]) + int(parts[12])) / self._tick)
+        return out
+
+    def _loop(self) -> None:
+        while not self._stop.wait(0.2):
+            self._merge(self._snapshot())
+
+    def _merge(self, snap: dict[int, tuple[int, float]]) -> None:
+        # keep the first parent seen: an orphan is re-parented to init when its parent exits
+        for pid, (pp, cpu) in snap.items():
+            self._last[pid] = (self._last.get(pid, (pp, 0.0))[0], cpu)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._merge(self._snapshot())
+
+    def split(self, root: int) -> tuple[float, float]:
+        """(CPU s of root and its descendants, CPU s of all other processes but this one)."""
+        parent = {pid: pp for pid, (pp, _) in self._last.items()}
+        mine = {os.getpid()}
+
+        def in_tree(pid: int) -> bool:
+            seen = set()
+            while pid and pid not in seen:
+                if pid == root:
+                    return True
+                seen.add(pid)
+                pid = parent.get(pid, 0)
+            return False
+
+        tree = other = 0.0
+        for pid, (_, cpu) in self._last.items():
+            used = cpu - self._base.get(pid, (0, 0.0))[1]
+            if pid in mine:
+                continue
+            if in_tree(pid):
+                tree += used
+            else:
+                other += used
+        return tree, other
+
+
 def _rss_mb() -> float:
     own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
@@ -145,16 +216,21 @@ def _worker_parallel(kind: str, out: str) -> dict:
     study = tmp / f"{kind}.yaml"
     study.write_text(REAL.format(out=tmp / kind))
     t0 = time.perf_counter()
-    p = subprocess.run([sys.executable, "-m", "optiporous", "run", str(study), "--executor",
-                        kind, "--workers", "2"], capture_output=True, text=True)
+    with _CpuByTree() as cpu:
+        p = subprocess.Popen([sys.executable, "-m", "optiporous", "run", str(study),
+                              "--executor", kind, "--workers", "2"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _, err = p.communicate()
     wall = time.perf_counter() - t0
+    own, foreign = cpu.split(p.pid)
     if p.returncode != 0:
-        raise SystemExit(p.stderr[-3000:])
+        raise SystemExit(err[-3000:])
     import pandas as pd
 
     df = pd.read_csv(tmp / kind / "results.csv")
     return {"n": len(df), "wall_s": wall, "job_s": float(df["job_s"].sum()),
             "job_s_mean": float(df["job_s"].mean()), "rss_mb": _rss_mb(),
+            "cpu_s": own, "foreign_cpu_s": foreign,
             "k": df["k_eff_W_mK"].tolist(), "ids": df["job_id"].tolist()}
 
 
@@ -184,8 +260,8 @@ def case_parallel() -> None:
     print("\n## 8-job study of real small jobs, 2 workers vs serial (`optiporous run`, "
           "interpreter start included)")
     print("| executor | jobs | wall s | sum of jobs s | mean job s | speedup vs serial | "
-          "max RSS MB | same k as serial |")
-    print("|---|---|---|---|---|---|---|---|")
+          "max RSS MB | same k as serial | CPU s of the run | CPU s of other processes |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     tmp = tempfile.mkdtemp()
     try:
         base = None
@@ -197,16 +273,18 @@ def case_parallel() -> None:
                 abs(a - b) <= 1e-9 * abs(b) for a, b in zip(r["k"], base["k"]))
             print(f"| {kind} | {r['n']} | {r['wall_s']:.1f} | {r['job_s']:.1f} | "
                   f"{r['job_s_mean']:.2f} | {base['wall_s'] / r['wall_s']:.2f} | "
-                  f"{r['rss_mb']:.0f} | {'yes' if same else 'NO'} |", flush=True)
+                  f"{r['rss_mb']:.0f} | {'yes' if same else 'NO'} | {r['cpu_s']:.1f} | "
+                  f"{r['foreign_cpu_s']:.1f} |", flush=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    print("target: speedup >= 1.7 on 2 workers (process and dask)")
+    print("target: speedup >= 1.7 on 2 workers (process and dask); 'CPU s of other "
+          "processes' > a few s means the machine was not idle and the ratio is unreliable")
 
 
 def case_plan() -> None:
     print("\n## `optiporous plan` on 10,000-job design spaces (interpreter start included)")
-    print("| design | jobs | wall s | max RSS MB |")
-    print("|---|---|---|---|")
+    print("| design | jobs | wall s | max RSS MB | CPU s of other processes |")
+    print("|---|---|---|---|---|")
     tmp = Path(tempfile.mkdtemp())
     try:
         for name, design in PLAN.items():
@@ -217,16 +295,21 @@ def case_plan() -> None:
             best = None
             for _ in range(3):
                 t0 = time.perf_counter()
-                p = subprocess.run(["/usr/bin/time", "-f", "%M", sys.executable, "-m",
-                                    "optiporous", "plan", str(study)],
-                                   capture_output=True, text=True)
+                with _CpuByTree() as cpu:
+                    p = subprocess.Popen(["/usr/bin/time", "-f", "%M", sys.executable, "-m",
+                                          "optiporous", "plan", str(study)],
+                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                         text=True)
+                    out, err = p.communicate()
                 wall = time.perf_counter() - t0
                 if p.returncode != 0:
-                    raise SystemExit(p.stderr[-3000:])
-                rss = int(p.stderr.strip().splitlines()[-1]) / 1024
-                n = int(p.stdout.strip().splitlines()[-1].split()[1])
-                best = min(best or (wall, rss, n), (wall, rss, n))
-            print(f"| {name} | {best[2]:,} | {best[0]:.2f} | {best[1]:.0f} |", flush=True)
+                    raise SystemExit(err[-3000:])
+                rss = int(err.strip().splitlines()[-1]) / 1024
+                n = int(out.strip().splitlines()[-1].split()[1])
+                other = cpu.split(p.pid)[1]
+                best = min(best or (wall, rss, n, other), (wall, rss, n, other))
+            print(f"| {name} | {best[2]:,} | {best[0]:.2f} | {best[1]:.0f} | {best[3]:.1f} |",
+                  flush=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     print("target: <= 2 s (best of 3 runs)")
