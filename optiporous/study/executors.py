@@ -227,9 +227,17 @@ class DaskExecutor(Executor):
             n = len(self._client.scheduler_info().get("workers", {}))
             self.workers = max(n, 1)
         else:
-            self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                         processes=True, dashboard_address=None,
-                                         silence_logs=logging.ERROR)
+            import dask
+
+            # dask sets MALLOC_TRIM_THRESHOLD_ in its workers to return memory early; that
+            # also turns off glibc's adaptive mmap threshold, so every large temporary array
+            # is mapped and faulted in anew: jobs ran ~20 % slower. Keep glibc's default.
+            env = dict(dask.config.get("distributed.nanny.pre-spawn-environ", None) or {})
+            env.pop("MALLOC_TRIM_THRESHOLD_", None)
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": env}):
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                             processes=True, dashboard_address=None,
+                                             silence_logs=logging.ERROR)
             self._client = Client(self._cluster)
 
     def describe(self) -> str:

@@ -149,7 +149,7 @@ class Study:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _int(ctx: Context, path, value, default: int, lo: int, rule: str) -> int:
+def _int(ctx: Context, path, value, default: int | None, lo: int, rule: str) -> int | None:
     if value is None:
         return default
     if isinstance(value, bool) or not isinstance(value, int) or value < lo:

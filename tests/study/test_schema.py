@@ -36,8 +36,8 @@ def _problems(tmp_path, text):
     ("solver.resolution: {values: [35 um]}", r"whole spacings"),
 ])
 def test_bad_design_names_file_line_and_key(tmp_path, design, match):
-    msg = _problems(tmp_path, BASE.replace(LINE, design))
-    assert re.search(match, msg), msg
+    with pytest.raises(ConfigError, match=match):
+        load_study(write_study(tmp_path, BASE.replace(LINE, design)))
 
 
 def test_combination_problems_are_found(tmp_path):
