@@ -198,7 +198,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     pore_img = voxelize(pores, dx)
     vox_s = time.perf_counter() - t0
-    lattice_pore = lat.phase_grid(PoreIndex(pores).inside, pore_img.shape, dx)
+    lattice_pore = PoreIndex(pores).voxels(np.asarray(pore_img.shape), dx)
     mismatch = int(np.count_nonzero(lattice_pore != pore_img))
     solid_u8 = (~pore_img).astype(np.uint8)  # pore = 0 (gas), solid = 1
     del lattice_pore

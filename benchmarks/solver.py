@@ -50,10 +50,8 @@ def _lattice(pores, n):
     import numpy as np
 
     from optiporous.geometry.implicit import PoreIndex
-    from optiporous.solver.lattice import phase_grid
-
     t0 = time.perf_counter()
-    solid = ~phase_grid(PoreIndex(pores).inside, (n, n, n), 1e-3 / n)
+    solid = ~PoreIndex(pores).voxels(np.array([n, n, n]), 1e-3 / n)
     k = np.where(solid, 0.3952, 0.0262)
     return solid, np.ascontiguousarray(np.moveaxis(k, 2, 0)), time.perf_counter() - t0
 

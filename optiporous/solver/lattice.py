@@ -52,15 +52,6 @@ def lattice_shape(box, resolution: float) -> tuple[int, int, int]:
     return int(n[0]), int(n[1]), int(n[2])
 
 
-def centres(shape, dx: float, i0: int = 0, i1: int | None = None) -> np.ndarray:
-    """Particle centres (P, 3) of x-slabs ``i0 <= i < i1`` of a lattice (m)."""
-    n0, n1, n2 = shape
-    i1 = n0 if i1 is None else i1
-    g = np.meshgrid((np.arange(i0, i1) + 0.5) * dx, (np.arange(n1) + 0.5) * dx,
-                    (np.arange(n2) + 0.5) * dx, indexing="ij")
-    return np.stack([a.ravel() for a in g], axis=1)
-
-
 def matched_phase_grid(pores, shape, dx: float, target: float, max_iter: int = 12):
     """Phases (True inside a pore) at the particle centres, volume-matched to ``target``.
 
@@ -90,7 +81,7 @@ def matched_phase_grid(pores, shape, dx: float, target: float, max_iter: int = 1
 
     def grid(delta):
         ps = pores if delta == 0.0 else replace(pores, semi_axes=pores.semi_axes * (1 + delta))
-        g = phase_grid(PoreIndex(ps).inside, shape, dx)
+        g = PoreIndex(ps).voxels(np.asarray(shape, dtype=np.int64), dx)
         return g, float(g.mean()) - target
 
     g0, f0 = grid(0.0)
@@ -130,17 +121,6 @@ def matched_phase_grid(pores, shape, dx: float, target: float, max_iter: int = 1
                 flo *= 0.5
             side = 1
     return best[1], best[2]
-
-
-def phase_grid(inside, shape, dx: float, slab_points: int = 1 << 21) -> np.ndarray:
-    """Boolean (n0, n1, n2) grid: ``inside(points)`` at the particle centres, slab by slab."""
-    n0, n1, n2 = shape
-    out = np.empty(shape, dtype=bool)
-    step = max(1, slab_points // max(n1 * n2, 1))
-    for a in range(0, n0, step):
-        b = min(n0, a + step)
-        out[a:b] = np.asarray(inside(centres(shape, dx, a, b))).reshape(b - a, n1, n2)
-    return out
 
 
 def check_conductivities(k_solid: float, k_gas: float) -> None:
