@@ -182,7 +182,6 @@ def main(argv=None) -> int:
 
     from optiporous.geometry.implicit import PoreIndex, voxelize
     from optiporous.pipeline import build_geometry
-    from optiporous.solver import lattice as lat
 
     n = args.n
     dx = 1e-3 / n
