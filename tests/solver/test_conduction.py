@@ -191,11 +191,12 @@ def test_voxel_image_gives_the_same_lattice_as_the_pores():
     for axis in "xz":
         assert b["directions"][axis]["k_eff_W_mK"] == pytest.approx(
             a["directions"][axis]["k_eff_W_mK"], rel=1e-7)
+    # extrapolated: the image's coarse level (volume-kept 2x2x2 blocks) against the pores'
+    # own coarse lattice, two independent routes to the same k
     r = solve_image(~voxelize(pores, 1e-3 / 24), 1e-3 / 24, cfg(resolution=1e-3 / 24))
-    d = r["directions"]["z"]
+    ref = solve_pores(pores, cfg(resolution=1e-3 / 24))
     assert r["extrapolation"] == "richardson"
-    assert r["k_conduction_W_mK"] == pytest.approx(
-        2 * d["k_conduction_raw_W_mK"] - d["k_conduction_coarse_W_mK"])
+    assert r["k_conduction_W_mK"] == pytest.approx(ref["k_conduction_W_mK"], rel=0.02)
 
 
 @pytest.mark.parametrize("phi", [0.1, 0.3])
