@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import re
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -276,17 +277,24 @@ class Section:
         """Allowed keys, sorted."""
         return sorted(f.name for f in self.fields)
 
-    def defaults(self) -> dict[str, Any]:
-        """Default values of ``cls`` if it is a dataclass, else ``{}``."""
+    @functools.cached_property
+    def by_name(self) -> dict[str, Field]:
+        """The fields by key (computed once: a study parses the same spec for every job)."""
+        return {f.name: f for f in self.fields}
+
+    @functools.cached_property
+    def _default_makers(self) -> tuple[tuple[str, Any, Any], ...]:
         if not dataclasses.is_dataclass(self.cls):
-            return {}
-        out = {}
-        for f in dataclasses.fields(self.cls):
-            if f.default is not dataclasses.MISSING:
-                out[f.name] = f.default
-            elif f.default_factory is not dataclasses.MISSING:
-                out[f.name] = f.default_factory()
-        return out
+            return ()
+        return tuple((f.name, f.default, f.default_factory) for f in dataclasses.fields(self.cls)
+                     if f.default is not dataclasses.MISSING
+                     or f.default_factory is not dataclasses.MISSING)
+
+    def defaults(self) -> dict[str, Any]:
+        """Default values of ``cls`` if it is a dataclass, else ``{}`` (a fresh dict; default
+        factories are called each time)."""
+        return {name: default if default is not dataclasses.MISSING else factory()
+                for name, default, factory in self._default_makers}
 
 
 def unknown_key_rule(key: Any, allowed: Iterable[str]) -> str:
@@ -363,7 +371,13 @@ class Context:
         if not isinstance(value, dict):
             self.problem(path, f"expected a mapping with keys {', '.join(spec.names)}", value)
             return FAILED
-        by_name = {f.name: f for f in spec.fields}
+        values, failed = self._fields(path, value, spec)
+        return self._complete(path, value, spec, values, failed)
+
+    def _fields(self, path: KeyPath, value: dict, spec: Section) -> tuple[dict[str, Any], bool]:
+        """The parsed value of every field of the mapping ``value`` (defaults filled in) and
+        whether a problem was found."""
+        by_name = spec.by_name
         failed = False
         for key in value:
             if key not in by_name:
@@ -383,6 +397,12 @@ class Context:
             failed |= parsed is FAILED
             if f.store:
                 values[f.name] = parsed
+        return values, failed
+
+    def _complete(self, path: KeyPath, value: dict, spec: Section, values: dict[str, Any],
+                  failed: bool) -> Any:
+        """The rules across keys of ``spec`` on the parsed ``values``, then ``spec.cls(...)``
+        (FAILED where a problem was found)."""
         for group in spec.exactly_one:
             given = [k for k in group if value.get(k) is not None]
             if not given:

@@ -99,6 +99,21 @@ def parse_quantity(value: Any, dimension: str) -> float:
         raise ValueError(f"unknown dimension {dimension!r}; expected one of {DIMENSIONS}")
     if is_number(value):
         return _finite(value)
+    if isinstance(value, str):
+        hit = _PARSED.get((value, dimension))
+        if hit is None:
+            hit = _PARSED[(value, dimension)] = _parse_text(value, dimension)
+            if len(_PARSED) > 65536:   # a study's design values repeat; keep the memo bounded
+                _PARSED.clear()
+        return hit
+    return _parse_text(value, dimension)
+
+
+# the SI value of each string parsed so far (a pure function; failures are not stored)
+_PARSED: dict[tuple[str, str], float] = {}
+
+
+def _parse_text(value: Any, dimension: str) -> float:
     if dimension == "dimensionless":
         if isinstance(value, str) and _NUMBER_UNIT.match(value):
             unit = _NUMBER_UNIT.match(value).group(2)

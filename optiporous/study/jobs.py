@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from optiporous.config.job import job_config_from_dict, job_config_to_dict, parse_job
-from optiporous.config.load import Context, KeyPath, format_path
+from optiporous.config.load import FAILED, Context, KeyPath, format_path
 from optiporous.study.space import DesignSpace, get_dotted, with_dotted
 
 __all__ = ["RESULT_SCHEMA", "Job", "JobSet", "config_id", "job_id", "replicate_seeds",
@@ -154,6 +154,7 @@ class _Capture(Context):
         super().__init__("<job>", base_dir=base_dir)
         self.found: list[tuple[KeyPath, str, Any]] = []
         self._memo: dict[tuple, tuple] = {}
+        self._last: dict[tuple, tuple] = {}
 
     def reset(self) -> None:
         self.found = []
@@ -174,9 +175,36 @@ class _Capture(Context):
 
     def section(self, path: KeyPath, value: Any, spec) -> Any:
         if not path:
+            return self._changed(path, value, spec)
+        return self._memoised(path, spec, value, lambda: self._changed(path, value, spec))
+
+    def _changed(self, path: KeyPath, value: Any, spec) -> Any:
+        """Parse a mapping that is not the same object as one parsed before. Where the last
+        mapping parsed at this path had the same keys and no problem, only the keys whose value
+        is another object are parsed again (a design point changes a few keys); the rules
+        across keys and the construction run as usual."""
+        if not isinstance(value, dict):
             return super().section(path, value, spec)
-        return self._memoised(path, spec, value, lambda: super(_Capture, self).section(
-            path, value, spec))
+        slot = (tuple(path), id(spec))
+        last = self._last.get(slot)
+        if last is not None and last[0].keys() == value.keys():
+            before, parsed = last
+            values, failed = dict(parsed), False
+            fields = spec.by_name
+            for key, raw in value.items():
+                if raw is before[key]:
+                    continue
+                f = fields[key]
+                new = None if raw is None and f.nullable else self.run(f.parse, (*path, key), raw)
+                failed |= new is FAILED
+                if f.store:
+                    values[key] = new
+        else:
+            n = len(self.found)
+            values, failed = self._fields(path, value, spec)
+            if not failed and len(self.found) == n:
+                self._last[slot] = (value, values)   # held: the ids of its values stay valid
+        return self._complete(path, value, spec, values, failed)
 
 
 def _display(canonical: Any, raw: Any) -> Any:

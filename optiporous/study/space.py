@@ -314,7 +314,8 @@ def _sampler(ctx: Context, path: KeyPath, spec: Any, root_seed: int
 
 
 def sample_unit_cube(kind: str, d: int, n: int, seed: int) -> np.ndarray:
-    """``n`` points in ``[0, 1)^d``: Latin hypercube or scrambled Sobol (``scipy.stats.qmc``).
+    """``n`` points in ``[0, 1)^d``: Latin hypercube (numpy) or scrambled Sobol
+    (``scipy.stats.qmc``).
 
     Parameters
     ----------
@@ -330,12 +331,15 @@ def sample_unit_cube(kind: str, d: int, n: int, seed: int) -> np.ndarray:
     numpy.ndarray
         Shape ``(n, d)``.
     """
-    from scipy.stats import qmc
-
     rng = np.random.default_rng(seed)
     if kind == "sobol":
+        from scipy.stats import qmc   # ~1 s to import: only where a Sobol sample is asked for
+
         return qmc.Sobol(d, scramble=True, rng=rng).random_base2(int(n).bit_length() - 1)
-    return qmc.LatinHypercube(d, rng=rng).random(n)
+    # Latin hypercube (McKay, Beckman & Conover 1979): in each dimension the n strata
+    # [k/n, (k+1)/n) are visited once, in a random order, at a uniform random place.
+    strata = np.argsort(rng.random((d, n)), axis=1).T
+    return (strata + rng.random((n, d))) / n
 
 
 def parse_design(ctx: Context, path: KeyPath, design: Any, root_seed: int = 0) -> DesignSpace:

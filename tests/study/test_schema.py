@@ -4,6 +4,7 @@ from __future__ import annotations
 import re
 import sys
 
+import numpy as np
 import pytest
 
 from optiporous.cli import main
@@ -136,3 +137,23 @@ def test_quickstart_study_is_valid():
 
     st = load_study(Path(__file__).parents[2] / "studies" / "quickstart.yaml")
     assert len(st.jobs) == 6 and st.keys == ["geometry.pores.porosity"]
+
+
+def test_every_sampled_point_is_checked_against_the_rules_across_keys(tmp_path):
+    # each bound is fine with the base, but points with min_diameter >= mean_diameter are not:
+    # the points are checked one by one (the parse reuses the unchanged keys of the last
+    # clean point), so the count must equal the rule applied to every sampled point
+    design = ("  sampler:\n    kind: lhs\n    n: 64\n    seed: 5\n    bounds: "
+              "{geometry.pores.size_distribution.min_diameter: [20 um, 90 um], "
+              "geometry.pores.size_distribution.mean_diameter: [40 um, 100 um]}\n")
+    text = BASE.replace("  product:\n    " + LINE + "\n", design).replace(
+        "{kind: monodisperse, diameter: 100 um}",
+        "{kind: exponential, mean_diameter: 100 um, min_diameter: 20 um, max_diameter: 400 um}")
+    msg = _problems(tmp_path, text)
+    from optiporous.study.space import sample_unit_cube
+    u = sample_unit_cube("lhs", 2, 64, 5)
+    bad = int(np.sum(20 + 70 * u[:, 0] >= 40 + 60 * u[:, 1]))
+    assert 0 < bad < 64
+    assert f"{bad} of 64 design points give invalid jobs" in msg
+    assert msg.count("gives an invalid job: geometry.pores.size_distribution.mean_diameter: "
+                     "must satisfy min_diameter < mean_diameter") == 8   # the first 8 shown
