@@ -260,3 +260,53 @@ def inside_voxels(nvox, vsize, cell, h, ngrid, offsets, items, centres, semi, ro
                 out[i, j, m] = _query(x, y, z, False, cell, h, ngrid, offsets, items, centres,
                                       semi, rot, rb2, amp, shifts, k, ph, buf_i, buf_f) >= 0
     return out
+
+
+@njit(cache=True)
+def offset_voxels(nvox, vsize, scale, cell, h, ngrid, offsets, items, centres, semi, rot, rb2,
+                  amp, shifts, k, ph):
+    """Per voxel centre: the smallest factor ``f`` by which the pores' semi-axes must be scaled
+    (texture unchanged) for a pore to contain it, ``f = min_i scale rho_i / (1 + A n_i)``, where
+    the pores given have semi-axes ``scale`` times the original ones (the hash holds their
+    bounding spheres); ``inf`` where ``f >= scale``. So the image of the pores scaled by ``f0``
+    is ``out < f0`` for every ``f0 <= scale``."""
+    nx, ny, nz = nvox[0], nvox[1], nvox[2]
+    out = np.empty((nx, ny, nz))
+    lo_n = 1.0 + N_CLIP * amp        # largest 1 + A n (n clipped to +-N_CLIP)
+    for i in range(nx):
+        x = _wrap((i + 0.5) * vsize, cell[0])
+        ix = _grid_index(x, h[0], ngrid[0])
+        for j in range(ny):
+            y = _wrap((j + 0.5) * vsize, cell[1])
+            iy = _grid_index(y, h[1], ngrid[1])
+            for m in range(nz):
+                z = _wrap((m + 0.5) * vsize, cell[2])
+                iz = _grid_index(z, h[2], ngrid[2])
+                g = (ix * ngrid[1] + iy) * ngrid[2] + iz
+                best = scale
+                for t in range(offsets[g], offsets[g + 1]):
+                    p = items[t]
+                    dx = _min_image(x - centres[p, 0], cell[0])
+                    dy = _min_image(y - centres[p, 1], cell[1])
+                    dz = _min_image(z - centres[p, 2], cell[2])
+                    if dx * dx + dy * dy + dz * dz >= rb2[p]:
+                        continue
+                    q0 = rot[p, 0, 0] * dx + rot[p, 1, 0] * dy + rot[p, 2, 0] * dz
+                    q1 = rot[p, 0, 1] * dx + rot[p, 1, 1] * dy + rot[p, 2, 1] * dz
+                    q2 = rot[p, 0, 2] * dx + rot[p, 1, 2] * dy + rot[p, 2, 2] * dz
+                    s0 = q0 / semi[p, 0]
+                    s1 = q1 / semi[p, 1]
+                    s2 = q2 / semi[p, 2]
+                    f = scale * np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+                    if amp > 0.0:
+                        if f >= best * lo_n:      # cannot beat best whatever n
+                            continue
+                        qn = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+                        if qn > 0.0:
+                            f /= 1.0 + amp * texture_value(q0 / qn, q1 / qn, q2 / qn,
+                                                           shifts[p, 0], shifts[p, 1],
+                                                           shifts[p, 2], k, ph)
+                    if f < best:
+                        best = f
+                out[i, j, m] = best if best < scale else np.inf
+    return out

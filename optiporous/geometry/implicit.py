@@ -30,7 +30,7 @@ from optiporous.geometry import _implicit
 from optiporous.geometry._texture import texture_modes
 from optiporous.geometry.pores import PoreSet
 
-__all__ = ["PoreIndex", "union_porosity", "sum_volume_fraction", "voxelize"]
+__all__ = ["PoreIndex", "offset_factors", "union_porosity", "sum_volume_fraction", "voxelize"]
 
 #: relative and absolute (times max(cell)) inflation of the bounding radii in the hash and in
 #: the bounding-sphere rejection, so that round-off never drops a pore that contains a point
@@ -179,6 +179,41 @@ class PoreIndex:
         """Boolean image of voxel centres ``((i + 0.5) voxel_size, ...)``, no validation."""
         return _implicit.inside_voxels(np.asarray(nvox, np.int64), float(voxel_size),
                                        *self._args())
+
+
+def offset_factors(pores: PoreSet, nvox, voxel_size: float, max_factor: float = 1.25
+                   ) -> np.ndarray:
+    """The surface offset that puts each voxel centre inside a pore.
+
+    For voxel centre ``x`` (at ``((i + 0.5) s, ...)``, ``s = voxel_size``), the smallest
+    factor ``f`` such that ``x`` lies inside a pore whose semi-axes are scaled by ``f``
+    (texture unchanged): ``f(x) = min_i rho_i(x) / (1 + A n_i(x))``, with ``rho_i`` the
+    ellipsoidal radius of ``x`` in pore ``i`` (see :mod:`._implicit`). The image of the pores
+    scaled by ``f0`` is then ``f < f0`` for any ``f0 <= max_factor`` — one pass gives the
+    image of every offset, so the offset that holds a given pore fraction is a quantile.
+
+    Parameters
+    ----------
+    pores : PoreSet
+    nvox : 3 ints
+        Voxels per axis.
+    voxel_size : float
+        Voxel edge, m.
+    max_factor : float
+        Largest factor looked for (>= 1; pores scaled by it must stay below half the cell).
+
+    Returns
+    -------
+    ndarray of float64, shape ``nvox``
+        ``f``, ``inf`` where ``f >= max_factor``.
+    """
+    from dataclasses import replace
+
+    if not max_factor >= 1.0:
+        raise OptiporousError(f"max_factor >= 1 must hold, but got {max_factor!r}")
+    scaled = PoreIndex(replace(pores, semi_axes=np.asarray(pores.semi_axes) * max_factor))
+    return _implicit.offset_voxels(np.asarray(nvox, np.int64), float(voxel_size),
+                                   float(max_factor), *scaled._args())
 
 
 def _index(pores) -> PoreIndex:

@@ -10,9 +10,9 @@ T_cold)``; radiation adds pair conductances and conductances to the plates
 
 Steady state
 ------------
-Solved directly with conjugate gradients preconditioned by smoothed-aggregation multigrid on
-the lattice's own 2x2x2 blocks (:func:`lattice_hierarchy`; cycles by pyamg: one forward
-Gauss-Seidel sweep before and one backward sweep after each coarse correction, so the V-cycle
+Solved directly with conjugate gradients preconditioned by aggregation multigrid on the
+lattice's own 2x2x2 blocks (:func:`lattice_hierarchy`; W-cycles by pyamg: one forward
+Gauss-Seidel sweep before and one backward sweep after each coarse correction, so the cycle
 stays symmetric), from the linear profile, until
 ``||b - A theta|| <= tol ||b||``; BLAS is pinned to one thread during the solve (OpenBLAS
 thread wake-ups per CG iteration cost ~6x on two cores).  ``method="explicit"`` integrates the
@@ -168,17 +168,24 @@ def _anchored(A: sp.csr_matrix, anchor: np.ndarray) -> np.ndarray:
 
 
 def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray, max_coarse: int = 1000,
-                      omega: float = 0.8):
-    """Smoothed-aggregation multigrid with the lattice's own 2x2x2 blocks as aggregates.
+                      omega: float = 0.8, smoothed_levels: int = 1):
+    """Aggregation multigrid with the lattice's own 2x2x2 blocks as aggregates.
 
     Vanek, Mandel & Brezina (1996) with geometric aggregates: the tentative prolongator
-    ``T`` maps every unknown to its 2x2x2 block (``coords // 2``), ``P = (I - omega D^-1 A)
-    T``, ``A_c = P^T A P`` (Galerkin, so the preconditioner is SPD for any conductivity
-    field), repeated on the block lattice.  Unknowns taken out of the system (no heat path)
-    simply leave their blocks smaller.  Against pyamg's algebraic aggregation this skips the
-    strength graph, the aggregation and the spectral-radius estimate (``omega = 0.8`` is safe:
-    ``rho(D^-1 A) <= 2`` by Gershgorin): at 10^6 particles set-up 2.3 s instead of 4.3 s and
-    9 CG iterations instead of 15.
+    ``T`` maps every unknown to its 2x2x2 block (``coords // 2``); on the first
+    ``smoothed_levels`` levels it is smoothed, ``P = (I - omega D^-1 A) T``, below that
+    ``P = T`` (plain aggregation); ``A_c = P^T A P`` (Galerkin, so the preconditioner is SPD
+    for any conductivity field), repeated on the block lattice.  Unknowns taken out of the
+    system (no heat path) simply leave their blocks smaller.  Against pyamg's algebraic
+    aggregation this skips the strength graph, the aggregation and the spectral-radius
+    estimate (``omega = 0.8`` is safe: ``rho(D^-1 A) <= 2`` by Gershgorin).
+
+    Why one smoothed level: smoothing widens the stencil at every level (7 -> 32 -> 153 ->
+    454 non-zeros per row on a 10^6 foam), and the Galerkin products of the wide coarse
+    operators were most of the set-up; plain aggregation of a 27-point operator stays
+    27-point.  The weaker coarse correction is made up by W-cycles (:class:`_AMG`).  Measured
+    at 10^6 particles (75 % foam, 2 cores): all levels smoothed, V-cycles: set-up 2.4 s +
+    8 iterations 1.9 s; one smoothed level, W-cycles: 0.7 s + 11 iterations 2.5 s.
 
     Parameters
     ----------
@@ -193,13 +200,13 @@ def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray, max_coarse: int = 10
     levels = []
     coords = np.asarray(coords, dtype=np.int64)
     while A.shape[0] > max_coarse:
-        blocks, agg = np.unique(coords // 2, axis=0, return_inverse=True)
-        agg = agg.ravel()
+        blocks, agg = _blocks(coords)
         if len(blocks) == A.shape[0]:
             break
         n = A.shape[0]
         T = sp.csr_matrix((np.ones(n), (np.arange(n), agg)), shape=(n, len(blocks)))
-        P = (T - sp.diags(omega / A.diagonal()) @ (A @ T)).tocsr()
+        P = ((T - sp.diags(omega / A.diagonal()) @ (A @ T)).tocsr()
+             if len(levels) < smoothed_levels else T)
         R = P.T.tocsr()
         level = MultilevelSolver.Level()
         level.A, level.P, level.R = A, P, R
@@ -215,13 +222,31 @@ def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray, max_coarse: int = 10
     return ml
 
 
+def _blocks(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 2x2x2 blocks of lattice points ``coords`` (N, 3) that hold at least one of them, in
+    lexicographic order, and the block of each point: like ``np.unique(coords // 2, axis=0,
+    return_inverse=True)`` (which sorts rows: ~2.7 s at 10^6) by counting flat block keys."""
+    b = coords // 2
+    ext = b.max(axis=0) + 1
+    key = (b[:, 0] * ext[1] + b[:, 1]) * ext[2] + b[:, 2]
+    used = np.zeros(int(np.prod(ext)), dtype=bool)
+    used[key] = True
+    present = np.flatnonzero(used)
+    slot = np.cumsum(used) - 1
+    blocks = np.stack(np.unravel_index(present, tuple(ext)), axis=1).astype(np.int64)
+    return blocks, slot[key]
+
+
 class _AMG:
     """AMG-preconditioned CG; the hierarchy is built once and reused by every call.
 
     ``matrix`` may differ from the matrix of the hierarchy: radiation adds conductances that
     are small against conduction's, so the conduction hierarchy stays a good preconditioner
     (and its set-up on the long-range radiation links would cost far more than the solve).
+    W-cycles: the coarse levels are plain aggregates (:func:`lattice_hierarchy`).
     """
+
+    cycle = "W"
 
     def __init__(self, A, coords):
         from threadpoolctl import threadpool_limits
@@ -243,10 +268,10 @@ class _AMG:
         with threadpool_limits(1):
             if A is self.A:
                 x = self.ml.solve(b, x0=x0, tol=tol, accel="cg", maxiter=maxiter,
-                                  residuals=res)
+                                  cycle=self.cycle, residuals=res)
             else:
                 x, _ = cg(A, b, x0=x0, tol=tol, maxiter=maxiter, residuals=res,
-                          M=self.ml.aspreconditioner(cycle="V"))
+                          M=self.ml.aspreconditioner(cycle=self.cycle))
         self.iterations += max(len(res) - 1, 0)
         self.solve_s += time.perf_counter() - t0
         return x

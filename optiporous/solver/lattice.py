@@ -52,7 +52,10 @@ def lattice_shape(box, resolution: float) -> tuple[int, int, int]:
     return int(n[0]), int(n[1]), int(n[2])
 
 
-def matched_phase_grid(pores, shape, dx: float, target: float, max_iter: int = 12):
+_TIE = 1e-9   # relative difference of factors that counts as equal (one shell)
+
+
+def matched_phase_grid(pores, shape, dx: float, target: float, max_offset: float = 0.25):
     """Phases (True inside a pore) at the particle centres, volume-matched to ``target``.
 
     Parameters
@@ -62,6 +65,8 @@ def matched_phase_grid(pores, shape, dx: float, target: float, max_iter: int = 1
         Lattice particles per axis (spacing ``dx``).
     target : float
         Pore (union) fraction to hold, e.g. ``union_porosity(pores)``.
+    max_offset : float
+        Largest relative offset of the pore surfaces looked at.
 
     Returns
     -------
@@ -69,58 +74,37 @@ def matched_phase_grid(pores, shape, dx: float, target: float, max_iter: int = 1
     delta : float
         Relative offset of the pore surfaces (semi-axes scaled by ``1 + delta``).
 
-    The lattice fraction is a step function of ``delta``; Illinois regula falsi on
-    ``[-0.25, 0.25]`` stops within half a particle of the target, after ``max_iter``
-    evaluations at most (then the best one).
+    One pass gives every particle the factor ``f`` by which the pores must be scaled to
+    contain it (:func:`~optiporous.geometry.implicit.offset_factors`); the pores scaled by
+    ``1 + delta`` hold the particles with ``f < 1 + delta``.  With ``m = round(target N)`` of
+    the ``N`` particles wanted inside, ``1 + delta`` is taken half-way between the ``m``-th
+    and the ``(m + 1)``-th smallest ``f`` (``delta = 0`` where the unscaled pores already hold
+    ``m``), so the lattice fraction is within half a particle of the target; clipped to
+    ``|delta| <= max_offset`` (then the closest fraction within that range) and to pores
+    below half the periodic cell.
     """
-    from dataclasses import replace
+    from optiporous.geometry.implicit import offset_factors
 
-    from optiporous.geometry.implicit import PoreIndex
-
-    n = int(np.prod(shape))
-
-    def grid(delta):
-        ps = pores if delta == 0.0 else replace(pores, semi_axes=pores.semi_axes * (1 + delta))
-        g = PoreIndex(ps).voxels(np.asarray(shape, dtype=np.int64), dx)
-        return g, float(g.mean()) - target
-
-    g0, f0 = grid(0.0)
-    best = (abs(f0), g0, 0.0)
-    tol = 0.5 / n
-    if abs(f0) <= tol:
-        return g0, 0.0
-    # bracket: the fraction grows with delta
-    lo, hi = (-0.25, 0.0) if f0 > 0 else (0.0, 0.25)
-    glo, flo = (None, None) if lo != 0.0 else (g0, f0)
-    ghi, fhi = (None, None) if hi != 0.0 else (g0, f0)
-    if glo is None:
-        glo, flo = grid(lo)
-    if ghi is None:
-        ghi, fhi = grid(hi)
-    for g, f, d in ((glo, flo, lo), (ghi, fhi, hi)):
-        if abs(f) < best[0]:
-            best = (abs(f), g, d)
-    if flo > 0 or fhi < 0:                   # not bracketed: keep the closest
-        return best[1], best[2]
-    side = 0
-    for _ in range(max_iter):
-        d = hi - fhi * (hi - lo) / (fhi - flo) if fhi != flo else 0.5 * (lo + hi)
-        g, f = grid(d)
-        if abs(f) < best[0]:
-            best = (abs(f), g, d)
-        if abs(f) <= tol:
-            break
-        if f < 0:
-            lo, flo = d, f
-            if side == -1:
-                fhi *= 0.5
-            side = -1
-        else:
-            hi, fhi = d, f
-            if side == 1:
-                flo *= 0.5
-            side = 1
-    return best[1], best[2]
+    # the scaled pores must stay below half the periodic cell (minimum-image test)
+    rb = np.asarray(pores.bounding_radii, dtype=np.float64)
+    grow = 0.5 * float(np.min(pores.cell)) / float(rb.max()) * (1 - 1e-6) if rb.size else 2.0
+    fmax = max(min(1.0 + max_offset, grow), 1.0)
+    f = offset_factors(pores, shape, dx, fmax).ravel()
+    n = f.size
+    want = target * n
+    m = min(max(int(round(want)), 1), n)
+    v = float(np.partition(f, m - 1)[m - 1])       # the m-th smallest factor
+    # particles at the same factor (to round-off: symmetric lattices) move together: the
+    # shell at v is either left out or taken in, whichever lands closer to the target; the
+    # unscaled pores (cut 1) where they are as close
+    lower, upper = f[f < v * (1 - _TIE)], f[f > v * (1 + _TIE)]
+    cuts = [0.5 * (float(lower.max()) + v) if lower.size else 1.0 - max_offset,
+            0.5 * (v + float(upper.min())) if upper.size and np.isfinite(upper.min()) else fmax,
+            1.0]
+    cuts = [min(max(c, 1.0 - max_offset), fmax) for c in cuts]
+    miss = [abs(np.count_nonzero(f < c) - want) for c in cuts]
+    cut = cuts[2] if miss[2] <= min(miss[:2]) else cuts[int(np.argmin(miss[:2]))]
+    return (f < cut).reshape(tuple(shape)), cut - 1.0
 
 
 def check_conductivities(k_solid: float, k_gas: float) -> None:

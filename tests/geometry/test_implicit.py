@@ -236,3 +236,26 @@ def test_empty_and_capped():
     with pytest.warns(RuntimeWarning, match="max_points"):
         p, se, n = union_porosity(ps, target_error=1e-4, max_points=1000, rng=0)
     assert n <= 1000 and se > 1e-4
+
+
+@pytest.mark.parametrize("amplitude", [0.0, 0.2])
+def test_offset_factors_give_the_image_of_every_scaled_pore_set(amplitude):
+    # one pass gives the factor f at each voxel; f < s must be the voxel image of the pores
+    # with semi-axes x s (texture unchanged), computed the direct way, for every s <= max
+    from dataclasses import replace
+
+    from optiporous.geometry.implicit import offset_factors
+
+    rng = np.random.default_rng(3)
+    cell = np.array([1.0, 1.2, 0.9]) * L
+    ps = random_pores(rng, 60, cell, texture_amplitude=amplitude, texture_correlation=0.5,
+                      texture_seed=4, texture_shift=rng.standard_normal((60, 3)))
+    nvox, s = np.array([25, 30, 22]), 0.04 * L
+    f = offset_factors(ps, nvox, s, max_factor=1.25)
+    assert f.shape == tuple(nvox) and np.isinf(f).any() and np.isfinite(f).any()
+    assert np.nanmax(f[np.isfinite(f)]) < 1.25
+    for scale in (0.8, 0.97, 1.0, 1.1, 1.25):
+        direct = PoreIndex(replace(ps, semi_axes=ps.semi_axes * scale)).voxels(nvox, s)
+        np.testing.assert_array_equal(f < scale, direct)
+    with pytest.raises(OptiporousError, match=r"max_factor >= 1 must hold, but got 0\.9"):
+        offset_factors(ps, nvox, s, max_factor=0.9)

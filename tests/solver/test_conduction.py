@@ -219,3 +219,25 @@ def test_matched_phase_grid_holds_the_target_fraction():
         g, delta = matched_phase_grid(pores, (30, 30, 30), 1e-3 / 30, target)
         assert abs(g.mean() - target) <= 1.0 / 30**3
         assert np.sign(delta) == np.sign(target - 0.25) or abs(delta) < 0.02
+
+
+def test_matched_phase_grid_moves_symmetric_shells_as_a_whole():
+    # a centred sphere on a 20^3 lattice: particles come in shells of equal distance, so the
+    # count nearest the target may need the unscaled sphere (delta = 0) rather than a cut
+    # inside a shell; the count must be the closest reachable one, checked by brute force
+    from optiporous.solver.lattice import matched_phase_grid
+
+    r = 0.41e-3
+    cell = PoreSet(cell=np.full(3, 1e-3), box=np.full(3, 1e-3), centres=np.full((1, 3), 5e-4),
+                   semi_axes=np.full((1, 3), r), rotations=np.eye(3)[None])
+    c = (np.indices((20, 20, 20)).reshape(3, -1).T + 0.5) * 5e-5 - 5e-4
+    dist = np.sort(np.linalg.norm(c, axis=1) / r)
+    shells = np.unique(np.round(dist, 9))                     # equal up to round-off
+    counts = np.searchsorted(dist, shells - 1e-9)             # whole shells inside
+    counts = counts[(shells > 0.75) & (shells <= 1.2)]
+    for target in (0.28, 0.2895, 0.30, 0.31):
+        g, delta = matched_phase_grid(cell, (20, 20, 20), 5e-5, target)
+        assert g.sum() in counts                              # no shell is split
+        assert abs(g.sum() - target * 8000) == np.min(np.abs(counts - target * 8000))
+        assert g.sum() == np.count_nonzero(dist < 1 + delta)
+        assert g.sum() == np.count_nonzero(g & g[::-1, ::-1, ::-1])   # still symmetric
