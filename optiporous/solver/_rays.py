@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 import time
 from dataclasses import dataclass
 
@@ -89,7 +90,7 @@ class Exchange:
 # --------------------------------------------------------------------------------------------
 # numba kernels (no validation; plain float64/int64 arrays)
 # --------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _cosine_dir(n, t1, t2, u1, u2, out):
     """Write into ``out`` a direction cosine-distributed (Lambert) about the unit normal ``n``
     (tangents ``t1``, ``t2``): ``sin(theta) = sqrt(u1)``, ``phi = 2 pi u2``; cos(theta) > 0."""
@@ -104,7 +105,7 @@ def _cosine_dir(n, t1, t2, u1, u2, out):
         out[k] = x * t1[k] + y * t2[k] + z * n[k]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _clamp_to_box(p, box):
     for k in range(3):
         if p[k] < 0.0:
@@ -113,7 +114,7 @@ def _clamp_to_box(p, box):
             p[k] = box[k]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _emit(i, c, n, counts, v0, e1, e2, nrm, t1, t2, u, eps, box,
           org, dirs, src, last, nbounce, nmirror):
     """The next ``n`` primary rays, starting with ray ``c`` of triangle ``i`` (triangle ``i``
@@ -148,7 +149,7 @@ def _emit(i, c, n, counts, v0, e1, e2, nrm, t1, t2, u, eps, box,
         nmirror[r] = 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _box_exit(n, org, dirs, box, axis, center, texit, face, o32, d32, t32):
     """Distance ``texit`` along each ray to where it leaves the box and the face it leaves by
     (``2 k`` for coordinate 0 of axis ``k``, ``2 k + 1`` for ``L[k]``; ties go to the plates);
@@ -180,7 +181,7 @@ def _box_exit(n, org, dirs, box, axis, center, texit, face, o32, d32, t32):
             d32[r, k] = np.float32(dirs[r, k])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _resolve(n, org, dirs, src, last, nbounce, nmirror, prim, tfar, texit, face, u,
              gray, emissivity, max_bounces, max_mirrors, axis, v0, nrm, t1, t2, eps, box,
              keys, nkeys, n_elem, hot, cold, lost, stats):
@@ -272,7 +273,7 @@ def _resolve(n, org, dirs, src, last, nbounce, nmirror, prim, tfar, texit, face,
     return w, nkeys
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _runs(keys, counts):
     """Distinct values of the sorted ``keys`` and the summed ``counts`` of each (every key
     counting 1 when ``counts`` is empty)."""
@@ -414,8 +415,9 @@ def exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper
         rays gets zero fractions). The statistical error of a fraction ``p`` is
         :math:`\sqrt{p (1 - p) / N}`, ``N`` = the triangle's rays.
     seed : int or None, optional
-        Seed of :func:`numpy.random.default_rng`, the only source of randomness: the same
-        seed (and ``batch``) gives identical results.
+        Root of a :class:`numpy.random.SeedSequence` spawned into one stream per fixed range
+        of rays, the only source of randomness: the same seed (and ``batch``) gives identical
+        results, whatever the number of threads that trace the ranges.
     max_bounces : int, optional
         ``gray`` only (>= 0): a ray reflected this many times is absorbed by the next
         triangle it hits.
@@ -539,7 +541,6 @@ def exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper
     from embreex.mesh_construction import TriangleMesh
 
     t_start = time.perf_counter()
-    rng = np.random.default_rng(seed)
     center = 0.5 * b                    # centre the float32 geometry: halves its rounding
     scene = rtcs.EmbreeScene(robust=True)   # watertight: no leaks along shared edges
     TriangleMesh(scene=scene, vertices=(v - center).astype(np.float32),
@@ -550,7 +551,54 @@ def exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper
     counts = np.full(nf, R, dtype=np.int64) if np.ndim(R) == 0 else R
     cum = np.concatenate([[0], np.cumsum(counts)])
     n_total = int(cum[-1])
-    m = min(batch, n_total)
+    geo = (counts, cum, v0, e1, e2, nrm, t1, t2, eps, b, axis, center, gray, emissivity,
+           max_bounces, max_mirrors, nf, batch)
+
+    # the rays in _CHUNKS fixed consecutive ranges, each with its own random stream (so the
+    # result does not depend on the number of threads); Embree and the kernels release the
+    # GIL, so the ranges are traced by a thread pool (2 cores: 2.1x)
+    bounds = np.linspace(0, n_total, _CHUNKS + 1).astype(np.int64)
+    streams = np.random.SeedSequence(seed).spawn(_CHUNKS)
+    jobs = [(int(bounds[c]), int(bounds[c + 1]), np.random.default_rng(streams[c]))
+            for c in range(_CHUNKS) if bounds[c + 1] > bounds[c]]
+    workers = min(len(jobs), os.cpu_count() or 1)
+    if workers > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(workers) as pool:
+            parts = list(pool.map(lambda job: _trace_range(scene, geo, *job), jobs))
+    else:
+        parts = [_trace_range(scene, geo, *job) for job in jobs]
+    hot = sum(p[2] for p in parts)
+    cold = sum(p[3] for p in parts)
+    lostc = sum(p[4] for p in parts)
+    stats = sum(p[5] for p in parts)
+    n_rays = sum(p[6] for p in parts)
+    part_keys = [k for p in parts for k in p[0]]
+    part_counts = [c for p in parts for c in p[1]]
+
+    # the waves cover consecutive sources, so the parts are sorted but for their ends
+    allk = np.concatenate(part_keys)
+    order = np.argsort(allk, kind="stable")
+    uk, cnt = _runs(allk[order], np.concatenate(part_counts)[order])
+    trace_s = time.perf_counter() - t_start
+    per = np.maximum(counts, 1).astype(np.float64)       # a triangle without rays: zeros
+
+    return Exchange(*_read_only(uk // nf, uk % nf, cnt / per[uk // nf], hot / per, cold / per,
+                                lostc / per, areas, nrm),
+                    n_rays=int(n_rays), n_backface=int(stats[0]), n_lost=int(stats[1]),
+                    trace_s=trace_s, rays_per_s=n_rays / trace_s if trace_s > 0 else 0.0)
+
+
+#: Fixed number of ray ranges (independent random streams) of :func:`exchange_factors`.
+_CHUNKS = 8
+
+
+def _trace_range(scene, geo, lo: int, hi: int, rng):
+    """Trace the primary rays ``lo:hi`` (and their descendants) in waves of ``batch``."""
+    (counts, cum, v0, e1, e2, nrm, t1, t2, eps, b, axis, center, gray, emissivity,
+     max_bounces, max_mirrors, nf, batch) = geo
+    m = min(batch, hi - lo)
     org = np.empty((m, 3))
     dirs = np.empty((m, 3))
     src = np.empty(m, np.int64)
@@ -563,14 +611,16 @@ def exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper
     d32 = np.empty((m, 3), np.float32)
     t32 = np.empty(m, np.float32)
     keys = np.empty(m, np.int64)
+    hot = np.zeros(nf, np.int64)
+    cold = np.zeros(nf, np.int64)
+    lostc = np.zeros(nf, np.int64)
     stats = np.zeros(_N_STATS, np.int64)
     no_u = np.zeros((0, 3))
     no_counts = np.zeros(0, np.int64)
     n_rays = 0
     part_keys, part_counts = [], []
-
-    for first in range(0, n_total, batch):
-        n = min(batch, n_total - first)
+    for first in range(lo, hi, batch):
+        n = min(batch, hi - first)
         i0 = int(np.searchsorted(cum, first, side="right")) - 1
         _emit(i0, first - int(cum[i0]), n, counts, v0, e1, e2, nrm, t1, t2,
               rng.random((n, 4)), eps, b, org, dirs, src, last, nbounce, nmirror)
@@ -591,15 +641,4 @@ def exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper
         uk, cnt = _runs(np.sort(keys[:nkeys]), no_counts)
         part_keys.append(uk)
         part_counts.append(cnt)
-
-    # the waves cover consecutive sources, so the parts are sorted but for their ends
-    allk = np.concatenate(part_keys)
-    order = np.argsort(allk, kind="stable")
-    uk, cnt = _runs(allk[order], np.concatenate(part_counts)[order])
-    trace_s = time.perf_counter() - t_start
-    per = np.maximum(counts, 1).astype(np.float64)       # a triangle without rays: zeros
-
-    return Exchange(*_read_only(uk // nf, uk % nf, cnt / per[uk // nf], hot / per, cold / per,
-                                lostc / per, areas, nrm),
-                    n_rays=int(n_rays), n_backface=int(stats[0]), n_lost=int(stats[1]),
-                    trace_s=trace_s, rays_per_s=n_rays / trace_s if trace_s > 0 else 0.0)
+    return part_keys, part_counts, hot, cold, lostc, stats, n_rays

@@ -259,6 +259,21 @@ def test_same_seed_same_result_other_seed_differs():
     assert abs(d.to_cold.mean() - a.to_cold.mean()) < 0.05
 
 
+def test_the_number_of_threads_does_not_change_the_result(monkeypatch):
+    # the rays are traced in fixed ranges with their own random streams; one thread and a
+    # pool of threads must give the same numbers
+    import optiporous.solver._rays as rays
+
+    v, f = inward_sphere(subdivisions=2)
+    kw = dict(model="gray", emissivity=0.6, rays_per_element=40, seed=5, batch=500)
+    pooled = exchange_factors(v, f, BOX, 1, **kw)
+    monkeypatch.setattr(rays.os, "cpu_count", lambda: 1)
+    serial = exchange_factors(v, f, BOX, 1, **kw)
+    assert pooled.n_rays == serial.n_rays > 40 * len(f)     # reflections traced as well
+    for name in ("src", "dst", "fraction", "to_hot", "to_cold", "lost"):
+        np.testing.assert_array_equal(getattr(pooled, name), getattr(serial, name))
+
+
 def test_result_is_frozen_and_read_only():
     v, f = small_triangle([0, 0, 1.0])
     ex = exchange_factors(v, f, BOX, 2, rays_per_element=4)
