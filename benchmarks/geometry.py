@@ -51,7 +51,8 @@ def run(case_name: str, n: int, mesh: bool) -> dict:
     import yaml
 
     c = CASES[case_name]
-    L = box_for(c, n)
+    # whole 10 um: the default solver lattice must fit the box (generate checks the job)
+    L = round(box_for(c, n) / 1e-5) * 1e-5
     job = {"geometry": {"box": [L, L, L], "seed": 1,
                         "pores": {"size_distribution": c["psd"], "porosity": c["porosity"],
                                   "expansion": c["expansion"]},

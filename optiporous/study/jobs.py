@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -381,10 +382,76 @@ def resolve_jobs(ctx: Context, base: dict, base_cfg, space: DesignSpace, replica
         return None
 
     seeds = replicate_seeds(root_seed, replicates)
+    # where a point differs from the base only in its design values, its canonical text is
+    # the base's with those values (and the seed) filled in: the same text as json.dumps,
+    # without encoding the whole config again for every job
+    template = _IdTemplate(canon_base, list(space.keys)) if all_local else None
     jobs: list[Job] = []
     for p, d in enumerate(configs):
         geo = d["geometry"]
+        leaves = ([get_dotted(d, k, _ABSENT) for k in space.keys]
+                  if template is not None and d is not canon_base else None)
         for r, seed in enumerate(seeds):
-            jd = {**d, "geometry": {**geo, "seed": seed}}
-            jobs.append(Job(len(jobs), config_id(jd), p, r, seed))
+            text = template.text(leaves + [seed]) if leaves is not None else None
+            if text is None:
+                jd = {**d, "geometry": {**geo, "seed": seed}}
+                jobs.append(Job(len(jobs), config_id(jd), p, r, seed))
+            else:
+                jobs.append(Job(len(jobs), hashlib.sha256(text.encode()).hexdigest()[:16],
+                                p, r, seed))
     return JobSet(list(space.keys), design, configs, jobs)
+
+
+def _scalar_json(v: Any) -> str | None:
+    """``json.dumps(v)`` of a plain scalar; None for anything else."""
+    if v is None or isinstance(v, bool):
+        return "null" if v is None else ("true" if v else "false")
+    if isinstance(v, int):
+        return int.__repr__(v)
+    if isinstance(v, float):
+        return float.__repr__(v) if math.isfinite(v) else None
+    if isinstance(v, str):
+        return json.dumps(v)
+    return None
+
+
+class _IdTemplate:
+    """The canonical id text of ``base`` with its values at ``keys`` and ``geometry.seed``
+    left open (see :func:`config_id`)."""
+
+    def __init__(self, base: dict, keys: list[str]):
+        marks = [f"\x00{i}\x00" for i in range(len(keys) + 1)]
+        self.ok, self.order, self.pieces = False, [], []
+        d = base
+        try:
+            for key, mark in zip([*keys, "geometry.seed"], marks):
+                d = with_dotted(d, key, mark)
+        except (TypeError, KeyError, AttributeError):   # e.g. a key below another one
+            return
+        text = json.dumps({"schema": RESULT_SCHEMA, "job": d}, sort_keys=True,
+                          separators=(",", ":"))
+        tokens = [json.dumps(m) for m in marks]
+        found = [(text.find(t), i) for i, t in enumerate(tokens)]
+        self.ok = all(pos >= 0 and text.count(tokens[i]) == 1 for pos, i in found)
+        if not self.ok:
+            return
+        self.order = [i for _, i in sorted(found)]
+        rest = text
+        for i in self.order:
+            head, rest = rest.split(tokens[i], 1)
+            self.pieces.append(head)
+        self.pieces.append(rest)
+
+    def text(self, values: list[Any]) -> str | None:
+        """The id text with ``values`` (design values, then the seed) filled in; None where a
+        value is not a plain scalar (the caller encodes the whole config)."""
+        if not self.ok:
+            return None
+        out = [self.pieces[0]]
+        for n, i in enumerate(self.order):
+            enc = _scalar_json(values[i])
+            if enc is None:
+                return None
+            out.append(enc)
+            out.append(self.pieces[n + 1])
+        return "".join(out)
