@@ -141,6 +141,24 @@ def _parse_text(value: Any, dimension: str) -> float:
     return _finite(float(Decimal(number) * Decimal(factor) + Decimal(offset)))
 
 
+def si_value(value: Any) -> float | None:
+    """The SI value of a plain number (returned as given) or of ``"<value> <unit>"`` in the
+    dimension its unit belongs to (as :func:`parse_quantity` gives it); None if the text is
+    not a number with a known unit."""
+    if is_number(value):
+        return value
+    if not isinstance(value, str):
+        return None
+    m = _NUMBER_UNIT.match(value)
+    dim = _unit_dimension(m.group(2)) if m is not None and m.group(2) else None
+    if dim is None:
+        return None
+    try:
+        return parse_quantity(value, dim)
+    except UnitError:
+        return None
+
+
 def format_quantity(si_value: float, dimension: str) -> str:
     """Format an SI value for messages, e.g. ``format_quantity(7.5e-5, "length")``.
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from optiporous.config.job import job_config_from_dict, job_config_to_dict, parse_job
 from optiporous.config.load import FAILED, Context, KeyPath, format_path
+from optiporous.config.units import si_value
 from optiporous.study.space import DesignSpace, get_dotted, with_dotted
 
 __all__ = ["RESULT_SCHEMA", "Job", "JobSet", "config_id", "job_id", "replicate_seeds",
@@ -334,6 +335,14 @@ def resolve_jobs(ctx: Context, base: dict, base_cfg, space: DesignSpace, replica
     all_local = all(local)
     generated = [j for j, a in enumerate(space.axes) if a.ends is not None]
     parse_points = (check_points and len(space.keys) > 1) or bool(generated) or not all_local
+    # a generated value of a local key enters as its SI number (parsed once per value here,
+    # not once per point)
+    si_of: dict[int, list] = {}
+    if all_local:
+        for j in generated:
+            si = [si_value(v) for v in space.axes[j].values]
+            if all(v is not None for v in si):
+                si_of[j] = si
     configs: list[dict] = []
     design: list[tuple] = []
     bad, reported = 0, 0
@@ -343,18 +352,29 @@ def resolve_jobs(ctx: Context, base: dict, base_cfg, space: DesignSpace, replica
         d = canon_base if all_local else base
         for j, s in enumerate(slots):
             a = space.axes[j]
-            d = with_dotted(d, a.key, canon_vals[j][s] if all_local and a.ends is None
-                            else a.values[s])
+            d = with_dotted(d, a.key, si_of[j][s] if j in si_of else (
+                canon_vals[j][s] if all_local and a.ends is None else a.values[s]))
         if parse_points:
             cap.reset()
             cfg = parse_job(cap, (), d)
             found = cap.found
+            if found and si_of:           # say it with the values as written
+                raw = canon_base
+                for j, s in enumerate(slots):
+                    a = space.axes[j]
+                    raw = with_dotted(raw, a.key, canon_vals[j][s] if a.ends is None
+                                      else a.values[s])
+                cap.reset()
+                parse_job(cap, (), raw)
+                found = cap.found or found
             if found:
                 d = canon_base
             elif not all_local:
                 d = job_config_to_dict(cfg)
             else:
                 for j in generated:   # the SI value of a generated value
+                    if j in si_of:
+                        continue
                     v = _attr(cfg, space.keys[j])
                     if not isinstance(v, (int, float)):
                         d = job_config_to_dict(cfg)   # not a plain number: the general way
