@@ -7,8 +7,8 @@ Cases (each in a fresh process; peak RSS = max RSS of that process and its child
   runner overhead per job = (wall - sum of the jobs' own times) / n, target <= 0.5 s; and the
   time per job of the rerun that finds every job stored.
 * ``parallel``: an 8-job study of real small jobs (1 mm box, ~1,200 monodisperse 100 um pores,
-  2 porosities x 2 expansions x 2 replicates, 512,000 particles at 12.5 um, no radiation; ~3-5 s
-  each) run by ``optiporous run`` (interpreter start included) serially, on a 2-worker process
+  2 porosities x 2 expansions x 2 replicates, 10^6 particles at 10 um (``--resolution``), no
+  radiation; ~7 s each; at 12.5 um, 512,000 particles, ~4 s) run by ``optiporous run`` (interpreter start included) serially, on a 2-worker process
   pool and on a 2-worker Dask LocalCluster; speedup = serial wall / parallel wall, target >= 1.7;
   the tables must hold the same k values. The CPU time of the run's process tree and of all
   other processes during the run (sampled from /proc) shows whether the machine was idle.
@@ -61,7 +61,7 @@ base:
       size_distribution: {{kind: monodisperse, diameter: 100 um}}
       porosity: 0.6
     packing: {{equilibration_collisions: 20, growth_rate: 0.05}}
-  solver: {{resolution: 12.5 um, radiation: {{enabled: false}}}}
+  solver: {{resolution: {resolution}, radiation: {{enabled: false}}}}
 design:
   product:
     geometry.pores.porosity: {{values: [0.55, 0.6]}}
@@ -211,10 +211,10 @@ def _worker_overhead(kind: str) -> dict:
             "cached_per_job_s": rerun / again.n_jobs, "rss_mb": _rss_mb()}
 
 
-def _worker_parallel(kind: str, out: str) -> dict:
+def _worker_parallel(kind: str, out: str, resolution: str = "10 um") -> dict:
     tmp = Path(out)
     study = tmp / f"{kind}.yaml"
-    study.write_text(REAL.format(out=tmp / kind))
+    study.write_text(REAL.format(out=tmp / kind, resolution=resolution))
     t0 = time.perf_counter()
     with _CpuByTree() as cpu:
         p = subprocess.Popen([sys.executable, "-m", "optiporous", "run", str(study),
@@ -266,7 +266,7 @@ def case_parallel() -> None:
     try:
         base = None
         for kind in ("serial", "process", "dask"):
-            r = _run_worker("parallel", kind, tmp)
+            r = _run_worker("parallel", kind, tmp, RESOLUTION[0])
             if base is None:
                 base = r
             same = r["ids"] == base["ids"] and all(
@@ -315,12 +315,19 @@ def case_plan() -> None:
     print("target: <= 2 s (best of 3 runs)")
 
 
+RESOLUTION = ["10 um"]   # of the parallel case (set from the command line)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cases", nargs="+", default=["overhead", "parallel", "plan"],
                     choices=("overhead", "parallel", "plan"))
     ap.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
+    ap.add_argument("--resolution", default="10 um",
+                    help="lattice spacing of the parallel case's jobs (1 mm box): 10 um = 10^6 "
+                         "particles, ~7 s per job; 12.5 um = 512,000, ~4 s")
     args = ap.parse_args()
+    RESOLUTION[0] = args.resolution
     if args.worker:
         case, *rest = args.worker
         res = _worker_overhead(*rest) if case == "overhead" else _worker_parallel(*rest)

@@ -234,7 +234,11 @@ class DaskExecutor(Executor):
             # is mapped and faulted in anew: jobs ran ~20 % slower. Keep glibc's default.
             env = dict(dask.config.get("distributed.nanny.pre-spawn-environ", None) or {})
             env.pop("MALLOC_TRIM_THRESHOLD_", None)
-            with dask.config.set({"distributed.nanny.pre-spawn-environ": env}):
+            # the workers' statistical profiler (a stack sample every 10 ms) and GIL monitor
+            # (every 1 ms) take the GIL from the job's Python code: off for long CPU jobs
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": env,
+                                  "distributed.worker.profile.enabled": False,
+                                  "distributed.admin.system-monitor.gil.enabled": False}):
                 self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
                                              processes=True, dashboard_address=None,
                                              silence_logs=logging.ERROR)
