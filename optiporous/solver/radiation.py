@@ -39,6 +39,7 @@ Gebhart, *Heat Transfer* (1961).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from optiporous.solver._rays import Exchange, exchange_factors
 from optiporous.solver.conduction import Links
@@ -67,9 +68,11 @@ def element_rays(vertices, faces, dx: float, rays_per_element: int, seed: int):
     v = np.asarray(vertices, dtype=np.float64)
     a = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     key = np.floor(v[f].mean(axis=1) / (ELEMENT_CELLS * dx)).astype(np.int64)
-    _, elem = np.unique(key, axis=0, return_inverse=True)
-    order = np.argsort(elem.ravel(), kind="stable")
-    e, ar = elem.ravel()[order], a[order]
+    key -= key.min(axis=0) if len(key) else 0
+    ext = key.max(axis=0) + 1 if len(key) else np.ones(3, np.int64)
+    flat = (key[:, 0] * ext[1] + key[:, 1]) * ext[2] + key[:, 2]   # element id, same order
+    order = np.argsort(flat, kind="stable")                         # as np.unique on rows
+    e, ar = flat[order], a[order]
     start = np.r_[0, np.flatnonzero(np.diff(e)) + 1]
     size = np.diff(np.r_[start, len(e)])
     total = np.add.reduceat(ar, start)
@@ -101,21 +104,43 @@ def triangle_particles(vertices, faces, normals, solid: np.ndarray, dx: float) -
     ``-1`` where no solid particle lies within one spacing (the triangle then does not
     exchange; never seen on meshes of the same geometry as the lattice).
     """
-    shape = np.asarray(solid.shape)
-    c = vertices[faces].mean(axis=1) - 0.5 * dx * normals
-    base = np.clip(np.floor(c / dx).astype(np.int64), 0, shape - 1)
-    best = np.full(len(c), -1, dtype=np.int64)
-    dist = np.full(len(c), np.inf)
-    offs = np.array([(a, b, d) for a in (0, -1, 1) for b in (0, -1, 1) for d in (0, -1, 1)])
-    for o in offs:                       # (0, 0, 0) first: the common case wins ties
-        j = base + o
-        ok = np.all((j >= 0) & (j < shape), axis=1)
-        j = np.clip(j, 0, shape - 1)
-        flat = np.ravel_multi_index(j.T, tuple(shape))
-        d = (((j + 0.5) * dx - c) ** 2).sum(1)
-        better = ok & solid.ravel()[flat] & (d < dist - 1e-12 * dx * dx)
-        best[better] = flat[better]
-        dist[better] = d[better]
+    shape = np.asarray(solid.shape, dtype=np.int64)
+    c = np.ascontiguousarray(vertices[faces].mean(axis=1) - 0.5 * dx * normals)
+    return _nearest_solid(c, np.ascontiguousarray(solid, dtype=np.bool_).ravel(), shape,
+                          float(dx), _OFFSETS)
+
+
+#: the 27 neighbour offsets, (0, 0, 0) first: the common case wins ties
+_OFFSETS = np.array([(a, b, d) for a in (0, -1, 1) for b in (0, -1, 1) for d in (0, -1, 1)],
+                    dtype=np.int64)
+
+
+@njit(cache=True)
+def _nearest_solid(c, solid, shape, dx, offs):
+    """Per point: the nearest solid lattice centre among the 27 cells around its cell."""
+    n = c.shape[0]
+    best = np.full(n, -1, np.int64)
+    tie = 1e-12 * dx * dx
+    for i in range(n):
+        b = np.empty(3, np.int64)
+        for k in range(3):
+            q = int(np.floor(c[i, k] / dx))
+            b[k] = min(max(q, 0), shape[k] - 1)
+        dist = np.inf
+        for o in range(offs.shape[0]):
+            j0, j1, j2 = b[0] + offs[o, 0], b[1] + offs[o, 1], b[2] + offs[o, 2]
+            if j0 < 0 or j1 < 0 or j2 < 0 or j0 >= shape[0] or j1 >= shape[1] or j2 >= shape[2]:
+                continue
+            flat = (j0 * shape[1] + j1) * shape[2] + j2
+            if not solid[flat]:
+                continue
+            d0 = (j0 + 0.5) * dx - c[i, 0]
+            d1 = (j1 + 0.5) * dx - c[i, 1]
+            d2 = (j2 + 0.5) * dx - c[i, 2]
+            d = d0 * d0 + d1 * d1 + d2 * d2
+            if d < dist - tie:
+                best[i] = flat
+                dist = d
     return best
 
 
