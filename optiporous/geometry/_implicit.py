@@ -263,13 +263,14 @@ def inside_voxels(nvox, vsize, cell, h, ngrid, offsets, items, centres, semi, ro
 
 
 @njit(cache=True)
-def offset_voxels(nvox, vsize, scale, cell, h, ngrid, offsets, items, centres, semi, rot, rb2,
-                  amp, shifts, k, ph):
-    """Per voxel centre: the smallest factor ``f`` by which the pores' semi-axes must be scaled
-    (texture unchanged) for a pore to contain it, ``f = min_i scale rho_i / (1 + A n_i)``, where
-    the pores given have semi-axes ``scale`` times the original ones (the hash holds their
-    bounding spheres); ``inf`` where ``f >= scale``. So the image of the pores scaled by ``f0``
-    is ``out < f0`` for every ``f0 <= scale``."""
+def offset_voxels(nvox, vsize, scale, semi0, cell, h, ngrid, offsets, items, centres, semi, rot,
+                  rb2, amp, shifts, k, ph):
+    """Per voxel centre: the smallest factor ``f`` by which the pores' semi-axes ``semi0`` must
+    be scaled (texture unchanged) for a pore to contain it, ``f = min_i rho_i / (1 + A n_i)``
+    with ``rho_i`` from ``semi0`` (the same arithmetic as :func:`_query`, so ``f < 1`` is its
+    test of the unscaled pores for smooth ones); the index arrays are those of the pores scaled
+    by ``scale`` (their bounding spheres are searched); ``inf`` where ``f >= scale``. So the
+    image of the pores scaled by ``f0`` is ``out < f0`` for every ``f0 <= scale``."""
     nx, ny, nz = nvox[0], nvox[1], nvox[2]
     out = np.empty((nx, ny, nz))
     lo_n = 1.0 + N_CLIP * amp        # largest 1 + A n (n clipped to +-N_CLIP)
@@ -294,10 +295,10 @@ def offset_voxels(nvox, vsize, scale, cell, h, ngrid, offsets, items, centres, s
                     q0 = rot[p, 0, 0] * dx + rot[p, 1, 0] * dy + rot[p, 2, 0] * dz
                     q1 = rot[p, 0, 1] * dx + rot[p, 1, 1] * dy + rot[p, 2, 1] * dz
                     q2 = rot[p, 0, 2] * dx + rot[p, 1, 2] * dy + rot[p, 2, 2] * dz
-                    s0 = q0 / semi[p, 0]
-                    s1 = q1 / semi[p, 1]
-                    s2 = q2 / semi[p, 2]
-                    f = scale * np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+                    s0 = q0 / semi0[p, 0]
+                    s1 = q1 / semi0[p, 1]
+                    s2 = q2 / semi0[p, 2]
+                    f = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
                     if amp > 0.0:
                         if f >= best * lo_n:      # cannot beat best whatever n
                             continue

@@ -211,9 +211,10 @@ def offset_factors(pores: PoreSet, nvox, voxel_size: float, max_factor: float = 
 
     if not max_factor >= 1.0:
         raise OptiporousError(f"max_factor >= 1 must hold, but got {max_factor!r}")
-    scaled = PoreIndex(replace(pores, semi_axes=np.asarray(pores.semi_axes) * max_factor))
+    semi0 = np.ascontiguousarray(pores.semi_axes, dtype=np.float64)
+    scaled = PoreIndex(replace(pores, semi_axes=semi0 * max_factor))
     return _implicit.offset_voxels(np.asarray(nvox, np.int64), float(voxel_size),
-                                   float(max_factor), *scaled._args())
+                                   float(max_factor), semi0, *scaled._args())
 
 
 def _index(pores) -> PoreIndex:

@@ -561,7 +561,8 @@ def exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper
     streams = np.random.SeedSequence(seed).spawn(_CHUNKS)
     jobs = [(int(bounds[c]), int(bounds[c + 1]), np.random.default_rng(streams[c]))
             for c in range(_CHUNKS) if bounds[c + 1] > bounds[c]]
-    workers = min(len(jobs), os.cpu_count() or 1)
+    workers = min(len(jobs), _threads())
+    scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))   # commit the BVH now
     if workers > 1:
         from concurrent.futures import ThreadPoolExecutor
 
@@ -592,6 +593,19 @@ def exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper
 
 #: Fixed number of ray ranges (independent random streams) of :func:`exchange_factors`.
 _CHUNKS = 8
+
+
+def _threads() -> int:
+    """Threads for the ray tracing: the CPUs this process may use, at most ``OMP_NUM_THREADS``
+    where that is set (the study runner's workers set it to 1: the pool is the parallelism)."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        n = os.cpu_count() or 1
+    limit = os.environ.get("OMP_NUM_THREADS", "").strip()
+    if limit.isdigit() and int(limit) > 0:
+        n = min(n, int(limit))
+    return max(n, 1)
 
 
 def _trace_range(scene, geo, lo: int, hi: int, rng):

@@ -103,7 +103,10 @@ def matched_phase_grid(pores, shape, dx: float, target: float, max_offset: float
             1.0]
     cuts = [min(max(c, 1.0 - max_offset), fmax) for c in cuts]
     miss = [abs(np.count_nonzero(f < c) - want) for c in cuts]
-    cut = cuts[2] if miss[2] <= min(miss[:2]) else cuts[int(np.argmin(miss[:2]))]
+    # the unscaled pores only where no shell lies on their surface (it would be split)
+    on_surface = bool(np.any(np.abs(f - 1.0) <= _TIE))
+    best = int(np.argmin(miss[:2]))
+    cut = cuts[2] if miss[2] <= miss[best] and not on_surface else cuts[best]
     return (f < cut).reshape(tuple(shape)), cut - 1.0
 
 

@@ -335,12 +335,14 @@ def resolve_jobs(ctx: Context, base: dict, base_cfg, space: DesignSpace, replica
     all_local = all(local)
     generated = [j for j, a in enumerate(space.axes) if a.ends is not None]
     parse_points = (check_points and len(space.keys) > 1) or bool(generated) or not all_local
-    # a generated value of a local key enters as its SI number (parsed once per value here,
-    # not once per point)
+    # a generated value "<number> <unit>" of a local key enters as its SI number (parsed once
+    # per value here, not once per point); plain numbers take the parse (an int may become
+    # the float of its field, which the id must see)
     si_of: dict[int, list] = {}
     if all_local:
         for j in generated:
-            si = [si_value(v) for v in space.axes[j].values]
+            vals = space.axes[j].values
+            si = [si_value(v) if isinstance(v, str) else None for v in vals]
             if all(v is not None for v in si):
                 si_of[j] = si
     configs: list[dict] = []

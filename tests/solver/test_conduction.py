@@ -241,3 +241,37 @@ def test_matched_phase_grid_moves_symmetric_shells_as_a_whole():
         assert abs(g.sum() - target * 8000) == np.min(np.abs(counts - target * 8000))
         assert g.sum() == np.count_nonzero(dist < 1 + delta)
         assert g.sum() == np.count_nonzero(g & g[::-1, ::-1, ::-1])   # still symmetric
+
+
+def test_lattice_blocks_equal_the_unique_rows():
+    from optiporous.solver.conduction import _blocks
+
+    rng = np.random.default_rng(4)
+    c = np.indices((9, 12, 7)).reshape(3, -1).T
+    c = c[rng.random(len(c)) < 0.55]            # unknowns taken out leave holes
+    blocks, agg = _blocks(c)
+    ref, inv = np.unique(c // 2, axis=0, return_inverse=True)
+    np.testing.assert_array_equal(blocks, ref)
+    np.testing.assert_array_equal(agg, inv.ravel())
+
+
+def test_a_shell_on_the_pore_surface_is_never_split():
+    # r = h |(2.5, 3.5, 4.5)|: the 48 particles at (+-2.5, +-3.5, +-4.5) h (and permutations)
+    # lie on the sphere; f < 1 must be the implicit test itself for any search range, and the
+    # matched grid must stay symmetric whatever the target
+    from dataclasses import replace
+
+    from optiporous.geometry.implicit import PoreIndex, offset_factors
+    from optiporous.solver.lattice import matched_phase_grid
+
+    h = 1e-3 / 20
+    r = h * np.sqrt(2.5**2 + 3.5**2 + 4.5**2)
+    cell = PoreSet(cell=np.full(3, 1e-3), box=np.full(3, 1e-3), centres=np.full((1, 3), 5e-4),
+                   semi_axes=np.full((1, 3), r), rotations=np.eye(3)[None])
+    direct = PoreIndex(cell).voxels(np.array([20, 20, 20]), h)
+    for fmax in (1.0, 1.05, 1.1, 1.2):
+        np.testing.assert_array_equal(offset_factors(cell, (20, 20, 20), h, fmax) < 1.0, direct)
+    for target in (4 / 3 * np.pi * r**3 / 1e-9, 0.1, 0.12):
+        g, _ = matched_phase_grid(replace(cell), (20, 20, 20), h, target)
+        sym = g & g[::-1] & g[:, ::-1] & g[:, :, ::-1] & g.transpose(1, 0, 2) & g.transpose(2, 1, 0)
+        assert np.array_equal(sym, g)

@@ -266,8 +266,10 @@ def test_the_number_of_threads_does_not_change_the_result(monkeypatch):
 
     v, f = inward_sphere(subdivisions=2)
     kw = dict(model="gray", emissivity=0.6, rays_per_element=40, seed=5, batch=500)
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     pooled = exchange_factors(v, f, BOX, 1, **kw)
-    monkeypatch.setattr(rays.os, "cpu_count", lambda: 1)
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert rays._threads() == 1
     serial = exchange_factors(v, f, BOX, 1, **kw)
     assert pooled.n_rays == serial.n_rays > 40 * len(f)     # reflections traced as well
     for name in ("src", "dst", "fraction", "to_hot", "to_cold", "lost"):

@@ -131,3 +131,19 @@ def test_design_values_are_shown_in_si(tmp_path):
               "    solver.direction: {values: [x, z]}")))
     assert [tuple(st.jobs.design(j).values()) for j in st.jobs][::2] == [
         (5e-05, "x"), (5e-05, "z"), (1e-04, "x"), (1e-04, "z")]
+
+
+def test_a_range_of_plain_numbers_gives_the_ids_of_the_same_values(tmp_path):
+    # a generated int enters the job as its field's float: range, linspace and values of the
+    # same numbers are the same jobs
+    ids = {}
+    for name, spec in (("range", "{range: [300, 400, 50]}"), ("values", "{values: [300, 350, 400]}"),
+                       ("floats", "{values: [300.0, 350.0, 400.0]}"),
+                       ("linspace", "{linspace: [300, 400, 3]}"),
+                       ("units", "{values: [300 K, 350 K, 400 K]}")):
+        st = load_study(write_study(tmp_path, BASE.replace(LINE, "solver.T_hot: " + spec),
+                                    name=f"{name}.yaml"))
+        ids[name] = [j.id for j in st.jobs]
+        assert ids[name] == _naive_ids(st)
+        assert all(isinstance(st.jobs.config(j)["solver"]["T_hot"], float) for j in st.jobs)
+    assert len({tuple(v) for v in ids.values()}) == 1
