@@ -661,6 +661,22 @@ def _threemf_bytes(v: np.ndarray, f: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
+def _stl_bytes(v: np.ndarray, f: np.ndarray) -> bytes:
+    """Binary STL: 80-byte header, uint32 count, then per triangle the unit normal and the three
+    vertices (float32, little-endian) and a zero attribute word (trimesh's exporter computed and
+    validated the normals through its cache: ~3 s at 2.9 M triangles)."""
+    tri = v[f]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ln = np.linalg.norm(n, axis=1)[:, None]
+    n = np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
+    rec = np.zeros(len(f), dtype=np.dtype([("n", "<f4", (3,)), ("v", "<f4", (3, 3)),
+                                           ("attr", "<u2")]))
+    rec["n"] = n
+    rec["v"] = tri
+    header = b"optiporous binary STL (mm)".ljust(80, b" ")
+    return header + np.uint32(len(f)).astype("<u4").tobytes() + rec.tobytes()
+
+
 def _obj_digits(v: np.ndarray) -> int:
     """Decimals that write float32-exact coordinates so that they parse back exactly."""
     nz = np.abs(v[v != 0])
@@ -689,14 +705,15 @@ def export_mesh(mesh, path) -> None:
         raise OptiporousError(f"mesh.export: unknown mesh format {path.suffix or '(none)'!r} in "
                               f"{str(path)!r}; use one of {', '.join(EXPORT_FORMATS)}")
     v, f = portable_arrays(mesh, EXPORT_SCALE)
-    tm = trimesh.Trimesh(vertices=v, faces=f, process=False)
     if ext == ".stl":
-        data = tm.export(file_type="stl")
+        data = _stl_bytes(v, f)
     elif ext == ".ply":
-        data = tm.export(file_type="ply", encoding="binary")
+        data = trimesh.Trimesh(vertices=v, faces=f, process=False).export(
+            file_type="ply", encoding="binary")
     elif ext == ".obj":
-        data = tm.export(file_type="obj", digits=_obj_digits(v), include_normals=False,
-                         include_color=False, include_texture=False)
+        data = trimesh.Trimesh(vertices=v, faces=f, process=False).export(
+            file_type="obj", digits=_obj_digits(v), include_normals=False, include_color=False,
+            include_texture=False)
     else:
         data = _threemf_bytes(v, f)
     if isinstance(data, str):

@@ -61,7 +61,7 @@ from typing import Any
 
 import numpy as np
 from numpy.polynomial.legendre import leggauss
-from scipy import optimize, special, stats
+from scipy import optimize, special
 
 from optiporous.errors import OptiporousError
 
@@ -77,6 +77,15 @@ __all__ = [
     "psd_from_config",
     "volume_per_diameter",
 ]
+
+
+def _truncnorm():
+    """``scipy.stats.truncnorm``, imported when a (log)normal PSD first needs it: importing
+    ``scipy.stats`` takes ~1.4 s, which every job and worker paid for the other PSDs too."""
+    from scipy.stats import truncnorm
+
+    return truncnorm
+
 
 #: The accepted values of ``basis``.
 BASES = ("number", "volume")
@@ -634,7 +643,7 @@ class LognormalPSD(PoreSizeDistribution):
         x = np.asarray(d, dtype=float)
         with np.errstate(divide="ignore"):
             z = (np.log(np.maximum(x, 0.0)) - self.mu_number) / self.sigma - shift
-        return stats.truncnorm.cdf(z, self._za - shift, self._zb - shift)
+        return _truncnorm().cdf(z, self._za - shift, self._zb - shift)
 
     def number_pdf(self, d: Any) -> np.ndarray | float:
         """Normalised number density :math:`f_N(d)` (1/m)."""
@@ -653,7 +662,7 @@ class LognormalPSD(PoreSizeDistribution):
 
     def number_ppf(self, q: Any) -> np.ndarray | float:
         u = np.clip(np.asarray(q, dtype=float), 0.0, 1.0)
-        z = stats.truncnorm.ppf(u, self._za, self._zb)
+        z = _truncnorm().ppf(u, self._za, self._zb)
         x = np.clip(np.exp(self.mu_number + self.sigma * z), self._d_min, self._d_max)
         return _out(x, q)
 
@@ -734,14 +743,14 @@ class NormalPSD(PoreSizeDistribution):
 
     def _g_cdf(self, d: Any) -> np.ndarray:
         x = np.asarray(d, dtype=float)
-        return stats.truncnorm.cdf(x, self._za, self._zb, loc=self.mean_diameter,
+        return _truncnorm().cdf(x, self._za, self._zb, loc=self.mean_diameter,
                                    scale=self.std_diameter)
 
     def number_pdf(self, d: Any) -> np.ndarray | float:
         """Normalised number density :math:`f_N(d)` (1/m)."""
         x = np.asarray(d, dtype=float)
         if self.basis == "number":
-            r = stats.truncnorm.pdf(x, self._za, self._zb, loc=self.mean_diameter,
+            r = _truncnorm().pdf(x, self._za, self._zb, loc=self.mean_diameter,
                                     scale=self.std_diameter)
         else:
             r = self._grid.pdf(x)
@@ -754,7 +763,7 @@ class NormalPSD(PoreSizeDistribution):
     def number_ppf(self, q: Any) -> np.ndarray | float:
         u = np.clip(np.asarray(q, dtype=float), 0.0, 1.0)
         if self.basis == "number":
-            r = stats.truncnorm.ppf(u, self._za, self._zb, loc=self.mean_diameter,
+            r = _truncnorm().ppf(u, self._za, self._zb, loc=self.mean_diameter,
                                     scale=self.std_diameter)
         else:
             r = self._grid.ppf(u)

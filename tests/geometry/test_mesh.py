@@ -296,6 +296,9 @@ def test_export_round_trip(tmp_path, sample_mesh, ext):
             head = fh.read(84)
         assert int.from_bytes(head[80:84], "little") == len(r.faces)
         assert os.path.getsize(path) == 84 + 50 * len(r.faces)
+        rec = np.frombuffer(path.read_bytes()[84:], dtype=[("n", "<f4", (3,)),
+                                                           ("v", "<f4", (3, 3)), ("a", "<u2")])
+        np.testing.assert_allclose(rec["n"], r.face_normals, atol=1e-5)   # outward unit normals
 
 
 def test_plain_float32_export_would_break(sample_mesh):
