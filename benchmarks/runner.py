@@ -256,17 +256,30 @@ def case_overhead() -> None:
     print("target: overhead per job <= 0.5 s")
 
 
+def _steal_s() -> float:
+    """CPU seconds the hypervisor took from this virtual machine so far (/proc/stat)."""
+    try:
+        with open("/proc/stat") as f:
+            parts = f.readline().split()
+        return int(parts[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
 def case_parallel() -> None:
     print("\n## 8-job study of real small jobs, 2 workers vs serial (`optiporous run`, "
           "interpreter start included)")
     print("| executor | jobs | wall s | sum of jobs s | mean job s | speedup vs serial | "
-          "max RSS MB | same k as serial | CPU s of the run | CPU s of other processes |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "max RSS MB | same k as serial | CPU s of the run | CPU s of other processes | "
+          "steal s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     tmp = tempfile.mkdtemp()
     try:
         base = None
         for kind in ("serial", "process", "dask"):
+            steal0 = _steal_s()
             r = _run_worker("parallel", kind, tmp, RESOLUTION[0])
+            steal = _steal_s() - steal0
             if base is None:
                 base = r
             same = r["ids"] == base["ids"] and all(
@@ -274,11 +287,12 @@ def case_parallel() -> None:
             print(f"| {kind} | {r['n']} | {r['wall_s']:.1f} | {r['job_s']:.1f} | "
                   f"{r['job_s_mean']:.2f} | {base['wall_s'] / r['wall_s']:.2f} | "
                   f"{r['rss_mb']:.0f} | {'yes' if same else 'NO'} | {r['cpu_s']:.1f} | "
-                  f"{r['foreign_cpu_s']:.1f} |", flush=True)
+                  f"{r['foreign_cpu_s']:.1f} | {steal:.1f} |", flush=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     print("target: speedup >= 1.7 on 2 workers (process and dask); 'CPU s of other "
-          "processes' > a few s means the machine was not idle and the ratio is unreliable")
+          "processes' > a few s means the machine was not idle, 'steal s' > a few s that the "
+          "host took the CPUs (a virtual machine): then the ratio is unreliable")
 
 
 def case_plan() -> None:
