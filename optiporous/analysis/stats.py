@@ -60,8 +60,8 @@ from typing import Any
 
 import numpy as np
 from scipy import optimize, special, stats
-from scipy.spatial import cKDTree
 
+from optiporous.geometry.metrics import overlap_statistics, pair_overlaps
 from optiporous.packing.psd import ExponentialPSD
 
 __all__ = ["border_weights", "diameter_bins", "fit_exponential", "fit_lognormal",
@@ -300,100 +300,6 @@ def fit_size_distributions(diameters: np.ndarray, weights: np.ndarray | None = N
     fits = [f for f in (out["exponential"], out["lognormal"]) if f is not None]
     out["best"] = min(fits, key=lambda f: f["aic"])["kind"] if fits else None
     return out
-
-
-# ---------------------------------------------------------------- overlap
-def pair_overlaps(centres: np.ndarray, radii: np.ndarray, cell: np.ndarray | None = None):
-    """Overlapping pairs and their overlap :math:`o_{ij}`.
-
-    Parameters
-    ----------
-    centres : ndarray, shape (N, 3)
-        Sphere centres (m).
-    radii : ndarray, shape (N,)
-    cell : ndarray, shape (3,), optional
-        Periodic cell (minimum image); None: plain distances.
-
-    Returns
-    -------
-    pairs : ndarray of int, shape (P, 2)
-    overlap : ndarray, shape (P,)
-        :math:`o_{ij}`, clipped to [0, 1].
-    """
-    c = np.asarray(centres, dtype=np.float64)
-    r = np.asarray(radii, dtype=np.float64)
-    if r.size < 2:
-        return np.zeros((0, 2), np.int64), np.zeros(0)
-    if cell is not None:
-        cell = np.asarray(cell, dtype=np.float64)
-        tree = cKDTree(np.mod(c, cell) % cell, boxsize=cell)
-    else:
-        tree = cKDTree(c)
-    pairs = tree.query_pairs(2.0 * float(r.max()), output_type="ndarray")
-    if len(pairs) == 0:
-        return np.zeros((0, 2), np.int64), np.zeros(0)
-    dv = c[pairs[:, 0]] - c[pairs[:, 1]]
-    if cell is not None:
-        dv -= cell * np.round(dv / cell)
-    dist = np.linalg.norm(dv, axis=1)
-    ri, rj = r[pairs[:, 0]], r[pairs[:, 1]]
-    hit = dist < ri + rj
-    pairs, dist, ri, rj = pairs[hit], dist[hit], ri[hit], rj[hit]
-    o = np.clip((ri + rj - dist) / (2.0 * np.minimum(ri, rj)), 0.0, 1.0)
-    return pairs, o
-
-
-def overlap_statistics(centres: np.ndarray, radii: np.ndarray, edges: np.ndarray,
-                       cell: np.ndarray | None = None, weights: np.ndarray | None = None
-                       ) -> dict[str, Any]:
-    """Mean overlap, open-cell fraction and overlap versus diameter (bins ``edges``, m).
-
-    Parameters
-    ----------
-    centres, radii
-        All spheres (every one is a possible neighbour).
-    edges
-        Diameter bin edges (m).
-    cell
-        Periodic cell, or None.
-    weights
-        Weight of each sphere in the averages (0: a neighbour only, e.g. cut by the image
-        border); None: 1.
-
-    Returns
-    -------
-    dict
-        ``mean_overlap`` (weighted mean of the per-sphere mean overlap over the spheres that
-        have an overlapping neighbour), ``open_cell_fraction`` (weighted fraction of spheres
-        with one), ``n_overlapping_pairs`` and ``overlap_vs_diameter = {bin_edges_m,
-        mean_overlap (None for an empty bin), count}`` (``count``: spheres with weight > 0 and
-        an overlapping neighbour in the bin).
-    """
-    r = np.asarray(radii, dtype=np.float64)
-    n = r.size
-    w = _w(r, weights)
-    pairs, o = pair_overlaps(centres, r, cell)
-    s = np.zeros(n)
-    cnt = np.zeros(n)
-    if len(o):
-        np.add.at(s, pairs[:, 0], o)
-        np.add.at(s, pairs[:, 1], o)
-        np.add.at(cnt, pairs[:, 0], 1)
-        np.add.at(cnt, pairs[:, 1], 1)
-    has = cnt > 0
-    per = np.where(has, s / np.maximum(cnt, 1), 0.0)
-    k = np.clip(np.searchsorted(edges, 2 * r, side="right") - 1, 0, len(edges) - 2)
-    mo, c = [], []
-    for b in range(len(edges) - 1):
-        m = (k == b) & has & (w > 0)
-        c.append(int(m.sum()))
-        mo.append(float(np.sum(w[m] * per[m]) / np.sum(w[m])) if m.any() else None)
-    wh = w * has
-    return {"mean_overlap": float(np.sum(wh * per) / np.sum(wh)) if wh.sum() > 0 else 0.0,
-            "open_cell_fraction": float(wh.sum() / w.sum()) if w.sum() > 0 else 0.0,
-            "n_overlapping_pairs": int(len(o)),
-            "overlap_vs_diameter": {"bin_edges_m": np.asarray(edges).tolist(),
-                                    "mean_overlap": mo, "count": c}}
 
 
 # ---------------------------------------------------------------- all together

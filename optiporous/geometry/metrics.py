@@ -9,9 +9,13 @@ image) and ``d_ij < r_i + r_j``, the pair overlap is
 (the depth of the lens relative to the smaller pore's diameter: 1 = the smaller pore lies
 inside the larger one). A pore's overlap is the mean over its overlapping neighbours; the
 open-cell fraction is the fraction of pores with at least one overlapping neighbour. Both use
-equivalent spheres (exact for spherical pores, an approximation for ellipsoids).
+equivalent spheres (exact for spherical pores, an approximation for ellipsoids). The same
+functions (:func:`pair_overlaps`, :func:`overlap_statistics`, weighted) serve the spheres
+fitted to an image (:mod:`optiporous.analysis.stats`).
 """
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -20,46 +24,113 @@ from optiporous.geometry.pores import PoreSet
 from optiporous.packing.psd import volume_per_diameter
 
 
-def overlap_metrics(pores: PoreSet, bins: int = 12) -> dict:
-    r = 0.5 * pores.equivalent_diameters()
-    n = pores.n
-    out = {"open_cell_fraction": 0.0, "mean_overlap": 0.0,
-           "overlap_vs_diameter": {"bin_edges_m": [], "mean_overlap": [], "count": []}}
-    if n < 2:
-        return out
-    tree = cKDTree(np.mod(pores.centres, pores.cell), boxsize=pores.cell)
+def pair_overlaps(centres: np.ndarray, radii: np.ndarray, cell: np.ndarray | None = None):
+    """Overlapping pairs and their overlap :math:`o_{ij}`.
+
+    Parameters
+    ----------
+    centres : ndarray, shape (N, 3)
+        Sphere centres (m).
+    radii : ndarray, shape (N,)
+    cell : ndarray, shape (3,), optional
+        Periodic cell (minimum image); None: plain distances.
+
+    Returns
+    -------
+    pairs : ndarray of int, shape (P, 2)
+    overlap : ndarray, shape (P,)
+        :math:`o_{ij}`, clipped to [0, 1].
+    """
+    c = np.asarray(centres, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64)
+    if r.size < 2:
+        return np.zeros((0, 2), np.int64), np.zeros(0)
+    if cell is not None:
+        cell = np.asarray(cell, dtype=np.float64)
+        tree = cKDTree(np.mod(c, cell) % cell, boxsize=cell)
+    else:
+        tree = cKDTree(c)
     pairs = tree.query_pairs(2.0 * float(r.max()), output_type="ndarray")
     if len(pairs) == 0:
-        return out
-    d = pores.centres[pairs[:, 0]] - pores.centres[pairs[:, 1]]
-    d -= pores.cell * np.round(d / pores.cell)
-    dist = np.linalg.norm(d, axis=1)
+        return np.zeros((0, 2), np.int64), np.zeros(0)
+    dv = c[pairs[:, 0]] - c[pairs[:, 1]]
+    if cell is not None:
+        dv -= cell * np.round(dv / cell)
+    dist = np.linalg.norm(dv, axis=1)
     ri, rj = r[pairs[:, 0]], r[pairs[:, 1]]
     hit = dist < ri + rj
     pairs, dist, ri, rj = pairs[hit], dist[hit], ri[hit], rj[hit]
     o = np.clip((ri + rj - dist) / (2.0 * np.minimum(ri, rj)), 0.0, 1.0)
+    return pairs, o
+
+
+def overlap_statistics(centres: np.ndarray, radii: np.ndarray, edges: np.ndarray,
+                       cell: np.ndarray | None = None, weights: np.ndarray | None = None
+                       ) -> dict[str, Any]:
+    """Mean overlap, open-cell fraction and overlap versus diameter (bins ``edges``, m).
+
+    Parameters
+    ----------
+    centres, radii
+        All spheres (every one is a possible neighbour).
+    edges
+        Diameter bin edges (m).
+    cell
+        Periodic cell, or None.
+    weights
+        Weight of each sphere in the averages (0: a neighbour only, e.g. cut by the image
+        border); None: 1.
+
+    Returns
+    -------
+    dict
+        ``mean_overlap`` (weighted mean of the per-sphere mean overlap over the spheres that
+        have an overlapping neighbour), ``open_cell_fraction`` (weighted fraction of spheres
+        with one), ``n_overlapping_pairs`` and ``overlap_vs_diameter = {bin_edges_m,
+        mean_overlap (None for an empty bin), count}`` (``count``: spheres with weight > 0 and
+        an overlapping neighbour in the bin).
+    """
+    r = np.asarray(radii, dtype=np.float64)
+    n = r.size
+    w = np.ones_like(r) if weights is None else np.asarray(weights, dtype=np.float64)
+    pairs, o = pair_overlaps(centres, r, cell)
     s = np.zeros(n)
-    c = np.zeros(n)
-    np.add.at(s, pairs[:, 0], o)
-    np.add.at(s, pairs[:, 1], o)
-    np.add.at(c, pairs[:, 0], 1)
-    np.add.at(c, pairs[:, 1], 1)
-    has = c > 0
-    per = np.where(has, s / np.maximum(c, 1), 0.0)
+    cnt = np.zeros(n)
+    if len(o):
+        np.add.at(s, pairs[:, 0], o)
+        np.add.at(s, pairs[:, 1], o)
+        np.add.at(cnt, pairs[:, 0], 1)
+        np.add.at(cnt, pairs[:, 1], 1)
+    has = cnt > 0
+    per = np.where(has, s / np.maximum(cnt, 1), 0.0)
+    k = np.clip(np.searchsorted(edges, 2 * r, side="right") - 1, 0, len(edges) - 2)
+    mo, c = [], []
+    for b in range(len(edges) - 1):
+        m = (k == b) & has & (w > 0)
+        c.append(int(m.sum()))
+        mo.append(float(np.sum(w[m] * per[m]) / np.sum(w[m])) if m.any() else None)
+    wh = w * has
+    return {"mean_overlap": float(np.sum(wh * per) / np.sum(wh)) if wh.sum() > 0 else 0.0,
+            "open_cell_fraction": float(wh.sum() / w.sum()) if w.sum() > 0 else 0.0,
+            "n_overlapping_pairs": int(len(o)),
+            "overlap_vs_diameter": {"bin_edges_m": np.asarray(edges).tolist(),
+                                    "mean_overlap": mo, "count": c}}
+
+
+def overlap_metrics(pores: PoreSet, bins: int = 12) -> dict:
+    """Open-cell fraction, mean overlap and overlap versus diameter (``bins`` geometric bins)
+    of a PoreSet's equivalent spheres (periodic), the metrics.json part of the module's
+    definition (:func:`overlap_statistics` with unit weights)."""
+    r = 0.5 * pores.equivalent_diameters()
+    out = {"open_cell_fraction": 0.0, "mean_overlap": 0.0,
+           "overlap_vs_diameter": {"bin_edges_m": [], "mean_overlap": [], "count": []}}
+    if pores.n < 2:
+        return out
     dia = 2 * r
     edges = np.geomspace(dia.min(), dia.max() * (1 + 1e-9), bins + 1) if dia.max() > dia.min() \
         else np.array([dia.min() * 0.995, dia.min() * 1.005])
-    k = np.clip(np.searchsorted(edges, dia, side="right") - 1, 0, len(edges) - 2)
-    mo, cnt = [], []
-    for b in range(len(edges) - 1):
-        m = (k == b) & has
-        cnt.append(int(m.sum()))
-        mo.append(float(per[m].mean()) if m.any() else None)
-    out["open_cell_fraction"] = float(has.mean())
-    out["mean_overlap"] = float(per[has].mean()) if has.any() else 0.0
-    out["overlap_vs_diameter"] = {"bin_edges_m": edges.tolist(), "mean_overlap": mo,
-                                  "count": cnt}
-    return out
+    st = overlap_statistics(pores.centres, r, edges, cell=pores.cell)
+    return {k: st[k] for k in out}
 
 
 def geometry_metrics(pores: PoreSet, porosity: float, porosity_error: float) -> dict:

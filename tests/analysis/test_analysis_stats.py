@@ -46,7 +46,25 @@ def test_weighted_statistics_equal_repeated_samples():
         np.testing.assert_allclose(ours[key], theirs[key], rtol=1e-12)
 
 
-def test_overlap_matches_geometry_metrics_for_a_generated_foam():
+def _brute_overlaps(c, r, cell, w, edges):
+    """The overlap metric by an O(N^2) loop over all pairs (minimum image), independent of
+    the KD-tree route."""
+    n = len(r)
+    per, has = np.zeros(n), np.zeros(n, bool)
+    for i in range(n):
+        d = c - c[i]
+        d -= cell * np.round(d / cell)
+        dist = np.linalg.norm(d, axis=1)
+        nb = (dist < r + r[i]) & (np.arange(n) != i)
+        if nb.any():
+            has[i] = True
+            per[i] = np.mean((r[nb] + r[i] - dist[nb]) / (2 * np.minimum(r[nb], r[i])))
+    k = np.clip(np.searchsorted(edges, 2 * r, side="right") - 1, 0, len(edges) - 2)
+    counts = [int(np.sum((k == b) & has & (w > 0))) for b in range(len(edges) - 1)]
+    return (np.sum(w * has * per) / np.sum(w * has), np.sum(w * has) / np.sum(w), counts)
+
+
+def test_overlap_statistics_equal_a_brute_force_loop_on_a_generated_foam():
     from optiporous.config import job_config_from_dict
     from optiporous.geometry.metrics import overlap_metrics
     from optiporous.geometry.porosity import generate_pores
@@ -57,13 +75,20 @@ def test_overlap_matches_geometry_metrics_for_a_generated_foam():
         "porosity": 0.6, "expansion": 1.3},
         "packing": {"equilibration_collisions": 10, "growth_rate": 0.05}}}).geometry
     p = generate_pores(g).pores
-    ref = overlap_metrics(p)
     r = 0.5 * p.equivalent_diameters()
-    ours = overlap_statistics(p.centres, r, np.asarray(ref["overlap_vs_diameter"]["bin_edges_m"]),
-                              cell=p.cell)
-    assert ours["mean_overlap"] == pytest.approx(ref["mean_overlap"], rel=1e-12)
-    assert ours["open_cell_fraction"] == pytest.approx(ref["open_cell_fraction"], rel=1e-12)
-    assert ours["overlap_vs_diameter"]["count"] == ref["overlap_vs_diameter"]["count"]
+    ref = overlap_metrics(p)                        # metrics.json: unit weights, 12 bins
+    edges = np.asarray(ref["overlap_vs_diameter"]["bin_edges_m"])
+    mean, frac, counts = _brute_overlaps(p.centres, r, p.cell, np.ones(p.n), edges)
+    assert 0.0 < frac < 1.0 and len(edges) == 13
+    assert ref["mean_overlap"] == pytest.approx(mean, rel=1e-12)
+    assert ref["open_cell_fraction"] == pytest.approx(frac, rel=1e-12)
+    assert ref["overlap_vs_diameter"]["count"] == counts
+    w = np.random.default_rng(2).random(p.n) * (np.arange(p.n) % 5 != 0)   # some weights 0
+    ours = overlap_statistics(p.centres, r, edges, cell=p.cell, weights=w)
+    mean, frac, counts = _brute_overlaps(p.centres, r, p.cell, w, edges)
+    assert ours["mean_overlap"] == pytest.approx(mean, rel=1e-12)
+    assert ours["open_cell_fraction"] == pytest.approx(frac, rel=1e-12)
+    assert ours["overlap_vs_diameter"]["count"] == counts
 
 
 def test_border_weights_are_unbiased():
