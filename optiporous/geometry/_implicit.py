@@ -143,6 +143,23 @@ def _min_image(d, L):
     return d
 
 
+@njit(cache=True, inline="always")
+def _local(x, y, z, i, cell, centres, rot, semi):
+    """Pore ``i`` seen from the wrapped point: squared minimum-image distance to its centre,
+    the point in the pore frame ``q = R^T d`` and ``rho = |(q0 / a, q1 / b, q2 / c)|`` (only
+    meaningful where the caller has not rejected the point by the distance)."""
+    dx = _min_image(x - centres[i, 0], cell[0])
+    dy = _min_image(y - centres[i, 1], cell[1])
+    dz = _min_image(z - centres[i, 2], cell[2])
+    q0 = rot[i, 0, 0] * dx + rot[i, 1, 0] * dy + rot[i, 2, 0] * dz
+    q1 = rot[i, 0, 1] * dx + rot[i, 1, 1] * dy + rot[i, 2, 1] * dz
+    q2 = rot[i, 0, 2] * dx + rot[i, 1, 2] * dy + rot[i, 2, 2] * dz
+    s0 = q0 / semi[i, 0]
+    s1 = q1 / semi[i, 1]
+    s2 = q2 / semi[i, 2]
+    return dx * dx + dy * dy + dz * dz, q0, q1, q2, np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+
+
 @njit(cache=True)
 def _query(x, y, z, first, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp,
            shifts, k, ph, buf_i, buf_f):
@@ -163,18 +180,9 @@ def _query(x, y, z, first, cell, h, ngrid, offsets, items, centres, semi, rot, r
     nb = 0
     for t in range(offsets[g], offsets[g + 1]):
         i = items[t]
-        dx = _min_image(x - centres[i, 0], cell[0])
-        dy = _min_image(y - centres[i, 1], cell[1])
-        dz = _min_image(z - centres[i, 2], cell[2])
-        if dx * dx + dy * dy + dz * dz >= rb2[i]:
+        d2, q0, q1, q2, rho = _local(x, y, z, i, cell, centres, rot, semi)
+        if d2 >= rb2[i]:
             continue
-        q0 = rot[i, 0, 0] * dx + rot[i, 1, 0] * dy + rot[i, 2, 0] * dz
-        q1 = rot[i, 0, 1] * dx + rot[i, 1, 1] * dy + rot[i, 2, 1] * dz
-        q2 = rot[i, 0, 2] * dx + rot[i, 1, 2] * dy + rot[i, 2, 2] * dz
-        s0 = q0 / semi[i, 0]
-        s1 = q1 / semi[i, 1]
-        s2 = q2 / semi[i, 2]
-        rho = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
         if rho < lo:
             hit = i
             break
@@ -267,9 +275,10 @@ def offset_voxels(nvox, vsize, scale, semi0, cell, h, ngrid, offsets, items, cen
                   rb2, amp, shifts, k, ph):
     """Per voxel centre: the smallest factor ``f`` by which the pores' semi-axes ``semi0`` must
     be scaled (texture unchanged) for a pore to contain it, ``f = min_i rho_i / (1 + A n_i)``
-    with ``rho_i`` from ``semi0`` (the same arithmetic as :func:`_query`, so ``f < 1`` is its
-    test of the unscaled pores for smooth ones); the index arrays are those of the pores scaled
-    by ``scale`` (their bounding spheres are searched); ``inf`` where ``f >= scale``. So the
+    with ``rho_i`` from ``semi0`` (:func:`_local`, the arithmetic of :func:`_query`: ``f < 1``
+    is its test of the unscaled pores for smooth ones); the index arrays are those of the pores
+    scaled by ``scale`` (their bounding spheres are searched; their ``semi`` is not used);
+    ``inf`` where ``f >= scale``. So the
     image of the pores scaled by ``f0`` is ``out < f0`` for every ``f0 <= scale``."""
     nx, ny, nz = nvox[0], nvox[1], nvox[2]
     out = np.empty((nx, ny, nz))
@@ -287,18 +296,10 @@ def offset_voxels(nvox, vsize, scale, semi0, cell, h, ngrid, offsets, items, cen
                 best = scale
                 for t in range(offsets[g], offsets[g + 1]):
                     p = items[t]
-                    dx = _min_image(x - centres[p, 0], cell[0])
-                    dy = _min_image(y - centres[p, 1], cell[1])
-                    dz = _min_image(z - centres[p, 2], cell[2])
-                    if dx * dx + dy * dy + dz * dz >= rb2[p]:
+                    # the implicit test's own arithmetic, with the unscaled semi-axes
+                    d2, q0, q1, q2, f = _local(x, y, z, p, cell, centres, rot, semi0)
+                    if d2 >= rb2[p]:
                         continue
-                    q0 = rot[p, 0, 0] * dx + rot[p, 1, 0] * dy + rot[p, 2, 0] * dz
-                    q1 = rot[p, 0, 1] * dx + rot[p, 1, 1] * dy + rot[p, 2, 1] * dz
-                    q2 = rot[p, 0, 2] * dx + rot[p, 1, 2] * dy + rot[p, 2, 2] * dz
-                    s0 = q0 / semi0[p, 0]
-                    s1 = q1 / semi0[p, 1]
-                    s2 = q2 / semi0[p, 2]
-                    f = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
                     if amp > 0.0:
                         if f >= best * lo_n:      # cannot beat best whatever n
                             continue
