@@ -141,12 +141,10 @@ def _parse_text(value: Any, dimension: str) -> float:
     return _finite(float(Decimal(number) * Decimal(factor) + Decimal(offset)))
 
 
-def si_value(value: Any) -> float | None:
-    """The SI value of a plain number (returned as given) or of ``"<value> <unit>"`` in the
-    dimension its unit belongs to (as :func:`parse_quantity` gives it); None if the text is
-    not a number with a known unit."""
-    if is_number(value):
-        return value
+def text_to_si(value: Any) -> float | None:
+    """The SI value of ``"<value> <unit>"`` in the dimension its unit belongs to (as
+    :func:`parse_quantity` gives it); None for anything else (plain numbers included: their
+    field decides their type)."""
     if not isinstance(value, str):
         return None
     m = _NUMBER_UNIT.match(value)

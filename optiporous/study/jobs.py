@@ -31,7 +31,7 @@ import numpy as np
 
 from optiporous.config.job import job_config_from_dict, job_config_to_dict, parse_job
 from optiporous.config.load import FAILED, Context, KeyPath, format_path
-from optiporous.config.units import si_value
+from optiporous.config.units import text_to_si
 from optiporous.study.space import DesignSpace, get_dotted, with_dotted
 
 __all__ = ["RESULT_SCHEMA", "Job", "JobSet", "config_id", "job_id", "replicate_seeds",
@@ -342,7 +342,7 @@ def resolve_jobs(ctx: Context, base: dict, base_cfg, space: DesignSpace, replica
     if all_local:
         for j in generated:
             vals = space.axes[j].values
-            si = [si_value(v) if isinstance(v, str) else None for v in vals]
+            si = [text_to_si(v) for v in vals]
             if all(v is not None for v in si):
                 si_of[j] = si
     configs: list[dict] = []
