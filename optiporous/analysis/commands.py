@@ -20,7 +20,6 @@ unit, image, replica, relative_difference, replica_generated; also printed), and
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import sys
@@ -201,21 +200,3 @@ def add_subcommands(sub) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=lambda a: replicate(a.config, a.out, a.quiet))
-
-
-def _main(argv=None) -> int:  # pragma: no cover - the real entry point is optiporous.cli
-    from optiporous.errors import OptiporousError
-
-    ap = argparse.ArgumentParser(prog="optiporous")
-    sub = ap.add_subparsers(dest="command", required=True)
-    add_subcommands(sub)
-    args = ap.parse_args(argv)
-    try:
-        return args.func(args)
-    except OptiporousError as e:
-        print(f"optiporous {args.command}: error: {e}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(_main())

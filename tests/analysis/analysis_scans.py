@@ -4,15 +4,12 @@ Imported by the tests of this folder (``from analysis_scans import ...``).
 """
 from __future__ import annotations
 
-import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
 
 from optiporous.analysis._spheres import paint_balls
-from optiporous.errors import OptiporousError
 
 PORE_GREY, SOLID_GREY = 60.0, 180.0
 
@@ -42,19 +39,10 @@ def write_config(folder: Path, text: str, name: str = "scan.yaml") -> Path:
 
 
 def run_cli(argv) -> int:
-    """A tiny command line built with add_subcommands, mapping OptiporousError to exit 2 like
-    optiporous.cli.main."""
-    from optiporous.analysis.commands import add_subcommands
+    """The command line itself (``optiporous.cli.main``: OptiporousError -> exit 2)."""
+    from optiporous.cli import main
 
-    ap = argparse.ArgumentParser(prog="optiporous")
-    sub = ap.add_subparsers(dest="command", required=True)
-    add_subcommands(sub)
-    args = ap.parse_args(argv)
-    try:
-        return args.func(args)
-    except OptiporousError as e:
-        print(f"optiporous {args.command}: error: {e}", file=sys.stderr)
-        return 2
+    return main(argv)
 
 
 def separated_spheres(n_vox: int, count: int, r_lo: float, r_hi: float, gap: float, seed: int):
