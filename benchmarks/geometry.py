@@ -17,16 +17,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
-import resource
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 CASES = {
     "mono": dict(psd={"kind": "monodisperse", "diameter": "100 um"}, porosity=0.75,
