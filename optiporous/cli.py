@@ -92,7 +92,7 @@ def _geometry_outputs(cfg, out: Path, say, need_mesh: bool):
         edge = cfg.mesh.edge_length or (
             RADIATION_EDGE * cfg.solver.resolution if need_mesh else cfg.solver.resolution)
         say(f"meshing with edge length {edge:.3g} m")
-        mesh = build_mesh(pores, edge_length=edge, progress=say)
+        mesh = build_mesh(pores, edge_length=edge, progress=say, engine=cfg.mesh.engine)
         metrics["mesh"] = {**mesh_metrics(mesh, pores), "mesh_s": time.perf_counter() - t1}
         if cfg.mesh.export is not None:
             target = Path(cfg.mesh.export)

@@ -207,7 +207,8 @@ def _export(ctx: Context, path: KeyPath, value: Any) -> str:
 
 MESH = Section(s.MeshConfig, (
     Field("export", _export, nullable=True),
-    Field("edge_length", quantity("length", gt=0.0), nullable=True)))
+    Field("edge_length", quantity("length", gt=0.0), nullable=True),
+    Field("engine", choice(*s.MESH_ENGINES))))
 
 def _lattice(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[Any, str]]:
     """The particle lattice must fit the box: a cubic lattice of whole spacings."""

@@ -20,6 +20,8 @@ __all__ = ["AXES", "BASES", "EXPORT_SUFFIXES", "ExponentialPSD", "GeometryConfig
 AXES = ("x", "y", "z")
 BASES = ("number", "volume")
 EXPORT_SUFFIXES = (".stl", ".ply", ".obj", ".3mf")
+#: Meshing engines (:mod:`optiporous.geometry.mesh`).
+MESH_ENGINES = ("contour", "boolean")
 
 
 def _check(ok: bool, message: str) -> None:
@@ -266,8 +268,10 @@ class MeshConfig:
 
     export: str | None = None
     edge_length: float | None = None
+    engine: str = "contour"
 
     def __post_init__(self) -> None:
+        _check(self.engine in MESH_ENGINES, f"engine must be one of {MESH_ENGINES}")
         _check(self.export is None or Path(self.export).suffix.lower() in EXPORT_SUFFIXES,
                f"export must end in one of {EXPORT_SUFFIXES}")
         _check(self.edge_length is None or self.edge_length > 0, "edge_length must be > 0")

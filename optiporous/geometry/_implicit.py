@@ -270,45 +270,160 @@ def inside_voxels(nvox, vsize, cell, h, ngrid, offsets, items, centres, semi, ro
     return out
 
 
-@njit(cache=True)
-def offset_voxels(nvox, vsize, scale, semi0, cell, h, ngrid, offsets, items, centres, semi, rot,
-                  rb2, amp, shifts, k, ph):
-    """Per voxel centre: the smallest factor ``f`` by which the pores' semi-axes ``semi0`` must
-    be scaled (texture unchanged) for a pore to contain it, ``f = min_i rho_i / (1 + A n_i)``
-    with ``rho_i`` from ``semi0`` (:func:`_local`, the arithmetic of :func:`_query`: ``f < 1``
-    is its test of the unscaled pores for smooth ones); the index arrays are those of the pores
-    scaled by ``scale`` (their bounding spheres are searched; their ``semi`` is not used);
-    ``inf`` where ``f >= scale``. So the
-    image of the pores scaled by ``f0`` is ``out < f0`` for every ``f0 <= scale``."""
-    nx, ny, nz = nvox[0], nvox[1], nvox[2]
-    out = np.empty((nx, ny, nz))
+@njit(cache=True, inline="always")
+def _offset_at(x, y, z, scale, semi0, cell, h, ngrid, offsets, items, centres, rot, rb2, amp,
+               shifts, k, ph):
+    """Offset factor ``min_i rho_i / (1 + A n_i)`` of the wrapped point, capped at ``scale``
+    (see :func:`offset_grid`), and the pore ``i`` that attains it (-1 at the cap)."""
     lo_n = 1.0 + N_CLIP * amp        # largest 1 + A n (n clipped to +-N_CLIP)
+    g = ((_grid_index(x, h[0], ngrid[0]) * ngrid[1] + _grid_index(y, h[1], ngrid[1]))
+         * ngrid[2] + _grid_index(z, h[2], ngrid[2]))
+    best = scale
+    arg = -1
+    for t in range(offsets[g], offsets[g + 1]):
+        p = items[t]
+        # the implicit test's own arithmetic, with the unscaled semi-axes
+        d2, q0, q1, q2, f = _local(x, y, z, p, cell, centres, rot, semi0)
+        if d2 >= rb2[p]:
+            continue
+        if amp > 0.0:
+            if f >= best * lo_n:      # cannot beat best whatever n
+                continue
+            qn = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+            if qn > 0.0:
+                f /= 1.0 + amp * texture_value(q0 / qn, q1 / qn, q2 / qn,
+                                               shifts[p, 0], shifts[p, 1], shifts[p, 2], k, ph)
+        if f < best:
+            best = f
+            arg = p
+    return best, arg
+
+
+@njit(cache=True)
+def offset_grid(o, spacing, out, scale, semi0, cell, h, ngrid, offsets, items, centres, semi,
+                rot, rb2, amp, shifts, k, ph):
+    """Per grid point ``((i + o) spacing[0], (j + o) spacing[1], (m + o) spacing[2])`` (``o =
+    0.5``: voxel centres; ``o = 0``: nodes), written into ``out`` (nx, ny, nz; any float type):
+    the smallest factor ``f`` by which the pores' semi-axes ``semi0`` must be scaled (texture
+    unchanged) for a pore to contain it, ``f = min_i rho_i / (1 + A n_i)`` with ``rho_i`` from
+    ``semi0`` (:func:`_local`, the arithmetic of :func:`_query`: ``f < 1`` is its test of the
+    unscaled pores for smooth ones), capped at ``scale``; the index arrays are those of the
+    pores scaled by ``scale`` (their bounding spheres are searched; their ``semi`` is not
+    used). So the image of the pores scaled by ``f0`` is ``out < f0`` for every ``f0 <=
+    scale``, and ``out - 1`` is a field whose zero level is the pore surface."""
+    nx, ny, nz = out.shape
     for i in range(nx):
-        x = _wrap((i + 0.5) * vsize, cell[0])
-        ix = _grid_index(x, h[0], ngrid[0])
+        x = _wrap((i + o) * spacing[0], cell[0])
         for j in range(ny):
-            y = _wrap((j + 0.5) * vsize, cell[1])
-            iy = _grid_index(y, h[1], ngrid[1])
+            y = _wrap((j + o) * spacing[1], cell[1])
             for m in range(nz):
-                z = _wrap((m + 0.5) * vsize, cell[2])
-                iz = _grid_index(z, h[2], ngrid[2])
-                g = (ix * ngrid[1] + iy) * ngrid[2] + iz
-                best = scale
-                for t in range(offsets[g], offsets[g + 1]):
-                    p = items[t]
-                    # the implicit test's own arithmetic, with the unscaled semi-axes
-                    d2, q0, q1, q2, f = _local(x, y, z, p, cell, centres, rot, semi0)
-                    if d2 >= rb2[p]:
-                        continue
-                    if amp > 0.0:
-                        if f >= best * lo_n:      # cannot beat best whatever n
-                            continue
-                        qn = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
-                        if qn > 0.0:
-                            f /= 1.0 + amp * texture_value(q0 / qn, q1 / qn, q2 / qn,
-                                                           shifts[p, 0], shifts[p, 1],
-                                                           shifts[p, 2], k, ph)
-                    if f < best:
-                        best = f
-                out[i, j, m] = best if best < scale else np.inf
+                z = _wrap((m + o) * spacing[2], cell[2])
+                out[i, j, m] = _offset_at(x, y, z, scale, semi0, cell, h, ngrid, offsets,
+                                          items, centres, rot, rb2, amp, shifts, k, ph)[0]
+
+
+@njit(cache=True, inline="always")
+def _g(x, y, z, sign, scale, semi0, cell, h, ngrid, offsets, items, centres, rot, rb2, amp,
+       shifts, k, ph):
+    f, arg = _offset_at(x, y, z, scale, semi0, cell, h, ngrid, offsets, items, centres, rot,
+                        rb2, amp, shifts, k, ph)
+    return sign * (f - 1.0), arg
+
+
+@njit(cache=True, inline="always")
+def _root(x, y, m, dz, t0, t1, g0, g1, sign, scale, semi0, cell, h, ngrid, offsets, items,
+          centres, rot, rb2, amp, shifts, k, ph):
+    """Root in (t0, t1) of g along the line at z = (m + t) dz, g(t0) = g0 and g(t1) = g1 of
+    opposite signs: Illinois variant of regula falsi, 8 steps."""
+    side = 0
+    t = 0.5 * (t0 + t1)
+    for _ in range(8):
+        t = (t0 * g1 - t1 * g0) / (g1 - g0)
+        g = _g(x, y, _wrap((m + t) * dz, cell[2]), sign, scale, semi0, cell, h, ngrid, offsets,
+               items, centres, rot, rb2, amp, shifts, k, ph)[0]
+        if g == 0.0:
+            break
+        if (g > 0.0) == (g1 > 0.0):
+            t1, g1 = t, g
+            if side == 1:
+                g0 *= 0.5
+            side = 1
+        else:
+            t0, g0 = t, g
+            if side == -1:
+                g1 *= 0.5
+            side = -1
+    return t
+
+
+@njit(cache=True)
+def material_lengths(s, spacing, sign, scale, semi0, cell, h, ngrid, offsets, items, centres,
+                     semi, rot, rb2, amp, shifts, k, ph):
+    """Length of material along every grid line parallel to z through the nodes ``(i, j)``:
+    ``s`` (nx, ny, nz) is the material field ``sign (f - 1)`` on the nodes ``(i, j, m) *
+    spacing``.  A segment whose ends differ in sign is cut at the root of the exact field
+    (:func:`_root`).  A segment whose ends have the same sign but belong to different pores
+    (the pores attaining ``f``) may hide a thin wall (foam strut) or gap between them: the
+    extremum of the other sign is searched (golden section, 12 steps) and, if it crosses, the
+    two roots on either side are cut.  Features that lie between two nodes of the same pore
+    (pores smaller than a spacing) are not seen.  Returns (nx, ny)."""
+    nx, ny, nz = s.shape
+    out = np.zeros((nx, ny))
+    dz = spacing[2]
+    invphi = 0.6180339887498949
+    for i in range(nx):
+        x = _wrap(i * spacing[0], cell[0])
+        for j in range(ny):
+            y = _wrap(j * spacing[1], cell[1])
+            total = 0.0
+            gb, pb = _g(x, y, 0.0, sign, scale, semi0, cell, h, ngrid, offsets, items,
+                        centres, rot, rb2, amp, shifts, k, ph)
+            for m in range(nz - 1):
+                a, pa = gb, pb
+                gb, pb = _g(x, y, _wrap((m + 1) * dz, cell[2]), sign, scale, semi0, cell, h,
+                            ngrid, offsets, items, centres, rot, rb2, amp, shifts, k, ph)
+                b = gb
+                if (a > 0.0) != (b > 0.0):
+                    t = _root(x, y, m, dz, 0.0, 1.0, a, b, sign, scale, semi0, cell, h, ngrid,
+                              offsets, items, centres, rot, rb2, amp, shifts, k, ph)
+                    total += dz * (t if a > 0.0 else 1.0 - t)
+                    continue
+                inner = 1.0 if a > 0.0 else 0.0        # whole segment of the ends' phase
+                if pa != pb:
+                    # extremum of -sgn(a) g: maximum of the other phase
+                    sg = -1.0 if a > 0.0 else 1.0
+                    lo, hi = 0.0, 1.0
+                    c = hi - invphi * (hi - lo)
+                    d = lo + invphi * (hi - lo)
+                    gc = sg * _g(x, y, _wrap((m + c) * dz, cell[2]), sign, scale, semi0, cell,
+                                 h, ngrid, offsets, items, centres, rot, rb2, amp, shifts, k,
+                                 ph)[0]
+                    gd = sg * _g(x, y, _wrap((m + d) * dz, cell[2]), sign, scale, semi0, cell,
+                                 h, ngrid, offsets, items, centres, rot, rb2, amp, shifts, k,
+                                 ph)[0]
+                    for _ in range(12):
+                        if gc > 0.0 or gd > 0.0:
+                            break
+                        if gc > gd:
+                            hi, d, gd = d, c, gc
+                            c = hi - invphi * (hi - lo)
+                            gc = sg * _g(x, y, _wrap((m + c) * dz, cell[2]), sign, scale, semi0,
+                                         cell, h, ngrid, offsets, items, centres, rot, rb2, amp,
+                                         shifts, k, ph)[0]
+                        else:
+                            lo, c, gc = c, d, gd
+                            d = lo + invphi * (hi - lo)
+                            gd = sg * _g(x, y, _wrap((m + d) * dz, cell[2]), sign, scale, semi0,
+                                         cell, h, ngrid, offsets, items, centres, rot, rb2, amp,
+                                         shifts, k, ph)[0]
+                    if gc > 0.0 or gd > 0.0:
+                        tm, gm = (c, gc) if gc > gd else (d, gd)
+                        gm = sg * gm                     # back to g
+                        t1 = _root(x, y, m, dz, 0.0, tm, a, gm, sign, scale, semi0, cell, h,
+                                   ngrid, offsets, items, centres, rot, rb2, amp, shifts, k, ph)
+                        t2 = _root(x, y, m, dz, tm, 1.0, gm, b, sign, scale, semi0, cell, h,
+                                   ngrid, offsets, items, centres, rot, rb2, amp, shifts, k, ph)
+                        inner = (t1 + 1.0 - t2) if a > 0.0 else (t2 - t1)
+                total += dz * inner
+            out[i, j] = total
     return out

@@ -213,8 +213,11 @@ def offset_factors(pores: PoreSet, nvox, voxel_size: float, max_factor: float = 
         raise OptiporousError(f"max_factor >= 1 must hold, but got {max_factor!r}")
     semi0 = np.ascontiguousarray(pores.semi_axes, dtype=np.float64)
     scaled = PoreIndex(replace(pores, semi_axes=semi0 * max_factor))
-    return _implicit.offset_voxels(np.asarray(nvox, np.int64), float(voxel_size),
-                                   float(max_factor), semi0, *scaled._args())
+    out = np.empty(tuple(int(n) for n in nvox))
+    _implicit.offset_grid(0.5, np.full(3, float(voxel_size)), out, float(max_factor), semi0,
+                          *scaled._args())
+    out[out >= max_factor] = np.inf
+    return out
 
 
 def _index(pores) -> PoreIndex:

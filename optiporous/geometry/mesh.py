@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from optiporous.errors import OptiporousError
+from optiporous.geometry import _meshops
 from optiporous.geometry._texture import texture_modes, texture_values
 from optiporous.geometry.pores import PoreSet
 
@@ -402,7 +403,31 @@ def _to_arrays(man):
     return np.ascontiguousarray(v), f
 
 
-def build_mesh(pores: PoreSet, edge_length: float | None = None, progress=None):
+def _contour(pores: PoreSet, edge_length: float, progress):
+    try:
+        from optiporous.geometry.contour import contour_arrays
+    except ImportError as exc:                  # scikit-image missing or broken
+        raise OptiporousError(f"mesh.engine: contour needs scikit-image ({exc}); install it "
+                              "with `pip install scikit-image`, or set mesh.engine: boolean"
+                              ) from None
+    return contour_arrays(pores, edge_length, progress)
+
+
+def _boolean(pores: PoreSet, edge_length: float, progress):
+    man, info = build_manifold(pores, edge_length, progress)
+    # manifold3d guarantees an oriented closed 2-manifold (status checked there); the tests
+    # confirm it with trimesh, which costs ~2 s per million triangles, so it is not redone here
+    v, f = _to_arrays(man)
+    info["engine"] = "boolean"
+    return v, f, info
+
+
+#: Meshing engines: name -> function(pores, edge_length, progress) -> (vertices, faces, info).
+ENGINES = {"contour": _contour, "boolean": _boolean}
+
+
+def build_mesh(pores: PoreSet, edge_length: float | None = None, progress=None,
+               engine: str = "contour"):
     """One watertight, consistently oriented mesh of the material phase in the sample box.
 
     ``phase == "void"`` (foam): ``[0, box) - union(pores)``; ``phase == "solid"`` (packed bed):
@@ -416,24 +441,33 @@ def build_mesh(pores: PoreSet, edge_length: float | None = None, progress=None):
         Target edge length on the pore surfaces in m (default :func:`default_edge_length`).
     progress : callable(str), optional
         Receives progress lines.
+    engine : {"contour", "boolean"}
+        ``contour`` (default): marching cubes of the implicit field on nodes ``edge_length``
+        apart, volume-calibrated (:mod:`optiporous.geometry.contour`; sharp pore-pore edges
+        rounded at that scale; 10,000 pores in seconds, 100,000 in minutes).  ``boolean``:
+        tessellated pores combined by manifold3d (exact pore-pore intersection curves; the
+        cost grows with the pores' triangles, ~7.5 us each here).
 
     Returns
     -------
     trimesh.Trimesh (float64 vertices, outward normals); ``mesh.metadata["optiporous"]`` holds
-    the build info (edge length, numbers of images, groups and triangles, time).
+    the build info (engine, edge length, numbers of triangles, time, ...).
     """
     import trimesh
 
+    if engine not in ENGINES:
+        raise OptiporousError(f"mesh.engine must be one of {', '.join(ENGINES)}, but got "
+                              f"{engine!r}")
+    e = default_edge_length(pores) if edge_length is None else _check_edge_length(edge_length)
+    box = np.asarray(pores.box, float)
+    if not np.all(box > 0):
+        raise OptiporousError(f"mesh: the sample box must have positive edges, got {box}")
     t0 = time.perf_counter()
-    man, info = build_manifold(pores, edge_length, progress)
-    # manifold3d guarantees an oriented closed 2-manifold (status checked above); the tests
-    # confirm it with trimesh, which costs ~2 s per million triangles, so it is not redone here
-    volume = man.volume()
-    v, f = _to_arrays(man)
-    del man
+    v, f, info = ENGINES[engine](pores, e, progress)
     mesh = trimesh.Trimesh(vertices=v, faces=f, process=False)
-    info.update(n_triangles=int(len(f)), n_vertices=int(len(v)), volume_m3=float(volume),
-                build_s=time.perf_counter() - t0, phase=pores.phase)
+    info.update(n_triangles=int(len(f)), n_vertices=int(len(v)),
+                volume_m3=_signed_volume(v, f), build_s=time.perf_counter() - t0,
+                phase=pores.phase)
     mesh.metadata["optiporous"] = info
     if progress is not None:
         progress(f"mesh: {info['n_triangles']:,} triangles, watertight "
@@ -445,12 +479,8 @@ def build_mesh(pores: PoreSet, edge_length: float | None = None, progress=None):
 # metrics
 # --------------------------------------------------------------------------------------------
 def _signed_volume(v: np.ndarray, f: np.ndarray) -> float:
-    total = 0.0
-    for s in range(0, len(f), 1 << 20):         # in chunks: bounded temporaries
-        ff = f[s:s + (1 << 20)]
-        a, b, c = v[ff[:, 0]], v[ff[:, 1]], v[ff[:, 2]]
-        total += float(np.einsum("ij,ij->", a, np.cross(b, c)))
-    return total / 6.0
+    return float(_meshops.signed_volume(np.ascontiguousarray(v, np.float64),
+                                        np.ascontiguousarray(f, np.int64)))
 
 
 def _on_box_faces(v: np.ndarray, f: np.ndarray, box: np.ndarray) -> np.ndarray:
@@ -484,11 +514,7 @@ def mesh_metrics(mesh, pores: PoreSet) -> dict:
     box = np.asarray(pores.box, float)
     vbox = float(np.prod(box))
     vol = _signed_volume(v, f)
-    area = np.zeros(len(f))
-    for s in range(0, len(f), 1 << 20):
-        ff = f[s:s + (1 << 20)]
-        cr = np.cross(v[ff[:, 1]] - v[ff[:, 0]], v[ff[:, 2]] - v[ff[:, 0]])
-        area[s:s + len(ff)] = 0.5 * np.sqrt(np.einsum("ij,ij->i", cr, cr))
+    area = _meshops.face_areas(np.ascontiguousarray(v), np.ascontiguousarray(f))
     on = _on_box_faces(v, f, box)
     pore_area = float(area[~on].sum())
     porosity = 1.0 - vol / vbox
@@ -539,12 +565,22 @@ def _fuse_map(keys: np.ndarray):
     return rep
 
 
-def _remove_flaps(f: np.ndarray) -> np.ndarray:
+def _remove_flaps(f: np.ndarray, touched: np.ndarray | None = None) -> np.ndarray:
     """Drop pairs of triangles on the same three vertices with opposite orientation.
 
     Collapsing a tiny edge whose ends share a third neighbour on both sides folds a sliver into
-    such a zero-volume "flap"; removing both triangles leaves the surface closed.
+    such a zero-volume "flap"; removing both triangles leaves the surface closed.  With
+    ``touched`` (bool per vertex: the fused ones), only the triangles with a touched vertex are
+    searched (flaps arise nowhere else).
     """
+    if touched is not None:
+        sub = np.nonzero(touched[f].any(axis=1))[0]
+        kept = _remove_flaps(f[sub])
+        if len(kept) == len(sub):
+            return f
+        keep = np.ones(len(f), dtype=bool)
+        keep[sub] = False
+        return np.concatenate([f[keep], kept])
     s = np.sort(f, axis=1)
     h = (s[:, 0] * np.int64(73856093)) ^ (s[:, 1] * np.int64(19349663)) \
         ^ (s[:, 2] * np.int64(83492791))
@@ -577,12 +613,7 @@ def _remove_flaps(f: np.ndarray) -> np.ndarray:
 def _closed_oriented(f: np.ndarray, nv: int) -> bool:
     """Every directed edge occurs once and its reverse occurs too: watertight and consistently
     wound (the conditions trimesh's is_watertight and is_winding_consistent test)."""
-    a = f.reshape(-1)
-    b = f[:, [1, 2, 0]].reshape(-1)
-    d = np.sort(a * np.int64(nv) + b)
-    if len(d) > 1 and np.any(d[1:] == d[:-1]):
-        return False
-    return bool(np.array_equal(d, np.sort(b * np.int64(nv) + a)))
+    return bool(_meshops.closed_oriented(np.ascontiguousarray(f, np.int64), int(nv)))
 
 
 #: Mesh files are written in millimetres (the CAD / slicer convention for unit-less STL): the
@@ -614,7 +645,9 @@ def portable_arrays(mesh, scale: float = 1.0):
     new_id = np.cumsum(keep) - 1
     ff = new_id[rep[f]]
     ok = (ff[:, 0] != ff[:, 1]) & (ff[:, 1] != ff[:, 2]) & (ff[:, 0] != ff[:, 2])
-    v, f = v[keep], _remove_flaps(np.ascontiguousarray(ff[ok]))
+    absorbed = np.zeros(len(v), dtype=bool)         # representatives of fused groups
+    absorbed[rep[~keep]] = True
+    v, f = v[keep], _remove_flaps(np.ascontiguousarray(ff[ok]), absorbed[keep])
     if not _closed_oriented(f, len(v)):
         raise OptiporousError(
             f"mesh export: fusing the vertices closer than 1e-8 file units (as trimesh does when "
@@ -661,20 +694,26 @@ def _threemf_bytes(v: np.ndarray, f: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def _stl_bytes(v: np.ndarray, f: np.ndarray) -> bytes:
-    """Binary STL: 80-byte header, uint32 count, then per triangle the unit normal and the three
-    vertices (float32, little-endian) and a zero attribute word (trimesh's exporter computed and
-    validated the normals through its cache: ~3 s at 2.9 M triangles)."""
-    tri = v[f]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    ln = np.linalg.norm(n, axis=1)[:, None]
-    n = np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
-    rec = np.zeros(len(f), dtype=np.dtype([("n", "<f4", (3,)), ("v", "<f4", (3, 3)),
-                                           ("attr", "<u2")]))
-    rec["n"] = n
-    rec["v"] = tri
-    header = b"optiporous binary STL (mm)".ljust(80, b" ")
-    return header + np.uint32(len(f)).astype("<u4").tobytes() + rec.tobytes()
+_STL_RECORD = np.dtype([("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("attr", "<u2")])
+
+
+def _stl_chunks(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 20):
+    """Binary STL in chunks of ``chunk`` triangles: 80-byte header, uint32 count, then per
+    triangle the unit normal and the three vertices (float32, little-endian) and a zero
+    attribute word (trimesh's exporter computed and validated the normals through its cache:
+    ~3 s at 2.9 M triangles; one buffer of the whole file is 50 bytes per triangle)."""
+    v = np.ascontiguousarray(v, np.float64)
+    f = np.ascontiguousarray(f, np.int64)
+    yield (b"optiporous binary STL (mm)".ljust(80, b" ")
+           + np.uint32(len(f)).astype("<u4").tobytes())
+    for lo in range(0, len(f), chunk):
+        hi = min(len(f), lo + chunk)
+        buf = np.empty((hi - lo, 12), np.float32)
+        _meshops.stl_records(v, f, lo, hi, buf)
+        rec = np.zeros(hi - lo, dtype=_STL_RECORD)
+        rec["n"] = buf[:, :3]
+        rec["v"] = buf[:, 3:].reshape(-1, 3, 3)
+        yield rec.tobytes()
 
 
 def _obj_digits(v: np.ndarray) -> int:
@@ -706,7 +745,7 @@ def export_mesh(mesh, path) -> None:
                               f"{str(path)!r}; use one of {', '.join(EXPORT_FORMATS)}")
     v, f = portable_arrays(mesh, EXPORT_SCALE)
     if ext == ".stl":
-        data = _stl_bytes(v, f)
+        data = _stl_chunks(v, f)
     elif ext == ".ply":
         data = trimesh.Trimesh(vertices=v, faces=f, process=False).export(
             file_type="ply", encoding="binary")

@@ -156,11 +156,12 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
 
 
 def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, seed: int = 0,
-                progress: Callable[[str], None] | None = None) -> dict:
+                progress: Callable[[str], None] | None = None,
+                mesh_engine: str = "contour") -> dict:
     """Effective conductivity of a PoreSet (phase void: pores are gas; solid: pores are solid).
 
     ``mesh`` (a trimesh of the sample from :func:`optiporous.geometry.mesh.build_mesh`) is built
-    with ``edge_length`` when radiation needs it and none is given.  The default edge length is
+    with ``edge_length`` and ``mesh_engine`` when radiation needs it and none is given.  The default edge length is
     :data:`RADIATION_EDGE` lattice spacings: a triangle of edge ``2 dx`` has about the area of
     1.7 surface particles; the exchange runs between particles, so finer elements only add
     rays (a mesh at edge ``dx`` has more triangles than the lattice has surface particles).
@@ -185,7 +186,7 @@ def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, s
             from optiporous.geometry.mesh import build_mesh
 
             mesh = build_mesh(pores, edge_length=edge_length or RADIATION_EDGE * dx,
-                              progress=progress)
+                              progress=progress, engine=mesh_engine)
         from optiporous.solver.radiation import surface_triangles
 
         v = np.asarray(mesh.vertices, dtype=np.float64)

@@ -20,6 +20,12 @@ from optiporous.geometry.mesh import (build_mesh, export_mesh, frequency_for, me
 from optiporous.geometry.pores import PoreSet
 
 UM = 1e-6
+ENGINES = ["contour", "boolean"]
+#: Volume tolerance (relative) of a small sample: the boolean engine is exact by construction;
+#: the contour engine calibrates to the node count of the implicit field (up to 4 % for one
+#: pore at 2.5-3 nodes per semi-axis; samples of many pores average it out, see
+#: optiporous.geometry.contour)
+VOL_REL = {"boolean": 1e-6, "contour": 0.05}
 
 
 def single(centre, semi_axes, cell, box=None, rotation=None, phase="solid", **tex):
@@ -92,10 +98,12 @@ def test_tessellation_adapts_to_size():
 # ------------------------------------------------------------------------------------------
 # watertight sample meshes and their volume
 # ------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("phase", ["void", "solid"])
-def test_sample_mesh_watertight_and_matches_union_porosity(phase):
+def test_sample_mesh_watertight_and_matches_union_porosity(phase, engine):
     p = lattice(phase=phase)
-    m = build_mesh(p, 25 * UM)
+    m = build_mesh(p, 25 * UM, engine=engine)
+    assert m.metadata["optiporous"]["engine"] == engine
     assert_closed(m)
     assert m.vertices.dtype == np.float64
     lo, hi = m.bounds
@@ -106,37 +114,42 @@ def test_sample_mesh_watertight_and_matches_union_porosity(phase):
     assert mm["porosity"] == pytest.approx(1 - m.volume / np.prod(p.box))
 
 
-def test_void_and_solid_are_complementary():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_void_and_solid_are_complementary(engine):
     pv, ps = lattice(phase="void"), lattice(phase="solid")
-    mv, ms = build_mesh(pv, 25 * UM), build_mesh(ps, 25 * UM)
-    assert mv.volume + ms.volume == pytest.approx(np.prod(pv.box), rel=1e-9)
+    mv, ms = build_mesh(pv, 25 * UM, engine=engine), build_mesh(ps, 25 * UM, engine=engine)
+    exact = engine == "boolean"      # contour: each phase calibrated to within 5e-4 of the box
+    assert mv.volume + ms.volume == pytest.approx(np.prod(pv.box), rel=1e-9 if exact else 1e-3)
     # the same pore surface: equal interface areas
     av, as_ = mesh_metrics(mv, pv)["surface_area_m2"], mesh_metrics(ms, ps)["surface_area_m2"]
-    assert av == pytest.approx(as_, rel=1e-6)
+    assert av == pytest.approx(as_, rel=1e-6 if exact else 1e-2)
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("semi", [(50, 50, 50), (90, 30, 55)])
-def test_single_pore_volume_exact(semi):
+def test_single_pore_volume(semi, engine):
     rot = Rotation.from_euler("zyx", [0.4, 0.2, -0.9]).as_matrix()
     p = single([5e-4] * 3, np.array(semi) * UM, [1e-3] * 3, rotation=rot)
-    m = build_mesh(p, 15 * UM)
+    m = build_mesh(p, 15 * UM, engine=engine)
     assert_closed(m)
-    assert m.volume == pytest.approx(4 / 3 * math.pi * np.prod(semi) * UM ** 3, rel=1e-6)
+    rel = VOL_REL[engine]
+    assert m.volume == pytest.approx(4 / 3 * math.pi * np.prod(semi) * UM ** 3, rel=rel)
     pv = single([5e-4] * 3, np.array(semi) * UM, [1e-3] * 3, rotation=rot, phase="void")
-    mv = build_mesh(pv, 15 * UM)
+    mv = build_mesh(pv, 15 * UM, engine=engine)
     assert mesh_metrics(mv, pv)["pore_fraction"] == pytest.approx(
-        4 / 3 * math.pi * np.prod(semi) * UM ** 3 / 1e-9, rel=1e-6)
+        4 / 3 * math.pi * np.prod(semi) * UM ** 3 / 1e-9, rel=rel)
 
 
-def test_asphericity_preserves_volume():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_asphericity_preserves_volume(engine):
     a = 50 * UM
     vols = []
     for s in (1.0, 1.5, 2.5):
         p = single([5e-4] * 3, [a * s, a / s, a], [1e-3] * 3)
-        m = build_mesh(p, 20 * UM)
+        m = build_mesh(p, 20 * UM if engine == "boolean" else 8 * UM, engine=engine)
         assert_closed(m)
         vols.append(m.volume)
-    np.testing.assert_allclose(vols, 4 / 3 * math.pi * a ** 3, rtol=1e-6)
+    np.testing.assert_allclose(vols, 4 / 3 * math.pi * a ** 3, rtol=VOL_REL[engine])
 
 
 def _inside_textured(x, p: PoreSet, i=0):
@@ -150,13 +163,14 @@ def _inside_textured(x, p: PoreSet, i=0):
     return rho < 1.0 + p.texture_amplitude * n
 
 
-def test_textured_pore_volume_vs_implicit_monte_carlo():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_textured_pore_volume_vs_implicit_monte_carlo(engine):
     rot = Rotation.from_euler("xyz", [0.1, 0.8, -0.3]).as_matrix()
     semi = np.array([60, 45, 50]) * UM
     p = single([5e-4] * 3, semi, [1e-3] * 3, rotation=rot, texture_amplitude=0.15,
                texture_correlation=0.5, texture_seed=7,
                texture_shift=np.array([[0.3, -0.2, 0.5]]))
-    m = build_mesh(p, 4 * UM)
+    m = build_mesh(p, 4 * UM, engine=engine)
     assert_closed(m)
     # the texture changes the volume, so this is not the smooth ellipsoid
     smooth = 4 / 3 * math.pi * np.prod(semi)
@@ -189,13 +203,14 @@ def _face_area(m, axis, value, tol=1e-12):
     return float(m.area_faces[on].sum())
 
 
-def test_pore_crossing_a_face_appears_on_the_opposite_face():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_pore_crossing_a_face_appears_on_the_opposite_face(engine):
     L, r = 1e-3, 150 * UM
     p = single([0.05 * L, 0.5 * L, 0.5 * L], [r] * 3, [L] * 3)
-    m = build_mesh(p, 20 * UM)
+    m = build_mesh(p, 20 * UM, engine=engine)
     assert_closed(m)
     # the two pieces (x near 0 and x near L) make up the whole pore
-    assert m.volume == pytest.approx(4 / 3 * math.pi * r ** 3, rel=1e-6)
+    assert m.volume == pytest.approx(4 / 3 * math.pi * r ** 3, rel=VOL_REL[engine])
     assert m.vertices[:, 0].max() == pytest.approx(L)
     a0, a1 = _face_area(m, 0, 0.0), _face_area(m, 0, L)
     disc = math.pi * (r ** 2 - (0.05 * L) ** 2)
@@ -204,29 +219,32 @@ def test_pore_crossing_a_face_appears_on_the_opposite_face():
     assert len(m.split(only_watertight=True)) == 2
 
 
-def test_pore_at_a_corner_and_a_sample_smaller_than_the_cell():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_pore_at_a_corner_and_a_sample_smaller_than_the_cell(engine):
     L, r = 1e-3, 120 * UM
     # a corner pore: 8 pieces, one per corner of the box = cell
     p = single([0.02 * L, 0.98 * L, 0.03 * L], [r] * 3, [L] * 3)
-    m = build_mesh(p, 20 * UM)
+    m = build_mesh(p, 20 * UM, engine=engine)
     assert_closed(m)
-    assert m.volume == pytest.approx(4 / 3 * math.pi * r ** 3, rel=1e-6)
+    assert m.volume == pytest.approx(4 / 3 * math.pi * r ** 3, rel=VOL_REL[engine])
     assert len(m.split(only_watertight=True)) == 8
     # sample box smaller than the cell: the pore at the far end of the cell wraps into x < r
     p = single([0.97 * L, 0.3 * L, 0.3 * L], [r] * 3, [L] * 3, box=[0.6 * L] * 3)
-    m = build_mesh(p, 20 * UM)
+    m = build_mesh(p, 20 * UM, engine=engine)
     assert_closed(m)
     assert 0 < m.volume < 0.5 * 4 / 3 * math.pi * r ** 3
-    assert m.vertices[:, 0].max() <= 0.09 * L + 1e-12
+    # (contour: the calibrated level moves the surface by < 1 % of r)
+    assert m.vertices[:, 0].max() <= 0.09 * L + (1e-12 if engine == "boolean" else 0.01 * r)
 
 
 # ------------------------------------------------------------------------------------------
 # orientation
 # ------------------------------------------------------------------------------------------
-def test_orientation_recovered_from_inertia_axes():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_orientation_recovered_from_inertia_axes(engine):
     rot = Rotation.from_rotvec([0.5, -0.9, 0.4]).as_matrix()
     p = single([5e-4] * 3, [100 * UM, 40 * UM, 63 * UM], [1e-3] * 3, rotation=rot)
-    m = build_mesh(p, 10 * UM)
+    m = build_mesh(p, 10 * UM, engine=engine)
     comp = m.principal_inertia_components
     vec = m.principal_inertia_vectors[np.argsort(comp)]     # ascending moment
     # smallest moment <-> longest axis (local x), largest moment <-> shortest axis (local y)
@@ -241,7 +259,7 @@ def test_orientation_recovered_from_inertia_axes():
 def test_metrics_of_a_pore_crossing_a_face():
     L, r = 1e-3, 150 * UM
     p = single([0.05 * L, 0.5 * L, 0.5 * L], [r] * 3, [L] * 3, phase="void")
-    m = build_mesh(p, 20 * UM)
+    m = build_mesh(p, 20 * UM, engine="boolean")
     mm = mesh_metrics(m, p)
     v, f = pore_mesh(p, 0, 20 * UM)
     pore_area = trimesh.Trimesh(v, f, process=False).area
@@ -276,10 +294,10 @@ def _load(path):
     return trimesh.load(path, force="mesh")
 
 
-@pytest.fixture(scope="module")
-def sample_mesh():
+@pytest.fixture(scope="module", params=ENGINES)
+def sample_mesh(request):
     p = lattice(phase="void")
-    return build_mesh(p, 25 * UM)
+    return build_mesh(p, 25 * UM, engine=request.param)
 
 
 @pytest.mark.parametrize("ext", [".stl", ".ply", ".obj", ".3mf"])
@@ -345,23 +363,77 @@ def test_unknown_export_format(tmp_path, sample_mesh, name):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_empty_solid_phase():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_empty_solid_phase(engine):
     p = single([5e-4] * 3, [50 * UM] * 3, [1e-3] * 3, box=[2e-4] * 3)
     with pytest.raises(OptiporousError, match="empty"):
-        build_mesh(p, 20 * UM)
+        build_mesh(p, 20 * UM, engine=engine)
     pv = single([5e-4] * 3, [50 * UM] * 3, [1e-3] * 3, box=[2e-4] * 3, phase="void")
-    m = build_mesh(pv, 20 * UM)                 # no pore in the sample: the plain box
+    m = build_mesh(pv, 20 * UM, engine=engine)  # no pore in the sample: the plain box
     assert m.volume == pytest.approx(8e-12)
 
 
-def test_default_edge_length_progress_and_info():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_default_edge_length_progress_and_info(engine):
     p = lattice(nside=2, phase="void")
     lines = []
-    m = build_mesh(p, progress=lines.append)
+    m = build_mesh(p, progress=lines.append, engine=engine)
     info = m.metadata["optiporous"]
     assert info["edge_length_m"] == pytest.approx(2 * 65 * UM / 5)
-    assert info["n_pores"] == 8 and info["n_images"] >= 8
+    assert info["engine"] == engine and info["n_pores"] == 8
+    if engine == "boolean":
+        assert info["n_images"] >= 8
+    else:                                        # nodes edge_length apart (at most)
+        assert max(info["grid_spacing_m"]) <= info["edge_length_m"]
     assert info["n_triangles"] == len(m.faces)
     assert info["volume_m3"] == pytest.approx(m.volume, rel=1e-12)
     assert lines and all(isinstance(s, str) for s in lines)
     assert_closed(m)
+
+
+def test_unknown_engine():
+    with pytest.raises(OptiporousError, match=r"mesh.engine must be one of contour, boolean"):
+        build_mesh(lattice(nside=2), 25 * UM, engine="voxel")
+
+
+def test_contour_box_faces_exact_and_level_calibrated():
+    """The contour mesh: box faces exactly planar (every vertex on a face plane is exactly on
+    it; the face triangles tile the face less the pore sections), and the calibrated level
+    brings the volume to the node-count target where the plain level 0 misses it."""
+    from optiporous.geometry import contour
+
+    p = lattice(phase="void")
+    m = build_mesh(p, 25 * UM, engine="contour")
+    info = m.metadata["optiporous"]
+    v = m.vertices
+    assert v.min() == 0.0 and np.all(v.max(axis=0) == p.box)
+    on = mesh_metrics(m, p)
+    # six faces: sections of the pores by the periodic faces are equal on opposite faces
+    for axis in range(3):
+        a0, a1 = _face_area(m, axis, 0.0), _face_area(m, axis, p.box[axis])
+        assert a0 == pytest.approx(a1, rel=1e-9)
+    assert on["box_face_area_m2"] < 6 * p.box[0] ** 2
+    # level 0 (no calibration) is off by more than the tolerance; the calibrated one is not
+    n, sp = contour.grid_for(np.asarray(p.box), 25 * UM)
+    s = contour.material_field(p, n, sp)
+    target = info["target_volume_m3"]
+    v0, f0 = contour._march(s, 0.0, sp, np.asarray(p.box))
+    vbox = float(np.prod(p.box))
+    assert abs(contour._volume(v0, f0) - target) > contour.VOLUME_TOL * vbox
+    assert abs(m.volume - target) <= contour.VOLUME_TOL * vbox
+    assert info["level"] != 0.0 and info["passes"] >= 2
+
+
+def test_contour_converges_with_the_spacing():
+    """Volume of one sphere against the exact value: within 5 % at 3 nodes per radius and 1.5 %
+    at 12 (node-count target), and the surface area converges to 4 pi r^2."""
+    r = 60 * UM
+    p = single([5e-4] * 3, [r] * 3, [1e-3] * 3)
+    errs = []
+    for e in (20 * UM, 5 * UM):
+        m = build_mesh(p, e, engine="contour")
+        assert_closed(m)
+        errs.append((m.volume / (4 / 3 * math.pi * r ** 3) - 1,
+                     m.area / (4 * math.pi * r ** 2) - 1))
+    assert abs(errs[0][0]) < 0.05 and abs(errs[1][0]) < 0.015
+    assert abs(errs[1][1]) < 0.02 and abs(errs[1][1]) < abs(errs[0][1]) + 0.005

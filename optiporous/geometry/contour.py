@@ -1,0 +1,252 @@
+"""Watertight mesh of a PoreSet from its implicit field by marching cubes (engine ``contour``).
+
+Field
+-----
+On the nodes ``x_ijk = (i, j, k) * spacing`` of a grid spanning the sample box ``[0, box]``
+(``spacing = box / n`` per axis, ``n = ceil(box / edge_length)``), the offset factor of
+:func:`optiporous.geometry._implicit.offset_grid`,
+
+.. math::  f(x) = \\min_i \\rho_i(x) / (1 + A n_i(x)),
+
+(``rho_i`` the ellipsoidal radius of ``x`` in pore ``i``, ``A n_i`` its texture, periodic
+images included) is the implicit test's own arithmetic: ``f < 1`` is "inside a pore".  The
+material field is ``s = f - 1`` for a foam (``phase: void``, material outside the pores) and
+``s = 1 - f`` for a packed bed (``phase: solid``); the surface is ``s = c`` with ``c ~ 0``.
+``f`` is capped at ``1 + cap`` far from every pore (only the cells next to the surface use it).
+
+Mesh
+----
+Lewiner et al.'s marching cubes (scikit-image; topologically consistent case tables, so the
+surface is closed and 2-manifold; Lewiner, Lopes, Vieira & Tavares, J. Graphics Tools 8, 2003)
+on the node values, padded by one layer of strongly negative values outside the box.  The
+padding closes the surface at the box faces: every vertex on an edge from the padding to a face
+node lies within ``1e-3 spacing`` of the face and is put exactly on it, so the faces of the box
+are planar and the pore/face edges are the pore sections of the face.  The strip of
+``spacing / 2`` triangles along each edge of the box then collapses (coincident vertices fused,
+empty triangles dropped).  Node values within ``1e-4`` of ``c`` are moved to ``c +- 1e-4``
+(about ``1e-4`` pore radii), so no vertex falls on a node.  The result is checked to be closed
+and consistently wound (every directed edge once, its reverse once).
+
+Volume
+------
+Flat triangles between surface vertices cut the sharp ridges where pores intersect (the struts
+of a foam) and inscribe the curved walls: at 5 nodes per pore diameter (100 um pores expanded
+1.3, 25 um spacing) the level ``c = 0`` gives a foam 8 % (relative) too porous, 2.4 % at 10 nodes
+and 0.6 % at 20 (O(spacing^2), measured).  The level is therefore calibrated: ``c`` is found by
+the secant method so that the enclosed volume equals the material volume of the implicit
+field, estimated by the trapezoidal rule over the same nodes (``s > 0`` weighted 1 inside,
+1/2 on faces, 1/4 on edges, 1/8 at corners of the box).  The shift is a uniform offset of the
+surface well below the spacing (1.2 um at 25 um spacing in the example), like the volume
+correction of the inscribed polyhedra of the ``boolean`` engine.  Sharp pore-pore edges are
+rounded at the scale of the spacing; where their exact shape matters use ``engine: boolean``.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from optiporous.errors import OptiporousError
+from optiporous.geometry import _meshops
+from optiporous.geometry.pores import PoreSet
+
+#: Value of the padding layer outside the box (field units; the field lies in [-1, cap]).
+_PAD = -1e3
+#: Smallest distance of a node value from the level (field units, ~ pore radii).
+_GAP = 1e-4
+#: Volume tolerance of the level calibration, as a fraction of the box volume (half the
+#: +-1e-3 to which the implicit porosity is reported), and 2e-3 of the smaller phase.
+VOLUME_TOL = 5e-4
+_MAX_PASSES = 5
+
+
+def grid_for(box: np.ndarray, edge_length: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cells per axis ``n = ceil(box / edge_length)`` (>= 2) and the node spacing ``box / n``."""
+    n = np.maximum(2, np.ceil(box / edge_length * (1.0 - 1e-9)).astype(np.int64))
+    return n, box / n
+
+
+def _cap(pores: PoreSet, spacing: float) -> float:
+    """Largest offset factor evaluated: 1.5 spacings beyond the median pore (>= 1.25, <= 2),
+    reduced so the scaled pores stay below half the periodic cell."""
+    a = np.asarray(pores.semi_axes, float)
+    med = float(np.median(a.min(axis=1)))
+    cap = 1.0 + min(1.0, max(0.25, 1.5 * spacing / med))
+    rb = float(np.max(pores.bounding_radii))
+    return min(cap, 0.499 * float(np.min(pores.cell)) / rb)
+
+
+def _index_args(pores: PoreSet, spacing: float):
+    from optiporous.geometry.implicit import PoreIndex
+
+    cap = _cap(pores, spacing)
+    semi0 = np.ascontiguousarray(pores.semi_axes, dtype=np.float64)
+    return cap, semi0, PoreIndex(replace(pores, semi_axes=semi0 * cap))._args()
+
+
+def material_field(pores: PoreSet, n: np.ndarray, spacing: np.ndarray) -> np.ndarray:
+    """Padded float32 array (n + 3 per axis) of the material field ``s`` on the nodes, the
+    padding set to ``_PAD`` (see the module docstring)."""
+    from optiporous.geometry import _implicit
+
+    s = np.full(tuple(int(k) + 3 for k in n), _PAD, np.float32)
+    if pores.n == 0:
+        s[1:-1, 1:-1, 1:-1] = 1.0 if pores.phase == "void" else -1.0
+        return s
+    cap, semi0, args = _index_args(pores, float(spacing.max()))
+    inner = s[1:-1, 1:-1, 1:-1]
+    _implicit.offset_grid(0.0, np.ascontiguousarray(spacing, np.float64), inner, cap, semi0,
+                          *args)
+    if pores.phase == "void":
+        inner -= 1.0
+    else:
+        np.subtract(1.0, inner, out=inner)
+    return s
+
+
+def material_volume(pores: PoreSet, s: np.ndarray, spacing: np.ndarray) -> float:
+    """Volume of the material of the implicit field in the box (m^3): the exact material length
+    along every grid line parallel to z (roots of the field between nodes of opposite sign),
+    integrated over x and y by the trapezoidal rule."""
+    from optiporous.geometry import _implicit
+
+    inner = s[1:-1, 1:-1, 1:-1]
+    if pores.n == 0:
+        lengths = np.where(inner[:, :, 0] > 0, spacing[2] * (inner.shape[2] - 1), 0.0)
+    else:
+        cap, semi0, args = _index_args(pores, float(spacing.max()))
+        lengths = _implicit.material_lengths(inner, np.ascontiguousarray(spacing, np.float64),
+                                             1.0 if pores.phase == "void" else -1.0, cap,
+                                             semi0, *args)
+    wx, wy = np.ones(lengths.shape[0]), np.ones(lengths.shape[1])
+    wx[0] = wx[-1] = wy[0] = wy[-1] = 0.5
+    return float(wx @ lengths @ wy) * float(spacing[0] * spacing[1])
+
+
+def _level_view(s: np.ndarray, c: float) -> np.ndarray:
+    """Node values moved at least ``_GAP`` away from the level ``c`` (a copy)."""
+    t = s.copy()
+    near = np.abs(t - c) < _GAP
+    t[near] = np.where(t[near] >= c, c + _GAP, c - _GAP)
+    return t
+
+
+def _march(s: np.ndarray, c: float, spacing: np.ndarray, box: np.ndarray):
+    """Vertices (float64, on the box faces exactly where they came from the padding) and
+    outward-wound faces of the level ``c``."""
+    from skimage.measure import marching_cubes
+
+    v, f, _, _ = marching_cubes(_level_view(s, c), level=c, spacing=tuple(spacing),
+                                gradient_direction="ascent", allow_degenerate=True)
+    v = v.astype(np.float64)
+    v -= spacing                                 # the padding layer is at -spacing
+    np.clip(v, 0.0, box, out=v)
+    v += 0.0                                     # -0.0 -> 0.0 (exact keys below)
+    # 'ascent' winds the faces around increasing values, i.e. with normals towards lower
+    # values: into the padding, out of the material
+    return v, np.ascontiguousarray(f, dtype=np.int64)
+
+
+def _volume(v: np.ndarray, f: np.ndarray) -> float:
+    return float(_meshops.signed_volume(v, f))
+
+
+def _area(v: np.ndarray, f: np.ndarray) -> float:
+    return float(_meshops.face_areas(v, f).sum())
+
+
+def _fuse(v: np.ndarray, f: np.ndarray, box: np.ndarray):
+    """Fuse coincident vertices, drop the triangles that became empty and the flaps, remove
+    unused vertices.  Only vertices on the box faces can coincide (put there from the padding;
+    elsewhere no vertex is within ``_GAP`` of a node), so only they are compared, exactly."""
+    from optiporous.geometry.mesh import _fuse_map, _remove_flaps
+
+    on = np.nonzero(((v == 0.0) | (v == box)).any(axis=1))[0]
+    sub = _fuse_map(np.ascontiguousarray(v[on]).view(np.int64))
+    if sub is not None:
+        rep = np.arange(len(v))
+        rep[on] = on[sub]
+        absorbed = np.zeros(len(v), dtype=bool)
+        absorbed[rep[rep != np.arange(len(v))]] = True
+        f = rep[f]
+        f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
+        f = _remove_flaps(f, absorbed)
+    used = np.zeros(len(v), dtype=bool)
+    used[f] = True
+    new = np.cumsum(used) - 1
+    return np.ascontiguousarray(v[used]), np.ascontiguousarray(new[f])
+
+
+def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
+    """Vertices (V, 3) float64 in m, faces (F, 3) int64 (outward) and an info dict.
+
+    See the module docstring.  ``edge_length`` is the node spacing (the triangles' mean edge
+    is about 0.9 of it).
+    """
+    from optiporous.geometry.mesh import _closed_oriented
+
+    say = progress or (lambda msg: None)
+    box = np.asarray(pores.box, float)
+    n, spacing = grid_for(box, edge_length)
+    t0 = time.perf_counter()
+    s = material_field(pores, n, spacing)
+    vbox = float(np.prod(box))
+    target = material_volume(pores, s, spacing)
+    say(f"implicit field on {int(np.prod(n + 1)):,} nodes ({n[0]} x {n[1]} x {n[2]} cells of "
+        f"{spacing.max() * 1e6:.3g} um): material fraction {target / vbox:.4f} "
+        f"({time.perf_counter() - t0:.1f} s)")
+    if target <= 0.0:
+        why = ("every point of the box lies inside a pore" if pores.phase == "void" else
+               "no pore reaches into the box")
+        raise OptiporousError(f"mesh: the material phase in the sample box is empty ({why})")
+    lo, hi = float(s[1:-1, 1:-1, 1:-1].min()), float(s[1:-1, 1:-1, 1:-1].max())
+    # secant on the level: V(c) decreases with c (lo > 0: no surface inside, the whole box)
+    a_s = _surface_radius(pores)
+    tol = VOLUME_TOL * min(vbox, 4.0 * min(target, vbox - target))
+    tries: list[tuple[float, float]] = []
+    c = 0.0
+    v = f = None
+    for it in range(_MAX_PASSES):
+        v, f = _march(s, c, spacing, box)
+        vol = _volume(v, f)
+        tries.append((c, vol))
+        say(f"marching cubes pass {it + 1} at level {c:+.5f}: {len(f):,} triangles, material "
+            f"fraction {vol / vbox:.4f} (target {target / vbox:.4f}, "
+            f"{time.perf_counter() - t0:.1f} s)")
+        if abs(vol - target) <= tol or lo > 0.0:
+            break
+        if len(tries) == 1:
+            slope = -_area(v, f) * a_s           # dV/dc ~ -S a: the surface moves by ~ a dc
+        else:
+            (c0, v0), (c1, v1) = tries[-2], tries[-1]
+            slope = (v1 - v0) / (c1 - c0) if c1 != c0 else slope
+        c = c - (vol - target) / slope
+        c = float(np.clip(c, lo + 2 * _GAP, hi - 2 * _GAP))
+    else:
+        c, vol = min(tries, key=lambda t: abs(t[1] - target))
+        if c != tries[-1][0]:
+            v, f = _march(s, c, spacing, box)
+    del s
+    v, f = _fuse(v, f, box)
+    if not _closed_oriented(f, len(v)):
+        raise OptiporousError("mesh: marching cubes gave a surface that is not closed and "
+                              "consistently wound (a bug; use mesh.engine: boolean)")
+    vol = _volume(v, f)
+    info = {"engine": "contour", "edge_length_m": float(edge_length),
+            "grid_cells": [int(k) for k in n], "grid_spacing_m": [float(x) for x in spacing],
+            "level": float(c), "passes": len(tries),
+            "target_volume_m3": float(target), "n_pores": int(pores.n)}
+    say(f"contour mesh: level {c:+.5f} after {len(tries)} passes, volume error "
+        f"{(vol - target) / vbox:+.1e} of the box ({time.perf_counter() - t0:.1f} s)")
+    return v, f, info
+
+
+def _surface_radius(pores: PoreSet) -> float:
+    """Area-weighted mean semi-axis ``sum a^3 / sum a^2`` (how far the surface moves per unit
+    change of the field's level)."""
+    if pores.n == 0:
+        return 1.0
+    a = np.cbrt(np.prod(np.asarray(pores.semi_axes, float), axis=1))
+    return float((a ** 3).sum() / (a ** 2).sum())
