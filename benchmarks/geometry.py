@@ -12,6 +12,7 @@ Cases:
   target: watertight mesh <= 5 min and <= 12 GB; porosity to +-0.001 in <= 10 s).
 
     python benchmarks/geometry.py [--sizes 1000 10000] [--cases mono paper] [--no-mesh]
+                                  [--engine contour|boolean]
 """
 from __future__ import annotations
 
@@ -44,7 +45,7 @@ def box_for(case: dict, n: int) -> float:
     return (n * ev / case["expansion"] ** 3 / case["phi_guess"]) ** (1 / 3)
 
 
-def run(case_name: str, n: int, mesh: bool) -> dict:
+def run(case_name: str, n: int, mesh: bool, engine: str = "contour") -> dict:
     import yaml
 
     c = CASES[case_name]
@@ -54,7 +55,8 @@ def run(case_name: str, n: int, mesh: bool) -> dict:
                         "pores": {"size_distribution": c["psd"], "porosity": c["porosity"],
                                   "expansion": c["expansion"]},
                         "packing": {"equilibration_collisions": 50, "growth_rate": 0.05}},
-           "mesh": {"export": "pores.stl" if mesh else None, "edge_length": c["edge"]}}
+           "mesh": {"export": "pores.stl" if mesh else None, "edge_length": c["edge"],
+                    "engine": engine}}
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "job.yaml"
         cfg.write_text(yaml.safe_dump(job))
@@ -83,7 +85,7 @@ def run(case_name: str, n: int, mesh: bool) -> dict:
            "wall_s": wall, "generate_s": m["generate_s"], "porosity_eval_s": t_por,
            "max_rss_mb": rss / 1024}
     if "mesh" in m:
-        row.update(mesh_s=m["mesh"]["mesh_s"], triangles=m["mesh"]["n_triangles"],
+        row.update(engine=engine, mesh_s=m["mesh"]["mesh_s"], triangles=m["mesh"]["n_triangles"],
                    mesh_porosity=m["mesh"]["porosity"])
     return row
 
@@ -93,12 +95,13 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000])
     ap.add_argument("--cases", nargs="+", default=["mono", "paper"])
     ap.add_argument("--no-mesh", action="store_true")
+    ap.add_argument("--engine", choices=["contour", "boolean"], default="contour")
     a = ap.parse_args()
     print(f"# {time.strftime('%Y-%m-%d')} {platform.machine()} python {platform.python_version()}")
     run("mono", 100, True)  # compile / load the numba caches first
     for case in a.cases:
         for n in a.sizes:
-            print(json.dumps(run(case, n, not a.no_mesh)), flush=True)
+            print(json.dumps(run(case, n, not a.no_mesh, a.engine)), flush=True)
 
 
 if __name__ == "__main__":

@@ -90,3 +90,18 @@ def stl_records(v, f, lo, hi, out):
             out[r, 3 + 3 * k] = v[p, 0]
             out[r, 4 + 3 * k] = v[p, 1]
             out[r, 5 + 3 * k] = v[p, 2]
+
+
+@njit(cache=True)
+def face_normals(v, f):
+    """Unit normal of every triangle (F, 3) (0 for a degenerate triangle)."""
+    out = np.zeros((f.shape[0], 3))
+    for t in range(f.shape[0]):
+        a, b, c = f[t, 0], f[t, 1], f[t, 2]
+        ux, uy, uz = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
+        wx, wy, wz = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
+        nx, ny, nz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+        ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+        if ln > 0.0:
+            out[t, 0], out[t, 1], out[t, 2] = nx / ln, ny / ln, nz / ln
+    return out

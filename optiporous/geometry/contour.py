@@ -33,12 +33,17 @@ Flat triangles between surface vertices cut the sharp ridges where pores interse
 of a foam) and inscribe the curved walls: at 5 nodes per pore diameter (100 um pores expanded
 1.3, 25 um spacing) the level ``c = 0`` gives a foam 8 % (relative) too porous, 2.4 % at 10 nodes
 and 0.6 % at 20 (O(spacing^2), measured).  The level is therefore calibrated: ``c`` is found by
-the secant method so that the enclosed volume equals the material volume of the implicit
-field, estimated by the trapezoidal rule over the same nodes (``s > 0`` weighted 1 inside,
-1/2 on faces, 1/4 on edges, 1/8 at corners of the box).  The shift is a uniform offset of the
-surface well below the spacing (1.2 um at 25 um spacing in the example), like the volume
-correction of the inscribed polyhedra of the ``boolean`` engine.  Sharp pore-pore edges are
-rounded at the scale of the spacing; where their exact shape matters use ``engine: boolean``.
+the secant method so that the enclosed volume equals the material volume of the implicit field
+(:func:`material_volume`: the exact material length along every grid line parallel to z, cut
+at the roots of ``f`` between the nodes, and between nodes attained by different pores also at
+a thin strut or gap found by a golden-section search; integrated over x and y by the
+trapezoidal rule), within ``VOLUME_TOL`` of the box (and 2e-3 of the smaller phase).  Measured:
+a sphere at 3.3 / 6.7 nodes per radius -1.2 % / -0.07 %; 27 overlapping pores 0.01-0.1 % of
+an independent Monte Carlo porosity; 9,074 pores at 5 nodes per diameter 0.13 %.  The shift is a
+uniform offset of the surface well below the spacing (about 1 um at 25 um spacing in the
+example), like the volume correction of the inscribed polyhedra of the ``boolean`` engine.
+Sharp pore-pore edges are rounded at the scale of the spacing and pores smaller than about two
+spacings are lost; where their exact shape matters use ``engine: boolean``.
 """
 from __future__ import annotations
 

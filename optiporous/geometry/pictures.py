@@ -69,6 +69,7 @@ def render_mesh(mesh, path: str | Path, pixels: int = 500) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from optiporous.geometry import _meshops
     from optiporous.geometry._raster import rasterize
 
     v = np.asarray(mesh.vertices, dtype=np.float64)
@@ -88,7 +89,8 @@ def render_mesh(mesh, path: str | Path, pixels: int = 500) -> None:
     depth = -(d @ view)
     light = view + 0.4 * up
     light /= np.linalg.norm(light)
-    shade = 0.15 + 0.85 * np.abs(np.asarray(mesh.face_normals) @ light)
+    # numba normals: trimesh's face_normals holds v[f] (72 bytes per triangle) and more
+    shade = 0.15 + 0.85 * np.abs(_meshops.face_normals(v, faces) @ light)
     img = rasterize(uv, depth, faces, shade, pixels, pixels)
     img = np.where(np.isnan(img), 1.0, img)
     fig, ax = plt.subplots(figsize=(6, 6), constrained_layout=True)
