@@ -34,8 +34,8 @@ of a foam) and inscribe the curved walls: at 5 nodes per pore diameter (100 um p
 1.3, 25 um spacing) the level ``c = 0`` gives a foam 8 % (relative) too porous, 2.4 % at 10 nodes
 and 0.6 % at 20 (O(spacing^2), measured).  The level is therefore calibrated: ``c`` is found by
 the secant method so that the enclosed volume equals the material volume of the implicit field
-(:func:`material_volume`: the exact material length along every grid line parallel to z, cut
-at the roots of ``f`` between the nodes, and between nodes attained by different pores also at
+(:func:`material_field`: the exact material length along every grid line parallel to z, cut
+at the roots of ``f`` between the nodes, and between nodes inside two different pores also at
 a thin strut or gap found by a golden-section search; integrated over x and y by the
 trapezoidal rule), within ``VOLUME_TOL`` of the box (and 2e-3 of the smaller phase).  Measured:
 a sphere at 3.3 / 6.7 nodes per radius -1.2 % / -0.07 %; 27 overlapping pores 0.01-0.1 % of
@@ -91,43 +91,27 @@ def _index_args(pores: PoreSet, spacing: float):
     return cap, semi0, PoreIndex(replace(pores, semi_axes=semi0 * cap))._args()
 
 
-def material_field(pores: PoreSet, n: np.ndarray, spacing: np.ndarray) -> np.ndarray:
-    """Padded float32 array (n + 3 per axis) of the material field ``s`` on the nodes, the
-    padding set to ``_PAD`` (see the module docstring)."""
+def material_field(pores: PoreSet, n: np.ndarray, spacing: np.ndarray):
+    """Padded float32 array (n + 3 per axis) of the material field ``s`` on the nodes (the
+    padding set to ``_PAD``, see the module docstring) and the material volume of the implicit
+    field in the box (m^3): the exact material length along every grid line parallel to z
+    (:func:`optiporous.geometry._implicit.material_grid`), integrated over x and y by the
+    trapezoidal rule."""
     from optiporous.geometry import _implicit
 
     s = np.full(tuple(int(k) + 3 for k in n), _PAD, np.float32)
-    if pores.n == 0:
-        s[1:-1, 1:-1, 1:-1] = 1.0 if pores.phase == "void" else -1.0
-        return s
-    cap, semi0, args = _index_args(pores, float(spacing.max()))
-    inner = s[1:-1, 1:-1, 1:-1]
-    _implicit.offset_grid(0.0, np.ascontiguousarray(spacing, np.float64), inner, cap, semi0,
-                          *args)
-    if pores.phase == "void":
-        inner -= 1.0
-    else:
-        np.subtract(1.0, inner, out=inner)
-    return s
-
-
-def material_volume(pores: PoreSet, s: np.ndarray, spacing: np.ndarray) -> float:
-    """Volume of the material of the implicit field in the box (m^3): the exact material length
-    along every grid line parallel to z (roots of the field between nodes of opposite sign),
-    integrated over x and y by the trapezoidal rule."""
-    from optiporous.geometry import _implicit
-
     inner = s[1:-1, 1:-1, 1:-1]
     if pores.n == 0:
-        lengths = np.where(inner[:, :, 0] > 0, spacing[2] * (inner.shape[2] - 1), 0.0)
+        inner[...] = 1.0 if pores.phase == "void" else -1.0
+        lengths = np.full(inner.shape[:2], float(inner[0, 0, 0] > 0) * float(n[2] * spacing[2]))
     else:
         cap, semi0, args = _index_args(pores, float(spacing.max()))
-        lengths = _implicit.material_lengths(inner, np.ascontiguousarray(spacing, np.float64),
-                                             1.0 if pores.phase == "void" else -1.0, cap,
-                                             semi0, *args)
+        lengths = _implicit.material_grid(np.ascontiguousarray(spacing, np.float64), inner,
+                                          1.0 if pores.phase == "void" else -1.0, cap, semi0,
+                                          *args)
     wx, wy = np.ones(lengths.shape[0]), np.ones(lengths.shape[1])
     wx[0] = wx[-1] = wy[0] = wy[-1] = 0.5
-    return float(wx @ lengths @ wy) * float(spacing[0] * spacing[1])
+    return s, float(wx @ lengths @ wy) * float(spacing[0] * spacing[1])
 
 
 def _level_view(s: np.ndarray, c: float) -> np.ndarray:
@@ -196,9 +180,8 @@ def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
     box = np.asarray(pores.box, float)
     n, spacing = grid_for(box, edge_length)
     t0 = time.perf_counter()
-    s = material_field(pores, n, spacing)
+    s, target = material_field(pores, n, spacing)
     vbox = float(np.prod(box))
-    target = material_volume(pores, s, spacing)
     say(f"implicit field on {int(np.prod(n + 1)):,} nodes ({n[0]} x {n[1]} x {n[2]} cells of "
         f"{spacing.max() * 1e6:.3g} um): material fraction {target / vbox:.4f} "
         f"({time.perf_counter() - t0:.1f} s)")
@@ -223,7 +206,9 @@ def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
         if abs(vol - target) <= tol or lo > 0.0:
             break
         if len(tries) == 1:
-            slope = -_area(v, f) * a_s           # dV/dc ~ -S a: the surface moves by ~ a dc
+            # dV/dc ~ -S a (the surface moves by ~ a dc), steeper where the ridges are cut
+            # (measured 1.7x on a foam): 1.5x undershoots, and the secant takes over
+            slope = -1.5 * _area(v, f) * a_s
         else:
             (c0, v0), (c1, v1) = tries[-2], tries[-1]
             slope = (v1 - v0) / (c1 - c0) if c1 != c0 else slope

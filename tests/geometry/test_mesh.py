@@ -415,8 +415,8 @@ def test_contour_box_faces_exact_and_level_calibrated():
     assert on["box_face_area_m2"] < 6 * p.box[0] ** 2
     # level 0 (no calibration) is off by more than the tolerance; the calibrated one is not
     n, sp = contour.grid_for(np.asarray(p.box), 25 * UM)
-    s = contour.material_field(p, n, sp)
-    target = info["target_volume_m3"]
+    s, target = contour.material_field(p, n, sp)
+    assert target == pytest.approx(info["target_volume_m3"], rel=1e-12)
     v0, f0 = contour._march(s, 0.0, sp, np.asarray(p.box))
     vbox = float(np.prod(p.box))
     assert abs(contour._volume(v0, f0) - target) > contour.VOLUME_TOL * vbox
