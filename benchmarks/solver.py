@@ -11,7 +11,10 @@ Cases:
 * ``explicit``: the same operator stepped in time to the same relative residual as AMG-CG
   (1e-6 here: explicit stepping to 1e-9 takes hours), and the ratio of times (target >= 100);
 * ``radiation``: mesh (edge 2 dx), 64 rays per element, the traced rays per second and the
-  time radiation adds to the conduction solve (target <= 50 %).
+  time radiation adds to the conduction solve (target <= 50 %): ``added_fraction`` = (ray
+  tracing + the solves with radiation - the conduction solve) / the conduction solve;
+  ``added_fraction_job`` = the same from the wall times of the whole ``solve_pores`` with and
+  without radiation (everything radiation adds but the mesh), ``..._with_mesh`` with it.
 
     python benchmarks/solver.py [--sizes 46 100 200] [--cases conduction explicit radiation]
 """
@@ -86,10 +89,19 @@ def worker(case: str, n: int) -> dict:
         t0 = time.perf_counter()
         mesh = build_mesh(pores, edge_length=2 * dx)
         mesh_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
         res = solve_pores(pores, _solver(n, radiation=True), mesh=mesh)
+        wall_rad = time.perf_counter() - t0
         d = res["directions"]["z"]
+        t0 = time.perf_counter()
         cond = solve_pores(pores, _solver(n))["directions"]["z"]
+        wall_cond = time.perf_counter() - t0
         t_cond = cond["setup_s"] + cond["solve_s"]
+        # everything radiation adds to the job (element rays, particles under the triangles,
+        # tracing, links, the second CG), the mesh not included: whole solve_pores wall times
+        row.update(job_wall_conduction_s=wall_cond, job_wall_radiation_s=wall_rad,
+                   added_fraction_job=(wall_rad - wall_cond) / wall_cond,
+                   added_fraction_job_with_mesh=(wall_rad + mesh_s - wall_cond) / wall_cond)
         row.update(mesh_s=mesh_s, triangles=d["radiation"]["n_triangles"],
                    rays=d["radiation"]["n_rays"], rays_per_s=d["radiation"]["rays_per_s"],
                    rays_s=d["rays_s"], conduction_solve_s=t_cond,
