@@ -21,7 +21,7 @@ in proportion to their areas (systematic sampling, so each element emits exactly
 each ray carrying ``A_element / rays_per_element`` of area.  The exchange keeps the resolution
 of the lattice — every ray is attributed to the particles under its start and end points —
 while the number of rays follows the surface in lattice units, not the triangle count of the
-mesh (which is several times larger: boolean cuts make small triangles).
+mesh (which can be several times larger: the boolean engine's cuts make small triangles).
 
 Linearisation
 -------------
