@@ -22,15 +22,21 @@ def signed_volume(v, f):
     return total / 6.0
 
 
+@njit(cache=True, inline="always")
+def _normal(v, f, t):
+    """``(b - a) x (c - a)`` of triangle ``t``: twice its area along its unit normal."""
+    a, b, c = f[t, 0], f[t, 1], f[t, 2]
+    ux, uy, uz = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
+    wx, wy, wz = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
+    return uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+
+
 @njit(cache=True)
 def face_areas(v, f):
     """Area of every triangle, (F,)."""
     out = np.empty(f.shape[0])
     for t in range(f.shape[0]):
-        a, b, c = f[t, 0], f[t, 1], f[t, 2]
-        ux, uy, uz = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
-        wx, wy, wz = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
-        nx, ny, nz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+        nx, ny, nz = _normal(v, f, t)
         out[t] = 0.5 * np.sqrt(nx * nx + ny * ny + nz * nz)
     return out
 
@@ -76,10 +82,7 @@ def stl_records(v, f, lo, hi, out):
     """The 12 floats of the binary STL records of faces [lo, hi) into ``out`` (hi - lo, 12):
     the unit normal (0 for a degenerate triangle), then the three vertices."""
     for t in range(lo, hi):
-        a, b, c = f[t, 0], f[t, 1], f[t, 2]
-        ux, uy, uz = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
-        wx, wy, wz = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
-        nx, ny, nz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+        nx, ny, nz = _normal(v, f, t)
         ln = np.sqrt(nx * nx + ny * ny + nz * nz)
         if ln > 0.0:
             nx, ny, nz = nx / ln, ny / ln, nz / ln
@@ -97,10 +100,7 @@ def face_normals(v, f):
     """Unit normal of every triangle (F, 3) (0 for a degenerate triangle)."""
     out = np.zeros((f.shape[0], 3))
     for t in range(f.shape[0]):
-        a, b, c = f[t, 0], f[t, 1], f[t, 2]
-        ux, uy, uz = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
-        wx, wy, wz = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
-        nx, ny, nz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+        nx, ny, nz = _normal(v, f, t)
         ln = np.sqrt(nx * nx + ny * ny + nz * nz)
         if ln > 0.0:
             out[t, 0], out[t, 1], out[t, 2] = nx / ln, ny / ln, nz / ln
