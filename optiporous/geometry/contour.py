@@ -80,7 +80,8 @@ def _cap(pores: PoreSet, spacing: float) -> float:
     med = float(np.median(a.min(axis=1)))
     cap = 1.0 + min(1.0, max(0.25, 1.5 * spacing / med))
     rb = float(np.max(pores.bounding_radii))
-    return min(cap, 0.499 * float(np.min(pores.cell)) / rb)
+    # (pores within 0.2 % of half the cell: the field is capped just above the surface)
+    return max(min(cap, 0.499 * float(np.min(pores.cell)) / rb), 1.0 + 1e-6)
 
 
 def _index_args(pores: PoreSet, spacing: float):

@@ -128,6 +128,7 @@ def test_orientation_texture_direction_and_mesh(tmp_path):
     assert cfg.solver.direction == ("x", "y", "z")
     assert cfg.solver.T_cold == 1e-5  # YAML 1.2 float without a dot
     assert cfg.mesh.export == "out/geom.STL" and cfg.mesh.edge_length == 5e-6
+    assert cfg.mesh.engine == "contour"              # the default
 
 
 @pytest.mark.parametrize("sd, expected", [
@@ -309,7 +310,7 @@ def test_t_hot_must_exceed_t_cold(tmp_path, temps, key, match):
 def test_bad_texture_orientation_and_mesh(tmp_path):
     text = MINIMAL + ("    orientation: {polar: 200 deg}\n"
                       "    texture: {amplitude: 1, correlation: 0.3}\n"
-                      "mesh: {export: geom.step, edge_length: 0 um}\n")
+                      "mesh: {export: geom.step, edge_length: 0 um, engine: voxels}\n")
     probs = problems_of(write(tmp_path, text),
                         "job.yaml:6: geometry.pores.orientation.polar: must satisfy "
                         "0 deg <= polar <= 180 deg, but got '200 deg'")
@@ -317,7 +318,8 @@ def test_bad_texture_orientation_and_mesh(tmp_path):
         "job.yaml:7: geometry.pores.texture.amplitude: must satisfy 0 <= amplitude < 1, but got 1",
         "job.yaml:8: mesh.export: expected a file path ending in .stl, .ply, .obj or .3mf, "
         "but got 'geom.step'",
-        "job.yaml:8: mesh.edge_length: must satisfy edge_length > 0 m, but got '0 um'"]
+        "job.yaml:8: mesh.edge_length: must satisfy edge_length > 0 m, but got '0 um'",
+        "job.yaml:8: mesh.engine: must be one of contour, boolean, but got 'voxels'"]
 
 
 def test_bad_table(tmp_path):
