@@ -38,7 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from optiporous.errors import OptiporousError
-from optiporous.solver import _sph
+from optiporous.solver import _links, _sph
 from optiporous.solver.kernel import H_RATIO, stencil
 
 
@@ -147,13 +147,17 @@ def _with_links(system: System, links: Links | None):
     p, q, g = (np.asarray(a) for a in (links.p, links.q, links.g))
     keep = (p != q) & (g > 0)
     p, q, g = p[keep], q[keep], g[keep]
-    L = sp.coo_matrix((np.concatenate([g, g, -g, -g]),
-                       (np.concatenate([p, q, p, q]), np.concatenate([p, q, q, p]))),
-                      shape=(n, n)).tocsr()
     rh = np.zeros(n) if links.hot is None else np.asarray(links.hot, dtype=np.float64)
     rc = np.zeros(n) if links.cold is None else np.asarray(links.cold, dtype=np.float64)
-    A = (A + L + sp.diags(rh + rc)).tocsr()
+    # A + L + diag(rh + rc), L the Laplacian of the links, in one numba pass (scipy's COO
+    # route with tocsr and two sparse sums: ~2 s for 4 M links at 10^6 particles)
+    A = A.tocsr()
     A.sort_indices()
+    indptr, indices, data = _links.add_links(
+        A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.astype(np.float64),
+        p.astype(np.int64), q.astype(np.int64), g.astype(np.float64), rh + rc)
+    A = sp.csr_matrix((data, indices, indptr), shape=(n, n))
+    A.has_sorted_indices = True
     return A, hot, cold, rh, rc
 
 
