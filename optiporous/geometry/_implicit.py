@@ -367,8 +367,8 @@ def material_grid(spacing, out, sign, scale, semi0, cell, h, ngrid, offsets, ite
     A segment whose ends differ in sign is cut at the root of the exact field (:func:`_root`).
     A segment whose ends both lie inside pores, but in different ones (the pores attaining
     ``f``), may hide a thin wall between them (a foam strut; for a packed bed the gap between
-    two touching grains): the extremum of ``f`` between them is searched (golden section, 12
-    steps) and, if it crosses 1, the two roots on either side are cut.  Features that contain
+    two touching grains): the extremum of ``f`` between them is searched (golden section, two points
+    and 10 steps) and, if it crosses 1, the two roots on either side are cut.  Features that contain
     no node and do not separate two pores (pores or walls thinner than a spacing elsewhere)
     are not seen."""
     nx, ny, nz = out.shape

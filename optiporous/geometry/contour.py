@@ -23,8 +23,8 @@ padding closes the surface at the box faces: every vertex on an edge from the pa
 node lies within ``1e-3 spacing`` of the face and is put exactly on it, so the faces of the box
 are planar and the pore/face edges are the pore sections of the face.  The strip of
 ``spacing / 2`` triangles along each edge of the box then collapses (coincident vertices fused,
-empty triangles dropped).  Node values within ``1e-4`` of ``c`` are moved to ``c +- 1e-4``
-(about ``1e-4`` pore radii), so no vertex falls on a node.  The result is checked to be closed
+empty triangles dropped).  Node values within ``1e-3`` of ``c`` are moved to ``c +- 1e-3``
+(about ``1e-3`` pore radii), so no vertex falls on a node.  The result is checked to be closed
 and consistently wound (every directed edge once, its reverse once).
 
 Volume
@@ -33,13 +33,17 @@ Flat triangles between surface vertices cut the sharp ridges where pores interse
 of a foam) and inscribe the curved walls: at 5 nodes per pore diameter (100 um pores expanded
 1.3, 25 um spacing) the level ``c = 0`` gives a foam 8 % (relative) too porous, 2.4 % at 10 nodes
 and 0.6 % at 20 (O(spacing^2), measured).  The level is therefore calibrated: ``c`` is found by
-the secant method so that the enclosed volume equals the material volume of the implicit field
+secant steps and regula falsi (:func:`_calibrate`) so that the enclosed volume equals the
+material volume of the implicit field
 (:func:`material_field`: the exact material length along every grid line parallel to z, cut
 at the roots of ``f`` between the nodes, and between nodes inside two different pores also at
 a thin strut or gap found by a golden-section search; integrated over x and y by the
-trapezoidal rule), within ``VOLUME_TOL`` of the box (and 2e-3 of the smaller phase).  Measured:
-a sphere at 3.3 / 6.7 nodes per radius -1.2 % / -0.07 %; 27 overlapping pores 0.01-0.1 % of
-an independent Monte Carlo porosity; 9,074 pores at 5 nodes per diameter 0.13 %.  The shift is a
+trapezoidal rule), within ``VOLUME_TOL`` of the box (and 2e-3 of the smaller phase).  The
+trapezoid over x, y depends on where the pores sit on the grid: one sphere at 5 nodes per
+radius -3.7 % centred on a node, +0.4 % off it (level 0: -2.4 %); a node-aligned regular lattice
+3e-3 of the box; many pores at random positions average it out (27 overlapping pores within
+0.1 % of an independent Monte Carlo porosity; 9,074 pores at 5 nodes per diameter -0.3 %
+relative).  Not searched: walls between a pore and its own periodic image.  The shift is a
 uniform offset of the surface well below the spacing (about 1 um at 25 um spacing in the
 example), like the volume correction of the inscribed polyhedra of the ``boolean`` engine.
 Sharp pore-pore edges are rounded at the scale of the spacing and pores smaller than about two
@@ -59,8 +63,10 @@ from optiporous.geometry.pores import PoreSet
 
 #: Value of the padding layer outside the box (field units; the field lies in [-1, cap]).
 _PAD = -1e3
-#: Smallest distance of a node value from the level (field units, ~ pore radii).
-_GAP = 1e-4
+#: Smallest distance of a node value from the level (field units, ~ pore radii): keeps every
+#: vertex >= ~5e-4 spacings from the nodes, above the float32 resolution of scikit-image's
+#: vertex coordinates up to 8,000 cells per axis.
+_GAP = 1e-3
 #: Volume tolerance of the level calibration, as a fraction of the box volume (half the
 #: +-1e-3 to which the implicit porosity is reported), and 2e-3 of the smaller phase.
 VOLUME_TOL = 5e-4
@@ -124,15 +130,21 @@ def _level_view(s: np.ndarray, c: float) -> np.ndarray:
 
 
 def _march(s: np.ndarray, c: float, spacing: np.ndarray, box: np.ndarray):
-    """Vertices (float64, on the box faces exactly where they came from the padding) and
-    outward-wound faces of the level ``c``."""
+    """Vertices (float64, exactly on the box faces where they came from the padding or lie in
+    a face's node plane) and outward-wound faces of the level ``c``."""
     from skimage.measure import marching_cubes
 
-    v, f, _, _ = marching_cubes(_level_view(s, c), level=c, spacing=tuple(spacing),
-                                gradient_direction="ascent", allow_degenerate=True)
-    v = v.astype(np.float64)
-    v -= spacing                                 # the padding layer is at -spacing
-    np.clip(v, 0.0, box, out=v)
+    # in node units (float32 from scikit-image), scaled afterwards: a vertex in a face's node
+    # plane has exactly the face's index, which ``index * spacing`` would miss by an ulp
+    v, f, _, _ = marching_cubes(_level_view(s, c), level=c, gradient_direction="ascent",
+                                allow_degenerate=True)
+    idx = v.astype(np.float64)
+    idx -= 1.0                                   # the padding layer is at index -1
+    n = np.asarray(s.shape) - 3                  # cells per axis
+    np.clip(idx, 0.0, n, out=idx)
+    v = idx * spacing
+    for k in range(3):
+        v[idx[:, k] == n[k], k] = box[k]
     v += 0.0                                     # -0.0 -> 0.0 (exact keys below)
     # 'ascent' winds the faces around increasing values, i.e. with normals towards lower
     # values: into the padding, out of the material
@@ -169,6 +181,49 @@ def _fuse(v: np.ndarray, f: np.ndarray, box: np.ndarray):
     return np.ascontiguousarray(v[used]), np.ascontiguousarray(new[f])
 
 
+def _calibrate(s, spacing, box, target, tol, c, c_min, c_max, a_s, say, t0):
+    """Marching-cubes passes at levels chosen so that the enclosed volume ``V(c)`` (decreasing
+    in ``c``; the whole box for ``c < min s``) reaches ``target`` within ``tol``: secant steps,
+    regula falsi (Illinois) once the target is bracketed, levels kept in ``[c_min, c_max]``.
+    Returns the passes as (level, volume, vertices, faces); only the best keeps its arrays."""
+    vbox = float(np.prod(box))
+    tries: list = []
+    best = None
+    for it in range(_MAX_PASSES):
+        v, f = _march(s, c, spacing, box)
+        vol = _volume(v, f)
+        say(f"marching cubes pass {it + 1} at level {c:+.5f}: {len(f):,} triangles, material "
+            f"fraction {vol / vbox:.4f} (target {target / vbox:.4f}, "
+            f"{time.perf_counter() - t0:.1f} s)")
+        if best is None or abs(vol - target) < abs(best[1] - target):
+            best = (c, vol, v, f)
+        tries.append((c, vol))
+        if abs(vol - target) <= tol:
+            break
+        above = [t for t in tries if t[1] > target]     # level too low
+        below = [t for t in tries if t[1] < target]     # level too high
+        if above and below:
+            (ca, va), (cb, vb) = max(above), min(below)
+            w = (va - target) / (va - vb)
+            # Illinois: the end that stayed put twice is pulled halfway in
+            if len(tries) >= 3 and (tries[-1][1] > target) == (tries[-2][1] > target):
+                w = 0.5 * (w + 0.5)
+            c_new = ca + w * (cb - ca)
+        elif len(tries) == 1 or tries[-1][1] == tries[-2][1]:
+            # dV/dc ~ -S a (the surface moves by ~ a dc), steeper where the ridges are cut
+            # (measured 1.7x on a foam): 1.5x undershoots, and the secant takes over
+            slope = -1.5 * max(_area(v, f), 1e-30) * a_s
+            c_new = c - (vol - target) / slope
+        else:
+            (c0, v0), (c1, v1) = tries[-2], tries[-1]
+            c_new = c1 - (v1 - target) * (c1 - c0) / (v1 - v0)
+        c_new = float(np.clip(c_new, c_min, c_max))
+        if not np.isfinite(c_new) or c_new == c:
+            break
+        c = c_new
+    return [best] + [t + (None, None) for t in tries if t[0] != best[0]]  # best first
+
+
 def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
     """Vertices (V, 3) float64 in m, faces (F, 3) int64 (outward) and an info dict.
 
@@ -189,36 +244,25 @@ def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
     if target <= 0.0:
         why = ("every point of the box lies inside a pore" if pores.phase == "void" else
                "no pore reaches into the box")
-        raise OptiporousError(f"mesh: the material phase in the sample box is empty ({why})")
+        raise OptiporousError(f"mesh: the material phase in the sample box is empty ({why}, "
+                              f"or all of it is thinner than the {spacing.max():.3g} m node "
+                              "spacing: try a smaller mesh.edge_length or mesh.engine: boolean)")
     lo, hi = float(s[1:-1, 1:-1, 1:-1].min()), float(s[1:-1, 1:-1, 1:-1].max())
-    # secant on the level: V(c) decreases with c (lo > 0: no surface inside, the whole box)
+    c_max = hi - 2 * _GAP                        # the level must leave some node above it
+    if not c_max > _PAD:
+        raise OptiporousError(
+            f"mesh: no node of the {spacing.max():.3g} m grid lies in the material phase, "
+            f"which is thinner than the spacing ({target / vbox:.2e} of the box); use a "
+            "smaller mesh.edge_length or mesh.engine: boolean")
     a_s = _surface_radius(pores)
     tol = VOLUME_TOL * min(vbox, 4.0 * min(target, vbox - target))
-    tries: list[tuple[float, float]] = []
-    c = 0.0
-    v = f = None
-    for it in range(_MAX_PASSES):
-        v, f = _march(s, c, spacing, box)
-        vol = _volume(v, f)
-        tries.append((c, vol))
-        say(f"marching cubes pass {it + 1} at level {c:+.5f}: {len(f):,} triangles, material "
-            f"fraction {vol / vbox:.4f} (target {target / vbox:.4f}, "
-            f"{time.perf_counter() - t0:.1f} s)")
-        if abs(vol - target) <= tol or lo > 0.0:
-            break
-        if len(tries) == 1:
-            # dV/dc ~ -S a (the surface moves by ~ a dc), steeper where the ridges are cut
-            # (measured 1.7x on a foam): 1.5x undershoots, and the secant takes over
-            slope = -1.5 * _area(v, f) * a_s
-        else:
-            (c0, v0), (c1, v1) = tries[-2], tries[-1]
-            slope = (v1 - v0) / (c1 - c0) if c1 != c0 else slope
-        c = c - (vol - target) / slope
-        c = float(np.clip(c, lo + 2 * _GAP, hi - 2 * _GAP))
-    else:
-        c, vol = min(tries, key=lambda t: abs(t[1] - target))
-        if c != tries[-1][0]:
-            v, f = _march(s, c, spacing, box)
+    tries = _calibrate(s, spacing, box, target, tol, min(max(0.0, lo - 2 * _GAP), c_max),
+                       lo - 2 * _GAP, c_max, a_s, say, t0)
+    c, vol, v, f = tries[0]
+    calibrated = abs(vol - target) <= tol
+    if not calibrated:
+        say(f"contour mesh: the level calibration stopped {abs(vol - target) / vbox:.1e} of the "
+            f"box from the target after {len(tries)} passes (tolerance {tol / vbox:.1e})")
     del s
     v, f = _fuse(v, f, box)
     if not _closed_oriented(f, len(v)):
@@ -227,7 +271,7 @@ def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
     vol = _volume(v, f)
     info = {"engine": "contour", "edge_length_m": float(edge_length),
             "grid_cells": [int(k) for k in n], "grid_spacing_m": [float(x) for x in spacing],
-            "level": float(c), "passes": len(tries),
+            "level": float(c), "passes": len(tries), "calibrated": bool(calibrated),
             "target_volume_m3": float(target), "n_pores": int(pores.n)}
     say(f"contour mesh: level {c:+.5f} after {len(tries)} passes, volume error "
         f"{(vol - target) / vbox:+.1e} of the box ({time.perf_counter() - t0:.1f} s)")

@@ -319,15 +319,15 @@ def test_export_round_trip(tmp_path, sample_mesh, ext):
         np.testing.assert_allclose(rec["n"], r.face_normals, atol=1e-5)   # outward unit normals
 
 
-def test_plain_float32_export_would_break(sample_mesh):
+def test_plain_float32_export_would_break():
     """Why export_mesh fuses vertices: a plain trimesh STL export of a boolean mesh reloads with
-    fused vertices (trimesh merges vertices closer than 1e-8 on load)."""
-    e = np.linalg.norm(np.diff(sample_mesh.vertices[sample_mesh.edges_unique], axis=1)[:, 0],
-                       axis=1)
-    if e.min() >= 2e-8:
-        pytest.skip("this mesh happens to have no edge shorter than the trimesh merge tolerance")
-    r = trimesh.load(io.BytesIO(sample_mesh.export(file_type="stl")), file_type="stl")
-    assert len(r.vertices) < len(sample_mesh.vertices)
+    fused vertices (trimesh merges vertices closer than 1e-8 on load).  (The contour engine
+    keeps its vertices >= 5e-4 spacings apart; export_mesh treats both alike.)"""
+    m = build_mesh(lattice(phase="void"), 25 * UM, engine="boolean")
+    e = np.linalg.norm(np.diff(m.vertices[m.edges_unique], axis=1)[:, 0], axis=1)
+    assert e.min() < 2e-8
+    r = trimesh.load(io.BytesIO(m.export(file_type="stl")), file_type="stl")
+    assert len(r.vertices) < len(m.vertices)
 
 
 def test_export_overwrites_atomically(tmp_path, sample_mesh):
@@ -437,3 +437,35 @@ def test_contour_converges_with_the_spacing():
                      m.area / (4 * math.pi * r ** 2) - 1))
     assert abs(errs[0][0]) < 0.05 and abs(errs[1][0]) < 0.015
     assert abs(errs[1][1]) < 0.02 and abs(errs[1][1]) < abs(errs[0][1]) + 0.005
+
+
+@pytest.mark.parametrize("phase", ["void", "solid"])
+def test_contour_material_only_between_nodes(phase):
+    """Review case: a 3 x 3 x 3-node grid whose every node lies in a pore (void) / grain (solid);
+    the walls between are thinner than a spacing.  No crash, a closed mesh whose volume moves
+    towards the target (flagged if the calibration stops short)."""
+    r = 300 * UM
+    c = np.array([[50, 50, (24 - 300) % 1000], [50, 50, 27 + 300]]) * UM
+    p = PoreSet(cell=np.full(3, 1e-3), box=np.full(3, 1e-4), centres=c,
+                semi_axes=np.full((2, 3), r), rotations=np.tile(np.eye(3), (2, 1, 1)),
+                phase=phase)
+    m = build_mesh(p, 50 * UM, engine="contour")
+    assert_closed(m)
+    info = m.metadata["optiporous"]
+    whole, target = 1e-12, info["target_volume_m3"]
+    assert 0 < target < whole
+    assert abs(m.volume - target) < 0.05 * whole          # not the whole box, not empty
+    assert isinstance(info["calibrated"], bool)
+
+
+def test_contour_faces_exact_in_a_non_cubic_box():
+    """Review case: box (1, 0.7, 0.45) mm, spacing 23.3 um: the vertices in the far face planes
+    lie exactly on them (index * spacing missed them by an ulp), no sliver triangles."""
+    box = np.array([1e-3, 0.7e-3, 0.45e-3])
+    p = single([1e-3, 0.35e-3, 0.45e-3], [150 * UM] * 3, [1e-3] * 3, box=box, phase="void")
+    m = build_mesh(p, 23.3 * UM, engine="contour")
+    assert_closed(m)
+    for k in range(3):
+        near = np.abs(m.vertices[:, k] - box[k]) < 1e-9
+        assert near.any() and np.all(m.vertices[near, k] == box[k])
+    assert m.area_faces.min() > 1e-6 * (23.3 * UM) ** 2
