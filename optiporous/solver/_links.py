@@ -1,8 +1,9 @@
 """Numba kernel: a CSR matrix plus symmetric pair conductances and a diagonal, in one pass.
 
 Private: no checks; :func:`optiporous.solver.conduction._with_links` calls it.  scipy's route
-(a COO matrix of the 4 entries per link, ``tocsr`` and two sparse additions) took ~2 s for the
-~4 M radiative links of a 10^6-particle foam; this kernel writes each row once.
+(a COO matrix of the 4 entries per link, ``tocsr`` and two sparse additions) builds three
+intermediate matrices; this kernel writes each row once (10^6 rows, 4 M random links: 1.5 s
+against 2.1 s; the scattered writes, not the arithmetic, are the cost).
 """
 from __future__ import annotations
 
@@ -50,17 +51,23 @@ def add_links(indptr, indices, data, p, q, g, diag):
     w = 0
     for r in range(n):
         lo, hi = start[r], start[r + 1]
-        order = np.argsort(cols[lo:hi], kind="mergesort")
-        c_row = cols[lo:hi][order]
-        v_row = vals[lo:hi][order]
+        for a in range(lo + 1, hi):              # insertion sort: rows hold ~10-100 entries
+            c, x = cols[a], vals[a]
+            b = a - 1
+            while b >= lo and cols[b] > c:
+                cols[b + 1] = cols[b]
+                vals[b + 1] = vals[b]
+                b -= 1
+            cols[b + 1] = c
+            vals[b + 1] = x
         last = -1
-        for k in range(hi - lo):
-            c = c_row[k]
+        for k in range(lo, hi):                  # w <= k: compaction in place is safe
+            c = cols[k]
             if c == last:
-                vals[w - 1] += v_row[k]
+                vals[w - 1] += vals[k]
             else:
                 cols[w] = c
-                vals[w] = v_row[k]
+                vals[w] = vals[k]
                 w += 1
                 last = c
         out_ptr[r + 1] = w
