@@ -72,3 +72,15 @@ def add_links(indptr, indices, data, p, q, g, diag):
                 last = c
         out_ptr[r + 1] = w
     return out_ptr, cols[:w].copy(), vals[:w].copy()
+
+
+@njit(cache=True)
+def links_matvec(x, p, q, g, diag, y):
+    """``y += (L + diag(diag)) x`` for the links' Laplacian ``L`` (see :func:`add_links`)."""
+    for t in range(p.shape[0]):
+        a, b = p[t], q[t]
+        d = g[t] * (x[a] - x[b])
+        y[a] += d
+        y[b] -= d
+    for i in range(x.shape[0]):
+        y[i] += diag[i] * x[i]

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from optiporous.errors import OptiporousError
 from optiporous.solver import _links, _sph
@@ -139,7 +140,28 @@ def assemble(k: np.ndarray, dx: float, h_ratio: float = H_RATIO) -> System:
                   assembly_s=time.perf_counter() - t0)
 
 
-def _with_links(system: System, links: Links | None):
+class _LinkedOperator(spla.LinearOperator):
+    """``A + L + diag(d)`` applied without forming it: the lattice matrix times ``x`` plus the
+    links' Laplacian in a numba loop (forming the matrix costs ~1.5 s at 10^6 particles and 4 M
+    links, about ten of these products)."""
+
+    def __init__(self, A, p, q, g, d):
+        super().__init__(dtype=np.float64, shape=A.shape)
+        self.A, self.p, self.q, self.g, self.d = A, p, q, g, d
+
+    def _matvec(self, x):
+        x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+        y = self.A @ x
+        _links.links_matvec(x, self.p, self.q, self.g, self.d, y)
+        return y
+
+    def _rmatvec(self, x):                          # symmetric
+        return self._matvec(x)
+
+
+def _with_links(system: System, links: Links | None, operator: bool = False):
+    """The system matrix with the links (a CSR matrix, or with ``operator`` a
+    :class:`_LinkedOperator`), the plate vectors and the links' plate conductances."""
     A, hot, cold = system.A, system.hot, system.cold
     if links is None:
         return A, hot.copy(), cold.copy(), np.zeros_like(hot), np.zeros_like(cold)
@@ -149,6 +171,9 @@ def _with_links(system: System, links: Links | None):
     p, q, g = p[keep], q[keep], g[keep]
     rh = np.zeros(n) if links.hot is None else np.asarray(links.hot, dtype=np.float64)
     rc = np.zeros(n) if links.cold is None else np.asarray(links.cold, dtype=np.float64)
+    if operator:
+        return (_LinkedOperator(A, p.astype(np.int64), q.astype(np.int64),
+                                g.astype(np.float64), rh + rc), hot, cold, rh, rc)
     # A + L + diag(rh + rc), L the Laplacian of the links, in one numba pass (no COO matrix
     # and intermediate sums: 1.5 s against 2.1 s for 4 M links at 10^6 particles)
     A = A.tocsr()
@@ -342,7 +367,10 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
         raise ValueError(f"method must be 'amg' or 'explicit', but got {method!r}")
     k = system.k
     n0, n1, n2 = k.shape
-    A, hot, cold, rh, rc = _with_links(system, links)
+    # CG needs only products with the matrix: with links and no empty particles (no
+    # connectivity analysis, no sub-matrix) it gets an operator, not the formed matrix
+    A, hot, cold, rh, rc = _with_links(system, links,
+                                       operator=method == "amg" and k.min() > 0.0)
     b_full = 2.0 * hot + rh
     anchor = (hot > 0) | (cold > 0) | (rh > 0) | (rc > 0)
     if not anchor.any():
@@ -367,8 +395,10 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
             run.setup_s, run.solve_s, run.iterations = 0.0, 0.0, 0
         else:
             idx = np.indices(k.shape).reshape(3, -1).T
-            run = _AMG(Ar, idx if free is None else idx[free])
-            if links is None:
+            # an operator (links, no empty particles): the conduction matrix's hierarchy
+            run = _AMG(system.A if isinstance(Ar, _LinkedOperator) else Ar,
+                       idx if free is None else idx[free])
+            if links is None or isinstance(Ar, _LinkedOperator):
                 system.cache["amg"] = (free if free is not None else np.zeros(0), run)
     else:
         run = _Explicit(Ar)
