@@ -142,8 +142,8 @@ def assemble(k: np.ndarray, dx: float, h_ratio: float = H_RATIO) -> System:
 
 class _LinkedOperator(spla.LinearOperator):
     """``A + L + diag(d)`` applied without forming it: the lattice matrix times ``x`` plus the
-    links' Laplacian in a numba loop (forming the matrix costs ~1.5 s at 10^6 particles and 4 M
-    links, about ten of these products)."""
+    links' Laplacian in a numba loop (forming the matrix with scipy cost ~2 s at 10^6
+    particles and 4 M links, about ten of these products)."""
 
     def __init__(self, A, p, q, g, d):
         super().__init__(dtype=np.float64, shape=A.shape)
@@ -174,15 +174,12 @@ def _with_links(system: System, links: Links | None, operator: bool = False):
     if operator:
         return (_LinkedOperator(A, p.astype(np.int64), q.astype(np.int64),
                                 g.astype(np.float64), rh + rc), hot, cold, rh, rc)
-    # A + L + diag(rh + rc), L the Laplacian of the links, in one numba pass (no COO matrix
-    # and intermediate sums: 1.5 s against 2.1 s for 4 M links at 10^6 particles)
-    A = A.tocsr()
+    # the formed matrix (only where particles are empty: connectivity and sub-matrix)
+    L = sp.coo_matrix((np.concatenate([g, g, -g, -g]),
+                       (np.concatenate([p, q, p, q]), np.concatenate([p, q, q, p]))),
+                      shape=(n, n)).tocsr()
+    A = (A + L + sp.diags(rh + rc)).tocsr()
     A.sort_indices()
-    indptr, indices, data = _links.add_links(
-        A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.astype(np.float64),
-        p.astype(np.int64), q.astype(np.int64), g.astype(np.float64), rh + rc)
-    A = sp.csr_matrix((data, indices, indptr), shape=(n, n))
-    A.has_sorted_indices = True
     return A, hot, cold, rh, rc
 
 

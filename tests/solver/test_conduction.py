@@ -275,3 +275,27 @@ def test_a_shell_on_the_pore_surface_is_never_split():
         g, _ = matched_phase_grid(replace(cell), (20, 20, 20), h, target)
         sym = g & g[::-1] & g[:, ::-1] & g[:, :, ::-1] & g.transpose(1, 0, 2) & g.transpose(2, 1, 0)
         assert np.array_equal(sym, g)
+
+
+def test_links_operator_equals_the_formed_matrix(monkeypatch):
+    """The radiative solve multiplies by A x + (L + diag) x without forming the matrix (no
+    empty particles); the formed matrix (scipy, used where particles are empty) is the
+    reference: equal products, and the same k from both routes."""
+    from optiporous.solver import conduction as C
+
+    rng = np.random.default_rng(5)
+    k = rng.uniform(0.5, 2.0, (8, 7, 6))
+    system = assemble(k, 1e-4)
+    n = k.size
+    p, q = rng.integers(0, n, 300), rng.integers(0, n, 300)
+    links = C.Links(p=p, q=q, g=rng.uniform(0, 1e-4, 300), hot=rng.uniform(0, 1e-5, n),
+                    cold=rng.uniform(0, 1e-5, n))
+    op = C._with_links(system, links, operator=True)[0]
+    mat = C._with_links(system, links, operator=False)[0]
+    x = rng.standard_normal(n)
+    np.testing.assert_allclose(op @ x, mat @ x, rtol=1e-12, atol=1e-15 * abs(mat @ x).max())
+    a = solve(system, links)                              # operator (k > 0 everywhere)
+    assert a.k_eff > solve(system).k_eff                  # extra conductances raise k
+    formed = C._with_links
+    monkeypatch.setattr(C, "_with_links", lambda s, lk, operator=False: formed(s, lk, False))
+    assert solve(system, links).k_eff == pytest.approx(a.k_eff, rel=1e-9)
