@@ -331,6 +331,14 @@ def _g(x, y, z, sign, scale, semi0, cell, h, ngrid, offsets, items, centres, rot
 
 
 @njit(cache=True, inline="always")
+def _g_at(x, y, m, t, dz, sign, scale, semi0, cell, h, ngrid, offsets, items, centres, rot, rb2,
+          amp, shifts, k, ph):
+    """g at ``z = (m + t) dz`` on the grid line through (x, y)."""
+    return _g(x, y, _wrap((m + t) * dz, cell[2]), sign, scale, semi0, cell, h, ngrid, offsets,
+              items, centres, rot, rb2, amp, shifts, k, ph)[0]
+
+
+@njit(cache=True, inline="always")
 def _root(x, y, m, dz, t0, t1, g0, g1, sign, scale, semi0, cell, h, ngrid, offsets, items,
           centres, rot, rb2, amp, shifts, k, ph):
     """Root in (t0, t1) of g along the line at z = (m + t) dz, g(t0) = g0 and g(t1) = g1 of
@@ -340,8 +348,8 @@ def _root(x, y, m, dz, t0, t1, g0, g1, sign, scale, semi0, cell, h, ngrid, offse
     t = 0.5 * (t0 + t1)
     for _ in range(6):
         t = (t0 * g1 - t1 * g0) / (g1 - g0)
-        g = _g(x, y, _wrap((m + t) * dz, cell[2]), sign, scale, semi0, cell, h, ngrid, offsets,
-               items, centres, rot, rb2, amp, shifts, k, ph)[0]
+        g = _g_at(x, y, m, t, dz, sign, scale, semi0, cell, h, ngrid, offsets, items, centres,
+                  rot, rb2, amp, shifts, k, ph)
         if abs(g) < 1e-9:
             break
         if (g > 0.0) == (g1 > 0.0):
@@ -367,9 +375,9 @@ def material_grid(spacing, out, sign, scale, semi0, cell, h, ngrid, offsets, ite
     A segment whose ends differ in sign is cut at the root of the exact field (:func:`_root`).
     A segment whose ends both lie inside pores, but in different ones (the pores attaining
     ``f``), may hide a thin wall between them (a foam strut; for a packed bed the gap between
-    two touching grains): the extremum of ``f`` between them is searched (golden section, two points
-    and 10 steps) and, if it crosses 1, the two roots on either side are cut.  Features that contain
-    no node and do not separate two pores (pores or walls thinner than a spacing elsewhere)
+    two touching grains): the extremum of ``f`` between them is searched (golden section, two
+    points and 10 steps) and, if it crosses 1, the two roots on either side are cut.  Features
+    that contain no node and do not separate two pores (pores or walls thinner than a spacing)
     are not seen."""
     nx, ny, nz = out.shape
     lengths = np.zeros((nx, ny))
@@ -401,27 +409,25 @@ def material_grid(spacing, out, sign, scale, semi0, cell, h, ngrid, offsets, ite
                     lo, hi = 0.0, 1.0
                     c = hi - invphi * (hi - lo)
                     d = lo + invphi * (hi - lo)
-                    gc = sg * _g(x, y, _wrap((m + c) * dz, cell[2]), sign, scale, semi0, cell,
-                                 h, ngrid, offsets, items, centres, rot, rb2, amp, shifts, k,
-                                 ph)[0]
-                    gd = sg * _g(x, y, _wrap((m + d) * dz, cell[2]), sign, scale, semi0, cell,
-                                 h, ngrid, offsets, items, centres, rot, rb2, amp, shifts, k,
-                                 ph)[0]
+                    gc = sg * _g_at(x, y, m, c, dz, sign, scale, semi0, cell, h, ngrid,
+                                    offsets, items, centres, rot, rb2, amp, shifts, k, ph)
+                    gd = sg * _g_at(x, y, m, d, dz, sign, scale, semi0, cell, h, ngrid,
+                                    offsets, items, centres, rot, rb2, amp, shifts, k, ph)
                     for _ in range(10):
                         if gc > 0.0 or gd > 0.0:
                             break
                         if gc > gd:
                             hi, d, gd = d, c, gc
                             c = hi - invphi * (hi - lo)
-                            gc = sg * _g(x, y, _wrap((m + c) * dz, cell[2]), sign, scale, semi0,
-                                         cell, h, ngrid, offsets, items, centres, rot, rb2, amp,
-                                         shifts, k, ph)[0]
+                            gc = sg * _g_at(x, y, m, c, dz, sign, scale, semi0, cell, h,
+                                            ngrid, offsets, items, centres, rot, rb2, amp,
+                                            shifts, k, ph)
                         else:
                             lo, c, gc = c, d, gd
                             d = lo + invphi * (hi - lo)
-                            gd = sg * _g(x, y, _wrap((m + d) * dz, cell[2]), sign, scale, semi0,
-                                         cell, h, ngrid, offsets, items, centres, rot, rb2, amp,
-                                         shifts, k, ph)[0]
+                            gd = sg * _g_at(x, y, m, d, dz, sign, scale, semi0, cell, h,
+                                            ngrid, offsets, items, centres, rot, rb2, amp,
+                                            shifts, k, ph)
                     if gc > 0.0 or gd > 0.0:
                         tm, gm = (c, gc) if gc > gd else (d, gd)
                         gm = sg * gm                     # back to g

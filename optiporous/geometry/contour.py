@@ -151,14 +151,6 @@ def _march(s: np.ndarray, c: float, spacing: np.ndarray, box: np.ndarray):
     return v, np.ascontiguousarray(f, dtype=np.int64)
 
 
-def _volume(v: np.ndarray, f: np.ndarray) -> float:
-    return float(_meshops.signed_volume(v, f))
-
-
-def _area(v: np.ndarray, f: np.ndarray) -> float:
-    return float(_meshops.face_areas(v, f).sum())
-
-
 def _fuse(v: np.ndarray, f: np.ndarray, box: np.ndarray):
     """Fuse coincident vertices, drop the triangles that became empty and the flaps, remove
     unused vertices.  Only vertices on the box faces can coincide (put there from the padding;
@@ -185,13 +177,15 @@ def _calibrate(s, spacing, box, target, tol, c, c_min, c_max, a_s, say, t0):
     """Marching-cubes passes at levels chosen so that the enclosed volume ``V(c)`` (decreasing
     in ``c``; the whole box for ``c < min s``) reaches ``target`` within ``tol``: secant steps,
     regula falsi (Illinois) once the target is bracketed, levels kept in ``[c_min, c_max]``.
-    Returns the passes as (level, volume, vertices, faces); only the best keeps its arrays."""
+    Returns the best pass (level, volume, vertices, faces) and the number of passes."""
+    from optiporous.geometry.mesh import _signed_volume
+
     vbox = float(np.prod(box))
     tries: list = []
     best = None
     for it in range(_MAX_PASSES):
         v, f = _march(s, c, spacing, box)
-        vol = _volume(v, f)
+        vol = _signed_volume(v, f)
         say(f"marching cubes pass {it + 1} at level {c:+.5f}: {len(f):,} triangles, material "
             f"fraction {vol / vbox:.4f} (target {target / vbox:.4f}, "
             f"{time.perf_counter() - t0:.1f} s)")
@@ -212,7 +206,7 @@ def _calibrate(s, spacing, box, target, tol, c, c_min, c_max, a_s, say, t0):
         elif len(tries) == 1 or tries[-1][1] == tries[-2][1]:
             # dV/dc ~ -S a (the surface moves by ~ a dc), steeper where the ridges are cut
             # (measured 1.7x on a foam): 1.5x undershoots, and the secant takes over
-            slope = -1.5 * max(_area(v, f), 1e-30) * a_s
+            slope = -1.5 * max(float(_meshops.face_areas(v, f).sum()), 1e-30) * a_s
             c_new = c - (vol - target) / slope
         else:
             (c0, v0), (c1, v1) = tries[-2], tries[-1]
@@ -221,7 +215,7 @@ def _calibrate(s, spacing, box, target, tol, c, c_min, c_max, a_s, say, t0):
         if not np.isfinite(c_new) or c_new == c:
             break
         c = c_new
-    return [best] + [t + (None, None) for t in tries if t[0] != best[0]]  # best first
+    return best, len(tries)
 
 
 def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
@@ -230,7 +224,7 @@ def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
     See the module docstring.  ``edge_length`` is the node spacing (the triangles' mean edge
     is about 0.9 of it).
     """
-    from optiporous.geometry.mesh import _closed_oriented
+    from optiporous.geometry.mesh import _closed_oriented, _signed_volume
 
     say = progress or (lambda msg: None)
     box = np.asarray(pores.box, float)
@@ -247,33 +241,29 @@ def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
         raise OptiporousError(f"mesh: the material phase in the sample box is empty ({why}, "
                               f"or all of it is thinner than the {spacing.max():.3g} m node "
                               "spacing: try a smaller mesh.edge_length or mesh.engine: boolean)")
+    # interior values lie in [-1, cap - 1]: the level must leave some node above it (a grid
+    # whose every node is in the other phase still meshes the material around its top nodes)
     lo, hi = float(s[1:-1, 1:-1, 1:-1].min()), float(s[1:-1, 1:-1, 1:-1].max())
-    c_max = hi - 2 * _GAP                        # the level must leave some node above it
-    if not c_max > _PAD:
-        raise OptiporousError(
-            f"mesh: no node of the {spacing.max():.3g} m grid lies in the material phase, "
-            f"which is thinner than the spacing ({target / vbox:.2e} of the box); use a "
-            "smaller mesh.edge_length or mesh.engine: boolean")
-    a_s = _surface_radius(pores)
+    c_max = hi - 2 * _GAP
     tol = VOLUME_TOL * min(vbox, 4.0 * min(target, vbox - target))
-    tries = _calibrate(s, spacing, box, target, tol, min(max(0.0, lo - 2 * _GAP), c_max),
-                       lo - 2 * _GAP, c_max, a_s, say, t0)
-    c, vol, v, f = tries[0]
+    (c, vol, v, f), passes = _calibrate(s, spacing, box, target, tol,
+                                        min(max(0.0, lo - 2 * _GAP), c_max), lo - 2 * _GAP,
+                                        c_max, _surface_radius(pores), say, t0)
     calibrated = abs(vol - target) <= tol
     if not calibrated:
         say(f"contour mesh: the level calibration stopped {abs(vol - target) / vbox:.1e} of the "
-            f"box from the target after {len(tries)} passes (tolerance {tol / vbox:.1e})")
+            f"box from the target after {passes} passes (tolerance {tol / vbox:.1e})")
     del s
     v, f = _fuse(v, f, box)
     if not _closed_oriented(f, len(v)):
         raise OptiporousError("mesh: marching cubes gave a surface that is not closed and "
                               "consistently wound (a bug; use mesh.engine: boolean)")
-    vol = _volume(v, f)
+    vol = _signed_volume(v, f)
     info = {"engine": "contour", "edge_length_m": float(edge_length),
             "grid_cells": [int(k) for k in n], "grid_spacing_m": [float(x) for x in spacing],
-            "level": float(c), "passes": len(tries), "calibrated": bool(calibrated),
+            "level": float(c), "passes": passes, "calibrated": bool(calibrated),
             "target_volume_m3": float(target), "n_pores": int(pores.n)}
-    say(f"contour mesh: level {c:+.5f} after {len(tries)} passes, volume error "
+    say(f"contour mesh: level {c:+.5f} after {passes} passes, volume error "
         f"{(vol - target) / vbox:+.1e} of the box ({time.perf_counter() - t0:.1f} s)")
     return v, f, info
 

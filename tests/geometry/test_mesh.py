@@ -419,7 +419,8 @@ def test_contour_box_faces_exact_and_level_calibrated():
     assert target == pytest.approx(info["target_volume_m3"], rel=1e-12)
     v0, f0 = contour._march(s, 0.0, sp, np.asarray(p.box))
     vbox = float(np.prod(p.box))
-    assert abs(contour._volume(v0, f0) - target) > contour.VOLUME_TOL * vbox
+    level0 = trimesh.Trimesh(v0, f0, process=False).volume
+    assert abs(level0 - target) > contour.VOLUME_TOL * vbox
     assert abs(m.volume - target) <= contour.VOLUME_TOL * vbox
     assert info["level"] != 0.0 and info["passes"] >= 2
 
