@@ -133,6 +133,14 @@ def random_pores(rng, n, cell, **kw):
     return make(centres, semi, rot=random_rotations(rng, n), cell=cell, **kw)
 
 
+def textured_random_pores(rng, n, amplitude, texture_seed):
+    """random_pores in a (1, 1.2, 0.9) L cell with a texture of correlation 0.5 (the shifts
+    are drawn first, as the keyword argument of the call was)."""
+    shift = rng.standard_normal((n, 3))
+    return random_pores(rng, n, np.array([1.0, 1.2, 0.9]) * L, texture_amplitude=amplitude,
+                        texture_correlation=0.5, texture_seed=texture_seed, texture_shift=shift)
+
+
 def sample_points(rng, ps, n_uniform=4000, n_near=4000):
     cell = ps.cell
     uni = rng.uniform(-0.5, 1.5, (n_uniform, 3)) * cell
@@ -147,9 +155,7 @@ def sample_points(rng, ps, n_uniform=4000, n_near=4000):
 @pytest.mark.parametrize("amplitude", [0.0, 0.2])
 def test_random_pores_agree_with_brute_force(amplitude):
     rng = np.random.default_rng(6)
-    cell = np.array([1.0, 1.2, 0.9]) * L
-    ps = random_pores(rng, 200, cell, texture_amplitude=amplitude, texture_correlation=0.5,
-                      texture_seed=11, texture_shift=rng.standard_normal((200, 3)))
+    ps = textured_random_pores(rng, 200, amplitude, 11)
     index = PoreIndex(ps)
     assert np.all(index.ngrid > 1)  # the hash is really used
     pts = sample_points(rng, ps)
@@ -163,8 +169,10 @@ def test_random_pores_agree_with_brute_force(amplitude):
     assert 0.2 < inside.mean() < 0.8  # both outcomes well represented
     # the centres are inside (their own pore or a lower-index one)
     assert np.all(lab[-5:] >= 0) and np.all(lab[-5:] <= np.arange(5))
-    if amplitude > 0:  # texture really matters: the smooth test differs somewhere
-        smooth = PoreIndex(random_pores(np.random.default_rng(6), 200, cell))
+    if amplitude > 0:  # texture really matters: the same pores without it differ somewhere
+        from dataclasses import replace
+
+        smooth = PoreIndex(replace(ps, texture_amplitude=0.0))
         assert np.any(smooth.label(pts) != lab)
 
 
@@ -247,9 +255,7 @@ def test_offset_factors_give_the_image_of_every_scaled_pore_set(amplitude):
     from optiporous.geometry.implicit import offset_factors
 
     rng = np.random.default_rng(3)
-    cell = np.array([1.0, 1.2, 0.9]) * L
-    ps = random_pores(rng, 60, cell, texture_amplitude=amplitude, texture_correlation=0.5,
-                      texture_seed=4, texture_shift=rng.standard_normal((60, 3)))
+    ps = textured_random_pores(rng, 60, amplitude, 4)
     nvox, s = np.array([25, 30, 22]), 0.04 * L
     f = offset_factors(ps, nvox, s, max_factor=1.25)
     assert f.shape == tuple(nvox) and np.isinf(f).any() and np.isfinite(f).any()
