@@ -86,6 +86,9 @@ def worker(case: str, n: int) -> dict:
         from optiporous.geometry.mesh import build_mesh
         from optiporous.solver.job import solve_pores
 
+        # warm-up at 20^3 (imports, numba caches, the embree library) for both jobs, so that
+        # neither pays the process start-up that a study pays once
+        solve_pores(pores, _solver(20, radiation=True))
         t0 = time.perf_counter()
         mesh = build_mesh(pores, edge_length=2 * dx)
         mesh_s = time.perf_counter() - t0
@@ -104,7 +107,10 @@ def worker(case: str, n: int) -> dict:
                    added_fraction_job_with_mesh=(wall_rad + mesh_s - wall_cond) / wall_cond)
         row.update(mesh_s=mesh_s, triangles=d["radiation"]["n_triangles"],
                    rays=d["radiation"]["n_rays"], rays_per_s=d["radiation"]["rays_per_s"],
-                   rays_s=d["rays_s"], conduction_solve_s=t_cond,
+                   rays_s=d["rays_s"], rays_wait_s=d["radiation"]["rays_wait_s"],
+                   radiative_solve_s=d["radiation"]["solve_s"],
+                   radiative_iterations=d["radiation"]["iterations"],
+                   conduction_solve_s=t_cond,
                    solve_with_radiation_s=d["solve_s"],
                    added_fraction=(d["rays_s"] + d["solve_s"] - t_cond) / t_cond,
                    k_conduction=res["k_conduction_W_mK"], k_eff=res["k_eff_W_mK"],

@@ -14,11 +14,14 @@ from __future__ import annotations
 import math
 import numbers
 import os
+import threading
 import time
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+
+from optiporous.solver._background import BackgroundMap
 
 #: Origins of emitted and re-emitted rays are moved this far (relative to the largest box
 #: edge) off their triangle along its normal. Embree works in float32 (after centring the
@@ -507,6 +510,43 @@ def exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper
        complexity - for gray, diffuse radiation", Int. J. Heat Mass Transfer 3 (1961)
        341-346.
     """
+    return start_exchange_factors(
+        vertices, faces, box, axis, emissivity=emissivity, model=model,
+        rays_per_element=rays_per_element, seed=seed, max_bounces=max_bounces,
+        max_mirrors=max_mirrors, batch=batch).result()
+
+
+class PendingExchange:
+    """Exchange factors being traced in the background (:func:`start_exchange_factors`)."""
+
+    def __init__(self, finish, pool=None):
+        self._finish, self._pool = finish, pool
+        self.wait_s = 0.0
+
+    def cancel(self) -> None:
+        """Stop starting new ray ranges (for a caller that gave up)."""
+        if self._pool is not None:
+            self._pool.cancel()
+
+    def result(self) -> Exchange:
+        """The :class:`Exchange`; traces the ranges still left in the calling thread
+        (``wait_s``: the seconds that took)."""
+        t0 = time.perf_counter()
+        ex = self._finish(None if self._pool is None else self._pool.result())
+        self.wait_s = time.perf_counter() - t0
+        return ex
+
+
+def start_exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper",
+                           rays_per_element=64, seed=0, max_bounces=100, max_mirrors=1000,
+                           batch=1 << 20, helpers: int | None = None) -> PendingExchange:
+    """:func:`exchange_factors` (same parameters, checked now) begun on ``helpers`` background
+    threads (default: the usable cores minus one), so that the caller can do other work —
+    the conduction solve — meanwhile; :meth:`PendingExchange.result` joins in with the calling
+    thread and returns the same :class:`Exchange` as :func:`exchange_factors` (the ray ranges
+    and their random streams are fixed). ``trace_s`` is then the wall time from the start to
+    the result and ``rays_per_s`` counts it, shared cores included.
+    """
     (v, f, b, axis, emissivity, model, R, max_bounces, max_mirrors, batch) = _validate(
         vertices, faces, box, axis, emissivity, model, rays_per_element, max_bounces,
         max_mirrors, batch)
@@ -527,24 +567,32 @@ def exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper
     t2 = np.cross(nrm, t1)
     v0, e1, e2, nrm, t1, t2 = (np.ascontiguousarray(a) for a in (v0, e1, e2, nrm, t1, t2))
 
-    hot = np.zeros(nf, np.int64)
-    cold = np.zeros(nf, np.int64)
-    lostc = np.zeros(nf, np.int64)
     if nf == 0:
         e = np.zeros(0)
         ei = np.zeros(0, np.int64)
-        return Exchange(*_read_only(ei, ei.copy(), e, e.copy(), e.copy(), e.copy(), areas,
-                                    nrm), n_rays=0, n_backface=0, n_lost=0, trace_s=0.0,
-                        rays_per_s=0.0)
+        empty = Exchange(*_read_only(ei, ei.copy(), e, e.copy(), e.copy(), e.copy(), areas,
+                                     nrm), n_rays=0, n_backface=0, n_lost=0, trace_s=0.0,
+                         rays_per_s=0.0)
+        return PendingExchange(lambda parts: empty)
 
     from embreex import rtcore_scene as rtcs
     from embreex.mesh_construction import TriangleMesh
 
     t_start = time.perf_counter()
     center = 0.5 * b                    # centre the float32 geometry: halves its rounding
-    scene = rtcs.EmbreeScene(robust=True)   # watertight: no leaks along shared edges
-    TriangleMesh(scene=scene, vertices=(v - center).astype(np.float32),
-                 indices=f.astype(np.int32))
+    built: list = []
+    lock = threading.Lock()
+
+    def scene():
+        """The Embree scene, built (BVH committed) by the first thread that needs it."""
+        with lock:
+            if not built:
+                sc = rtcs.EmbreeScene(robust=True)   # watertight: no leaks along shared edges
+                TriangleMesh(scene=sc, vertices=(v - center).astype(np.float32),
+                             indices=f.astype(np.int32))
+                sc.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))  # commit
+                built.append(sc)
+        return built[0]
     eps = NUDGE * float(b.max())
     gray = model == "gray"
 
@@ -556,20 +604,19 @@ def exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper
 
     # the rays in _CHUNKS fixed consecutive ranges, each with its own random stream (so the
     # result does not depend on the number of threads); Embree and the kernels release the
-    # GIL, so the ranges are traced by a thread pool (2 cores: 2.1x)
+    # GIL, so the ranges are traced by helper threads (2 cores: 2.1x) and the caller
     bounds = np.linspace(0, n_total, _CHUNKS + 1).astype(np.int64)
     streams = np.random.SeedSequence(seed).spawn(_CHUNKS)
     jobs = [(int(bounds[c]), int(bounds[c + 1]), np.random.default_rng(streams[c]))
             for c in range(_CHUNKS) if bounds[c + 1] > bounds[c]]
-    workers = min(len(jobs), _threads())
-    scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))   # commit the BVH now
-    if workers > 1:
-        from concurrent.futures import ThreadPoolExecutor
+    pool = BackgroundMap(lambda lo, hi, rng: _trace_range(scene(), geo, lo, hi, rng), jobs,
+                         _threads() - 1 if helpers is None else helpers)
+    return PendingExchange(
+        lambda parts: _collect(parts, t_start, nf, counts, areas, nrm), pool)
 
-        with ThreadPoolExecutor(workers) as pool:
-            parts = list(pool.map(lambda job: _trace_range(scene, geo, *job), jobs))
-    else:
-        parts = [_trace_range(scene, geo, *job) for job in jobs]
+
+def _collect(parts, t_start, nf, counts, areas, nrm) -> Exchange:
+    """Merge the traced ranges of :func:`start_exchange_factors` into an :class:`Exchange`."""
     hot = sum(p[2] for p in parts)
     cold = sum(p[3] for p in parts)
     lostc = sum(p[4] for p in parts)

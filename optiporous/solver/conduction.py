@@ -332,7 +332,7 @@ class _Explicit:
 
 def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
           method: str = "amg", maxiter: int | None = None,
-          heat_balance: float = 1e-7, x0: np.ndarray | None = None) -> HeatFlow:
+          heat_balance: float = 1e-6, x0: np.ndarray | None = None) -> HeatFlow:
     """Steady-state temperatures, heat flows and the effective conductivity.
 
     Parameters
@@ -350,7 +350,9 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
     heat_balance : float
         Largest accepted ``|Q_hot - Q_cold| / Q``: where the residual tolerance leaves a larger
         imbalance (heat flows tiny against the matrix entries, e.g. radiation across a gap),
-        the solve continues with a 100x smaller tolerance.
+        the solve continues with a 100x smaller tolerance.  The default is the validation
+        criterion of the solver (1e-6); 1e-7 cost the 10^6-particle foam 3 more CG iterations
+        in the conduction solve and 4 in the radiative one, for k changed by 3e-7.
     x0 : (n0, n1, n2) array, optional
         Initial temperatures (theta; nan allowed where no heat flows), e.g. the conduction
         solution when radiation is added; default the linear profile.

@@ -48,6 +48,42 @@ def conductivity_grid(solid: np.ndarray, solver) -> np.ndarray:
     return np.where(solid, float(solver.k_solid), float(solver.k_gas))
 
 
+class _Traces:
+    """The ray tracing of each direction, started ahead on background threads.
+
+    The rays need only the mesh, so a direction's are traced while the phases are set and
+    its conduction solve runs (a serial CG that keeps one core busy), and the next
+    direction's while this one's radiative solve runs; with one usable core (the study
+    runner's workers) everything runs in the calling thread when the rays are needed.
+    """
+
+    def __init__(self, mesh, dx: float, box: np.ndarray, solver, seed: int):
+        from optiporous.solver import radiation as rad
+
+        self.rad, self.box, self.solver, self.seed = rad, box, solver, seed
+        self.on = bool(solver.radiation.enabled and mesh is not None and len(mesh[1]))
+        self.pending: dict = {}
+        if self.on:
+            self.v, self.f = mesh
+            self.rays, self.area = rad.element_rays(self.v, self.f, dx,
+                                                    solver.radiation.rays_per_element, seed)
+
+    def start(self, i: int) -> None:
+        if self.on and i < len(self.solver.direction) and i not in self.pending:
+            self.pending[i] = self.rad.start_trace(
+                self.v, self.f, self.box, AXES.index(self.solver.direction[i]),
+                self.solver.radiation, self.seed, rays=self.rays)
+
+    def result(self, i: int):
+        """The Exchange of direction ``i`` and the seconds the caller waited for it."""
+        p = self.pending.pop(i)
+        return p.result(), p.wait_s
+
+    def cancel(self) -> None:
+        for p in self.pending.values():
+            p.cancel()
+
+
 def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0,
                  progress: Callable[[str], None] | None = None) -> dict:
     """Solve every direction of ``solver`` for a sample given by a phase function.
@@ -70,17 +106,28 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
     -------
     dict
         JSON-ready results (SI units in the key names); ``"fields"`` holds the (nx, ny, nz)
-        temperature field of each direction in K (not JSON).
+        temperature field of each direction in K (not JSON).  ``rays_s`` is the wall time of
+        the ray tracing, which runs alongside the phases and the conduction solve;
+        ``radiation.rays_wait_s`` the part of it the solve waited for.
     """
+    lat.check_conductivities(solver.k_solid, solver.k_gas)
+    traces = _Traces(mesh, dx, np.asarray(shape, dtype=np.float64) * dx, solver, seed)
+    try:
+        traces.start(0)
+        return _solve_directions(solid_of, shape, dx, solver, traces, progress)
+    finally:
+        traces.cancel()
+
+
+def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progress) -> dict:
+    """The body of :func:`solve_phases`."""
     from optiporous.solver import radiation as rad
 
     say = progress or (lambda m: None)
-    lat.check_conductivities(solver.k_solid, solver.k_gas)
     t0 = time.perf_counter()
     solid = solid_of(shape, dx)
     kxyz = conductivity_grid(solid, solver)
     phase_s = time.perf_counter() - t0
-    box = np.asarray(shape, dtype=np.float64) * dx
     coarse = None
     if solver.extrapolation == "richardson":
         if all(n % 2 == 0 and n >= 4 for n in shape):
@@ -97,8 +144,9 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
                  solver.extrapolation == "none" else "none (odd lattice)"}
     fields = {}
     per_axis = {}
-    for name in solver.direction:
+    for i, name in enumerate(solver.direction):
         a = AXES.index(name)
+        traces.start(i)
         say(f"solve {name}: {np.prod(shape):,} particles, conduction")
         system, hc = _conduct(kxyz, dx, a, solver)
         r = {"k_conduction_raw_W_mK": hc.k_eff, "assembly_s": hc.assembly_s,
@@ -107,18 +155,21 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
              "rays_s": 0.0}
         theta = hc.theta
         k_rad_increment = 0.0
-        if solver.radiation.enabled and mesh is not None and len(mesh[1]):
-            v, f = mesh
-            say(f"solve {name}: radiation, {len(f):,} triangles, "
+        if traces.on:
+            say(f"solve {name}: radiation, {len(traces.f):,} triangles, "
                 f"{solver.radiation.rays_per_element} rays per surface element")
-            rays, area = rad.element_rays(v, f, dx, solver.radiation.rays_per_element, seed)
-            ex = rad.trace(v, f, box, a, solver.radiation, seed, rays=rays)
-            pid = rad.triangle_particles(v, f, ex.normals, solid, dx)
+            ex, wait_s = traces.result(i)
+            traces.start(i + 1)                # traced during this direction's radiative CG
+            pid = rad.triangle_particles(traces.v, traces.f, ex.normals, solid, dx)
             links, info = rad.radiative_links(ex, pid, shape, a, solver.radiation.emissivity,
-                                              t_mean, area=area)
-            info["n_elements"] = int(round(rays.sum() / solver.radiation.rays_per_element))
+                                              t_mean, area=traces.area)
+            info["n_elements"] = int(round(traces.rays.sum() /
+                                           solver.radiation.rays_per_element))
+            info["rays_wait_s"] = wait_s
             he = solve(system, links, tol=solver.tolerance, method=solver.method, x0=hc.theta)
             k_rad_increment = he.k_eff - hc.k_eff
+            info["solve_s"] = he.setup_s + he.solve_s
+            info["iterations"] = he.iterations
             theta = he.theta
             r.update(radiation=info, rays_s=info["rays_s"],
                      solve_s=r["solve_s"] + he.setup_s + he.solve_s,
@@ -171,11 +222,13 @@ def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, s
     shape = lat.lattice_shape(pores.box, solver.resolution)
     dx = float(pores.box[0]) / shape[0]
     pores_are_solid = pores.phase == "solid"
-    target, _, _ = union_porosity(pores, target_error=5e-4, rng=seed)
+    target: list = []                  # estimated in the first call (while the rays trace)
     offsets = {}
 
     def solid_of(sh, h):
-        inside, offsets[tuple(sh)] = lat.matched_phase_grid(pores, sh, h, target)
+        if not target:
+            target.append(union_porosity(pores, target_error=5e-4, rng=seed)[0])
+        inside, offsets[tuple(sh)] = lat.matched_phase_grid(pores, sh, h, target[0])
         return inside if pores_are_solid else ~inside
 
     tri = None
@@ -194,7 +247,7 @@ def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, s
         mesh_s = time.perf_counter() - t0
     res = solve_phases(solid_of, shape, dx, solver, mesh=tri, seed=seed, progress=progress)
     res["mesh_s"] = mesh_s
-    res["pore_fraction"] = float(target)
+    res["pore_fraction"] = float(target[0])
     res["surface_offset"] = {"x".join(map(str, k)): v for k, v in offsets.items()}
     return res
 

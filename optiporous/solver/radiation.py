@@ -41,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from optiporous.solver._rays import Exchange, exchange_factors
+from optiporous.solver._rays import Exchange, PendingExchange, start_exchange_factors
 from optiporous.solver.conduction import Links
 
 #: Stefan-Boltzmann constant, W/m^2/K^4 (CODATA 2018, exact).
@@ -188,9 +188,17 @@ def radiative_links(ex: Exchange, particle_xyz: np.ndarray, shape_xyz, axis: int
     return Links(p=ps[use], q=pd[use], g=g, hot=hot, cold=cold), info
 
 
+def start_trace(vertices, faces, box, axis: int, radiation, seed: int,
+                rays=None) -> PendingExchange:
+    """Exchange factors of ``faces`` for a ``RadiationConfig`` (``rays``: per triangle), traced
+    on background threads; ``.result()`` gives the :class:`Exchange` (see
+    :func:`optiporous.solver._rays.start_exchange_factors`)."""
+    return start_exchange_factors(vertices, faces, box, axis, emissivity=radiation.emissivity,
+                                  model=radiation.model, seed=seed,
+                                  rays_per_element=radiation.rays_per_element if rays is None
+                                  else rays)
+
+
 def trace(vertices, faces, box, axis: int, radiation, seed: int, rays=None) -> Exchange:
     """Exchange factors of ``faces`` for a ``RadiationConfig`` (``rays``: per triangle)."""
-    return exchange_factors(vertices, faces, box, axis, emissivity=radiation.emissivity,
-                            model=radiation.model, seed=seed,
-                            rays_per_element=radiation.rays_per_element if rays is None
-                            else rays)
+    return start_trace(vertices, faces, box, axis, radiation, seed, rays).result()

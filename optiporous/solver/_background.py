@@ -1,0 +1,72 @@
+"""A function mapped over fixed work items by background threads, the caller helping at the end.
+
+The radiation step uses it to trace its rays while the conduction solve runs: the multigrid
+CG keeps one core busy (BLAS pinned to one thread; pyamg's smoothers and scipy's products are
+serial), so on ``n`` cores ``n - 1`` helper threads trace ray ranges alongside it, and when the
+solve needs the rays, :meth:`BackgroundMap.result` makes the calling thread trace the ranges
+still left too.  The work items are fixed in advance and every result is stored under its
+item's index, so the result never depends on which thread did what (each ray range has its
+own random stream).  The mapped function must release the GIL for its heavy parts (Embree's
+queries and the ``nogil`` numba kernels do), or the helpers only interleave with the caller.
+"""
+from __future__ import annotations
+
+import threading
+from collections import deque
+from typing import Any, Callable, Sequence
+
+
+class BackgroundMap:
+    """``[fn(*item) for item in items]``, started now on ``helpers`` daemon threads.
+
+    Parameters
+    ----------
+    fn : callable
+        Applied to every item (unpacked).
+    items : sequence of tuples
+        The work, in result order.
+    helpers : int
+        Background threads (>= 0; 0: nothing runs before :meth:`result`).
+    """
+
+    def __init__(self, fn: Callable[..., Any], items: Sequence[tuple], helpers: int):
+        self._fn = fn
+        self._todo = deque(enumerate(items))
+        self._out: list[Any] = [None] * len(items)
+        self._lock = threading.Lock()
+        self._error: BaseException | None = None
+        self._cancelled = False
+        self._threads = [threading.Thread(target=self._work, daemon=True)
+                         for _ in range(max(0, min(int(helpers), len(items))))]
+        for t in self._threads:
+            t.start()
+
+    def _work(self) -> None:
+        while True:
+            with self._lock:
+                if not self._todo or self._error is not None:
+                    return
+                i, item = self._todo.popleft()
+            try:
+                self._out[i] = self._fn(*item)
+            except BaseException as e:           # re-raised in result()
+                with self._lock:
+                    self._error = self._error or e
+                return
+
+    def cancel(self) -> None:
+        """Drop the items not started yet (those running finish; :meth:`result` raises)."""
+        with self._lock:
+            self._todo.clear()
+            self._cancelled = True
+
+    def result(self) -> list[Any]:
+        """Work through the items left in this thread, wait for the helpers, return all."""
+        self._work()
+        for t in self._threads:
+            t.join()
+        if self._error is not None:
+            raise self._error
+        if self._cancelled:
+            raise RuntimeError("the work was cancelled; its results are incomplete")
+        return self._out
