@@ -299,3 +299,21 @@ def test_links_operator_equals_the_formed_matrix(monkeypatch):
     formed = C._with_links
     monkeypatch.setattr(C, "_with_links", lambda s, lk, operator=False: formed(s, lk, False))
     assert solve(system, links).k_eff == pytest.approx(a.k_eff, rel=1e-9)
+
+
+def test_rays_traced_alongside_the_conduction_solve_change_nothing(monkeypatch):
+    # with two or more usable cores the rays of each direction are traced by helper threads
+    # while the conduction solve runs; with OMP_NUM_THREADS=1 all of it runs in order: the
+    # numbers must be identical, for every direction
+    pores = _random_spheres(30, 0.5, 1e-3, np.random.default_rng(8), overlap=True)
+    c = cfg(resolution=1e-3 / 20, direction=["x", "z"], T_hot=1100.0, T_cold=1000.0,
+            radiation=RadiationConfig(enabled=True, rays_per_element=16))
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    ahead = solve_pores(pores, c, seed=3)
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    serial = solve_pores(pores, c, seed=3)
+    assert ahead["k_radiation_W_mK"] > 0.05 * ahead["k_eff_W_mK"]    # radiation matters here
+    for key in ("k_eff_xx_W_mK", "k_eff_zz_W_mK", "k_conduction_zz_W_mK", "k_radiation_W_mK"):
+        assert ahead[key] == serial[key]
+    for name in "xz":
+        assert ahead["directions"][name]["radiation"]["n_rays"] > 0

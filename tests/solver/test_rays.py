@@ -259,6 +259,21 @@ def test_same_seed_same_result_other_seed_differs():
     assert abs(d.to_cold.mean() - a.to_cold.mean()) < 0.05
 
 
+def test_tracing_started_ahead_equals_the_synchronous_call():
+    # the conduction solve runs while helper threads trace; the result must not change
+    from optiporous.solver._rays import start_exchange_factors
+
+    v, f = inward_sphere(subdivisions=2)
+    kw = dict(model="gray", emissivity=0.6, rays_per_element=40, seed=5, batch=500)
+    pending = start_exchange_factors(v, f, BOX, 1, helpers=1, **kw)
+    busy = np.linalg.norm(np.random.default_rng(0).random((300, 300)) @ np.ones(300))
+    ahead = pending.result()
+    sync = exchange_factors(v, f, BOX, 1, **kw)
+    assert busy > 0 and ahead.n_rays == sync.n_rays
+    for name in ("src", "dst", "fraction", "to_hot", "to_cold", "lost"):
+        np.testing.assert_array_equal(getattr(ahead, name), getattr(sync, name))
+
+
 def test_the_number_of_threads_does_not_change_the_result(monkeypatch):
     # the rays are traced in fixed ranges with their own random streams; one thread and a
     # pool of threads must give the same numbers

@@ -1,0 +1,47 @@
+"""Background work: results in item order whatever thread did the work, errors re-raised,
+cancelled work never returned as if complete."""
+import threading
+import time
+
+import pytest
+
+from optiporous.solver._background import BackgroundMap
+
+
+def test_results_in_item_order_and_the_caller_helps():
+    seen = []
+
+    def work(i, delay):
+        time.sleep(delay)
+        seen.append(threading.get_ident())
+        return i * i
+
+    items = [(i, 0.01 * (i % 3)) for i in range(12)]
+    out = BackgroundMap(work, items, helpers=1).result()
+    assert out == [i * i for i in range(12)]
+    assert threading.get_ident() in seen            # the caller traced some items itself
+
+
+def test_no_helpers_runs_everything_in_the_caller():
+    ids = []
+    pool = BackgroundMap(lambda i: ids.append(threading.get_ident()) or i, [(1,), (2,)], 0)
+    assert ids == []                                 # nothing ran before result()
+    assert pool.result() == [1, 2] and set(ids) == {threading.get_ident()}
+
+
+def test_an_error_in_a_helper_is_raised_by_result():
+    def work(i):
+        if i == 3:
+            raise ValueError("item 3 is bad")
+        return i
+
+    with pytest.raises(ValueError, match="item 3 is bad"):
+        BackgroundMap(work, [(i,) for i in range(6)], helpers=2).result()
+
+
+def test_cancelled_work_is_not_returned_as_complete():
+    pool = BackgroundMap(lambda i: time.sleep(0.02) or i, [(i,) for i in range(50)], 1)
+    pool.cancel()
+    with pytest.raises(RuntimeError, match="cancelled"):
+        pool.result()
+
