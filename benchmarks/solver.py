@@ -11,10 +11,13 @@ Cases:
 * ``explicit``: the same operator stepped in time to the same relative residual as AMG-CG
   (1e-6 here: explicit stepping to 1e-9 takes hours), and the ratio of times (target >= 100);
 * ``radiation``: mesh (edge 2 dx), 64 rays per element, the traced rays per second and the
-  time radiation adds to the conduction solve (target <= 50 %): ``added_fraction`` = (ray
-  tracing + the solves with radiation - the conduction solve) / the conduction solve;
-  ``added_fraction_job`` = the same from the wall times of the whole ``solve_pores`` with and
-  without radiation (everything radiation adds but the mesh), ``..._with_mesh`` with it.
+  time radiation adds to the conduction solve (target <= 50 %).  The rays are traced while
+  the conduction solve runs, so ``rays_s`` (their wall time) overlaps it: ``added_fraction``
+  = (the wait for the rays after the conduction solve + the radiative CG) / the conduction
+  solve (AMG set-up + CG); ``added_fraction_job`` = from the wall times of the whole
+  ``solve_pores`` with and without radiation (everything radiation adds but the mesh:
+  element rays, the wait, particles under the triangles, links, the radiative CG),
+  ``..._with_mesh`` with the mesh.  Both jobs are warmed up first (imports, numba caches).
 
     python benchmarks/solver.py [--sizes 46 100 200] [--cases conduction explicit radiation]
 """
@@ -112,7 +115,8 @@ def worker(case: str, n: int) -> dict:
                    radiative_iterations=d["radiation"]["iterations"],
                    conduction_solve_s=t_cond,
                    solve_with_radiation_s=d["solve_s"],
-                   added_fraction=(d["rays_s"] + d["solve_s"] - t_cond) / t_cond,
+                   added_fraction=(d["radiation"]["rays_wait_s"] + d["radiation"]["solve_s"])
+                   / t_cond,
                    k_conduction=res["k_conduction_W_mK"], k_eff=res["k_eff_W_mK"],
                    heat_balance_error=res["heat_balance_error"])
     row["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
