@@ -12,6 +12,7 @@ queries and the ``nogil`` numba kernels do), or the helpers only interleave with
 from __future__ import annotations
 
 import threading
+import time
 from collections import deque
 from typing import Any, Callable, Sequence
 
@@ -36,6 +37,9 @@ class BackgroundMap:
         self._lock = threading.Lock()
         self._error: BaseException | None = None
         self._cancelled = False
+        #: ``time.perf_counter()`` when the first item started and the last one ended.
+        self.first_start: float | None = None
+        self.last_end: float | None = None
         self._threads = [threading.Thread(target=self._work, daemon=True)
                          for _ in range(max(0, min(int(helpers), len(items))))]
         for t in self._threads:
@@ -47,24 +51,36 @@ class BackgroundMap:
                 if not self._todo or self._error is not None:
                     return
                 i, item = self._todo.popleft()
+                if self.first_start is None:
+                    self.first_start = time.perf_counter()
             try:
                 self._out[i] = self._fn(*item)
             except BaseException as e:           # re-raised in result()
                 with self._lock:
                     self._error = self._error or e
                 return
+            with self._lock:
+                self.last_end = time.perf_counter()
 
     def cancel(self) -> None:
-        """Drop the items not started yet (those running finish; :meth:`result` raises)."""
+        """Drop the items not started yet and wait for the running ones (at most one per
+        helper) to end, so that no work goes on behind the caller; :meth:`result` then
+        raises."""
         with self._lock:
             self._todo.clear()
             self._cancelled = True
+        for t in self._threads:
+            t.join()
 
     def result(self) -> list[Any]:
         """Work through the items left in this thread, wait for the helpers, return all."""
-        self._work()
-        for t in self._threads:
-            t.join()
+        try:
+            self._work()
+            for t in self._threads:
+                t.join()
+        except BaseException:                    # e.g. KeyboardInterrupt: stop the helpers
+            self.cancel()
+            raise
         if self._error is not None:
             raise self._error
         if self._cancelled:

@@ -530,7 +530,7 @@ class PendingExchange:
 
     def result(self) -> Exchange:
         """The :class:`Exchange`; traces the ranges still left in the calling thread
-        (``wait_s``: the seconds that took)."""
+        (``wait_s``: the seconds this call took, the merge of the ranges included)."""
         t0 = time.perf_counter()
         ex = self._finish(None if self._pool is None else self._pool.result())
         self.wait_s = time.perf_counter() - t0
@@ -544,8 +544,8 @@ def start_exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model=
     threads (default: the usable cores minus one), so that the caller can do other work —
     the conduction solve — meanwhile; :meth:`PendingExchange.result` joins in with the calling
     thread and returns the same :class:`Exchange` as :func:`exchange_factors` (the ray ranges
-    and their random streams are fixed). ``trace_s`` is then the wall time from the start to
-    the result and ``rays_per_s`` counts it, shared cores included.
+    and their random streams are fixed). ``trace_s`` is the wall time from the start of the
+    first range to the end of the last one, shared cores included.
     """
     (v, f, b, axis, emissivity, model, R, max_bounces, max_mirrors, batch) = _validate(
         vertices, faces, box, axis, emissivity, model, rays_per_element, max_bounces,
@@ -578,7 +578,6 @@ def start_exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model=
     from embreex import rtcore_scene as rtcs
     from embreex.mesh_construction import TriangleMesh
 
-    t_start = time.perf_counter()
     center = 0.5 * b                    # centre the float32 geometry: halves its rounding
     built: list = []
     lock = threading.Lock()
@@ -611,12 +610,14 @@ def start_exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model=
             for c in range(_CHUNKS) if bounds[c + 1] > bounds[c]]
     pool = BackgroundMap(lambda lo, hi, rng: _trace_range(scene(), geo, lo, hi, rng), jobs,
                          _threads() - 1 if helpers is None else helpers)
-    return PendingExchange(
-        lambda parts: _collect(parts, t_start, nf, counts, areas, nrm), pool)
+    return PendingExchange(lambda parts: _collect(parts, pool, nf, counts, areas, nrm), pool)
 
 
-def _collect(parts, t_start, nf, counts, areas, nrm) -> Exchange:
-    """Merge the traced ranges of :func:`start_exchange_factors` into an :class:`Exchange`."""
+def _collect(parts, pool, nf, counts, areas, nrm) -> Exchange:
+    """Merge the traced ranges of :func:`start_exchange_factors` into an :class:`Exchange`;
+    ``trace_s`` from the start of the first range (the scene build included) to the end of
+    the merge, without the time between the last range and the merge."""
+    t_merge = time.perf_counter()
     hot = sum(p[2] for p in parts)
     cold = sum(p[3] for p in parts)
     lostc = sum(p[4] for p in parts)
@@ -629,7 +630,8 @@ def _collect(parts, t_start, nf, counts, areas, nrm) -> Exchange:
     allk = np.concatenate(part_keys)
     order = np.argsort(allk, kind="stable")
     uk, cnt = _runs(allk[order], np.concatenate(part_counts)[order])
-    trace_s = time.perf_counter() - t_start
+    traced = 0.0 if pool.first_start is None else pool.last_end - pool.first_start
+    trace_s = traced + time.perf_counter() - t_merge
     per = np.maximum(counts, 1).astype(np.float64)       # a triangle without rays: zeros
 
     return Exchange(*_read_only(uk // nf, uk % nf, cnt / per[uk // nf], hot / per, cold / per,

@@ -189,6 +189,7 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
         r["k_eff_W_mK"] = k_cond + k_rad_increment
         fields[name] = np.moveaxis(solver.T_cold + dt * theta, 0, a)
         per_axis[name] = r
+        del system, hc, theta     # the next direction's system is built without these alive
     first = per_axis[solver.direction[0]]
     scalar = ("k_eff_W_mK", "k_conduction_W_mK", "k_radiation_W_mK", "k_conduction_raw_W_mK")
     out.update({k: first[k] for k in scalar})

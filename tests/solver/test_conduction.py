@@ -302,15 +302,17 @@ def test_links_operator_equals_the_formed_matrix(monkeypatch):
 
 
 def test_rays_traced_alongside_the_conduction_solve_change_nothing(monkeypatch):
-    # with two or more usable cores the rays of each direction are traced by helper threads
-    # while the conduction solve runs; with OMP_NUM_THREADS=1 all of it runs in order: the
-    # numbers must be identical, for every direction
+    # with two or more usable cores the rays of each direction are traced by a helper thread
+    # while the conduction solve runs; with one, all of it runs in order: the numbers must be
+    # identical, for every direction
     pores = _random_spheres(30, 0.5, 1e-3, np.random.default_rng(8), overlap=True)
     c = cfg(resolution=1e-3 / 20, direction=["x", "z"], T_hot=1100.0, T_cold=1000.0,
             radiation=RadiationConfig(enabled=True, rays_per_element=16))
-    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    import optiporous.solver._rays as rays
+
+    monkeypatch.setattr(rays, "_threads", lambda: 2)      # a helper even on one core
     ahead = solve_pores(pores, c, seed=3)
-    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    monkeypatch.setattr(rays, "_threads", lambda: 1)      # everything in order
     serial = solve_pores(pores, c, seed=3)
     assert ahead["k_radiation_W_mK"] > 0.05 * ahead["k_eff_W_mK"]    # radiation matters here
     for key in ("k_eff_xx_W_mK", "k_eff_zz_W_mK", "k_conduction_zz_W_mK", "k_radiation_W_mK"):

@@ -266,7 +266,8 @@ def test_tracing_started_ahead_equals_the_synchronous_call():
     v, f = inward_sphere(subdivisions=2)
     kw = dict(model="gray", emissivity=0.6, rays_per_element=40, seed=5, batch=500)
     pending = start_exchange_factors(v, f, BOX, 1, helpers=1, **kw)
-    busy = np.linalg.norm(np.random.default_rng(0).random((300, 300)) @ np.ones(300))
+    busy = sum(np.linalg.norm(np.random.default_rng(i).random((400, 400)) @ np.ones(400))
+               for i in range(20))                   # the caller works while a helper traces
     ahead = pending.result()
     sync = exchange_factors(v, f, BOX, 1, **kw)
     assert busy > 0 and ahead.n_rays == sync.n_rays
