@@ -10,7 +10,7 @@ Cases:
   (target at 10^6: assembly + solve <= 30 s, <= 6 GB);
 * ``explicit``: the same operator stepped in time to the same relative residual as AMG-CG
   (1e-6 here: explicit stepping to 1e-9 takes hours), and the ratio of times (target >= 100);
-* ``radiation``: mesh (edge 2 dx), 64 rays per element, the traced rays per second and the
+* ``radiation``: mesh (boolean engine, edge 2 dx), 64 rays per element, the traced rays per second and the
   time radiation adds to the conduction solve (target <= 50 %).  The rays are traced while
   the conduction solve runs, so ``rays_s`` (their wall time) overlaps it: ``added_fraction``
   = (the wait for the rays after the conduction solve + the radiative CG) / the conduction
@@ -87,13 +87,13 @@ def worker(case: str, n: int) -> dict:
                    k_rel_diff=abs(a.k_eff / b.k_eff - 1), speedup=b.solve_s / t_amg)
     elif case == "radiation":
         from optiporous.geometry.mesh import build_mesh
-        from optiporous.solver.job import solve_pores
+        from optiporous.solver.job import RADIATION_ENGINE, solve_pores
 
         # warm-up at 20^3 (imports, numba caches, the embree library) for both jobs, so that
         # neither pays the process start-up that a study pays once
         solve_pores(pores, _solver(20, radiation=True))
         t0 = time.perf_counter()
-        mesh = build_mesh(pores, edge_length=2 * dx)
+        mesh = build_mesh(pores, edge_length=2 * dx, engine=RADIATION_ENGINE)
         mesh_s = time.perf_counter() - t0
         t0 = time.perf_counter()
         res = solve_pores(pores, _solver(n, radiation=True), mesh=mesh)

@@ -45,8 +45,7 @@ def solve_job(cfg, pores, mesh=None, progress: Callable[[str], None] | None = No
 
     t0 = time.perf_counter()
     res = solve_pores(pores, cfg.solver, edge_length=cfg.mesh.edge_length, mesh=mesh,
-                      seed=int(cfg.geometry.seed), progress=progress,
-                      mesh_engine=cfg.mesh.engine)
+                      seed=int(cfg.geometry.seed), progress=progress)
     res["solver_s"] = time.perf_counter() - t0
     return res
 

@@ -46,6 +46,18 @@ def test_solve_writes_result_and_picture(tmp_path):
     assert r["directions"]["z"]["radiation"]["n_triangles"] > 0
 
 
+def test_rays_use_the_exact_surface_whatever_mesh_is_exported(tmp_path):
+    # an exported contour mesh (the default engine) is not the radiation mesh: the rays are
+    # traced on the boolean engine's surface in both runs, so k_radiation is the same
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["solve", str(_write(tmp_path, GOOD)), "--out", str(a), "--quiet"]) == 0
+    exported = GOOD + "mesh: {export: sample.stl, engine: contour}\n"
+    assert main(["solve", str(_write(tmp_path, exported)), "--out", str(b), "--quiet"]) == 0
+    ra, rb = (json.loads((d / "result.json").read_text()) for d in (a, b))
+    assert (b / "sample.stl").stat().st_size > 0
+    assert ra["k_radiation_W_mK"] > 0 and rb["k_radiation_W_mK"] == ra["k_radiation_W_mK"]
+
+
 @pytest.mark.parametrize("edit, key, rule", [
     ("  resolution: 30 um", "solver.resolution", "must be < min"),
     ("  resolution: 0.7 mm", "job.yaml:10: solver.resolution", "must be < min(geometry.box)"),

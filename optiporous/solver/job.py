@@ -31,6 +31,15 @@ from optiporous.solver.conduction import assemble, solve
 AXES = "xyz"
 #: Default edge length of the radiation mesh, in lattice spacings.
 RADIATION_EDGE = 2.0
+#: Mesh engine of the pore surfaces the rays are traced on, whatever ``mesh.engine`` (the
+#: exported geometry's): the exact pore surfaces of the boolean engine.  The contour engine
+#: samples the pore field on nodes one edge apart, so it loses pores smaller than ~2 edges
+#: and narrows the windows between pores; on the paper's PSD (pores 20-400 um, mean 75 um,
+#: expansion 1.5, 75 %; dx 25 um) its surface at edge 2 dx had 26 % less area and gave
+#: k_rad 1.39 mW/m/K against 1.08 from the boolean mesh, converging only as O(edge)
+#: (1.26, 1.18, 1.13 at dx, dx/2, dx/4), while the boolean value was the same at 2 dx, dx
+#: and dx/2 (1.08 +- 0.005).
+RADIATION_ENGINE = "boolean"
 
 
 def _flow(grid: np.ndarray, axis: int) -> np.ndarray:
@@ -209,11 +218,12 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
 
 def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, seed: int = 0,
                 progress: Callable[[str], None] | None = None,
-                mesh_engine: str = "contour") -> dict:
+                mesh_engine: str = RADIATION_ENGINE) -> dict:
     """Effective conductivity of a PoreSet (phase void: pores are gas; solid: pores are solid).
 
     ``mesh`` (a trimesh of the sample from :func:`optiporous.geometry.mesh.build_mesh`) is built
-    with ``edge_length`` and ``mesh_engine`` when radiation needs it and none is given.  The default edge length is
+    with ``edge_length`` and ``mesh_engine`` (default :data:`RADIATION_ENGINE`, see there why)
+    when radiation needs it and none is given.  The default edge length is
     :data:`RADIATION_EDGE` lattice spacings: a triangle of edge ``2 dx`` has about the area of
     1.7 surface particles; the exchange runs between particles, so finer elements only add
     rays (a mesh at edge ``dx`` has more triangles than the lattice has surface particles).
