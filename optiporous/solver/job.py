@@ -19,6 +19,7 @@ For each heat-flow axis of ``solver.direction``:
 """
 from __future__ import annotations
 
+import threading
 import time
 from typing import Callable
 
@@ -62,33 +63,62 @@ class _Traces:
 
     The rays need only the mesh, so a direction's are traced while the phases are set and
     its conduction solve runs (a serial CG that keeps one core busy), and the next
-    direction's while this one's radiative solve runs; with one usable core (the study
+    direction's while this one's radiative solve runs; the rays per surface element and the
+    tracer's set-up are computed by a starter thread too.  With one usable core (the study
     runner's workers) everything runs in the calling thread when the rays are needed.
     """
 
     def __init__(self, mesh, dx: float, box: np.ndarray, solver, seed: int):
+        from optiporous.solver import _rays
         from optiporous.solver import radiation as rad
 
-        self.rad, self.box, self.solver, self.seed = rad, box, solver, seed
+        self.rad, self.dx, self.box, self.solver, self.seed = rad, dx, box, solver, seed
         self.on = bool(solver.radiation.enabled and mesh is not None and len(mesh[1]))
+        self.ahead = _rays._threads() > 1
         self.pending: dict = {}
+        self.starters: dict = {}
+        self.errors: dict = {}
+        self.rays = self.area = None
         if self.on:
             self.v, self.f = mesh
-            self.rays, self.area = rad.element_rays(self.v, self.f, dx,
-                                                    solver.radiation.rays_per_element, seed)
 
-    def start(self, i: int) -> None:
-        if self.on and i < len(self.solver.direction) and i not in self.pending:
+    def _begin(self, i: int) -> None:
+        try:
+            if self.rays is None:
+                self.rays, self.area = self.rad.element_rays(
+                    self.v, self.f, self.dx, self.solver.radiation.rays_per_element, self.seed)
             self.pending[i] = self.rad.start_trace(
                 self.v, self.f, self.box, AXES.index(self.solver.direction[i]),
                 self.solver.radiation, self.seed, rays=self.rays)
+        except BaseException as e:               # raised by result(i)
+            self.errors[i] = e
+
+    def start(self, i: int) -> None:
+        if not (self.on and i < len(self.solver.direction)) or i in self.starters:
+            return
+        t = threading.Thread(target=self._begin, args=(i,), daemon=True)
+        self.starters[i] = t
+        if self.ahead:
+            t.start()
 
     def result(self, i: int):
         """The Exchange of direction ``i`` and the seconds the caller waited for it."""
+        t0 = time.perf_counter()
+        t = self.starters[i]
+        if t.ident is None:
+            self._begin(i)                       # not started ahead: here, in order
+        else:
+            t.join()
+        if i in self.errors:
+            raise self.errors.pop(i)
         p = self.pending.pop(i)
-        return p.result(), p.wait_s
+        ex = p.result()
+        return ex, time.perf_counter() - t0
 
     def cancel(self) -> None:
+        for t in self.starters.values():
+            if t.ident is not None:
+                t.join()
         for p in self.pending.values():
             p.cancel()
 
