@@ -64,11 +64,11 @@ class BackgroundMap:
 
     def cancel(self) -> None:
         """Drop the items not started yet and wait for the running ones (at most one per
-        helper) to end, so that no work goes on behind the caller; :meth:`result` then
-        raises."""
+        helper) to end, so that no work goes on behind the caller; if any item was dropped,
+        :meth:`result` then raises."""
         with self._lock:
+            self._cancelled = self._cancelled or bool(self._todo)
             self._todo.clear()
-            self._cancelled = True
         for t in self._threads:
             t.join()
 

@@ -521,7 +521,6 @@ class PendingExchange:
 
     def __init__(self, finish, pool=None):
         self._finish, self._pool = finish, pool
-        self.wait_s = 0.0
 
     def cancel(self) -> None:
         """Stop starting new ray ranges (for a caller that gave up)."""
@@ -529,12 +528,8 @@ class PendingExchange:
             self._pool.cancel()
 
     def result(self) -> Exchange:
-        """The :class:`Exchange`; traces the ranges still left in the calling thread
-        (``wait_s``: the seconds this call took, the merge of the ranges included)."""
-        t0 = time.perf_counter()
-        ex = self._finish(None if self._pool is None else self._pool.result())
-        self.wait_s = time.perf_counter() - t0
-        return ex
+        """The :class:`Exchange`; traces the ranges still left in the calling thread."""
+        return self._finish(None if self._pool is None else self._pool.result())
 
 
 def start_exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper",

@@ -19,7 +19,6 @@ For each heat-flow axis of ``solver.direction``:
 """
 from __future__ import annotations
 
-import threading
 import time
 from typing import Callable
 
@@ -27,6 +26,7 @@ import numpy as np
 
 from optiporous.errors import OptiporousError
 from optiporous.solver import lattice as lat
+from optiporous.solver._background import BackgroundMap
 from optiporous.solver.conduction import assemble, solve
 
 AXES = "xyz"
@@ -74,53 +74,39 @@ class _Traces:
 
         self.rad, self.dx, self.box, self.solver, self.seed = rad, dx, box, solver, seed
         self.on = bool(solver.radiation.enabled and mesh is not None and len(mesh[1]))
-        self.ahead = _rays._threads() > 1
-        self.pending: dict = {}
+        self.helpers = 1 if _rays._threads() > 1 else 0
         self.starters: dict = {}
-        self.errors: dict = {}
         self.rays = self.area = None
         if self.on:
             self.v, self.f = mesh
 
-    def _begin(self, i: int) -> None:
-        try:
-            if self.rays is None:
-                self.rays, self.area = self.rad.element_rays(
-                    self.v, self.f, self.dx, self.solver.radiation.rays_per_element, self.seed)
-            self.pending[i] = self.rad.start_trace(
-                self.v, self.f, self.box, AXES.index(self.solver.direction[i]),
-                self.solver.radiation, self.seed, rays=self.rays)
-        except BaseException as e:               # raised by result(i)
-            self.errors[i] = e
+    def _begin(self, i: int):
+        """Element rays (first call) and the started trace of direction ``i``."""
+        if self.rays is None:
+            self.rays, self.area = self.rad.element_rays(
+                self.v, self.f, self.dx, self.solver.radiation.rays_per_element, self.seed)
+        return self.rad.start_trace(self.v, self.f, self.box,
+                                    AXES.index(self.solver.direction[i]),
+                                    self.solver.radiation, self.seed, rays=self.rays)
 
     def start(self, i: int) -> None:
-        if not (self.on and i < len(self.solver.direction)) or i in self.starters:
-            return
-        t = threading.Thread(target=self._begin, args=(i,), daemon=True)
-        self.starters[i] = t
-        if self.ahead:
-            t.start()
+        if self.on and i < len(self.solver.direction) and i not in self.starters:
+            self.starters[i] = BackgroundMap(self._begin, [(i,)], self.helpers)
 
     def result(self, i: int):
         """The Exchange of direction ``i`` and the seconds the caller waited for it."""
         t0 = time.perf_counter()
-        t = self.starters[i]
-        if t.ident is None:
-            self._begin(i)                       # not started ahead: here, in order
-        else:
-            t.join()
-        if i in self.errors:
-            raise self.errors.pop(i)
-        p = self.pending.pop(i)
-        ex = p.result()
+        ex = self.starters.pop(i).result()[0].result()
         return ex, time.perf_counter() - t0
 
     def cancel(self) -> None:
-        for t in self.starters.values():
-            if t.ident is not None:
-                t.join()
-        for p in self.pending.values():
-            p.cancel()
+        for starter in self.starters.values():
+            starter.cancel()
+            try:
+                pending = starter.result()[0]
+            except BaseException:                   # dropped before it began, or failed
+                continue
+            pending.cancel()                        # the trace it had already started
 
 
 def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0,
@@ -228,7 +214,7 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
         r["k_eff_W_mK"] = k_cond + k_rad_increment
         fields[name] = np.moveaxis(solver.T_cold + dt * theta, 0, a)
         per_axis[name] = r
-        del system, hc, theta     # the next direction's system is built without these alive
+        del system, hc, theta     # this direction's matrix and hierarchy: not kept alive
     first = per_axis[solver.direction[0]]
     scalar = ("k_eff_W_mK", "k_conduction_W_mK", "k_radiation_W_mK", "k_conduction_raw_W_mK")
     out.update({k: first[k] for k in scalar})

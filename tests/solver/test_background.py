@@ -10,8 +10,14 @@ from optiporous.solver._background import BackgroundMap
 
 def test_results_in_item_order_and_the_caller_helps():
     seen = []
+    caller = threading.get_ident()
+    caller_working = threading.Event()
 
     def work(i, delay):
+        if threading.get_ident() == caller:
+            caller_working.set()
+        else:                                        # the helper waits until the caller helps
+            caller_working.wait(10)
         time.sleep(delay)
         seen.append(threading.get_ident())
         return i * i
@@ -19,7 +25,15 @@ def test_results_in_item_order_and_the_caller_helps():
     items = [(i, 0.01 * (i % 3)) for i in range(12)]
     out = BackgroundMap(work, items, helpers=1).result()
     assert out == [i * i for i in range(12)]
-    assert threading.get_ident() in seen            # the caller traced some items itself
+    assert caller in seen and len(set(seen)) == 2   # the caller and the helper both worked
+
+
+def test_cancel_after_all_items_started_keeps_the_results():
+    pool = BackgroundMap(lambda i: i + 1, [(1,)], helpers=1)
+    while pool.last_end is None:
+        time.sleep(0.001)
+    pool.cancel()                                    # nothing was dropped
+    assert pool.result() == [2]
 
 
 def test_no_helpers_runs_everything_in_the_caller():

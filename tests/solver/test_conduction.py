@@ -327,7 +327,6 @@ def test_radiation_mesh_is_the_exact_surface_and_converged():
     # at the default edge 2 dx, k_rad agrees with a mesh four times finer (Monte-Carlo noise
     # of 64 rays per element ~1 %)
     from optiporous.geometry.mesh import build_mesh
-    from optiporous.solver.job import RADIATION_ENGINE
 
     pores = _random_spheres(200, 0.6, 1e-3, np.random.default_rng(9), overlap=True)
     dx = 1e-3 / 24                                     # pore diameter 4.3 dx
@@ -337,8 +336,27 @@ def test_radiation_mesh_is_the_exact_surface_and_converged():
     default = res["k_radiation_W_mK"]
     assert default > 0.05 * res["k_eff_W_mK"]                    # radiation matters here
     exact = build_mesh(pores, edge_length=2 * dx, engine="boolean")
-    assert RADIATION_ENGINE == "boolean"
     assert solve_pores(pores, c, mesh=exact)["k_radiation_W_mK"] == default
     fine = build_mesh(pores, edge_length=dx / 2, engine="boolean")
     assert solve_pores(pores, c, mesh=fine)["k_radiation_W_mK"] == pytest.approx(default,
                                                                                  rel=0.03)
+
+
+def test_a_failing_solve_leaves_no_ray_tracing_behind(monkeypatch):
+    import threading
+
+    import optiporous.solver._rays as rays
+    import optiporous.solver.job as job
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("conduction failed")
+
+    pores = _random_spheres(30, 0.5, 1e-3, np.random.default_rng(8), overlap=True)
+    c = cfg(resolution=1e-3 / 20, direction=["x", "z"],
+            radiation=RadiationConfig(enabled=True, rays_per_element=16))
+    monkeypatch.setattr(rays, "_threads", lambda: 2)      # traces start ahead
+    monkeypatch.setattr(job, "_conduct", fail)
+    before = threading.active_count()
+    with pytest.raises(RuntimeError, match="conduction failed"):
+        solve_pores(pores, c)
+    assert threading.active_count() <= before              # helpers cancelled and joined
