@@ -10,12 +10,12 @@ Cases:
   (target at 10^6: assembly + solve <= 30 s, <= 6 GB);
 * ``explicit``: the same operator stepped in time to the same relative residual as AMG-CG
   (1e-6 here: explicit stepping to 1e-9 takes hours), and the ratio of times (target >= 100);
-* ``radiation``: mesh (boolean engine, edge 2 dx), 64 rays per element, the traced rays per second and the
-  time radiation adds to the conduction solve (target <= 50 %).  The rays are traced while
-  the conduction solve runs, so ``rays_s`` (their wall time) overlaps it: ``added_fraction``
-  = (the wait for the rays after the conduction solve + the radiative CG) / the conduction
-  solve (AMG set-up + CG); ``added_fraction_job`` = from the wall times of the whole
-  ``solve_pores`` with and without radiation (everything radiation adds but the mesh:
+* ``radiation``: mesh (boolean engine, edge 2 dx), 64 rays per element, the traced rays per
+  second and the time radiation adds to the conduction solve (target <= 50 %).  The rays
+  are traced while the conduction solve runs, so ``rays_s`` (their wall time) overlaps it:
+  ``added_fraction`` = (the wait for the rays after the conduction solve + the radiative
+  CG) / the conduction solve (AMG set-up + CG); ``added_fraction_job`` = from the wall
+  times of the whole ``solve_pores`` with and without radiation (everything but the mesh:
   element rays, the wait, particles under the triangles, links, the radiative CG),
   ``..._with_mesh`` with the mesh.  Both jobs are warmed up first (imports, numba caches).
 

@@ -73,9 +73,11 @@ def _say(args, tag: str):
 def _geometry_outputs(cfg, out: Path, say, need_mesh: bool):
     """Geometry stage with its files: pores.csv, slices.png, metrics.json, mesh (+ mesh.png).
 
-    ``need_mesh`` (radiation): without an export the mesh is built by the radiation's engine
-    (:data:`optiporous.solver.job.RADIATION_ENGINE`) at its edge, so the solver can use it.
-    Returns the pores, the metrics, the mesh (or None) and the engine that built it."""
+    ``need_mesh`` (radiation): the rays need a mesh of the radiation's engine
+    (:data:`optiporous.solver.job.RADIATION_ENGINE`); without an export one is built here at
+    the radiation's edge, an export of that engine is used for it too.  Returns the pores,
+    the metrics and that mesh for the rays (None where there is none: the solver builds it).
+    """
     from optiporous.geometry.pictures import plot_slices
     from optiporous.geometry.pores_io import write_pores_csv
     from optiporous.io import atomic_write_json
@@ -86,16 +88,17 @@ def _geometry_outputs(cfg, out: Path, say, need_mesh: bool):
     write_pores_csv(pores, out / "pores.csv")
     say(f"{pores.n:,} pores, porosity {por:.4f} +- {err:.4f}; drawing slices")
     plot_slices(pores, out / "slices.png", title=f"porosity {por:.4f}, {pores.n:,} pores")
-    mesh = None
+    mesh, for_rays = None, False
     if cfg.mesh.export is not None or need_mesh:
         from optiporous.geometry.mesh import build_mesh, export_mesh, mesh_metrics
         from optiporous.geometry.pictures import render_mesh
         from optiporous.solver.job import RADIATION_EDGE, RADIATION_ENGINE
 
         t1 = time.perf_counter()
-        edge = cfg.mesh.edge_length or (
-            RADIATION_EDGE * cfg.solver.resolution if need_mesh else cfg.solver.resolution)
         engine = cfg.mesh.engine if cfg.mesh.export is not None else RADIATION_ENGINE
+        for_rays = need_mesh and engine == RADIATION_ENGINE
+        edge = cfg.mesh.edge_length or (
+            RADIATION_EDGE * cfg.solver.resolution if for_rays else cfg.solver.resolution)
         say(f"meshing ({engine}) with edge length {edge:.3g} m")
         mesh = build_mesh(pores, edge_length=edge, progress=say, engine=engine)
         metrics["mesh"] = {**mesh_metrics(mesh, pores), "mesh_s": time.perf_counter() - t1}
@@ -107,7 +110,7 @@ def _geometry_outputs(cfg, out: Path, say, need_mesh: bool):
             metrics["mesh"]["path"] = str(target)
         render_mesh(mesh, out / "mesh.png")
     atomic_write_json(out / "metrics.json", metrics)
-    return pores, metrics, mesh, engine if mesh is not None else None
+    return pores, metrics, mesh if for_rays else None
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
@@ -116,7 +119,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     cfg = load_job_config(args.config)
     out = Path(args.out)
     t0 = time.perf_counter()
-    pores, m, _, _ = _geometry_outputs(cfg, out, _say(args, "generate"), need_mesh=False)
+    pores, m, _ = _geometry_outputs(cfg, out, _say(args, "generate"), need_mesh=False)
     print(f"generated {pores.n:,} pores, porosity {m['porosity']:.4f} +- "
           f"{m['porosity_error']:.4f} in {time.perf_counter() - t0:.1f} s -> {out}")
     return 0
@@ -127,7 +130,6 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     from optiporous.config.job import job_config_to_dict
     from optiporous.io import atomic_write_json
     from optiporous.pipeline import plot_temperature, solve_job
-    from optiporous.solver.job import RADIATION_ENGINE
     from optiporous.solver.lattice import lattice_shape
 
     cfg = load_job_config(args.config)
@@ -135,12 +137,9 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     out = Path(args.out)
     say = _say(args, "solve")
     t0 = time.perf_counter()
-    # the rays are traced on the radiation engine's mesh (solver.job.RADIATION_ENGINE): an
-    # exported mesh of another engine is not used for them
-    pores, metrics, mesh, engine = _geometry_outputs(cfg, out, say,
-                                                     need_mesh=cfg.solver.radiation.enabled)
-    res = solve_job(cfg, pores, mesh=mesh if engine == RADIATION_ENGINE else None,
-                    progress=say)
+    pores, metrics, mesh = _geometry_outputs(cfg, out, say,
+                                             need_mesh=cfg.solver.radiation.enabled)
+    res = solve_job(cfg, pores, mesh=mesh, progress=say)
     fields = res.pop("fields")
     for axis, field in fields.items():
         name = "temperature.png" if len(fields) == 1 else f"temperature_{axis}.png"
