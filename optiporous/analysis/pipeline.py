@@ -122,7 +122,8 @@ def image_conductivity(cfg: ImageConfig, image: PoreImage,
                           "resolution", cfg.solver.resolution)
 
     def solid_of(shape, h):
-        return solid if tuple(shape) == solid.shape else coarsen_solid(solid, 2)
+        return solid if tuple(shape) == solid.shape else coarsen_solid(solid,
+                                                                        solid.shape[0] // shape[0])
 
     t0 = time.perf_counter()
     res = solve_phases(solid_of, solid.shape, float(cfg.solver.resolution), cfg.solver,

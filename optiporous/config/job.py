@@ -193,6 +193,8 @@ SOLVER = Section(s.SolverConfig, (
     Field("T_cold", quantity("temperature", gt=0.0)),
     Field("radiation", section(RADIATION)),
     Field("extrapolation", choice("richardson", "none")),
+    Field("particles", choice("auto", "arithmetic", "laminate", "centre")),
+    Field("subsamples", integer(ge=1, le=32)),
     Field("method", choice("amg", "explicit")),
     Field("tolerance", quantity("dimensionless", gt=0.0, lt=1.0)),
     Field("smoothing_length", quantity("dimensionless", gt=0.5, le=2.0))),

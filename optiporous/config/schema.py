@@ -237,8 +237,15 @@ class SolverConfig:
     T_hot: float = 288.15
     T_cold: float = 278.15
     radiation: RadiationConfig = field(default_factory=RadiationConfig)
-    #: ``richardson``: k = 2 k(dx) - k(2 dx) for the conduction part; ``none``: k(dx)
+    #: ``richardson``: k = k(dx) + (k(dx) - k(2 dx)) / (2^p - 1) for the conduction part, p
+    #: the particles' order (2 arithmetic, 1 laminate and centre); ``none``: k(dx)
     extrapolation: Literal["richardson", "none"] = "richardson"
+    #: particles cut by a pore surface: ``arithmetic`` (solid-fraction mix), ``laminate``
+    #: (tensor of the fraction and normal), ``centre`` (phase of the particle centre) or
+    #: ``auto``: arithmetic where the pores are the less conducting phase (foams), else centre
+    particles: Literal["auto", "arithmetic", "laminate", "centre"] = "auto"
+    #: sub-grid points per axis that give a cut particle its solid fraction
+    subsamples: int = 6
     #: ``amg``: steady state by AMG-preconditioned CG; ``explicit``: time stepping (reference)
     method: Literal["amg", "explicit"] = "amg"
     #: relative residual of the linear solve (tightened until the heat balance is <= 1e-7)
@@ -258,6 +265,9 @@ class SolverConfig:
         _check(0 < self.T_cold < self.T_hot, "need 0 K < T_cold < T_hot")
         _check(self.extrapolation in ("richardson", "none"), "extrapolation: richardson | none")
         _check(self.method in ("amg", "explicit"), "method: amg | explicit")
+        _check(self.particles in ("auto", "arithmetic", "laminate", "centre"),
+               "particles: auto | arithmetic | laminate | centre")
+        _check(self.subsamples >= 1, "subsamples must be >= 1")
         _check(0 < self.tolerance < 1, "tolerance must be within (0, 1)")
         _check(0.5 < self.smoothing_length <= 2.0, "smoothing_length must be within (0.5, 2]")
 

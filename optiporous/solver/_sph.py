@@ -34,6 +34,17 @@ def _pair_k(ki, kj):
 
 
 @njit(inline="always")
+def _along(k, kd, nrm, aniso, j0, j1, j2, e0, e1, e2):
+    """Conductivity of particle ``j`` along the unit direction ``e``: ``e^T K e = k - kd (n.e)^2``
+    for the laminate ``K = k (I - n n^T) + (k - kd) n n^T`` (``aniso`` False: ``k``)."""
+    kj = k[j0, j1, j2]
+    if aniso:
+        c = nrm[j0, j1, j2, 0] * e0 + nrm[j0, j1, j2, 1] * e1 + nrm[j0, j1, j2, 2] * e2
+        kj -= kd[j0, j1, j2] * c * c
+    return kj
+
+
+@njit(inline="always")
 def _mirror(m, n):
     """Index of the mirror image of lattice index ``m`` in [0, n); sign -1 if mirrored."""
     if m < 0:
@@ -44,7 +55,7 @@ def _mirror(m, n):
 
 
 @njit(**_OPTS)
-def _row(k, i0, i1, i2, offs, w, dx, cols, vals):
+def _row(k, kd, nrm, aniso, i0, i1, i2, offs, unit, w, dx, cols, vals):
     """Fill row (i0, i1, i2) into the buffers; return (count, hot_g, cold_g).
 
     ``cols``/``vals`` receive the merged, sorted entries (diagonal included); ``hot_g`` and
@@ -63,10 +74,12 @@ def _row(k, i0, i1, i2, offs, w, dx, cols, vals):
             j0, s0 = _mirror(i0 + offs[m, 0], n0)
             j1, s1 = _mirror(i1 + offs[m, 1], n1)
             j2, s2 = _mirror(i2 + offs[m, 2], n2)
-            kj = k[j0, j1, j2]
-            if kj <= 0.0:
+            if k[j0, j1, j2] <= 0.0:
                 continue
-            g = w[m] * dx * _pair_k(ki, kj)
+            g = w[m] * dx * _pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, s0, s1, s2,
+                                    unit[m, 0], unit[m, 1], unit[m, 2])
+            if g <= 0.0:
+                continue
             diag += g
             if s0 == 0:
                 a = -g
@@ -79,6 +92,22 @@ def _row(k, i0, i1, i2, offs, w, dx, cols, vals):
             cnt = _merge(cols, vals, cnt, (j0 * n1 + j1) * n2 + j2, a)
     cnt = _merge(cols, vals, cnt, me, diag)
     return cnt, hot, cold
+
+
+@njit(inline="always")
+def _pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, s0, s1, s2, e0, e1, e2):
+    """Pair conductivity of particle i and neighbour j (a mirror ghost where ``s != 0``) along
+    ``e``: the harmonic mean of both particles' conductivities along ``e``.  A ghost is the
+    mirror image of ``j``, so its normal is ``n_j`` with the mirrored axes' components negated:
+    ``n_ghost . e = n_j . e'`` with ``e'`` = ``e`` negated on those axes."""
+    ki = _along(k, kd, nrm, aniso, i0, i1, i2, e0, e1, e2)
+    f0 = -e0 if s0 != 0 else e0
+    f1 = -e1 if s1 != 0 else e1
+    f2 = -e2 if s2 != 0 else e2
+    kj = _along(k, kd, nrm, aniso, j0, j1, j2, f0, f1, f2)
+    if ki <= 0.0 or kj <= 0.0:
+        return 0.0
+    return _pair_k(ki, kj)
 
 
 @njit(inline="always")
@@ -99,7 +128,7 @@ def _merge(cols, vals, cnt, j, a):
 
 
 @njit(**_OPTS)
-def _row_counts(k, offs, w, dx):
+def _row_counts(k, kd, nrm, aniso, offs, unit, w, dx):
     n0, n1, n2 = k.shape
     counts = np.empty(n0 * n1 * n2, dtype=np.int64)
     cols = np.empty(offs.shape[0] + 1, dtype=np.int64)
@@ -108,14 +137,15 @@ def _row_counts(k, offs, w, dx):
     for i0 in range(n0):
         for i1 in range(n1):
             for i2 in range(n2):
-                cnt, _, _ = _row(k, i0, i1, i2, offs, w, dx, cols, vals)
+                cnt, _, _ = _row(k, kd, nrm, aniso, i0, i1, i2, offs, unit, w, dx, cols,
+                                 vals)
                 counts[r] = cnt
                 r += 1
     return counts
 
 
 @njit(**_OPTS)
-def _fill(k, offs, w, dx, indptr, indices, data, hot, cold):
+def _fill(k, kd, nrm, aniso, offs, unit, w, dx, indptr, indices, data, hot, cold):
     """Fill a CSR matrix (``indptr`` given) and the per-row plate ghost conductances."""
     n0, n1, n2 = k.shape
     cols = np.empty(offs.shape[0] + 1, dtype=np.int64)
@@ -124,7 +154,8 @@ def _fill(k, offs, w, dx, indptr, indices, data, hot, cold):
     for i0 in range(n0):
         for i1 in range(n1):
             for i2 in range(n2):
-                cnt, h, c = _row(k, i0, i1, i2, offs, w, dx, cols, vals)
+                cnt, h, c = _row(k, kd, nrm, aniso, i0, i1, i2, offs, unit, w, dx, cols,
+                                 vals)
                 s = indptr[r]
                 for q in range(cnt):
                     indices[s + q] = cols[q]
@@ -135,7 +166,7 @@ def _fill(k, offs, w, dx, indptr, indices, data, hot, cold):
 
 
 @njit(**_OPTS)
-def _plate_heat(k, offs, w, dx, theta, theta_plate, side):
+def _plate_heat(k, kd, nrm, aniso, offs, unit, w, dx, theta, theta_plate, side):
     """Heat (W per unit temperature difference) from a plate into the sample.
 
     ``side`` -1: the plate at x0 = 0, +1: the plate at x0 = n0 dx.  Sum over the ghost pairs
@@ -159,12 +190,12 @@ def _plate_heat(k, offs, w, dx, theta, theta_plate, side):
                     j0, s0 = _mirror(i0 + offs[m, 0], n0)
                     if s0 != side:
                         continue
-                    j1, _ = _mirror(i1 + offs[m, 1], n1)
-                    j2, _ = _mirror(i2 + offs[m, 2], n2)
-                    kj = k[j0, j1, j2]
-                    if kj <= 0.0:
+                    j1, s1 = _mirror(i1 + offs[m, 1], n1)
+                    j2, s2 = _mirror(i2 + offs[m, 2], n2)
+                    if k[j0, j1, j2] <= 0.0:
                         continue
-                    g = w[m] * dx * _pair_k(ki, kj)
+                    g = w[m] * dx * _pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, s0,
+                                            s1, s2, unit[m, 0], unit[m, 1], unit[m, 2])
                     q += g * (2.0 * theta_plate - theta[(j0 * n1 + j1) * n2 + j2] - ti)
     return q
 

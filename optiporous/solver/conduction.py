@@ -40,6 +40,7 @@ import scipy.sparse.linalg as spla
 
 from optiporous.errors import OptiporousError
 from optiporous.solver import _links, _sph
+from optiporous.solver.composite import Conductivity
 from optiporous.solver.kernel import H_RATIO, stencil
 
 
@@ -96,22 +97,25 @@ class System:
     offsets: np.ndarray
     weights: np.ndarray
     assembly_s: float
+    ops: tuple = ()                             # the kernels' particle arguments
     cache: dict = field(default_factory=dict)   # the AMG hierarchy of the conduction solve
 
 
-def assemble(k: np.ndarray, dx: float, h_ratio: float = H_RATIO) -> System:
+def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
     """Assemble the SPH conduction operator of a conductivity grid (flow along axis 0).
 
     Parameters
     ----------
-    k : (n0, n1, n2) float array
-        Particle conductivities, W/m/K, >= 0 (0 = carries no heat).
+    k : (n0, n1, n2) float array or Conductivity
+        Particle conductivities, W/m/K, >= 0 (0 = carries no heat), or composite particles
+        (:class:`~optiporous.solver.composite.Conductivity`, laminate tensors), flow-aligned.
     dx : float
         Lattice spacing, m.
     h_ratio : float
         Smoothing length over spacing.
     """
-    k = np.ascontiguousarray(k, dtype=np.float64)
+    cond = k if isinstance(k, Conductivity) else Conductivity(k)
+    k = np.ascontiguousarray(cond.k, dtype=np.float64)
     if k.ndim != 3 or min(k.shape) < 1:
         raise ValueError(f"k must be a 3-D array, but got shape {k.shape}")
     if not np.all(np.isfinite(k)) or k.min() < 0:
@@ -119,12 +123,21 @@ def assemble(k: np.ndarray, dx: float, h_ratio: float = H_RATIO) -> System:
                          f"but got min {np.nanmin(k)!r}")
     if not dx > 0:
         raise ValueError(f"dx > 0 must hold, but got dx={dx!r}")
+    if cond.anisotropic:
+        kd = np.ascontiguousarray(cond.drop, dtype=np.float64)
+        nrm = np.ascontiguousarray(cond.normal, dtype=np.float32)
+        if kd.shape != k.shape or nrm.shape != k.shape + (3,):
+            raise ValueError(f"drop {kd.shape} and normal {nrm.shape} must match k {k.shape}")
+    else:
+        kd, nrm = np.zeros((1, 1, 1)), np.zeros((1, 1, 1, 3), dtype=np.float32)
     offs, w = stencil(h_ratio)
+    unit = offs / np.sqrt((offs.astype(np.float64) ** 2).sum(1))[:, None]
     reach = int(np.abs(offs[:, 0]).max())
     if k.shape[0] < reach:
         raise ValueError(f"need at least {reach} particles along the flow, got {k.shape[0]}")
     t0 = time.perf_counter()
-    counts = _sph._row_counts(k, offs, w, dx)
+    ops = (k, kd, nrm, cond.anisotropic, offs, unit, w, dx)
+    counts = _sph._row_counts(*ops)
     n = counts.size
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=indptr[1:])
@@ -133,11 +146,11 @@ def assemble(k: np.ndarray, dx: float, h_ratio: float = H_RATIO) -> System:
     data = np.empty(indptr[-1], dtype=np.float64)
     hot = np.empty(n)
     cold = np.empty(n)
-    _sph._fill(k, offs, w, dx, indptr, indices, data, hot, cold)
+    _sph._fill(*ops, indptr, indices, data, hot, cold)
     A = sp.csr_matrix((data, indices.astype(idx_t), indptr.astype(idx_t)), shape=(n, n))
     A.has_sorted_indices = True
     return System(A=A, hot=hot, cold=cold, k=k, dx=float(dx), offsets=offs, weights=w,
-                  assembly_s=time.perf_counter() - t0)
+                  assembly_s=time.perf_counter() - t0, ops=ops)
 
 
 class _LinkedOperator(spla.LinearOperator):
@@ -417,9 +430,9 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
         else:
             theta[free] = xr
         th0 = np.nan_to_num(theta)
-        q_hot = _sph._plate_heat(k, system.offsets, system.weights, system.dx, th0, 1.0, -1)
+        q_hot = _sph._plate_heat(*system.ops, th0, 1.0, -1)
         q_hot += float((rh * (1.0 - th0)).sum())
-        q_cold = -_sph._plate_heat(k, system.offsets, system.weights, system.dx, th0, 0.0, 1)
+        q_cold = -_sph._plate_heat(*system.ops, th0, 0.0, 1)
         q_cold += float((rc * th0).sum())
         q = 0.5 * (q_hot + q_cold)
         scale = max(abs(q), float((2.0 * hot + rh + rc).sum()) * 1e-12)   # q at rounding level

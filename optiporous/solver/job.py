@@ -2,20 +2,27 @@
 
 For each heat-flow axis of ``solver.direction``:
 
-1. particles on the cubic lattice of spacing ``solver.resolution`` (:mod:`.lattice`), gas in
-   the void and ``k_solid`` in the solid, the pore surfaces offset so that the lattice holds
-   the geometry's pore fraction (:func:`.lattice.matched_phase_grid`);
+1. particles on the cubic lattice of spacing ``solver.resolution`` (:mod:`.lattice`).  With
+   composite particles (``solver.particles``: ``arithmetic``, ``laminate``; ``auto`` picks
+   arithmetic for foams, :func:`particle_rule`) a particle that a pore surface cuts carries
+   the solid fraction of its cube and the surface normal
+   (:func:`optiporous.geometry.cells.cell_fractions`) and a conductivity built from them
+   (:mod:`.composite`); with ``centre`` particles it is gas or solid by its centre, the pore
+   surfaces offset so that the lattice holds the geometry's pore fraction
+   (:func:`.lattice.matched_phase_grid`);
 2. conduction: the SPH operator (:mod:`.kernel`, :mod:`.conduction`) solved for the steady
    state → ``k_conduction``;
 3. radiation (``solver.radiation.enabled``): exchange factors of the pore-surface triangles of
    the sample mesh traced with embree (:mod:`.radiation`) → conductances added to the same
    system → ``k_eff``;
 4. ``extrapolation: richardson``: the conduction solve is repeated on the lattice of spacing
-   ``2 dx`` and ``k_conduction = 2 k(dx) - k(2 dx)`` (the lattice error is O(dx): phases by
-   particle centre, interfaces half-way between particles); the radiative increment
-   ``k_eff(dx) - k_conduction(dx)`` is added unchanged.  The raw values are reported as well.
-   Needs an even number of particles along every axis (otherwise the coarse lattice would not
-   be cubic); with an odd number the result says ``extrapolation: none (odd lattice)``.
+   ``2 dx`` (and ``4 dx`` where the lattice allows: the observed order is reported) and
+   ``k_conduction = k(dx) + (k(dx) - k(2 dx))/(2^p - 1)`` with the particles' order ``p``
+   (:mod:`.extrapolation`); ``k_eff_error_W_mK`` is the size of that correction.  The
+   radiative increment ``k_eff(dx) - k_conduction(dx)`` is added unchanged.  The raw values
+   are reported as well.  Needs an even number of particles along every axis (otherwise the
+   coarse lattice would not be cubic); with an odd number the result says ``extrapolation:
+   none (odd lattice)`` and the error is not known (``None``).
 """
 from __future__ import annotations
 
@@ -27,7 +34,9 @@ import numpy as np
 from optiporous.errors import OptiporousError
 from optiporous.solver import lattice as lat
 from optiporous.solver._background import BackgroundMap
+from optiporous.solver.composite import Conductivity, composite_conductivity
 from optiporous.solver.conduction import assemble, solve
+from optiporous.solver.extrapolation import ORDERS, observed_order, richardson
 
 AXES = "xyz"
 #: Default edge length of the radiation mesh, in lattice spacings.
@@ -47,8 +56,8 @@ def _flow(grid: np.ndarray, axis: int) -> np.ndarray:
     return np.ascontiguousarray(np.moveaxis(grid, axis, 0))
 
 
-def _conduct(kxyz: np.ndarray, dx: float, axis: int, solver, links=None):
-    system = assemble(_flow(kxyz, axis), dx, solver.smoothing_length)
+def _conduct(cond: Conductivity, dx: float, axis: int, solver, links=None):
+    system = assemble(cond.along(axis), dx, solver.smoothing_length)
     return system, solve(system, links, tol=solver.tolerance, method=solver.method)
 
 
@@ -56,6 +65,14 @@ def conductivity_grid(solid: np.ndarray, solver) -> np.ndarray:
     """k per particle (W/m/K) from a boolean solid grid."""
     lat.check_conductivities(solver.k_solid, solver.k_gas)
     return np.where(solid, float(solver.k_solid), float(solver.k_gas))
+
+
+def _particles(phases, solver) -> tuple[np.ndarray, Conductivity]:
+    """A phase function's result as (solid mask, particle conductivities): a boolean solid
+    grid (plain particles), or a pair of the solid mask and composite particles."""
+    if isinstance(phases, tuple):
+        return phases
+    return phases, Conductivity(conductivity_grid(phases, solver))
 
 
 class _Traces:
@@ -109,14 +126,35 @@ class _Traces:
             pending.cancel()                        # the trace it had already started
 
 
+def particle_rule(particles: str, phase: str, k_solid: float, k_gas: float) -> str:
+    """The particle rule that ``solver.particles`` names for pores of ``phase``.
+
+    ``auto``: ``arithmetic`` composite particles where the pores are the less conducting
+    phase (a foam: gas pores in a solid), ``centre`` particles where they are the more
+    conducting one (a packed bed of solid spheres in gas).  Measured (benchmarks/README.md):
+    arithmetic particles converge at order ~2 on the paper's foams and within 0.5 % of
+    Rayleigh for simple-cubic arrays of gas pores at 40/20 particles per cell, but at first
+    order, from above, around conducting inclusions (+2 % at 40 particles per cell, +3.8 %
+    after extrapolation at phi = 0.3), where the centre phases of volume-matched particles
+    stay within 1 %.
+    """
+    if particles != "auto":
+        return particles
+    k_pores = k_gas if phase == "void" else k_solid
+    k_matrix = k_solid if phase == "void" else k_gas
+    return "arithmetic" if k_pores < k_matrix else "centre"
+
+
 def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0,
-                 progress: Callable[[str], None] | None = None) -> dict:
+                 progress: Callable[[str], None] | None = None, rule: str = "centre") -> dict:
     """Solve every direction of ``solver`` for a sample given by a phase function.
 
     Parameters
     ----------
-    solid_of : callable(shape, dx) -> (nx, ny, nz) bool
-        Solid phase at the particle centres of a lattice.
+    solid_of : callable(shape, dx) -> (nx, ny, nz) bool, or (bool grid, Conductivity)
+        Solid phase at the particle centres of a lattice, or the solid mask (for the
+        radiation's surface particles) and composite particles
+        (:mod:`optiporous.solver.composite`).
     shape : tuple of 3 int
         Particles per axis at spacing ``dx``.
     dx : float
@@ -126,6 +164,8 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
         Pore-surface triangles (normals into the void, box faces removed) for radiation.
     seed : int
         Seed of the ray tracing.
+    rule : str
+        The particle rule ``solid_of`` follows (its Richardson order, :data:`.ORDERS`).
 
     Returns
     -------
@@ -139,33 +179,37 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
     traces = _Traces(mesh, dx, np.asarray(shape, dtype=np.float64) * dx, solver, seed)
     try:
         traces.start(0)
-        return _solve_directions(solid_of, shape, dx, solver, traces, progress)
+        return _solve_directions(solid_of, shape, dx, solver, traces, progress, rule)
     finally:
         traces.cancel()
 
 
-def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progress) -> dict:
+def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progress,
+                      rule: str) -> dict:
     """The body of :func:`solve_phases`."""
     from optiporous.solver import radiation as rad
 
     say = progress or (lambda m: None)
     t0 = time.perf_counter()
-    solid = solid_of(shape, dx)
-    kxyz = conductivity_grid(solid, solver)
+    phases = solid_of(shape, dx)
+    solid, cond = _particles(phases, solver)
     phase_s = time.perf_counter() - t0
-    coarse = None
+    coarse = []                      # conductivities at 2 dx (and 4 dx where the lattice allows)
     if solver.extrapolation == "richardson":
-        if all(n % 2 == 0 and n >= 4 for n in shape):
+        for f in (2, 4):
+            if not all(n % f == 0 and n >= 2 * f for n in shape):
+                break
             t1 = time.perf_counter()
-            cshape = tuple(n // 2 for n in shape)
-            coarse = conductivity_grid(solid_of(cshape, 2 * dx), solver)
+            coarse.append(_particles(solid_of(tuple(n // f for n in shape), f * dx), solver)[1])
             phase_s += time.perf_counter() - t1
+    order = ORDERS[rule] if coarse else None
     dt = float(solver.T_hot - solver.T_cold)
     t_mean = 0.5 * (solver.T_hot + solver.T_cold)
     out: dict = {"n_particles": int(np.prod(shape)), "lattice": list(map(int, shape)),
                  "resolution_m": float(dx), "solid_fraction": float(solid.mean()),
                  "phase_s": phase_s,
-                 "extrapolation": solver.extrapolation if coarse is not None or
+                 "particles": rule,
+                 "extrapolation": solver.extrapolation if coarse or
                  solver.extrapolation == "none" else "none (odd lattice)"}
     fields = {}
     per_axis = {}
@@ -173,7 +217,7 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
         a = AXES.index(name)
         traces.start(i)
         say(f"solve {name}: {np.prod(shape):,} particles, conduction")
-        system, hc = _conduct(kxyz, dx, a, solver)
+        system, hc = _conduct(cond, dx, a, solver)
         r = {"k_conduction_raw_W_mK": hc.k_eff, "assembly_s": hc.assembly_s,
              "setup_s": hc.setup_s, "solve_s": hc.solve_s, "iterations": hc.iterations,
              "residual": hc.residual, "heat_balance_error": hc.heat_balance_error,
@@ -202,21 +246,30 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
                      residual=max(hc.residual, he.residual),
                      heat_balance_error=max(hc.heat_balance_error, he.heat_balance_error))
         r["k_radiation_W_mK"] = k_rad_increment
-        k_cond = hc.k_eff
-        if coarse is not None:
-            say(f"solve {name}: conduction at 2 dx (extrapolation)")
-            _, h2 = _conduct(coarse, 2 * dx, a, solver)
-            r["k_conduction_coarse_W_mK"] = h2.k_eff
-            r["solve_s"] += h2.setup_s + h2.solve_s
-            r["assembly_s"] += h2.assembly_s
-            k_cond = 2.0 * hc.k_eff - h2.k_eff
+        k_cond, err = hc.k_eff, None
+        levels = [hc.k_eff]
+        for f, c in zip((2, 4), coarse):
+            say(f"solve {name}: conduction at {f} dx (extrapolation)")
+            _, hf = _conduct(c, f * dx, a, solver)
+            levels.append(hf.k_eff)
+            r["solve_s"] += hf.setup_s + hf.solve_s
+            r["assembly_s"] += hf.assembly_s
+        if len(levels) > 1:
+            r["k_conduction_coarse_W_mK"] = levels[1]
+            k_cond, err = richardson(levels[0], levels[1], order)
+            r["extrapolation_order"] = order
+        if len(levels) > 2:
+            r["k_conduction_coarse4_W_mK"] = levels[2]
+            r["observed_order"] = observed_order(*levels)
+        r["k_eff_error_W_mK"] = err
         r["k_conduction_W_mK"] = k_cond
         r["k_eff_W_mK"] = k_cond + k_rad_increment
         fields[name] = np.moveaxis(solver.T_cold + dt * theta, 0, a)
         per_axis[name] = r
         del system, hc, theta     # this direction's matrix and hierarchy: not kept alive
     first = per_axis[solver.direction[0]]
-    scalar = ("k_eff_W_mK", "k_conduction_W_mK", "k_radiation_W_mK", "k_conduction_raw_W_mK")
+    scalar = ("k_eff_W_mK", "k_conduction_W_mK", "k_radiation_W_mK", "k_conduction_raw_W_mK",
+              "k_eff_error_W_mK")
     out.update({k: first[k] for k in scalar})
     for key in ("heat_balance_error", "residual"):
         out[key] = max(r[key] for r in per_axis.values())
@@ -227,6 +280,9 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
         for name, r in per_axis.items():
             out[f"k_eff_{name}{name}_W_mK"] = r["k_eff_W_mK"]
             out[f"k_conduction_{name}{name}_W_mK"] = r["k_conduction_W_mK"]
+            out[f"k_eff_error_{name}{name}_W_mK"] = r["k_eff_error_W_mK"]
+    if "observed_order" in first:
+        out["observed_order"] = first["observed_order"]
     out["directions"] = per_axis
     out["fields"] = fields
     return out
@@ -244,15 +300,26 @@ def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, s
     1.7 surface particles; the exchange runs between particles, so finer elements only add
     rays (a mesh at edge ``dx`` has more triangles than the lattice has surface particles).
     """
-    from optiporous.geometry.implicit import union_porosity
-
     shape = lat.lattice_shape(pores.box, solver.resolution)
     dx = float(pores.box[0]) / shape[0]
     pores_are_solid = pores.phase == "solid"
+    rule = particle_rule(solver.particles, pores.phase, solver.k_solid, solver.k_gas)
+    fractions: dict = {}               # pore fraction of each lattice (composite particles)
     target: list = []                  # estimated in the first call (while the rays trace)
     offsets = {}
 
-    def solid_of(sh, h):
+    def composite(sh, h):
+        from optiporous.geometry.cells import cell_fractions
+
+        frac, normal, _ = cell_fractions(pores, sh, h, solver.subsamples)
+        fractions[tuple(sh)] = float(frac.mean())
+        phi = frac if pores_are_solid else 1.0 - frac
+        return phi >= 0.5, composite_conductivity(phi, normal, solver.k_solid, solver.k_gas,
+                                                  rule)
+
+    def centre(sh, h):
+        from optiporous.geometry.implicit import union_porosity
+
         if not target:
             target.append(union_porosity(pores, target_error=5e-4, rng=seed)[0])
         inside, offsets[tuple(sh)] = lat.matched_phase_grid(pores, sh, h, target[0])
@@ -272,10 +339,15 @@ def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, s
         v = np.asarray(mesh.vertices, dtype=np.float64)
         tri = (v, surface_triangles(v, np.asarray(mesh.faces), np.asarray(pores.box)))
         mesh_s = time.perf_counter() - t0
-    res = solve_phases(solid_of, shape, dx, solver, mesh=tri, seed=seed, progress=progress)
+    phases = centre if rule == "centre" else composite
+    res = solve_phases(phases, shape, dx, solver, mesh=tri, seed=seed, progress=progress,
+                       rule=rule)
     res["mesh_s"] = mesh_s
-    res["pore_fraction"] = float(target[0])
-    res["surface_offset"] = {"x".join(map(str, k)): v for k, v in offsets.items()}
+    if target:
+        res["pore_fraction"] = float(target[0])
+        res["surface_offset"] = {"x".join(map(str, k)): v for k, v in offsets.items()}
+    else:                              # the lattice's own fraction (sub-sampled)
+        res["pore_fraction"] = fractions[tuple(shape)]
     return res
 
 
@@ -290,7 +362,7 @@ def solve_image(solid: np.ndarray, voxel_size: float, solver, *,
         raise OptiporousError(f"the image must be 3-D, but got shape {solid.shape}")
 
     def solid_of(sh, h):
-        # the coarse lattice of the extrapolation keeps the solid fraction (volume-matched)
-        return solid if tuple(sh) == solid.shape else lat.coarsen_solid(solid, 2)
+        # the coarse lattices of the extrapolation keep the solid fraction (volume-matched)
+        return lat.coarsen_solid(solid, solid.shape[0] // sh[0])
 
     return solve_phases(solid_of, solid.shape, float(voxel_size), solver, progress=progress)

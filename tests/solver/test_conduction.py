@@ -180,7 +180,9 @@ def test_voxel_image_gives_the_same_lattice_as_the_pores():
     from optiporous.solver.lattice import matched_phase_grid
 
     pores = _random_spheres(30, 0.4, 1e-3, np.random.default_rng(8), overlap=True)
-    c = cfg(resolution=1e-3 / 24, extrapolation="none", direction=("x", "z"))
+    # the image holds the particles' centre phases: compare with the pores' centre particles
+    c = cfg(resolution=1e-3 / 24, extrapolation="none", direction=("x", "z"),
+            particles="centre")
     a = solve_pores(pores, c)
     target = union_porosity(pores, target_error=5e-4, rng=0)[0]
     inside, _ = matched_phase_grid(pores, (24, 24, 24), 1e-3 / 24, target)
@@ -194,7 +196,7 @@ def test_voxel_image_gives_the_same_lattice_as_the_pores():
     # extrapolated: the image's coarse level (volume-kept 2x2x2 blocks) against the pores'
     # own coarse lattice, two independent routes to the same k
     r = solve_image(~voxelize(pores, 1e-3 / 24), 1e-3 / 24, cfg(resolution=1e-3 / 24))
-    ref = solve_pores(pores, cfg(resolution=1e-3 / 24))
+    ref = solve_pores(pores, cfg(resolution=1e-3 / 24, particles="centre"))
     assert r["extrapolation"] == "richardson"
     assert r["k_conduction_W_mK"] == pytest.approx(ref["k_conduction_W_mK"], rel=0.02)
 

@@ -1,0 +1,148 @@
+"""numba kernel: pore fraction and surface normal of every lattice cell (no checks; see cells.py).
+
+Cell ``(i, j, m)`` is the cube of edge ``dx`` around ``c = ((i + 1/2) dx, (j + 1/2) dx,
+(m + 1/2) dx)``; every point of it lies within ``L = sqrt(3)/2 dx`` of ``c``.  The ellipsoidal
+radius ``rho_p`` of pore ``p`` is Lipschitz with constant ``1/a_min,p`` (its smallest semi-axis),
+and a textured surface lies between ``rho_p = 1 - N_CLIP A`` and ``1 + N_CLIP A``, so
+
+* ``rho_p(c) + L/a_min,p < 1 - N_CLIP A``: the cube lies inside pore p (pore fraction 1);
+* ``rho_p(c) - L/a_min,p >= 1 + N_CLIP A`` for every pore p: the cube misses every pore (0);
+* otherwise the cube is *cut*: the pores not ruled out are its candidates, and ``sub^3``
+  points at the centres of a regular sub-grid are tested against them alone (the implicit
+  test's arithmetic: inside iff ``min_p rho_p / (1 + A n_p) < 1``).
+
+The hash holds every pore in every hash cell its bounding sphere *inflated by L* overlaps, so
+the hash cell of ``c`` lists every pore that can reach the cube.
+
+Normal: each sub-point contributes the unit gradient ``u = grad rho_q / |grad rho_q|`` of the
+pore ``q`` that attains the minimum there (the normal of the nearest surface), ``grad rho_q =
+R_q diag(1/s^2) q_local / rho_q``; the cell normal is the dominant eigenvector of the structure
+tensor ``sum u u^T``, which is blind to the sign of ``u``: on the two sides of a thin wall
+between two pores the gradients are opposite and their sum would cancel, the tensor does not.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from optiporous.geometry._implicit import _grid_index, _local, _wrap
+from optiporous.geometry._texture import N_CLIP, texture_value
+
+
+@njit(cache=True, inline="always")
+def _f(x, y, z, p, cell, centres, rot, semi, amp, shifts, k, ph):
+    """``rho_p / (1 + A n_p)`` at the wrapped point and the local coordinates."""
+    _, q0, q1, q2, rho = _local(x, y, z, p, cell, centres, rot, semi)
+    if amp > 0.0:
+        qn = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+        if qn > 0.0:
+            rho /= 1.0 + amp * texture_value(q0 / qn, q1 / qn, q2 / qn,
+                                             shifts[p, 0], shifts[p, 1], shifts[p, 2], k, ph)
+    return rho, q0, q1, q2
+
+
+@njit(cache=True)
+def _dominant(m):
+    """Unit eigenvector of the largest eigenvalue of the symmetric 3x3 matrix ``m``."""
+    w, v = np.linalg.eigh(m)
+    return v[:, 2]
+
+
+@njit(cache=True)
+def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi, rot, reach2,
+                   amin, amp, shifts, k, ph, frac, normal):
+    """Fill ``frac`` (n0, n1, n2) with the pore fraction of every cell and ``normal`` (n0, n1,
+    n2, 3) with its unit surface normal (zero where the cell is not cut).  ``reach2`` (N,):
+    squared bounding radius plus L of each pore; ``amin`` (N,): smallest semi-axis.  Returns the
+    number of cut cells."""
+    n0, n1, n2 = shape[0], shape[1], shape[2]
+    half = 0.5 * np.sqrt(3.0) * dx
+    lo_band = 1.0 - N_CLIP * amp
+    hi_band = 1.0 + N_CLIP * amp
+    occ = 0
+    for g in range(offsets.shape[0] - 1):
+        occ = max(occ, offsets[g + 1] - offsets[g])
+    cand = np.empty(max(occ, 1), np.int64)
+    tens = np.zeros((3, 3))
+    inv = 1.0 / sub
+    total = sub * sub * sub
+    cut = 0
+    for i in range(n0):
+        cx = _wrap((i + 0.5) * dx, cell[0])
+        for j in range(n1):
+            cy = _wrap((j + 0.5) * dx, cell[1])
+            for m in range(n2):
+                cz = _wrap((m + 0.5) * dx, cell[2])
+                g = ((_grid_index(cx, h[0], ngrid[0]) * ngrid[1]
+                      + _grid_index(cy, h[1], ngrid[1])) * ngrid[2]
+                     + _grid_index(cz, h[2], ngrid[2]))
+                nc = 0
+                full = False
+                for t in range(offsets[g], offsets[g + 1]):
+                    p = items[t]
+                    d2, _, _, _, rho = _local(cx, cy, cz, p, cell, centres, rot, semi)
+                    if d2 >= reach2[p]:
+                        continue
+                    slack = half / amin[p]
+                    if rho + slack < lo_band:
+                        full = True
+                        break
+                    if rho - slack < hi_band:
+                        cand[nc] = p
+                        nc += 1
+                normal[i, j, m, 0] = 0.0
+                normal[i, j, m, 1] = 0.0
+                normal[i, j, m, 2] = 0.0
+                if full:
+                    frac[i, j, m] = 1.0
+                    continue
+                if nc == 0:
+                    frac[i, j, m] = 0.0
+                    continue
+                cut += 1
+                tens[:, :] = 0.0
+                hits = 0
+                for a in range(sub):
+                    x = _wrap((i + (a + 0.5) * inv) * dx, cell[0])
+                    for b in range(sub):
+                        y = _wrap((j + (b + 0.5) * inv) * dx, cell[1])
+                        for c in range(sub):
+                            z = _wrap((m + (c + 0.5) * inv) * dx, cell[2])
+                            best = 1e300
+                            bp = -1
+                            b0 = 0.0
+                            b1 = 0.0
+                            b2 = 0.0
+                            for s in range(nc):
+                                p = cand[s]
+                                f, q0, q1, q2 = _f(x, y, z, p, cell, centres, rot, semi, amp,
+                                                   shifts, k, ph)
+                                if f < best:
+                                    best, bp, b0, b1, b2 = f, p, q0, q1, q2
+                            if best < 1.0:
+                                hits += 1
+                            # grad rho of the attaining pore (texture's own gradient left out)
+                            l0 = b0 / (semi[bp, 0] * semi[bp, 0])
+                            l1 = b1 / (semi[bp, 1] * semi[bp, 1])
+                            l2 = b2 / (semi[bp, 2] * semi[bp, 2])
+                            gx = rot[bp, 0, 0] * l0 + rot[bp, 0, 1] * l1 + rot[bp, 0, 2] * l2
+                            gy = rot[bp, 1, 0] * l0 + rot[bp, 1, 1] * l1 + rot[bp, 1, 2] * l2
+                            gz = rot[bp, 2, 0] * l0 + rot[bp, 2, 1] * l1 + rot[bp, 2, 2] * l2
+                            gn = gx * gx + gy * gy + gz * gz
+                            if gn > 0.0:
+                                tens[0, 0] += gx * gx / gn
+                                tens[0, 1] += gx * gy / gn
+                                tens[0, 2] += gx * gz / gn
+                                tens[1, 1] += gy * gy / gn
+                                tens[1, 2] += gy * gz / gn
+                                tens[2, 2] += gz * gz / gn
+                frac[i, j, m] = hits / total
+                if 0 < hits < total:
+                    tens[1, 0] = tens[0, 1]
+                    tens[2, 0] = tens[0, 2]
+                    tens[2, 1] = tens[1, 2]
+                    v = _dominant(tens)
+                    normal[i, j, m, 0] = v[0]
+                    normal[i, j, m, 1] = v[1]
+                    normal[i, j, m, 2] = v[2]
+    return cut
