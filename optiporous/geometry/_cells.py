@@ -50,9 +50,10 @@ def _dominant(m):
 
 @njit(cache=True)
 def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi, rot, reach2,
-                   amin, amp, shifts, k, ph, frac, normal):
-    """Fill ``frac`` (n0, n1, n2) with the pore fraction of every cell and ``normal`` (n0, n1,
-    n2, 3) with its unit surface normal (zero where the cell is not cut).  ``reach2`` (N,):
+                   amin, amp, shifts, k, ph, frac, normal, with_normal):
+    """Fill ``frac`` (n0, n1, n2) with the pore fraction of every cell and, ``with_normal``,
+    ``normal`` (n0, n1, n2, 3) with its unit surface normal (zero where the cell is not cut;
+    without it a sub-point's test stops at the first pore that holds it).  ``reach2`` (N,):
     squared bounding radius plus L of each pore; ``amin`` (N,): smallest semi-axis.  Returns the
     number of cut cells."""
     n0, n1, n2 = shape[0], shape[1], shape[2]
@@ -119,8 +120,12 @@ def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi
                                                    shifts, k, ph)
                                 if f < best:
                                     best, bp, b0, b1, b2 = f, p, q0, q1, q2
+                                    if best < 1.0 and not with_normal:
+                                        break
                             if best < 1.0:
                                 hits += 1
+                            if not with_normal:
+                                continue
                             # grad rho of the attaining pore (texture's own gradient left out)
                             l0 = b0 / (semi[bp, 0] * semi[bp, 0])
                             l1 = b1 / (semi[bp, 1] * semi[bp, 1])
@@ -137,7 +142,7 @@ def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi
                                 tens[1, 2] += gy * gz / gn
                                 tens[2, 2] += gz * gz / gn
                 frac[i, j, m] = hits / total
-                if 0 < hits < total:
+                if with_normal and 0 < hits < total:
                     tens[1, 0] = tens[0, 1]
                     tens[2, 0] = tens[0, 2]
                     tens[2, 1] = tens[1, 2]

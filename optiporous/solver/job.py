@@ -311,7 +311,8 @@ def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, s
     def composite(sh, h):
         from optiporous.geometry.cells import cell_fractions
 
-        frac, normal, _ = cell_fractions(pores, sh, h, solver.subsamples)
+        frac, normal, _ = cell_fractions(pores, sh, h, solver.subsamples,
+                                         normals=rule == "laminate")
         fractions[tuple(sh)] = float(frac.mean())
         phi = frac if pores_are_solid else 1.0 - frac
         return phi >= 0.5, composite_conductivity(phi, normal, solver.k_solid, solver.k_gas,
