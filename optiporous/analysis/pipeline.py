@@ -96,7 +96,10 @@ def image_conductivity(cfg: ImageConfig, image: PoreImage,
     The solid is every voxel that is not pore, on the axes x, y, z of
     :attr:`PoreImage.pore`.  With ``solver.resolution = n * voxel_size`` the image is first
     coarsened to ``n x n x n`` blocks by :func:`~optiporous.analysis.image.coarsen_solid`
-    (volume-matched; trailing voxels cropped).  The solve is
+    (volume-matched; trailing voxels cropped); with composite particles
+    (``solver.particles`` auto or arithmetic) each block is instead a particle with the solid
+    fraction of its voxels (:func:`~optiporous.solver.lattice.block_fraction`, arithmetic
+    rule, Richardson order 2), as the solver's particles of analytic pores are.  The solve is
     :func:`optiporous.solver.job.solve_phases` — what
     :func:`~optiporous.solver.job.solve_image` runs — except that the coarse lattice of the
     Richardson extrapolation (spacing ``2 dx``) is volume-matched the same way instead of a
@@ -111,7 +114,9 @@ def image_conductivity(cfg: ImageConfig, image: PoreImage,
         The solver's results without the temperature fields, plus ``coarsening``,
         ``solved_shape_xyz``, ``solved_porosity``, ``radiation``.
     """
-    from optiporous.solver.job import solve_phases
+    from optiporous.solver.composite import composite_conductivity
+    from optiporous.solver.job import particle_rule, solve_phases
+    from optiporous.solver.lattice import block_fraction
 
     assert cfg.solver is not None
     n = cfg.coarsening
@@ -121,13 +126,23 @@ def image_conductivity(cfg: ImageConfig, image: PoreImage,
                           f"axis of the image (solved shape {solid.shape}); choose a finer "
                           "resolution", cfg.solver.resolution)
 
+    # the image's pores are its gas: coarsened blocks are composite particles whose sub-grid
+    # is the voxels (arithmetic; an image gives no normals for the laminate)
+    ks, kg = cfg.solver.k_solid, cfg.solver.k_gas
+    rule = particle_rule(cfg.solver.particles, "void", ks, kg)
+    rule = "centre" if n == 1 or rule == "centre" else "arithmetic"
+    fine = ~image.pore
+
     def solid_of(shape, h):
-        return solid if tuple(shape) == solid.shape else coarsen_solid(solid,
-                                                                        solid.shape[0] // shape[0])
+        f = solid.shape[0] // shape[0]                 # 1, 2, 4: the level
+        if rule == "centre":
+            return solid if f == 1 else coarsen_solid(solid, f)
+        phi = block_fraction(fine, n * f)
+        return phi >= 0.5, composite_conductivity(phi, None, ks, kg, rule)
 
     t0 = time.perf_counter()
     res = solve_phases(solid_of, solid.shape, float(cfg.solver.resolution), cfg.solver,
-                       progress=progress)
+                       progress=progress, rule=rule)
     res.pop("fields", None)
     res.update({"coarsening": n, "solved_shape_xyz": list(solid.shape),
                 "solved_porosity": float(1.0 - solid.mean()),

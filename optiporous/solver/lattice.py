@@ -157,3 +157,20 @@ def coarsen_solid(solid: np.ndarray, n: int) -> np.ndarray:
     out = np.zeros(score.size, dtype=np.bool_)
     out[np.argsort(-score, kind="stable")[:k]] = True
     return out.reshape(sx, sy, sz)
+
+
+def block_fraction(solid: np.ndarray, n: int) -> np.ndarray:
+    """Solid fraction of each ``n x n x n`` block of a solid image (trailing voxels that do not
+    fill a block are cropped): the composite particles of an image coarsened ``n`` times, its
+    voxels being the sub-grid (:mod:`optiporous.solver.composite`).
+
+    Returns
+    -------
+    ndarray of float64, shape (nx // n, ny // n, nz // n)
+    """
+    sx, sy, sz = (d // n for d in solid.shape)
+    if min(sx, sy, sz) < 1:
+        raise OptiporousError(f"the image ({solid.shape}) is smaller than one {n}^3 block of "
+                              "the solver resolution; choose a finer solver.resolution")
+    s = np.asarray(solid[:sx * n, :sy * n, :sz * n], dtype=np.float64)
+    return s.reshape(sx, n, sy, n, sz, n).mean(axis=(1, 3, 5))

@@ -39,7 +39,7 @@ __all__ = ["RESULT_SCHEMA", "Job", "JobSet", "config_id", "job_id", "replicate_s
 
 #: Version of the result a job produces; part of every job id (bump it when a job's
 #: results change meaning, so that stored results are recomputed).
-RESULT_SCHEMA = "job-2"
+RESULT_SCHEMA = "job-3"
 
 _ABSENT = object()
 _MAX_REPORTED = 8      # problems shown per design axis / for the combinations

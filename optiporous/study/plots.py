@@ -1,8 +1,9 @@
 """Plots of a study's results table, in the paper's figure style.
 
 One PNG per design key, ``<last part of the key>.png`` (the whole dotted key where two keys
-share their last part): k_eff and k_conduction (mW/m/K) versus the key with the replicate
-standard deviation as error bars, dashed lines at k_gas and k_solid; beside it the porosity and
+share their last part): k_eff and k_conduction (mW/m/K) versus the key with error bars of the
+replicate standard deviation and the mean discretisation error (``k_eff_error_W_mK``) added in
+quadrature, dashed lines at k_gas and k_solid; beside it the porosity and
 the open-cell fraction. Other design keys: one curve per combination of their values when
 there are at most six, else the mean over them at each value of the key; a space-filling
 sample (each value of the key at one design point) is drawn as points, not curves.
@@ -80,7 +81,15 @@ def _plot_key(df, key: str, others: list[str], path: Path, title: str,
             lab = f"{name}{suffix}" if name else (label or None)
             g = y.groupby(sub["_x"])
             xs = np.array(sorted(g.groups))
-            ax.errorbar(xs, g.mean().loc[xs], yerr=g.std().fillna(0).loc[xs], marker=mk,
+            yerr = g.std().fillna(0).loc[xs]
+            if col.startswith("k_") and "k_eff_error_W_mK" in sub:
+                import pandas as pd
+
+                # replicate spread and the lattice's discretisation error, in quadrature
+                disc = (scale * pd.to_numeric(sub["k_eff_error_W_mK"], errors="coerce")
+                        ).groupby(sub["_x"]).mean().fillna(0).loc[xs]
+                yerr = np.sqrt(yerr ** 2 + disc ** 2)
+            ax.errorbar(xs, g.mean().loc[xs], yerr=yerr, marker=mk,
                         ms=4, capsize=3, ls="none" if scatter else ls, color=cc, label=lab,
                         mfc="none" if mk == "s" else cc)
     ax = axes[0]

@@ -43,7 +43,8 @@ def test_image_of_a_voxelised_geometry_matches_solve_pores(tmp_path, foam, extra
                                  "  radiation: {enabled: false}\n")
     assert analyze(cfg, tmp_path / "out", quiet=True) == 0
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
-    ref = solve_pores(foam, _solver(extrapolation=extrapolation))
+    # an image's particles are voxels: compare with the pores' centre particles
+    ref = solve_pores(foam, _solver(extrapolation=extrapolation, particles="centre"))
     assert m["conductivity"]["extrapolation"] == extrapolation
     assert m["k_eff_W_mK"] == pytest.approx(ref["k_eff_W_mK"], rel=0.02)
     assert m["conductivity"]["resolution_m"] == pytest.approx(DX)
