@@ -17,6 +17,8 @@ at each spacing, the observed order of each rule from its three finest levels.
 
     python benchmarks/convergence.py --box 0.75 --seeds 11 12 13 \\
         --spacings 50 25 12.5 6.25 [--rules arithmetic laminate centre] [--default 25 12.5]
+    python benchmarks/convergence.py --foam puma --box 1 --seeds 1 \\
+        --spacings 20 10 5 2.5 --rules arithmetic centre --default 10 5   # beside PuMA
 """
 from __future__ import annotations
 
@@ -28,15 +30,23 @@ import resource
 import time
 
 
-def _pores(box_mm: float, seed: int):
+#: the paper-study foam, and the foam of benchmarks/puma_compare.py (whose voxels NASA PuMA's
+#: finite-volume solver was run on: benchmarks/README.md, "Solver")
+FOAMS = {
+    "paper": {"size_distribution": {"kind": "exponential", "mean_diameter": "75 um",
+                                    "min_diameter": "20 um", "max_diameter": "400 um"},
+              "porosity": 0.75, "expansion": 1.5},
+    "puma": {"size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
+             "porosity": 0.75, "expansion": 1.3},
+}
+
+
+def _pores(box_mm: float, seed: int, foam: str = "paper"):
     from optiporous.config.job import job_config_from_dict
     from optiporous.pipeline import build_geometry
 
     cfg = job_config_from_dict({"geometry": {
-        "box": [f"{box_mm} mm"] * 3, "seed": seed,
-        "pores": {"size_distribution": {"kind": "exponential", "mean_diameter": "75 um",
-                                        "min_diameter": "20 um", "max_diameter": "400 um"},
-                  "porosity": 0.75, "expansion": 1.5},
+        "box": [f"{box_mm} mm"] * 3, "seed": seed, "pores": FOAMS[foam],
         "packing": {"equilibration_collisions": 50, "growth_rate": 0.05}}})
     return build_geometry(cfg)[0]
 
@@ -57,16 +67,18 @@ def main() -> None:
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--box", type=float, default=0.75, help="box edge, mm")
+    ap.add_argument("--foam", choices=sorted(FOAMS), default="paper")
     ap.add_argument("--seeds", type=int, nargs="+", default=[11])
     ap.add_argument("--spacings", type=float, nargs="+", default=[50, 25, 12.5, 6.25])
     ap.add_argument("--rules", nargs="+", default=["arithmetic", "laminate", "centre"])
     ap.add_argument("--default", type=float, nargs="*", default=[25, 12.5])
     a = ap.parse_args()
     print(json.dumps({"machine": platform.processor() or platform.machine(),
-                      "python": platform.python_version(), "box_mm": a.box}), flush=True)
+                      "python": platform.python_version(), "box_mm": a.box,
+                      "foam": a.foam}), flush=True)
     for seed in a.seeds:
         t0 = time.perf_counter()
-        pores = _pores(a.box, seed)
+        pores = _pores(a.box, seed, a.foam)
         print(json.dumps({"seed": seed, "n_pores": int(pores.n),
                           "generate_s": round(time.perf_counter() - t0, 1)}), flush=True)
         ladders: dict = {}

@@ -142,12 +142,12 @@ def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=indptr[1:])
     idx_t = np.int32 if indptr[-1] < 2**31 and n < 2**31 else np.int64
-    indices = np.empty(indptr[-1], dtype=np.int64)
+    indices = np.empty(indptr[-1], dtype=idx_t)          # written in place: no int64 copy
     data = np.empty(indptr[-1], dtype=np.float64)
     hot = np.empty(n)
     cold = np.empty(n)
     _sph._fill(*ops, indptr, indices, data, hot, cold)
-    A = sp.csr_matrix((data, indices.astype(idx_t), indptr.astype(idx_t)), shape=(n, n))
+    A = sp.csr_matrix((data, indices, indptr.astype(idx_t)), shape=(n, n))
     A.has_sorted_indices = True
     return System(A=A, hot=hot, cold=cold, k=k, dx=float(dx), offsets=offs, weights=w,
                   assembly_s=time.perf_counter() - t0, ops=ops)
@@ -177,7 +177,7 @@ def _with_links(system: System, links: Links | None, operator: bool = False):
     :class:`_LinkedOperator`), the plate vectors and the links' plate conductances."""
     A, hot, cold = system.A, system.hot, system.cold
     if links is None:
-        return A, hot.copy(), cold.copy(), np.zeros_like(hot), np.zeros_like(cold)
+        return A, hot, cold, 0.0, 0.0            # no links: no plate conductances (scalars)
     n = A.shape[0]
     p, q, g = (np.asarray(a) for a in (links.p, links.q, links.g))
     keep = (p != q) & (g > 0)
@@ -206,7 +206,8 @@ def _anchored(A: sp.csr_matrix, anchor: np.ndarray) -> np.ndarray:
     return good[lab] & (A.diagonal() > 0)
 
 
-def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray, max_coarse: int = 1000,
+def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray | None = None,
+                      shape: tuple[int, int, int] | None = None, max_coarse: int = 1000,
                       omega: float = 0.8, smoothed_levels: int = 1):
     """Aggregation multigrid with the lattice's own 2x2x2 blocks as aggregates.
 
@@ -219,39 +220,58 @@ def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray, max_coarse: int = 10
     aggregation this skips the strength graph, the aggregation and the spectral-radius
     estimate (``omega = 0.8`` is safe: ``rho(D^-1 A) <= 2`` by Gershgorin).
 
+    ``P`` is formed from ``A`` by a numba kernel (:mod:`._amg`, no ``T`` or ``A T``), ``A_c``
+    by slabs of coarse rows (:func:`_galerkin`, no whole ``A P``), and each level keeps ``R``
+    as the transposed view of ``P`` (no copy).  At 1.7 M particles this cut the solve's peak
+    from 490 to ~300 B per particle.
+
     Why one smoothed level: smoothing widens the stencil at every level (7 -> 32 -> 153 ->
     454 non-zeros per row on a 10^6 foam), and the Galerkin products of the wide coarse
     operators were most of the set-up; plain aggregation of a 27-point operator stays
-    27-point.  The weaker coarse correction is made up by W-cycles (:class:`_AMG`).  Measured
-    at 10^6 particles (75 % foam, 2 cores): all levels smoothed, V-cycles: set-up 2.4 s +
-    8 iterations 1.9 s; one smoothed level, W-cycles: 0.7 s + 11 iterations 2.5 s.
+    27-point.  The weaker coarse correction is made up by W-cycles (:class:`_AMG`).
 
     Parameters
     ----------
     A : (N, N) csr_matrix
         SPD system matrix.
-    coords : (N, 3) int
-        Lattice index of each unknown.
+    coords : (N, 3) int, optional
+        Lattice index of each unknown (a lattice with unknowns taken out).
+    shape : 3 ints, optional
+        Instead of ``coords``: every particle of a full lattice of this shape is an unknown,
+        in C order (no coordinate array is formed).
     """
     from pyamg.multilevel import MultilevelSolver
     from pyamg.relaxation.smoothing import change_smoothers
 
+    from optiporous.solver import _amg
+
     levels = []
-    coords = np.asarray(coords, dtype=np.int64)
+    if coords is not None:
+        coords = np.asarray(coords, dtype=np.int64)
     while A.shape[0] > max_coarse:
-        blocks, agg = _blocks(coords)
-        if len(blocks) == A.shape[0]:
+        if coords is None:
+            agg, *cshape = _amg.lattice_aggregates(*shape)
+            nc = int(np.prod(cshape))
+        else:
+            blocks, agg = _blocks(coords)
+            nc = len(blocks)
+        if nc == A.shape[0]:
             break
         n = A.shape[0]
-        T = sp.csr_matrix((np.ones(n), (np.arange(n), agg)), shape=(n, len(blocks)))
-        P = ((T - sp.diags(omega / A.diagonal()) @ (A @ T)).tocsr()
-             if len(levels) < smoothed_levels else T)
-        R = P.T.tocsr()
+        indptr = np.empty(n + 1, dtype=np.int64)
+        cols, vals = _amg.prolongator(A.indptr, A.indices, A.data, agg, nc, omega,
+                                      len(levels) < smoothed_levels, indptr)
+        del agg
+        P = sp.csr_matrix((vals, cols, indptr.astype(cols.dtype)), shape=(n, nc))
+        P.has_sorted_indices = True
         level = MultilevelSolver.Level()
-        level.A, level.P, level.R = A, P, R
+        level.A, level.P, level.R = A, P, P.T
         levels.append(level)
-        A = (R @ (A @ P)).tocsr()
-        coords = blocks
+        A = _galerkin(A, P)
+        if coords is None:
+            shape = tuple(cshape)
+        else:
+            coords = blocks
     level = MultilevelSolver.Level()
     level.A = A
     levels.append(level)
@@ -259,6 +279,15 @@ def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray, max_coarse: int = 10
     change_smoothers(ml, ("gauss_seidel", {"sweep": "forward"}),
                      ("gauss_seidel", {"sweep": "backward"}))
     return ml
+
+
+def _galerkin(A: sp.csr_matrix, P: sp.csr_matrix, chunks: int = 16) -> sp.csr_matrix:
+    """``P^T A P`` by slabs of coarse rows, ``(P[:, a:b]^T A) P`` each: scipy's products
+    without the whole ``A P`` (10 entries per fine row) or ``P^T`` as a second matrix."""
+    nc = P.shape[1]
+    bounds = np.linspace(0, nc, min(chunks, nc) + 1).astype(np.int64)
+    parts = [(P[:, a:b].T.tocsr() @ A) @ P for a, b in zip(bounds[:-1], bounds[1:])]
+    return sp.vstack(parts, format="csr")
 
 
 def _blocks(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -287,12 +316,12 @@ class _AMG:
 
     cycle = "W"
 
-    def __init__(self, A, coords):
+    def __init__(self, A, coords=None, shape=None):
         from threadpoolctl import threadpool_limits
 
         t0 = time.perf_counter()
         with threadpool_limits(1):
-            self.ml = lattice_hierarchy(A, coords)
+            self.ml = lattice_hierarchy(A, coords, shape)
         self.A = A
         self.setup_s = time.perf_counter() - t0
         self.solve_s = 0.0
@@ -406,10 +435,12 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
             run = cached[1]
             run.setup_s, run.solve_s, run.iterations = 0.0, 0.0, 0
         else:
-            idx = np.indices(k.shape).reshape(3, -1).T
             # an operator (links, no empty particles): the conduction matrix's hierarchy
-            run = _AMG(system.A if isinstance(Ar, _LinkedOperator) else Ar,
-                       idx if free is None else idx[free])
+            if free is None:
+                run = _AMG(system.A if isinstance(Ar, _LinkedOperator) else Ar,
+                           shape=k.shape)
+            else:
+                run = _AMG(Ar, np.indices(k.shape).reshape(3, -1).T[free])
             if links is None or isinstance(Ar, _LinkedOperator):
                 system.cache["amg"] = (free if free is not None else np.zeros(0), run)
     else:
@@ -431,11 +462,13 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
             theta[free] = xr
         th0 = np.nan_to_num(theta)
         q_hot = _sph._plate_heat(*system.ops, th0, 1.0, -1)
-        q_hot += float((rh * (1.0 - th0)).sum())
         q_cold = -_sph._plate_heat(*system.ops, th0, 0.0, 1)
-        q_cold += float((rc * th0).sum())
+        if links is not None:
+            q_hot += float((rh * (1.0 - th0)).sum())
+            q_cold += float((rc * th0).sum())
         q = 0.5 * (q_hot + q_cold)
-        scale = max(abs(q), float((2.0 * hot + rh + rc).sum()) * 1e-12)   # q at rounding level
+        plates = 2.0 * hot.sum() + np.sum(rh) + np.sum(rc)
+        scale = max(abs(q), float(plates) * 1e-12)                        # q at rounding level
         balance = abs(q_hot - q_cold) / scale if scale > 0 else 0.0
         if balance <= heat_balance or t < 1e-14:
             break
