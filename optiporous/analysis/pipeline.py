@@ -97,9 +97,12 @@ def image_conductivity(cfg: ImageConfig, image: PoreImage,
     :attr:`PoreImage.pore`.  With ``solver.resolution = n * voxel_size`` the image is first
     coarsened to ``n x n x n`` blocks by :func:`~optiporous.analysis.image.coarsen_solid`
     (volume-matched; trailing voxels cropped); with composite particles
-    (``solver.particles`` auto or arithmetic) each block is instead a particle with the solid
-    fraction of its voxels (:func:`~optiporous.solver.lattice.block_fraction`, arithmetic
-    rule, Richardson order 2), as the solver's particles of analytic pores are.  The solve is
+    (``solver.particles`` auto, arithmetic or laminate: an image has no normals, so laminate
+    is solved as arithmetic) each block is instead a particle with the solid fraction of its
+    voxels (:func:`~optiporous.solver.lattice.block_fraction`), as the solver's particles of
+    analytic pores are.  The image's pores are taken to be its gas, less conducting than its
+    solid (Richardson order 2, as for foams); for an image of a packed bed or of conducting
+    inclusions, set ``solver.particles: centre``.  The solve is
     :func:`optiporous.solver.job.solve_phases` — what
     :func:`~optiporous.solver.job.solve_image` runs — except that the coarse lattice of the
     Richardson extrapolation (spacing ``2 dx``) is volume-matched the same way instead of a
@@ -129,8 +132,9 @@ def image_conductivity(cfg: ImageConfig, image: PoreImage,
     # the image's pores are its gas: coarsened blocks are composite particles whose sub-grid
     # is the voxels (arithmetic; an image gives no normals for the laminate)
     ks, kg = cfg.solver.k_solid, cfg.solver.k_gas
-    rule = particle_rule(cfg.solver.particles, "void", ks, kg)
+    rule, order = particle_rule(cfg.solver.particles, "void", ks, kg)
     rule = "centre" if n == 1 or rule == "centre" else "arithmetic"
+    order = 1.0 if rule == "centre" else order
     fine = ~image.pore
 
     def solid_of(shape, h):
@@ -142,10 +146,11 @@ def image_conductivity(cfg: ImageConfig, image: PoreImage,
 
     t0 = time.perf_counter()
     res = solve_phases(solid_of, solid.shape, float(cfg.solver.resolution), cfg.solver,
-                       progress=progress, rule=rule)
+                       progress=progress, rule=rule, order=order)
     res.pop("fields", None)
     res.update({"coarsening": n, "solved_shape_xyz": list(solid.shape),
-                "solved_porosity": float(1.0 - solid.mean()),
+                "solved_porosity": float(1.0 - (solid.mean() if rule == "centre" else
+                                                block_fraction(fine, n).mean())),
                 "radiation": "not computed for images (no surface mesh); k_eff = conduction",
                 "solve_wall_s": time.perf_counter() - t0})
     return res

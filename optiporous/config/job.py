@@ -178,6 +178,14 @@ def _temperatures(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple
             yield "T_cold", f"must satisfy T_cold < T_hot (T_hot = {v['T_hot']:g} K)"
 
 
+def _laminate_stencil(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
+    # the laminate's pair form is its tensor only on the 6 face neighbours (h/dx < 1/sqrt(2))
+    if v["particles"] == "laminate" and not v["smoothing_length"] < 1.0 / math.sqrt(2.0):
+        yield "particles", ("laminate particles need the 6-neighbour stencil "
+                            f"(smoothing_length < 0.707, got {v['smoothing_length']:g}); use "
+                            "particles: arithmetic or the default smoothing_length 0.6")
+
+
 RADIATION = Section(s.RadiationConfig, (
     Field("enabled", boolean()),
     Field("emissivity", quantity("dimensionless", gt=0.0, le=1.0)),
@@ -198,7 +206,8 @@ SOLVER = Section(s.SolverConfig, (
     Field("method", choice("amg", "explicit")),
     Field("tolerance", quantity("dimensionless", gt=0.0, lt=1.0)),
     Field("smoothing_length", quantity("dimensionless", gt=0.5, le=2.0))),
-    checks=(Check(("T_hot", "T_cold"), _temperatures),))
+    checks=(Check(("T_hot", "T_cold"), _temperatures),
+            Check(("particles", "smoothing_length"), _laminate_stencil)))
 
 
 def _export(ctx: Context, path: KeyPath, value: Any) -> str:

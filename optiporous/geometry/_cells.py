@@ -52,8 +52,8 @@ def _dominant(m):
 def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi, rot, reach2,
                    amin, amp, shifts, k, ph, frac, normal, with_normal):
     """Fill ``frac`` (n0, n1, n2) with the pore fraction of every cell and, ``with_normal``,
-    ``normal`` (n0, n1, n2, 3) with its unit surface normal (zero where the cell is not cut;
-    without it a sub-point's test stops at the first pore that holds it).  ``reach2`` (N,):
+    ``normal`` (n0, n1, n2, 3; zeros on entry) with its unit surface normal where the cell is
+    cut (without it a sub-point's test stops at the first pore that holds it).  ``reach2`` (N,):
     squared bounding radius plus L of each pore; ``amin`` (N,): smallest semi-axis.  Returns the
     number of cut cells."""
     n0, n1, n2 = shape[0], shape[1], shape[2]
@@ -91,9 +91,6 @@ def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi
                     if rho - slack < hi_band:
                         cand[nc] = p
                         nc += 1
-                normal[i, j, m, 0] = 0.0
-                normal[i, j, m, 1] = 0.0
-                normal[i, j, m, 2] = 0.0
                 if full:
                     frac[i, j, m] = 1.0
                     continue

@@ -23,10 +23,19 @@ from optiporous.errors import OptiporousError
 from optiporous.geometry import _cells, _implicit
 from optiporous.geometry.implicit import PoreIndex
 
-__all__ = ["SUB", "cell_fractions"]
+__all__ = ["SUB", "cell_fractions", "max_spacing"]
 
 #: Sub-grid points per axis in a cut cell (``SUB^3`` point tests each).
 SUB = 6
+
+
+def max_spacing(pores) -> float:
+    """Largest cell edge (m) :func:`cell_fractions` accepts for ``pores``: every bounding
+    sphere inflated by the cell's half-diagonal stays below half the periodic cell, so the
+    nearest image of a pore is the only one that can reach a cell."""
+    rb = np.asarray(pores.bounding_radii, dtype=np.float64)
+    room = 0.5 * float(np.min(pores.cell)) - (float(rb.max()) if rb.size else 0.0)
+    return 2.0 * room / np.sqrt(3.0) * (1.0 - 1e-9)
 
 
 def cell_fractions(pores, shape, dx: float, sub: int = SUB, normals: bool = True):
@@ -42,14 +51,15 @@ def cell_fractions(pores, shape, dx: float, sub: int = SUB, normals: bool = True
     sub : int
         Sub-grid points per axis in a cut cell (>= 1).
     normals : bool
-        Compute the normals (otherwise ``normal`` is all zero, and the fractions ~1.5x faster).
+        Compute the normals (the fractions alone are ~1.5x faster).
 
     Returns
     -------
     fraction : (n0, n1, n2) float64
         Fraction of each cell inside the union of the pores (0 or 1 where uncut).
     normal : (n0, n1, n2, 3) float32
-        Unit normal of the pore surface in each cut cell (sign arbitrary), zero elsewhere.
+        Unit normal of the pore surface in each cut cell (sign arbitrary), zero elsewhere;
+        (1, 1, 1, 3) zeros without ``normals``.
     n_cut : int
         Number of cut cells (sub-sampled).
     """
@@ -60,6 +70,11 @@ def cell_fractions(pores, shape, dx: float, sub: int = SUB, normals: bool = True
         raise OptiporousError(f"dx > 0 must hold, but got dx={dx!r}")
     if isinstance(sub, bool) or int(sub) != sub or sub < 1:
         raise OptiporousError(f"sub must be an integer >= 1, but got {sub!r}")
+    if not dx <= max_spacing(pores):
+        raise OptiporousError(
+            f"the lattice spacing must be at most {max_spacing(pores):.6g} m for these pores "
+            f"(the largest pore plus a cell's half-diagonal must stay below half the periodic "
+            f"cell), but got {dx:.6g} m; choose a finer solver.resolution or a larger box")
     index = PoreIndex(pores)
     # the hash with bounding spheres inflated by the cube's half-diagonal: the hash cell of a
     # cube's centre lists every pore that can reach the cube
@@ -68,7 +83,7 @@ def cell_fractions(pores, shape, dx: float, sub: int = SUB, normals: bool = True
     cell, h, ngrid, _, _, centres, semi, rot, _, amp, shifts, k, ph = index._args()
     amin = np.ascontiguousarray(semi.min(axis=1)) if semi.size else np.ones(0)
     frac = np.empty(shape, dtype=np.float64)
-    normal = np.empty(shape + (3,), dtype=np.float32)
+    normal = np.zeros(shape + (3,) if normals else (1, 1, 1, 3), dtype=np.float32)
     n_cut = _cells.cell_fractions(np.asarray(shape, np.int64), float(dx), int(sub), cell, h,
                                   ngrid, offsets, items, centres, semi, rot,
                                   np.ascontiguousarray(reach * reach), amin, amp, shifts, k,

@@ -21,8 +21,13 @@ layers on lattice planes stay exact.
 
 Rules (``solver.particles``):
 
-* ``laminate`` (default): the tensor above;
-* ``arithmetic``: ``k_par`` in every direction (an upper mix: converges from above);
+* ``laminate``: the tensor above.  Only on the 6-neighbour stencil (``smoothing_length``
+  < 1/sqrt(2), the default 0.6) is the pair form along ``e`` the tensor's diagonal; on wider
+  stencils ``e^T K e`` per pair gives another operator (about ``(tr K I + 2 K)/5``), so the
+  laminate is refused there.  On the 6-neighbour stencil the tensor's off-diagonal terms are
+  dropped: a thin wall tilted to the lattice is a staircase whose in-plane heat is lost;
+* ``arithmetic`` (what ``auto`` picks for foams): ``k_par`` in every direction (an upper mix:
+  converges from above);
 * ``centre``: the phase of the particle centre, no sub-particle geometry (the old particles;
   converges slowly from below).
 """

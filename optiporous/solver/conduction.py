@@ -132,9 +132,10 @@ def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
         kd, nrm = np.zeros((1, 1, 1)), np.zeros((1, 1, 1, 3), dtype=np.float32)
     offs, w = stencil(h_ratio)
     unit = offs / np.sqrt((offs.astype(np.float64) ** 2).sum(1))[:, None]
-    reach = int(np.abs(offs[:, 0]).max())
-    if k.shape[0] < reach:
-        raise ValueError(f"need at least {reach} particles along the flow, got {k.shape[0]}")
+    reach = int(np.abs(offs).max())
+    if min(k.shape) < reach:          # a mirror ghost must be the image of a sample particle
+        raise ValueError(f"need at least {reach} particles along every axis for "
+                         f"h/dx = {h_ratio:g}, got {k.shape}")
     t0 = time.perf_counter()
     ops = (k, kd, nrm, cond.anisotropic, offs, unit, w, dx)
     counts = _sph._row_counts(*ops)

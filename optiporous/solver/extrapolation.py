@@ -9,12 +9,16 @@ Annu. Rev. Fluid Mech. 29 (1997) 123-160):
     k_\\infty = k_1 + \\frac{k_1 - k_2}{2^p - 1}, \\qquad
     \\varepsilon = \\frac{|k_1 - k_2|}{2^p - 1},
 
-``p`` the particles' order (:data:`ORDERS`): 2 for arithmetic composite particles (measured
-2.1-2.2 on the paper's foams from 50, 25 and 12.5 um), 1 for particles with the phase of
-their centre and for the laminate.  ``epsilon``, the size of the correction itself, is the
-error bar reported with the extrapolated value: where the ladder is in its asymptotic range
-the remaining error is a fraction ``2^-p``-ish of it (on the paper's foams, 0.2-0.7 % against a
-correction of 2-2.5 %).
+``p`` the particles' order (:data:`ORDERS`): 2 for arithmetic composite particles around
+pores less conducting than the matrix (measured 1.8-2.2 on the paper's foams from 50, 25
+and 12.5 um), 1 around more conducting ones (:func:`optiporous.solver.job.particle_rule`),
+1 for particles with the phase of their centre and for the laminate.  ``epsilon``, the size
+of the correction itself, is the error bar reported with the extrapolated value.  On the
+paper's foams the remaining error was 0.3-0.7 % against a bar of 2.1-2.5 % at 25 um, and at
+12.5 um 0.5-0.6 % against 0.5-0.6 % (the bar covered it in 4 of 5 cases, fell short by
+0.01 mW/m/K in one): where the raw ladder has flattened, the order-2 correction overshoots
+by about its own size.  Where the true order is below ``p`` the bar is too small by about
+``(2^p - 1)/(2^p_true - 1)``: the reason the order is taken from the measured regime.
 
 With a third level ``k_4 = k(4 dx)`` the observed order ``p_obs = log2((k_2 - k_4)/(k_1 -
 k_2))`` is reported (monotone ladders only).  It is not used to extrapolate: on the study
@@ -26,7 +30,7 @@ from __future__ import annotations
 
 import math
 
-#: Nominal lattice order of each particle rule.
+#: Nominal lattice order of each particle rule (arithmetic: around insulating pores).
 ORDERS = {"arithmetic": 2.0, "laminate": 1.0, "centre": 1.0}
 
 

@@ -37,6 +37,7 @@ from optiporous.solver._background import BackgroundMap
 from optiporous.solver.composite import Conductivity, composite_conductivity
 from optiporous.solver.conduction import assemble, solve
 from optiporous.solver.extrapolation import ORDERS, observed_order, richardson
+from optiporous.solver.kernel import stencil
 
 AXES = "xyz"
 #: Default edge length of the radiation mesh, in lattice spacings.
@@ -65,6 +66,20 @@ def conductivity_grid(solid: np.ndarray, solver) -> np.ndarray:
     """k per particle (W/m/K) from a boolean solid grid."""
     lat.check_conductivities(solver.k_solid, solver.k_gas)
     return np.where(solid, float(solver.k_solid), float(solver.k_gas))
+
+
+def _coarse_levels(shape, dx: float, solver, coarsest: float) -> list[int]:
+    """The coarsening factors of the extrapolation: 2 (and 4, for the observed order) where
+    the lattice divides into whole blocks that leave at least the stencil's reach (and 2)
+    particles per axis and the spacing stays at most ``coarsest``."""
+    offs, _ = stencil(solver.smoothing_length)
+    least = max(2, int(np.abs(offs).max()))
+    out = []
+    for f in (2, 4):
+        if not all(n % f == 0 and n // f >= least for n in shape) or f * dx > coarsest:
+            break
+        out.append(f)
+    return out
 
 
 def _particles(phases, solver) -> tuple[np.ndarray, Conductivity]:
@@ -126,8 +141,10 @@ class _Traces:
             pending.cancel()                        # the trace it had already started
 
 
-def particle_rule(particles: str, phase: str, k_solid: float, k_gas: float) -> str:
-    """The particle rule that ``solver.particles`` names for pores of ``phase``.
+def particle_rule(particles: str, phase: str, k_solid: float, k_gas: float
+                  ) -> tuple[str, float]:
+    """The particle rule that ``solver.particles`` names for pores of ``phase``, and the
+    lattice order of its error there (the Richardson order).
 
     ``auto``: ``arithmetic`` composite particles where the pores are the less conducting
     phase (a foam: gas pores in a solid), ``centre`` particles where they are the more
@@ -136,17 +153,21 @@ def particle_rule(particles: str, phase: str, k_solid: float, k_gas: float) -> s
     Rayleigh for simple-cubic arrays of gas pores at 40/20 particles per cell, but at first
     order, from above, around conducting inclusions (+2 % at 40 particles per cell, +3.8 %
     after extrapolation at phi = 0.3), where the centre phases of volume-matched particles
-    stay within 1 %.
+    stay within 1 %.  So the order is 2 for arithmetic particles around less conducting
+    pores and 1 otherwise (:data:`.ORDERS`).
     """
-    if particles != "auto":
-        return particles
     k_pores = k_gas if phase == "void" else k_solid
     k_matrix = k_solid if phase == "void" else k_gas
-    return "arithmetic" if k_pores < k_matrix else "centre"
+    insulating_pores = k_pores < k_matrix
+    rule = particles if particles != "auto" else \
+        ("arithmetic" if insulating_pores else "centre")
+    order = ORDERS[rule] if rule != "arithmetic" or insulating_pores else 1.0
+    return rule, order
 
 
 def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0,
-                 progress: Callable[[str], None] | None = None, rule: str = "centre") -> dict:
+                 progress: Callable[[str], None] | None = None, rule: str = "centre",
+                 order: float | None = None, coarsest: float = np.inf) -> dict:
     """Solve every direction of ``solver`` for a sample given by a phase function.
 
     Parameters
@@ -165,7 +186,11 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
     seed : int
         Seed of the ray tracing.
     rule : str
-        The particle rule ``solid_of`` follows (its Richardson order, :data:`.ORDERS`).
+        The particle rule ``solid_of`` follows.
+    order : float, optional
+        Its Richardson order (default :data:`.ORDERS` of the rule).
+    coarsest : float
+        Largest spacing ``solid_of`` accepts (m): coarser extrapolation levels are skipped.
 
     Returns
     -------
@@ -179,13 +204,14 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
     traces = _Traces(mesh, dx, np.asarray(shape, dtype=np.float64) * dx, solver, seed)
     try:
         traces.start(0)
-        return _solve_directions(solid_of, shape, dx, solver, traces, progress, rule)
+        return _solve_directions(solid_of, shape, dx, solver, traces, progress, rule, order,
+                                 coarsest)
     finally:
         traces.cancel()
 
 
 def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progress,
-                      rule: str) -> dict:
+                      rule: str, order: float | None, coarsest: float) -> dict:
     """The body of :func:`solve_phases`."""
     from optiporous.solver import radiation as rad
 
@@ -195,14 +221,13 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
     solid, cond = _particles(phases, solver)
     phase_s = time.perf_counter() - t0
     coarse = []                      # conductivities at 2 dx (and 4 dx where the lattice allows)
-    if solver.extrapolation == "richardson":
-        for f in (2, 4):
-            if not all(n % f == 0 and n >= 2 * f for n in shape):
-                break
-            t1 = time.perf_counter()
-            coarse.append(_particles(solid_of(tuple(n // f for n in shape), f * dx), solver)[1])
-            phase_s += time.perf_counter() - t1
-    order = ORDERS[rule] if coarse else None
+    levels = _coarse_levels(shape, dx, solver, coarsest) \
+        if solver.extrapolation == "richardson" else []
+    for f in levels:
+        t1 = time.perf_counter()
+        coarse.append(_particles(solid_of(tuple(n // f for n in shape), f * dx), solver)[1])
+        phase_s += time.perf_counter() - t1
+    order = (ORDERS[rule] if order is None else order) if coarse else None
     dt = float(solver.T_hot - solver.T_cold)
     t_mean = 0.5 * (solver.T_hot + solver.T_cold)
     out: dict = {"n_particles": int(np.prod(shape)), "lattice": list(map(int, shape)),
@@ -210,7 +235,9 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
                  "phase_s": phase_s,
                  "particles": rule,
                  "extrapolation": solver.extrapolation if coarse or
-                 solver.extrapolation == "none" else "none (odd lattice)"}
+                 solver.extrapolation == "none" else
+                 "none (odd lattice)" if any(n % 2 for n in shape) else
+                 "none (lattice too coarse for 2 dx)"}
     fields = {}
     per_axis = {}
     for i, name in enumerate(solver.direction):
@@ -303,10 +330,12 @@ def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, s
     shape = lat.lattice_shape(pores.box, solver.resolution)
     dx = float(pores.box[0]) / shape[0]
     pores_are_solid = pores.phase == "solid"
-    rule = particle_rule(solver.particles, pores.phase, solver.k_solid, solver.k_gas)
+    rule, order = particle_rule(solver.particles, pores.phase, solver.k_solid, solver.k_gas)
     fractions: dict = {}               # pore fraction of each lattice (composite particles)
     target: list = []                  # estimated in the first call (while the rays trace)
     offsets = {}
+
+    from optiporous.geometry.cells import max_spacing
 
     def composite(sh, h):
         from optiporous.geometry.cells import cell_fractions
@@ -342,13 +371,16 @@ def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, s
         mesh_s = time.perf_counter() - t0
     phases = centre if rule == "centre" else composite
     res = solve_phases(phases, shape, dx, solver, mesh=tri, seed=seed, progress=progress,
-                       rule=rule)
+                       rule=rule, order=order,
+                       coarsest=np.inf if rule == "centre" else max_spacing(pores))
     res["mesh_s"] = mesh_s
     if target:
         res["pore_fraction"] = float(target[0])
         res["surface_offset"] = {"x".join(map(str, k)): v for k, v in offsets.items()}
-    else:                              # the lattice's own fraction (sub-sampled)
+    else:                              # the lattice's own fractions (sub-sampled)
         res["pore_fraction"] = fractions[tuple(shape)]
+        res["solid_fraction"] = fractions[tuple(shape)] if pores_are_solid else \
+            1.0 - fractions[tuple(shape)]
     return res
 
 

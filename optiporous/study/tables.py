@@ -23,8 +23,8 @@ __all__ = ["META", "OUTPUTS", "TIMES", "columns", "write_results", "write_summar
 
 #: Outputs of a job (results.csv columns after the design variables and ``replicate``).
 OUTPUTS = ("k_eff_W_mK", "k_eff_error_W_mK", "k_conduction_W_mK", "k_radiation_W_mK",
-           "k_conduction_raw_W_mK", "observed_order", "porosity", "porosity_error", "packing_fraction", "n_pores", "open_cell_fraction",
-           "mean_overlap", "mean_pore_diameter_m", "n_particles", "heat_balance_error")
+           "k_conduction_raw_W_mK", "observed_order", "porosity", "porosity_error",
+           "packing_fraction", "n_pores", "open_cell_fraction", "mean_overlap", "mean_pore_diameter_m", "n_particles", "heat_balance_error")
 #: Wall times per stage (s), after the outputs.
 TIMES = ("geometry_s", "mesh_s", "assembly_s", "rays_s", "solve_s", "job_s")
 #: Metadata columns, last.

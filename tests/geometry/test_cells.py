@@ -72,3 +72,18 @@ def test_bad_arguments_are_refused():
         cell_fractions(pores, (4, 4, 4), 2.5e-4, 0)
     with pytest.raises(OptiporousError, match="dx > 0"):
         cell_fractions(pores, (4, 4, 4), -1.0)
+
+
+def test_a_spacing_too_coarse_for_the_largest_pore_is_refused():
+    """With r_b + sqrt(3)/2 dx >= cell/2 a second periodic image of the pore could reach a
+    cell that the nearest image misses: such spacings are refused, finer ones accepted."""
+    from optiporous.geometry.cells import max_spacing
+
+    pores = PoreSet(cell=np.full(3, 1e-3), box=np.full(3, 1e-3), centres=np.full((1, 3), 5e-4),
+                    semi_axes=np.full((1, 3), 0.45e-3), rotations=np.eye(3)[None])
+    limit = max_spacing(pores)
+    assert limit == pytest.approx(2 * 0.05e-3 / np.sqrt(3), rel=1e-6)
+    with pytest.raises(OptiporousError, match="lattice spacing must be at most"):
+        cell_fractions(pores, (10, 10, 10), 1e-4)
+    frac, _, _ = cell_fractions(pores, (20, 20, 20), 5e-5)
+    assert frac.sum() * 5e-5**3 == pytest.approx(4 / 3 * np.pi * 0.45e-3**3, rel=5e-3)

@@ -82,10 +82,40 @@ def test_a_homogeneous_sample_is_exact_and_the_tensor_follows_the_flow_axis(rule
 
 
 def test_auto_picks_arithmetic_for_foams_and_centre_around_conducting_inclusions():
-    assert particle_rule("auto", "void", KS, KG) == "arithmetic"
-    assert particle_rule("auto", "solid", KS, KG) == "centre"
-    assert particle_rule("auto", "void", 1.0, 15.0) == "centre"
-    assert particle_rule("laminate", "solid", KS, KG) == "laminate"
+    assert particle_rule("auto", "void", KS, KG) == ("arithmetic", 2.0)
+    assert particle_rule("auto", "solid", KS, KG) == ("centre", 1.0)
+    assert particle_rule("auto", "void", 1.0, 15.0) == ("centre", 1.0)
+    assert particle_rule("laminate", "solid", KS, KG) == ("laminate", 1.0)
+    # arithmetic around conducting inclusions converges at first order only
+    assert particle_rule("arithmetic", "solid", KS, KG) == ("arithmetic", 1.0)
+
+
+def test_laminate_needs_the_six_neighbour_stencil():
+    from optiporous.config import job_config_from_dict
+    from optiporous.errors import ConfigError
+
+    base = {"geometry": {"box": ["1 mm"] * 3, "pores": {
+        "size_distribution": {"kind": "monodisperse", "diameter": "100 um"}, "porosity": 0.5}}}
+    job_config_from_dict({**base, "solver": {"particles": "laminate"}})
+    with pytest.raises(ConfigError, match="solver.particles.*6-neighbour stencil"):
+        job_config_from_dict({**base, "solver": {"particles": "laminate",
+                                                 "smoothing_length": 0.85}})
+
+
+@pytest.mark.parametrize("shape, h, want, levels", [
+    ((16, 8, 8), 0.6, "richardson", 3),        # 2 dx and 4 dx
+    ((12, 8, 8), 2.0, "richardson", 2),        # 4 dx would be thinner than the reach (3)
+    ((8, 4, 4), 2.0, "none (lattice too coarse for 2 dx)", 1)])
+def test_tiny_lattices_skip_the_levels_the_stencil_cannot_hold(shape, h, want, levels):
+    """Extrapolation levels thinner than the stencil's reach are skipped (their mirror ghosts
+    would not be images of sample particles: out-of-bounds reads before)."""
+    from optiporous.solver.job import solve_image
+
+    solid = np.random.default_rng(0).random(shape) < 0.6
+    r = solve_image(solid, 1e-5, _cfg(10, direction=("x", "y"), smoothing_length=h))
+    assert r["extrapolation"] == want and r["heat_balance_error"] < 1e-6
+    assert ("observed_order" in r) == (levels == 3)
+    assert ("k_conduction_coarse_W_mK" in r["directions"]["y"]) == (levels >= 2)
 
 
 @pytest.fixture(scope="module")
