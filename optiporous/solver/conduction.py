@@ -14,7 +14,12 @@ Solved directly with conjugate gradients preconditioned by aggregation multigrid
 lattice's own 2x2x2 blocks (:func:`lattice_hierarchy`; W-cycles by pyamg: one forward
 Gauss-Seidel sweep before and one backward sweep after each coarse correction, so the cycle
 stays symmetric), from the linear profile, until
-``||b - A theta|| <= tol ||b||``; BLAS is pinned to one thread during the solve (OpenBLAS
+``||b - A theta|| <= tol ||b||``.  On the default 6-neighbour stencil the first level is
+matrix-free (:mod:`._stencil`: products, Gauss-Seidel sweeps, prolongation and restriction
+from three face conductances per particle; its Galerkin product by slabs), so a solve holds
+about 230 B per particle (13.8 M particles: 3.3 GB); ``System.A`` forms the CSR matrix only
+where it is needed (particles without heat path, explicit stepping).  BLAS is pinned to one
+thread during the solve BLAS is pinned to one thread during the solve (OpenBLAS
 thread wake-ups per CG iteration cost ~6x on two cores).  ``method="explicit"`` integrates the
 same operator in time, ``C dtheta/dt = b - A theta`` with forward Euler at the stability limit
 ``dt = C / max_i A_ii`` (Gershgorin: ``lambda_max <= 2 max A_ii``) and a uniform heat capacity
@@ -39,7 +44,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from optiporous.errors import OptiporousError
-from optiporous.solver import _links, _sph
+from optiporous.solver import _links, _sph, _stencil
 from optiporous.solver.composite import Conductivity
 from optiporous.solver.kernel import H_RATIO, stencil
 
@@ -87,9 +92,15 @@ class HeatFlow:
 
 @dataclass
 class System:
-    """The assembled lattice operator (conduction only)."""
+    """The assembled lattice operator (conduction only).
 
-    A: sp.csr_matrix
+    On the 6-neighbour stencil the operator is held matrix-free (``stencil`` = the face
+    conductances (3, n0, n1, n2) and the diagonal, :mod:`._stencil`); :attr:`A` forms the
+    CSR matrix only where one is needed (empty particles, explicit stepping, tests) and
+    :attr:`operator` is what the CG multiplies by.
+    """
+
+    csr: sp.csr_matrix | None
     hot: np.ndarray
     cold: np.ndarray
     k: np.ndarray
@@ -98,7 +109,59 @@ class System:
     weights: np.ndarray
     assembly_s: float
     ops: tuple = ()                             # the kernels' particle arguments
+    stencil: tuple | None = None                # (faces g, diagonal) of the 6-point operator
     cache: dict = field(default_factory=dict)   # the AMG hierarchy of the conduction solve
+
+    @property
+    def A(self) -> sp.csr_matrix:
+        """The operator as a CSR matrix (formed from the stencil on first use)."""
+        if self.csr is None:
+            g, diag = self.stencil
+            self.csr = _stencil_rows(g, diag, 0, diag.shape[0])
+        return self.csr
+
+    @property
+    def operator(self):
+        """The operator to multiply by: the stencil's, or the CSR matrix."""
+        if self.stencil is None:
+            return self.A
+        if "operator" not in self.cache:
+            self.cache["operator"] = StencilOperator(*self.stencil)
+        return self.cache["operator"]
+
+
+class StencilOperator(spla.LinearOperator):
+    """``A x`` of the 6-neighbour operator from its face conductances (numba, no matrix)."""
+
+    def __init__(self, g, diag):
+        super().__init__(dtype=np.float64, shape=(diag.shape[0], diag.shape[0]))
+        self.g, self.diag = g, diag
+
+    def _matvec(self, x):
+        x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+        y = np.empty_like(x)
+        _stencil.matvec(self.g, self.diag, x, y)
+        return y
+
+    def _rmatvec(self, x):                          # symmetric
+        return self._matvec(x)
+
+    def diagonal(self):
+        return self.diag
+
+
+def _stencil_rows(g, diag, lo: int, hi: int) -> sp.csr_matrix:
+    """Rows ``lo:hi`` of the stencil's operator as a CSR matrix (all columns)."""
+    n = diag.shape[0]
+    idx_t = np.int32 if 7 * n < 2**31 else np.int64
+    indptr = np.empty(hi - lo + 1, dtype=np.int64)
+    indices = np.empty(7 * (hi - lo), dtype=idx_t)
+    data = np.empty(7 * (hi - lo))
+    m = _stencil.csr_rows(g, diag, lo, hi, indptr, indices, data)
+    A = sp.csr_matrix((data[:m].copy(), indices[:m].copy(), indptr.astype(idx_t)),
+                      shape=(hi - lo, n))
+    A.has_sorted_indices = True
+    return A
 
 
 def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
@@ -138,6 +201,16 @@ def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
                          f"h/dx = {h_ratio:g}, got {k.shape}")
     t0 = time.perf_counter()
     ops = (k, kd, nrm, cond.anisotropic, offs, unit, w, dx)
+    if len(offs) == 6:                # the six face neighbours: matrix-free
+        n = k.size
+        g = np.empty((3,) + k.shape)
+        hot, cold, diag = np.empty(n), np.empty(n), np.zeros(n)
+        _stencil.faces(k, kd, nrm, cond.anisotropic, float(w[0]), float(dx), g, hot, cold,
+                       diag)
+        _stencil.add_lower_faces(g, diag)
+        return System(csr=None, hot=hot, cold=cold, k=k, dx=float(dx), offsets=offs,
+                      weights=w, assembly_s=time.perf_counter() - t0, ops=ops,
+                      stencil=(g, diag))
     counts = _sph._row_counts(*ops)
     n = counts.size
     indptr = np.zeros(n + 1, dtype=np.int64)
@@ -150,7 +223,7 @@ def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
     _sph._fill(*ops, indptr, indices, data, hot, cold)
     A = sp.csr_matrix((data, indices, indptr.astype(idx_t)), shape=(n, n))
     A.has_sorted_indices = True
-    return System(A=A, hot=hot, cold=cold, k=k, dx=float(dx), offsets=offs, weights=w,
+    return System(csr=A, hot=hot, cold=cold, k=k, dx=float(dx), offsets=offs, weights=w,
                   assembly_s=time.perf_counter() - t0, ops=ops)
 
 
@@ -174,9 +247,11 @@ class _LinkedOperator(spla.LinearOperator):
 
 
 def _with_links(system: System, links: Links | None, operator: bool = False):
-    """The system matrix with the links (a CSR matrix, or with ``operator`` a
-    :class:`_LinkedOperator`), the plate vectors and the links' plate conductances."""
-    A, hot, cold = system.A, system.hot, system.cold
+    """The system matrix with the links (a CSR matrix, or with ``operator`` an operator: the
+    stencil's, or a :class:`_LinkedOperator`), the plate vectors and the links' plate
+    conductances."""
+    A = system.operator if operator else system.A
+    hot, cold = system.hot, system.cold
     if links is None:
         return A, hot, cold, 0.0, 0.0            # no links: no plate conductances (scalars)
     n = A.shape[0]
@@ -223,8 +298,10 @@ def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray | None = None,
 
     ``P`` is formed from ``A`` by a numba kernel (:mod:`._amg`, no ``T`` or ``A T``), ``A_c``
     by slabs of coarse rows (:func:`_galerkin`, no whole ``A P``), and each level keeps ``R``
-    as the transposed view of ``P`` (no copy).  At 1.7 M particles this cut the solve's peak
-    from 490 to ~300 B per particle.
+    as the transposed view of ``P`` (no copy).  ``A`` may be the matrix-free
+    :class:`StencilOperator` of the 6-neighbour lattice (with ``shape``): then the first level
+    is built from the stencil (:func:`_stencil_level`) and applies ``P``, ``P^T`` and its
+    sweeps from it.
 
     Why one smoothed level: smoothing widens the stencil at every level (7 -> 32 -> 153 ->
     454 non-zeros per row on a 10^6 foam), and the Galerkin products of the wide coarse
@@ -249,6 +326,12 @@ def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray | None = None,
     levels = []
     if coords is not None:
         coords = np.asarray(coords, dtype=np.int64)
+    if isinstance(A, StencilOperator):
+        if A.shape[0] <= max_coarse:               # too small for a hierarchy: the matrix
+            A = _stencil_rows(A.g, A.diag, 0, A.shape[0])
+        else:
+            level, A, shape = _stencil_level(A, shape, omega)
+            levels.append(level)
     while A.shape[0] > max_coarse:
         if coords is None:
             agg, *cshape = _amg.lattice_aggregates(*shape)
@@ -279,7 +362,91 @@ def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray | None = None,
     ml = MultilevelSolver(levels, coarse_solver="splu")
     change_smoothers(ml, ("gauss_seidel", {"sweep": "forward"}),
                      ("gauss_seidel", {"sweep": "backward"}))
+    top = ml.levels[0].A
+    if isinstance(top, StencilOperator):          # the same sweeps, matrix-free
+        g, diag = top.g, top.diag
+        ml.levels[0].presmoother = lambda A, x, b: _stencil.gauss_seidel(g, diag, x, b, True)
+        ml.levels[0].postsmoother = lambda A, x, b: _stencil.gauss_seidel(g, diag, x, b,
+                                                                           False)
     return ml
+
+
+def _stencil_level(op: "StencilOperator", shape, omega: float, chunks: int = 16):
+    """The first level of :func:`lattice_hierarchy` from the matrix-free operator: the
+    smoothed prolongator from the face conductances (:func:`._stencil.prolongator`) and the
+    Galerkin product by slabs of coarse planes, each from the CSR rows of its fine slab
+    alone (:func:`_stencil_rows`), so the fine matrix is never formed whole."""
+    from pyamg.multilevel import MultilevelSolver
+
+    from optiporous.solver import _amg
+
+    n = op.shape[0]
+    agg, *cshape = _amg.lattice_aggregates(*shape)
+    nc = int(np.prod(cshape))
+    indptr = np.empty(n + 1, dtype=np.int64)
+    _stencil.prolongator(op.g, op.diag, agg, omega, indptr, np.empty(0, np.int32),
+                         np.empty(0), False)
+    nnz = int(indptr[-1])
+    cols = np.empty(nnz, dtype=np.int32 if max(nnz, nc) < 2**31 else np.int64)
+    vals = np.empty(nnz)
+    _stencil.prolongator(op.g, op.diag, agg, omega, indptr, cols, vals, True)
+    del agg
+    P = sp.csr_matrix((vals, cols, indptr.astype(cols.dtype)), shape=(n, nc))
+    P.has_sorted_indices = True
+    plane, cplane = shape[1] * shape[2], cshape[1] * cshape[2]
+
+    def part(a, b):
+        lo, hi = max(0, 2 * a - 1) * plane, min(shape[0], 2 * b + 1) * plane
+        rows = _stencil_rows(op.g, op.diag, lo, hi)
+        return ((P[lo:hi, a * cplane:b * cplane].T.tocsr() @ rows) @ P).tocsr()
+
+    # the slabs are copied into the final arrays one by one, each freed once copied: the
+    # final arrays' pages are touched only as they fill (np.empty), so the coarse operator
+    # is held about once, not twice as by a stack of its parts
+    slabs = _slabs(cshape[0], chunks)
+    parts = [part(a, b) for a, b in slabs]
+    total = int(sum(c.nnz for c in parts))
+    idx_t = np.int32 if max(total, nc) < 2**31 else np.int64
+    indptr, indices, data = np.zeros(nc + 1, idx_t), np.empty(total, idx_t), np.empty(total)
+    at = 0
+    for t, (a, b) in enumerate(slabs):
+        c, parts[t] = parts[t], None
+        c.sort_indices()
+        m = c.nnz
+        indptr[a * cplane + 1:b * cplane + 1] = c.indptr[1:] + at
+        indices[at:at + m], data[at:at + m] = c.indices, c.data
+        at += m
+        del c
+    Ac = sp.csr_matrix((data, indices, indptr), shape=(nc, nc))
+    Ac.has_sorted_indices = True
+    del P                             # the solve applies P and P^T from the stencil
+    level = MultilevelSolver.Level()
+    level.A = op
+    level.P = _Transfer(op, omega, cshape, restrict=False)
+    level.R = _Transfer(op, omega, cshape, restrict=True)
+    return level, Ac, tuple(cshape)
+
+
+class _Transfer(spla.LinearOperator):
+    """The first level's prolongation ``P`` (or restriction ``P^T``) applied from the
+    stencil (:func:`._stencil.transfer`): 52 B per particle less than P in CSR."""
+
+    def __init__(self, op: "StencilOperator", omega: float, cshape, restrict: bool):
+        n, nc = op.shape[0], int(np.prod(cshape))
+        super().__init__(dtype=np.float64, shape=(nc, n) if restrict else (n, nc))
+        self.op, self.omega, self.m = op, float(omega), (int(cshape[1]), int(cshape[2]))
+        self.restrict = restrict
+
+    def _matvec(self, x):
+        x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+        y = np.empty(self.shape[0])
+        _stencil.transfer(self.op.g, self.op.diag, self.omega, *self.m, x, y, self.restrict)
+        return y
+
+
+def _slabs(n: int, chunks: int):
+    bounds = np.linspace(0, n, min(chunks, n) + 1).astype(np.int64)
+    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
 def _galerkin(A: sp.csr_matrix, P: sp.csr_matrix, chunks: int = 16) -> sp.csr_matrix:
@@ -409,8 +576,8 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
         raise ValueError(f"method must be 'amg' or 'explicit', but got {method!r}")
     k = system.k
     n0, n1, n2 = k.shape
-    # CG needs only products with the matrix: with links and no empty particles (no
-    # connectivity analysis, no sub-matrix) it gets an operator, not the formed matrix
+    # CG needs only products with the matrix: with no empty particles (no connectivity
+    # analysis, no sub-matrix) it gets an operator (matrix-free stencil, links), not a matrix
     A, hot, cold, rh, rc = _with_links(system, links,
                                        operator=method == "amg" and k.min() > 0.0)
     b_full = 2.0 * hot + rh
@@ -436,13 +603,13 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
             run = cached[1]
             run.setup_s, run.solve_s, run.iterations = 0.0, 0.0, 0
         else:
-            # an operator (links, no empty particles): the conduction matrix's hierarchy
+            # an operator (stencil, links; no empty particles): the conduction hierarchy
             if free is None:
-                run = _AMG(system.A if isinstance(Ar, _LinkedOperator) else Ar,
+                run = _AMG(system.operator if isinstance(Ar, _LinkedOperator) else Ar,
                            shape=k.shape)
             else:
                 run = _AMG(Ar, np.indices(k.shape).reshape(3, -1).T[free])
-            if links is None or isinstance(Ar, _LinkedOperator):
+            if links is None or isinstance(Ar, (_LinkedOperator, StencilOperator)):
                 system.cache["amg"] = (free if free is not None else np.zeros(0), run)
     else:
         run = _Explicit(Ar)

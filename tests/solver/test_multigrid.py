@@ -52,3 +52,71 @@ def test_full_lattice_and_coordinate_hierarchies_agree():
     theta = spla.spsolve(s.A.tocsc(), 2.0 * s.hot)
     r = solve(s, tol=1e-10)
     assert np.allclose(r.theta.ravel(), theta, rtol=1e-7, atol=1e-9)
+
+
+def _reference_csr(system):
+    """The CSR matrix of the general assembly kernel (any stencil), for the same particles."""
+    from optiporous.solver import _sph
+
+    counts = _sph._row_counts(*system.ops)
+    indptr = np.zeros(counts.size + 1, np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    indices, data = np.empty(indptr[-1], np.int64), np.empty(indptr[-1])
+    hot, cold = np.empty(counts.size), np.empty(counts.size)
+    _sph._fill(*system.ops, indptr, indices, data, hot, cold)
+    return sp.csr_matrix((data, indices, indptr), shape=(counts.size,) * 2), hot, cold
+
+
+@pytest.mark.parametrize("laminate", [False, True])
+def test_the_matrix_free_stencil_is_the_assembled_matrix(laminate):
+    """Face conductances, plate ghosts, products and Gauss-Seidel sweeps of the matrix-free
+    6-neighbour operator against the general CSR assembly and pyamg's sweeps."""
+    from pyamg.relaxation.relaxation import gauss_seidel
+
+    from optiporous.solver import _stencil
+    from optiporous.solver.composite import composite_conductivity
+
+    rng = np.random.default_rng(5)
+    shape = (7, 6, 5)
+    phi = np.clip(rng.random(shape) * 1.4 - 0.2, 0, 1)
+    normal = rng.standard_normal(shape + (3,))
+    normal /= np.linalg.norm(normal, axis=-1)[..., None]
+    c = composite_conductivity(phi, normal, 0.3952, 0.0262,
+                               "laminate" if laminate else "arithmetic")
+    s = assemble(c, 1e-5)
+    assert s.stencil is not None and s.csr is None
+    ref, hot, cold = _reference_csr(s)
+    assert abs(s.A - ref).max() <= 1e-15 * abs(ref).max()
+    assert np.array_equal(s.hot, hot) and np.array_equal(s.cold, cold)
+    x, b = rng.random(ref.shape[0]), rng.random(ref.shape[0])
+    scale = abs(ref).max()                          # products cancel: compare absolutely
+    assert np.allclose(s.operator @ x, ref @ x, rtol=0, atol=1e-13 * scale)
+    for forward in (True, False):
+        mine, theirs = x.copy(), x.copy()
+        _stencil.gauss_seidel(*s.stencil, mine, b, forward)
+        gauss_seidel(ref, theirs, b, sweep="forward" if forward else "backward")
+        assert np.allclose(mine, theirs, rtol=1e-12, atol=0)
+
+
+def test_the_matrix_free_first_level_equals_the_csr_one():
+    """Prolongation and restriction applied from the stencil equal the CSR prolongator of the
+    assembled matrix, and the coarse operators of both hierarchies agree."""
+    from optiporous.solver.conduction import _Transfer
+
+    rng = np.random.default_rng(7)
+    shape = (12, 10, 14)
+    s = assemble(np.where(rng.random(shape) < 0.3, 0.3952, 0.0262), 1e-5)
+    A = s.A
+    agg, *cshape = _amg.lattice_aggregates(*shape)
+    nc = int(np.prod(cshape))
+    indptr = np.empty(A.shape[0] + 1, np.int64)
+    cols, vals = _amg.prolongator(A.indptr, A.indices, A.data, agg, nc, 0.8, True, indptr)
+    P = sp.csr_matrix((vals, cols, indptr), shape=(A.shape[0], nc))
+    xc, xf = rng.random(nc), rng.random(A.shape[0])
+    assert np.allclose(_Transfer(s.operator, 0.8, cshape, False) @ xc, P @ xc, rtol=1e-13)
+    assert np.allclose(_Transfer(s.operator, 0.8, cshape, True) @ xf, P.T @ xf, rtol=1e-13)
+    free = lattice_hierarchy(s.operator, shape=shape, max_coarse=50)
+    formed = lattice_hierarchy(A, shape=shape, max_coarse=50)
+    assert len(free.levels) == len(formed.levels) >= 3
+    for a, b in zip(free.levels[1:], formed.levels[1:]):
+        assert abs(a.A - b.A).max() <= 1e-12 * abs(A).max()
