@@ -75,7 +75,7 @@ def worker(case: str, n: int) -> dict:
         r = solve(s, tol=1e-9)
         row.update(phase_s=phase_s, assembly_s=s.assembly_s, setup_s=r.setup_s,
                    solve_s=r.solve_s, assembly_plus_solve_s=time.perf_counter() - t0,
-                   iterations=r.iterations, k_W_mK=r.k_eff, nnz=int(s.A.nnz),
+                   iterations=r.iterations, k_W_mK=r.k_eff, nnz=int(s.A.nnz if s.stencil is None else s.operator.nnz),
                    heat_balance_error=r.heat_balance_error)
     elif case == "explicit":
         s = assemble(k, dx)

@@ -19,7 +19,7 @@ matrix-free (:mod:`._stencil`: products, Gauss-Seidel sweeps, prolongation and r
 from three face conductances per particle; its Galerkin product by slabs), so a solve holds
 about 230 B per particle (13.8 M particles: 3.3 GB); ``System.A`` forms the CSR matrix only
 where it is needed (particles without heat path, explicit stepping).  BLAS is pinned to one
-thread during the solve BLAS is pinned to one thread during the solve (OpenBLAS
+thread during the solve (OpenBLAS
 thread wake-ups per CG iteration cost ~6x on two cores).  ``method="explicit"`` integrates the
 same operator in time, ``C dtheta/dt = b - A theta`` with forward Euler at the stability limit
 ``dt = C / max_i A_ii`` (Gershgorin: ``lambda_max <= 2 max A_ii``) and a uniform heat capacity
@@ -120,6 +120,10 @@ class System:
             self.csr = _stencil_rows(g, diag, 0, diag.shape[0])
         return self.csr
 
+    def diagonal(self) -> np.ndarray:
+        """The operator's diagonal (N,)."""
+        return self.A.diagonal() if self.stencil is None else self.stencil[1]
+
     @property
     def operator(self):
         """The operator to multiply by: the stencil's, or the CSR matrix."""
@@ -148,6 +152,11 @@ class StencilOperator(spla.LinearOperator):
 
     def diagonal(self):
         return self.diag
+
+    @property
+    def nnz(self) -> int:
+        """Entries of the matrix it stands for (pyamg's complexity figures)."""
+        return int(self.diag.shape[0] + 2 * np.count_nonzero(self.g))
 
 
 def _stencil_rows(g, diag, lo: int, hi: int) -> sp.csr_matrix:
@@ -201,7 +210,7 @@ def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
                          f"h/dx = {h_ratio:g}, got {k.shape}")
     t0 = time.perf_counter()
     ops = (k, kd, nrm, cond.anisotropic, offs, unit, w, dx)
-    if len(offs) == 6:                # the six face neighbours: matrix-free
+    if len(offs) == 6 and k.min() > 0.0:   # six face neighbours, every particle conducts
         n = k.size
         g = np.empty((3,) + k.shape)
         hot, cold, diag = np.empty(n), np.empty(n), np.zeros(n)
@@ -326,6 +335,8 @@ def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray | None = None,
     levels = []
     if coords is not None:
         coords = np.asarray(coords, dtype=np.int64)
+    if isinstance(A, StencilOperator) and shape is None:
+        raise ValueError("a matrix-free operator needs the lattice shape (shape=...)")
     if isinstance(A, StencilOperator):
         if A.shape[0] <= max_coarse:               # too small for a hierarchy: the matrix
             A = _stencil_rows(A.g, A.diag, 0, A.shape[0])
@@ -413,7 +424,7 @@ def _stencil_level(op: "StencilOperator", shape, omega: float, chunks: int = 16)
         c, parts[t] = parts[t], None
         c.sort_indices()
         m = c.nnz
-        indptr[a * cplane + 1:b * cplane + 1] = c.indptr[1:] + at
+        np.add(c.indptr[1:], at, out=indptr[a * cplane + 1:b * cplane + 1], dtype=idx_t)
         indices[at:at + m], data[at:at + m] = c.indices, c.data
         at += m
         del c
@@ -578,8 +589,11 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
     n0, n1, n2 = k.shape
     # CG needs only products with the matrix: with no empty particles (no connectivity
     # analysis, no sub-matrix) it gets an operator (matrix-free stencil, links), not a matrix
+    # a particle may carry no heat (k = 0, or a laminate across k_gas = 0 with zero
+    # conductance to every neighbour): then connectivity and a sub-system, on the matrix
+    cut_off = k.min() <= 0.0 or float(system.diagonal().min()) <= 0.0
     A, hot, cold, rh, rc = _with_links(system, links,
-                                       operator=method == "amg" and k.min() > 0.0)
+                                       operator=method == "amg" and not cut_off)
     b_full = 2.0 * hot + rh
     anchor = (hot > 0) | (cold > 0) | (rh > 0) | (rc > 0)
     if not anchor.any():
@@ -589,7 +603,7 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
     if x0 is not None:
         given = np.asarray(x0, dtype=np.float64).ravel()
         x_lin = np.where(np.isfinite(given), given, x_lin)
-    free = _anchored(A, anchor) if (k.min() <= 0.0) else None
+    free = _anchored(A, anchor) if cut_off else None
     if free is not None and not free.all():
         Ar, br, x0 = A[free][:, free].tocsr(), b_full[free], x_lin[free]
     else:

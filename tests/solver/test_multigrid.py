@@ -120,3 +120,36 @@ def test_the_matrix_free_first_level_equals_the_csr_one():
     assert len(free.levels) == len(formed.levels) >= 3
     for a, b in zip(free.levels[1:], formed.levels[1:]):
         assert abs(a.A - b.A).max() <= 1e-12 * abs(A).max()
+
+
+def test_a_particle_cut_off_by_laminates_is_taken_out_not_nan():
+    """A conducting particle whose neighbours all face it with zero conductance (laminates
+    across k_gas = 0) carries no heat: it leaves the system like an empty particle (nan
+    temperature), the rest is solved as without it (before: NaN from a zero diagonal)."""
+    from optiporous.solver.composite import Conductivity
+
+    shape = (3, 12, 30)
+    k, drop = np.full(shape, 1.0), np.zeros(shape)
+    nrm = np.zeros(shape + (3,), np.float32)
+    nrm[..., 2] = 1
+    for i, n in (((1, 5, 7), (1, 0, 0)), ((1, 4, 7), (0, 1, 0)), ((1, 6, 7), (0, 1, 0)),
+                 ((1, 5, 6), (0, 0, 1)), ((1, 5, 8), (0, 0, 1))):
+        drop[i], nrm[i] = 1.0, n
+    s = assemble(Conductivity(k, drop, nrm), 1e-5)
+    assert s.diagonal().min() == 0.0
+    r = solve(s, tol=1e-9)
+    assert np.isnan(r.theta[1, 5, 7]) and np.isfinite(r.theta).sum() == r.theta.size - 1
+    assert r.heat_balance_error < 1e-6
+    # the same temperatures as a direct solve of the system without that row and column
+    A = s.A.tocsr()
+    keep = np.ones(A.shape[0], bool)
+    keep[np.ravel_multi_index((1, 5, 7), shape)] = False
+    theta = spla.spsolve(A[keep][:, keep].tocsc(), 2.0 * s.hot[keep])
+    assert np.allclose(r.theta.ravel()[keep], theta, rtol=1e-7, atol=1e-9)
+
+
+def test_empty_particles_get_the_matrix_not_the_stencil():
+    k = np.where(np.random.default_rng(1).random((6, 6, 6)) < 0.3, 0.0, 1.0)
+    k[0], k[-1] = 1.0, 1.0
+    s = assemble(k, 1e-5)
+    assert s.stencil is None and s.csr is not None
