@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from optiporous.geometry._implicit import _grid_index, _local, _wrap
+from optiporous.geometry._implicit import _grid_index, _local, _min_image, _wrap
 from optiporous.geometry._texture import N_CLIP, texture_value
 
 
@@ -39,6 +39,43 @@ def _f(x, y, z, p, cell, centres, rot, semi, amp, shifts, k, ph):
             rho /= 1.0 + amp * texture_value(q0 / qn, q1 / qn, q2 / qn,
                                              shifts[p, 0], shifts[p, 1], shifts[p, 2], k, ph)
     return rho, q0, q1, q2
+
+
+@njit(cache=True)
+def _smooth_hits(cx, cy, cz, dx, sub, nc, cand, cell, centres, semi, rot, s0, ex, ey, ez):
+    """Sub-points of the cell around (cx, cy, cz) inside a smooth candidate pore.
+
+    In pore ``p``'s scaled frame ``s = D^-1 R^T d`` a point is inside iff ``|s|^2 < 1``, and
+    ``s`` is affine along the sub-grid: ``s = s_0 + dx_a e_x + dy_b e_y + dz_c e_z`` with the
+    cell centre's ``s_0`` (its nearest image: no other image reaches the cell, see
+    ``cells.max_spacing``) and the columns ``e`` of ``D^-1 R^T``, so a point costs 9
+    multiply-adds per pore and no wrap, division or square root (the general path: ~3x)."""
+    for t in range(nc):
+        p = cand[t]
+        d0 = _min_image(cx - centres[p, 0], cell[0])
+        d1 = _min_image(cy - centres[p, 1], cell[1])
+        d2 = _min_image(cz - centres[p, 2], cell[2])
+        for a in range(3):
+            inv = 1.0 / semi[p, a]
+            s0[t, a] = (rot[p, 0, a] * d0 + rot[p, 1, a] * d1 + rot[p, 2, a] * d2) * inv
+            ex[t, a] = rot[p, 0, a] * inv
+            ey[t, a] = rot[p, 1, a] * inv
+            ez[t, a] = rot[p, 2, a] * inv
+    hits = 0
+    for a in range(sub):
+        fa = ((a + 0.5) / sub - 0.5) * dx
+        for b in range(sub):
+            fb = ((b + 0.5) / sub - 0.5) * dx
+            for c in range(sub):
+                fc = ((c + 0.5) / sub - 0.5) * dx
+                for t in range(nc):
+                    q0 = s0[t, 0] + fa * ex[t, 0] + fb * ey[t, 0] + fc * ez[t, 0]
+                    q1 = s0[t, 1] + fa * ex[t, 1] + fb * ey[t, 1] + fc * ez[t, 1]
+                    q2 = s0[t, 2] + fa * ex[t, 2] + fb * ey[t, 2] + fc * ez[t, 2]
+                    if q0 * q0 + q1 * q1 + q2 * q2 < 1.0:
+                        hits += 1
+                        break
+    return hits
 
 
 @njit(cache=True)
@@ -64,6 +101,10 @@ def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi
     for g in range(offsets.shape[0] - 1):
         occ = max(occ, offsets[g + 1] - offsets[g])
     cand = np.empty(max(occ, 1), np.int64)
+    s0b = np.empty((max(occ, 1), 3))         # scratch of _smooth_hits
+    cxb = np.empty((max(occ, 1), 3))
+    cyb = np.empty((max(occ, 1), 3))
+    czb = np.empty((max(occ, 1), 3))
     tens = np.zeros((3, 3))
     inv = 1.0 / sub
     total = sub * sub * sub
@@ -98,6 +139,10 @@ def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi
                     frac[i, j, m] = 0.0
                     continue
                 cut += 1
+                if amp == 0.0 and not with_normal:
+                    frac[i, j, m] = _smooth_hits(cx, cy, cz, dx, sub, nc, cand, cell, centres,
+                                                 semi, rot, s0b, cxb, cyb, czb) / total
+                    continue
                 tens[:, :] = 0.0
                 hits = 0
                 for a in range(sub):

@@ -25,14 +25,16 @@ def _pores(n, seed, amplitude=0.0, aspect=1.0):
                    texture_shift=rng.random((n, 3)) if amplitude else None)
 
 
+@pytest.mark.parametrize("normals", [True, False])
 @pytest.mark.parametrize("amplitude, aspect", [(0.0, 1.0), (0.0, 1.8), (0.1, 1.3)])
-def test_fractions_equal_the_implicit_test_on_every_sub_point(amplitude, aspect):
-    """The Lipschitz shortcut never skips a cut cell: the fractions equal the implicit test of
-    every sub-point of every cell, done by brute force (PoreIndex.inside)."""
+def test_fractions_equal_the_implicit_test_on_every_sub_point(amplitude, aspect, normals):
+    """The Lipschitz shortcut never skips a cut cell, and the smooth pores' affine sub-grid
+    path (fractions without normals) tests the same points: the fractions equal the implicit
+    test of every sub-point of every cell, done by brute force (PoreIndex.inside)."""
     pores = _pores(25, 3, amplitude, aspect)
     n, sub = 10, 4
     dx = 1e-3 / n
-    frac, normal, n_cut = cell_fractions(pores, (n, n, n), dx, sub)
+    frac, normal, n_cut = cell_fractions(pores, (n, n, n), dx, sub, normals=normals)
     s = (np.arange(n * sub) + 0.5) * dx / sub
     X, Y, Z = np.meshgrid(s, s, s, indexing="ij")
     inside = PoreIndex(pores).inside(np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1))
@@ -40,8 +42,9 @@ def test_fractions_equal_the_implicit_test_on_every_sub_point(amplitude, aspect)
     assert np.abs(frac - brute).max() <= 1.0 / sub**3 + 1e-12   # a sub-point on a surface
     assert np.mean(np.abs(frac - brute) > 1e-12) < 0.01
     assert 0 < n_cut < n**3
-    cut = (frac > 0) & (frac < 1)
-    assert np.allclose(np.linalg.norm(normal[cut], axis=-1), 1.0, atol=1e-5)
+    if normals:
+        cut = (frac > 0) & (frac < 1)
+        assert np.allclose(np.linalg.norm(normal[cut], axis=-1), 1.0, atol=1e-5)
 
 
 def test_a_sphere_volume_and_its_radial_normals():
