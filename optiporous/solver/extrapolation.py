@@ -14,10 +14,10 @@ pores less conducting than the matrix (measured 1.8-2.2 on the paper's foams fro
 and 12.5 um), 1 around more conducting ones (:func:`optiporous.solver.job.particle_rule`),
 1 for particles with the phase of their centre and for the laminate.  ``epsilon``, the size
 of the correction itself, is the error bar reported with the extrapolated value.  On the
-paper's foams the remaining error was 0.3-0.7 % against a bar of 2.1-2.5 % at 25 um, and at
-12.5 um 0.5-0.6 % against 0.5-0.6 % (the bar covered it in 4 of 5 cases, fell short by
-0.01 mW/m/K in one): where the raw ladder has flattened, the order-2 correction overshoots
-by about its own size.  Where the true order is below ``p`` the bar is too small by about
+paper's foams (references at 3.125 um) the remaining error was 0.6-1.0 % against a bar of
+2.1-2.5 % at 25 um, and at 12.5 um 0.8-0.9 % against a bar of 0.5-0.6 %: below 12.5 um the
+ladder has a second, first-order error of the opposite sign (the arithmetic mix around
+insulating pores) that the bar does not include.  Where the true order is below ``p`` the bar is too small by about
 ``(2^p - 1)/(2^p_true - 1)``: the reason the order is taken from the measured regime.
 
 With a third level ``k_4 = k(4 dx)`` the observed order ``p_obs = log2((k_2 - k_4)/(k_1 -
