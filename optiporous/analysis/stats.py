@@ -269,16 +269,22 @@ def fit_lognormal(diameters: np.ndarray, weights: np.ndarray | None = None
     s0 = max(float(np.sqrt(np.sum(w * (logd - mu0) ** 2) / w.sum())), 1e-6)
 
     def nll(p: np.ndarray) -> float:
+        if not abs(p[1]) < 700.0:                  # exp(log sigma) would overflow
+            return 1e300
         v = _lognormal_loglik(p[0], math.exp(p[1]), logd, w, la, lb)
         return -v if np.isfinite(v) else 1e300
 
     res = optimize.minimize(nll, np.array([mu0, math.log(s0)]), method="Nelder-Mead",
                             options={"xatol": 1e-9, "fatol": 1e-9, "maxiter": 4000})
-    mu, sigma = float(res.x[0]), float(math.exp(res.x[1]))
-    # the truncated MLE can run away (mu -> -inf with a large sigma: a power law); keep the
-    # median within a factor 1e3 of the observed range so the PSD stays usable
-    if not (math.exp(la) * 1e-3 < math.exp(mu) < math.exp(lb) * 1e3) or not res.success:
+    mu, log_sigma = float(res.x[0]), float(res.x[1])
+    # the truncated MLE can run away (mu -> -inf with a large sigma: a power law, e.g. nearly
+    # uniform diameters); keep the median within a factor 1e3 of the observed range (compared
+    # in logs: exp of a runaway mu overflowed) so the PSD stays usable
+    span = math.log(1e3)
+    if not (la - span < mu < lb + span and abs(log_sigma) < 50.0) or not res.success:
         mu, sigma = mu0, s0
+    else:
+        sigma = math.exp(log_sigma)
     a, b = float(d.min()), float(d.max())
     za, zb = (la - mu) / sigma, (lb - mu) / sigma
 

@@ -137,3 +137,15 @@ def test_psd_and_porosity_recovered_from_a_scan(tmp_path):
     b = np.cumsum(truth["psd"]["volume_fraction"])
     assert np.abs(a - b).max() < 0.08
     assert m["mean_overlap"] == 0.0 and m["open_cell_fraction"] == 0.0
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_runaway_lognormal_fit_falls_back_instead_of_overflowing(seed):
+    """Nearly uniform diameters drive the truncated MLE to mu -> -inf, sigma -> inf (a power
+    law); exp of that median raised OverflowError (a traceback from `analyze`).  The fit now
+    falls back to the moments of log d, a usable PSD within the observed range."""
+    rng = np.random.default_rng(seed)
+    d = np.sort(rng.uniform(10, 22, 34) * 1e-6) ** 1.6      # 2.7-9.5 nm, flat in log d
+    f = fit_lognormal(d)
+    assert f is not None and np.isfinite(f["sigma"]) and f["sigma"] > 0
+    assert d.min() / 1e3 < f["median_diameter_m"] < d.max() * 1e3
