@@ -281,15 +281,20 @@ def resolve_jobs(ctx: Context, base: dict, base_cfg, space: DesignSpace, replica
         is_local, numeric_checked, reported, unknown_done = True, False, 0, False
         checks = list(enumerate(a.ends)) if a.ends is not None else list(enumerate(a.values))
         for i, v in checks:
+            # a zipped value is checked with its partners' values of the same index
+            coupled = [(b.key, b.values[i]) for b in a.partners] if a.ends is None else []
             if a.ends is None:
-                k = _value_key(v)
+                k = "|".join(_value_key(x) for x in (v, *(w for _, w in coupled)))
                 if k in slots:
                     idx.append(slots[k])
                     continue
                 slots[k] = len(cv)
                 idx.append(slots[k])
+            doc = with_dotted(base, a.key, v)
+            for key, w in coupled:
+                doc = with_dotted(doc, key, w)
             cap.reset()
-            cfg = parse_job(cap, (), with_dotted(base, a.key, v))
+            cfg = parse_job(cap, (), doc)
             if cap.found:
                 ok = False
                 for path, rule, value in cap.found:
@@ -316,8 +321,10 @@ def resolve_jobs(ctx: Context, base: dict, base_cfg, space: DesignSpace, replica
             else:
                 canon = job_config_to_dict(cfg)
                 sub = get_dotted(canon, a.key, _ABSENT)
-                if sub is _ABSENT or base_sub is _ABSENT or \
-                        with_dotted(canon, a.key, base_sub) != canon_base:
+                back = with_dotted(canon, a.key, base_sub)
+                for key, _ in coupled:          # the partners' keys back to the base too
+                    back = with_dotted(back, key, get_dotted(canon_base, key, _ABSENT))
+                if sub is _ABSENT or base_sub is _ABSENT or back != canon_base:
                     is_local = False
                 numeric_checked |= isinstance(leaf, (int, float))
             cv.append(sub)

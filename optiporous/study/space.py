@@ -66,6 +66,10 @@ class Axis:
         For a generated axis (linspace, logspace, range, sampler), its first and last value
         or its bounds ``(lo, hi)`` as job values: the job schema checks these on their own
         and every design point as a whole, not every value on its own.
+    partners
+        For a listed axis of a ``zip``: the other listed axes of that zip, whose value of the
+        same index goes with each of this axis' values (coupled keys such as ``T_hot`` and
+        ``T_cold`` are checked together, not each against the base).
     """
 
     key: str
@@ -73,6 +77,7 @@ class Axis:
     paths: list[KeyPath]
     at: KeyPath = ()
     ends: tuple[Any, Any] | None = None
+    partners: tuple["Axis", ...] = ()
 
 
 @dataclass
@@ -230,6 +235,9 @@ def _zip(ctx: Context, path: KeyPath, block: Any) -> tuple[list[Axis], list[tupl
                     "every combination", {a.key: len(a.values) for a in axes})
         return None
     m = n.pop()
+    listed = [a for a in axes if a.ends is None]
+    for a in listed:
+        a.partners = tuple(b for b in listed if b is not a)
     return axes, [(i,) * len(axes) for i in range(m)]
 
 

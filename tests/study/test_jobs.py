@@ -147,3 +147,22 @@ def test_a_range_of_plain_numbers_gives_the_ids_of_the_same_values(tmp_path):
         assert ids[name] == _naive_ids(st)
         assert all(isinstance(st.jobs.config(j)["solver"]["T_hot"], float) for j in st.jobs)
     assert len({tuple(v) for v in ids.values()}) == 1
+
+
+def test_zipped_coupled_keys_are_checked_together(tmp_path):
+    """A zip of T_hot with T_cold is valid where each pair is, although 1005 K alone is no
+    valid T_cold against the base's T_hot of 15 degC (it was refused: each value was checked
+    against the base alone); an invalid pair is still refused, naming its line."""
+    from optiporous.errors import ConfigError
+
+    zipped = ("  zip:\n    solver.T_hot: {values: [15 degC, 1005 K]}\n"
+              "    solver.T_cold: {values: [5 degC, %s]}\n")
+    text = BASE.replace("  product:\n    " + LINE + "\n", zipped % "995 K")
+    st = load_study(write_study(tmp_path, text))
+    assert [(c["solver"]["T_hot"], c["solver"]["T_cold"]) for c in
+            (st.jobs.config(j) for j in st.jobs)][::2] == [(288.15, 278.15), (1005.0, 995.0)]
+    assert [j.id for j in st.jobs] == _naive_ids(st)
+    bad = BASE.replace("  product:\n    " + LINE + "\n", zipped % "1010 K")
+    with pytest.raises(ConfigError, match=r"bad\.yaml:15: design\.zip\.solver\.T_hot\.values\[1\]"
+                                          r".*must satisfy T_hot > T_cold \(T_cold = 1010 K\)"):
+        load_study(write_study(tmp_path, bad, name="bad.yaml"))
