@@ -201,6 +201,7 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
         ``radiation.rays_wait_s`` the part of it the solve waited for.
     """
     lat.check_conductivities(solver.k_solid, solver.k_gas)
+    lat.check_memory(shape, dx)
     traces = _Traces(mesh, dx, np.asarray(shape, dtype=np.float64) * dx, solver, seed)
     try:
         traces.start(0)
@@ -329,6 +330,7 @@ def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, s
     """
     shape = lat.lattice_shape(pores.box, solver.resolution)
     dx = float(pores.box[0]) / shape[0]
+    lat.check_memory(shape, dx)                # before the radiation mesh is built
     pores_are_solid = pores.phase == "solid"
     rule, order = particle_rule(solver.particles, pores.phase, solver.k_solid, solver.k_gas)
     fractions: dict = {}               # pore fraction of each lattice (composite particles)

@@ -52,6 +52,42 @@ def lattice_shape(box, resolution: float) -> tuple[int, int, int]:
     return int(n[0]), int(n[1]), int(n[2])
 
 
+#: Memory of a solve per lattice particle (bytes): the conduction solve holds ~240 B per
+#: particle at 10^7 particles (benchmarks/README.md, "Convergence"); the phases, the coarse
+#: extrapolation levels and the temperature field add to it.
+BYTES_PER_PARTICLE = 300
+
+
+def _memory_bytes() -> int | None:
+    """This machine's physical memory (bytes), or None where it cannot be read."""
+    import os
+
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(shape, resolution: float) -> None:
+    """Refuse a lattice that cannot fit this machine's memory, before any work.
+
+    Raises
+    ------
+    OptiporousError
+        ``prod(shape) * BYTES_PER_PARTICLE`` exceeds 90 % of the physical memory (a 5 mm
+        box at 10 um is 125 M particles, ~35 GiB: killed for memory after minutes otherwise).
+    """
+    n = int(np.prod(np.asarray(shape, dtype=np.int64)))
+    memory = _memory_bytes()
+    if memory and n * BYTES_PER_PARTICLE > 0.9 * memory:
+        finest = resolution * (n * BYTES_PER_PARTICLE / (0.9 * memory)) ** (1.0 / 3.0)
+        raise OptiporousError(
+            f"solver.resolution {resolution:.4g} m gives {n:,} particles, about "
+            f"{n * BYTES_PER_PARTICLE / 2**30:.0f} GiB (~{BYTES_PER_PARTICLE} B per particle), "
+            f"more than this machine's {memory / 2**30:.0f} GiB; choose a solver.resolution of "
+            f"at least {finest:.3g} m that divides the box, or a smaller box")
+
+
 _TIE = 1e-9   # relative difference of factors that counts as equal (one shell)
 
 

@@ -443,3 +443,4 @@ def test_configs_are_frozen_and_checked_in_python(tmp_path):
         cfg.geometry.seed = 2  # type: ignore[misc]
     with pytest.raises(ValueError):
         ExponentialPSD(mean_diameter=1e-5, min_diameter=2e-5, max_diameter=1e-4)
+

@@ -362,3 +362,19 @@ def test_a_failing_solve_leaves_no_ray_tracing_behind(monkeypatch):
     with pytest.raises(RuntimeError, match="conduction failed"):
         solve_pores(pores, c)
     assert threading.active_count() <= before              # helpers cancelled and joined
+
+
+def test_a_lattice_larger_than_the_machine_is_refused_before_anything_runs(monkeypatch):
+    """A 5 mm box at 10 um is 125 M particles (~35 GiB): refused with the figures and the next
+    step before the phases or the mesh are made, not killed for memory after minutes."""
+    from optiporous.errors import OptiporousError
+    from optiporous.solver import lattice
+
+    monkeypatch.setattr(lattice, "_memory_bytes", lambda: 24 * 2**30)
+    pores = PoreSet(cell=np.full(3, 5e-3), box=np.full(3, 5e-3), centres=np.full((1, 3), 2.5e-3),
+                    semi_axes=np.full((1, 3), 5e-4), rotations=np.eye(3)[None])
+    with pytest.raises(OptiporousError, match=r"solver.resolution 1e-05 m gives 125,000,000 "
+                       r"particles, about 35 GiB .* more than this machine's 24 GiB; choose a "
+                       r"solver.resolution of at least 1.17e-05 m"):
+        solve_pores(pores, cfg(resolution=1e-5))
+    lattice.check_memory((250, 250, 250), 2e-5)          # 15.6 M particles fit
