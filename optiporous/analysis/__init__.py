@@ -1,4 +1,4 @@
-r"""Images of real porous materials: analysis and replication (DESIGN.md §2.6; issue 7).
+r"""Images of real porous materials: analysis and replication.
 
 ``optiporous analyze IMAGE.yaml --out DIR`` reads a 3-D image (µ-CT scan), binarises it,
 fits spheres to the pore space and writes its statistics (porosity, pore size distribution

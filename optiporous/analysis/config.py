@@ -1,4 +1,4 @@
-"""The image configuration (what ``optiporous analyze|replicate`` read; DESIGN.md §5).
+"""The image configuration (what ``optiporous analyze|replicate`` read).
 
 ``load_image_config("scan.yaml")`` returns an :class:`ImageConfig` or raises one
 :class:`~optiporous.errors.ConfigError` listing every problem, each as

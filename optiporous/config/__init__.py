@@ -1,6 +1,6 @@
 """Strict configuration loading shared by all commands.
 
-``load_job_config(path)`` reads a job YAML file (DESIGN.md section 5), ``job_config_from_dict``
+``load_job_config(path)`` reads a job YAML file (every key: :mod:`optiporous.config.job`), ``job_config_from_dict``
 validates the same structure built in Python, ``job_config_to_dict`` gives its canonical
 plain form in SI units.  Every problem is reported, all at once, in one
 :class:`~optiporous.errors.ConfigError` as ``<file>:<line>: <key.path>: <rule>, but got <value>``.

@@ -1,4 +1,4 @@
-"""Frozen dataclasses of the job configuration (DESIGN.md section 5), in SI units.
+"""Frozen dataclasses of the job configuration, in SI units.
 
 Lengths are metres, temperatures kelvin, conductivities W/m/K and angles radians.  The
 ``__post_init__`` checks guard objects built directly in Python (they raise ``ValueError``);

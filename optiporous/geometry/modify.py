@@ -1,6 +1,6 @@
 """Turn a packing into pores: expansion, asphericity, orientation, texture, scale, phase.
 
-Definitions (Buchele et al., §2; DESIGN.md §2.2)
+Definitions (Buchele et al., §2)
 -----------------------------------------------
 * The size distribution describes the **final** pores (equivalent-sphere diameters after
   expansion; asphericity preserves volume). The packing therefore holds spheres of diameter

@@ -92,7 +92,7 @@ def _si_value(ctx: Context, base: dict, key: str, raw: Any, path) -> float | Non
     try:
         v = get_dotted(job_config_to_dict(cfg), key)
     except KeyError:
-        ctx.problem(path, f"{key} is not a key of the job config (see DESIGN.md §5)", raw)
+        ctx.problem(path, f"{key} is not a key of the job config (the job keys: optiporous/config/job.py)", raw)
         return None
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         ctx.problem(path, f"{key} must be a continuous number to be optimized", raw)

@@ -1,4 +1,4 @@
-"""The study file (DESIGN.md section 5) and its strict loader.
+"""The study file and its strict loader.
 
 ::
 
