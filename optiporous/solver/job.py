@@ -222,9 +222,9 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
     solid, cond = _particles(phases, solver)
     phase_s = time.perf_counter() - t0
     coarse = []                      # conductivities at 2 dx (and 4 dx where the lattice allows)
-    levels = _coarse_levels(shape, dx, solver, coarsest) \
+    factors = _coarse_levels(shape, dx, solver, coarsest) \
         if solver.extrapolation == "richardson" else []
-    for f in levels:
+    for f in factors:
         t1 = time.perf_counter()
         coarse.append(_particles(solid_of(tuple(n // f for n in shape), f * dx), solver)[1])
         phase_s += time.perf_counter() - t1
@@ -276,7 +276,7 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
         r["k_radiation_W_mK"] = k_rad_increment
         k_cond, err = hc.k_eff, None
         levels = [hc.k_eff]
-        for f, c in zip((2, 4), coarse):
+        for f, c in zip(factors, coarse):
             say(f"solve {name}: conduction at {f} dx (extrapolation)")
             _, hf = _conduct(c, f * dx, a, solver)
             levels.append(hf.k_eff)
