@@ -70,56 +70,14 @@ def _say(args, tag: str):
         lambda m: print(f"[{tag}] {m}", file=sys.stderr, flush=True))
 
 
-def _geometry_outputs(cfg, out: Path, say, need_mesh: bool):
-    """Geometry stage with its files: pores.csv, slices.png, metrics.json, mesh (+ mesh.png).
-
-    ``need_mesh`` (radiation): the rays need a mesh of the radiation's engine
-    (:data:`optiporous.solver.job.RADIATION_ENGINE`); without an export one is built here at
-    the radiation's edge, an export of that engine is used for it too.  Returns the pores,
-    the metrics and that mesh for the rays (None where there is none: the solver builds it).
-    """
-    from optiporous.geometry.pictures import plot_slices
-    from optiporous.geometry.pores_io import write_pores_csv
-    from optiporous.io import atomic_write_json
-    from optiporous.pipeline import build_geometry
-
-    pores, metrics = build_geometry(cfg, progress=say)
-    por, err = metrics["porosity"], metrics["porosity_error"]
-    write_pores_csv(pores, out / "pores.csv")
-    say(f"{pores.n:,} pores, porosity {por:.4f} +- {err:.4f}; drawing slices")
-    plot_slices(pores, out / "slices.png", title=f"porosity {por:.4f}, {pores.n:,} pores")
-    mesh, for_rays = None, False
-    if cfg.mesh.export is not None or need_mesh:
-        from optiporous.geometry.mesh import build_mesh, export_mesh, mesh_metrics
-        from optiporous.geometry.pictures import render_mesh
-        from optiporous.solver.job import RADIATION_EDGE, RADIATION_ENGINE
-
-        t1 = time.perf_counter()
-        engine = cfg.mesh.engine if cfg.mesh.export is not None else RADIATION_ENGINE
-        for_rays = need_mesh and engine == RADIATION_ENGINE
-        edge = cfg.mesh.edge_length or (
-            RADIATION_EDGE * cfg.solver.resolution if for_rays else cfg.solver.resolution)
-        say(f"meshing ({engine}) with edge length {edge:.3g} m")
-        mesh = build_mesh(pores, edge_length=edge, progress=say, engine=engine)
-        metrics["mesh"] = {**mesh_metrics(mesh, pores), "mesh_s": time.perf_counter() - t1}
-        if cfg.mesh.export is not None:
-            target = Path(cfg.mesh.export)
-            if not target.is_absolute():
-                target = out / target
-            export_mesh(mesh, target)
-            metrics["mesh"]["path"] = str(target)
-        render_mesh(mesh, out / "mesh.png")
-    atomic_write_json(out / "metrics.json", metrics)
-    return pores, metrics, mesh if for_rays else None
-
-
 def _cmd_generate(args: argparse.Namespace) -> int:
     from optiporous.config import load_job_config
+    from optiporous.pipeline import write_geometry
 
     cfg = load_job_config(args.config)
     out = Path(args.out)
     t0 = time.perf_counter()
-    pores, m, _ = _geometry_outputs(cfg, out, _say(args, "generate"), need_mesh=False)
+    pores, m, _ = write_geometry(cfg, out, _say(args, "generate"), need_mesh=False)
     print(f"generated {pores.n:,} pores, porosity {m['porosity']:.4f} +- "
           f"{m['porosity_error']:.4f} in {time.perf_counter() - t0:.1f} s -> {out}")
     return 0
@@ -129,7 +87,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     from optiporous.config import load_job_config
     from optiporous.config.job import job_config_to_dict
     from optiporous.io import atomic_write_json
-    from optiporous.pipeline import plot_temperature, solve_job
+    from optiporous.pipeline import plot_temperature, solve_job, write_geometry
     from optiporous.solver.lattice import lattice_shape
 
     cfg = load_job_config(args.config)
@@ -137,7 +95,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     out = Path(args.out)
     say = _say(args, "solve")
     t0 = time.perf_counter()
-    pores, metrics, mesh = _geometry_outputs(cfg, out, say,
+    pores, metrics, mesh = write_geometry(cfg, out, say,
                                              need_mesh=cfg.solver.radiation.enabled)
     res = solve_job(cfg, pores, mesh=mesh, progress=say)
     fields = res.pop("fields")

@@ -1,7 +1,7 @@
 """One job end to end: geometry (generated or read) → mesh → effective conductivity.
 
-Used by ``optiporous generate`` / ``optiporous solve`` (with files) and by the study runner
-(without files).  Results are JSON-ready dicts with SI units in the key names.
+Used by ``optiporous generate`` / ``optiporous solve`` and the optimizer's best geometry
+(with files: :func:`write_geometry`) and by the study runner (without files).  Results are JSON-ready dicts with SI units in the key names.
 """
 from __future__ import annotations
 
@@ -37,6 +37,48 @@ def build_geometry(cfg, progress: Callable[[str], None] | None = None):
     metrics = {**geometry_metrics(pores, por, err), **extra,
                "generate_s": time.perf_counter() - t0}
     return pores, metrics
+
+
+def write_geometry(cfg, out: Path, say: Callable[[str], None], need_mesh: bool):
+    """Geometry stage with its files: pores.csv, slices.png, metrics.json, mesh (+ mesh.png).
+
+    ``need_mesh`` (radiation): the rays need a mesh of the radiation's engine
+    (:data:`optiporous.solver.job.RADIATION_ENGINE`); without an export one is built here at
+    the radiation's edge, an export of that engine is used for it too.  Returns the pores,
+    the metrics and that mesh for the rays (None where there is none: the solver builds it).
+    """
+    from optiporous.geometry.pictures import plot_slices
+    from optiporous.geometry.pores_io import write_pores_csv
+    from optiporous.io import atomic_write_json
+
+    pores, metrics = build_geometry(cfg, progress=say)
+    por, err = metrics["porosity"], metrics["porosity_error"]
+    write_pores_csv(pores, out / "pores.csv")
+    say(f"{pores.n:,} pores, porosity {por:.4f} +- {err:.4f}; drawing slices")
+    plot_slices(pores, out / "slices.png", title=f"porosity {por:.4f}, {pores.n:,} pores")
+    mesh, for_rays = None, False
+    if cfg.mesh.export is not None or need_mesh:
+        from optiporous.geometry.mesh import build_mesh, export_mesh, mesh_metrics
+        from optiporous.geometry.pictures import render_mesh
+        from optiporous.solver.job import RADIATION_EDGE, RADIATION_ENGINE
+
+        t1 = time.perf_counter()
+        engine = cfg.mesh.engine if cfg.mesh.export is not None else RADIATION_ENGINE
+        for_rays = need_mesh and engine == RADIATION_ENGINE
+        edge = cfg.mesh.edge_length or (
+            RADIATION_EDGE * cfg.solver.resolution if for_rays else cfg.solver.resolution)
+        say(f"meshing ({engine}) with edge length {edge:.3g} m")
+        mesh = build_mesh(pores, edge_length=edge, progress=say, engine=engine)
+        metrics["mesh"] = {**mesh_metrics(mesh, pores), "mesh_s": time.perf_counter() - t1}
+        if cfg.mesh.export is not None:
+            target = Path(cfg.mesh.export)
+            if not target.is_absolute():
+                target = out / target
+            export_mesh(mesh, target)
+            metrics["mesh"]["path"] = str(target)
+        render_mesh(mesh, out / "mesh.png")
+    atomic_write_json(out / "metrics.json", metrics)
+    return pores, metrics, mesh if for_rays else None
 
 
 def solve_job(cfg, pores, mesh=None, progress: Callable[[str], None] | None = None) -> dict:
