@@ -51,7 +51,6 @@ spacings are lost; where their exact shape matters use ``engine: boolean``.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import replace
 
@@ -155,10 +154,10 @@ def _fuse(v: np.ndarray, f: np.ndarray, box: np.ndarray):
     """Fuse coincident vertices, drop the triangles that became empty and the flaps, remove
     unused vertices.  Only vertices on the box faces can coincide (put there from the padding;
     elsewhere no vertex is within ``_GAP`` of a node), so only they are compared, exactly."""
-    from optiporous.geometry.mesh import _fuse_map, _remove_flaps
+    from optiporous.geometry.meshops import fuse_map, remove_flaps
 
     on = np.nonzero(((v == 0.0) | (v == box)).any(axis=1))[0]
-    sub = _fuse_map(np.ascontiguousarray(v[on]).view(np.int64))
+    sub = fuse_map(np.ascontiguousarray(v[on]).view(np.int64))
     if sub is not None:
         rep = np.arange(len(v))
         rep[on] = on[sub]
@@ -166,7 +165,7 @@ def _fuse(v: np.ndarray, f: np.ndarray, box: np.ndarray):
         absorbed[rep[rep != np.arange(len(v))]] = True
         f = rep[f]
         f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
-        f = _remove_flaps(f, absorbed)
+        f = remove_flaps(f, absorbed)
     used = np.zeros(len(v), dtype=bool)
     used[f] = True
     new = np.cumsum(used) - 1
@@ -178,14 +177,14 @@ def _calibrate(s, spacing, box, target, tol, c, c_min, c_max, a_s, say, t0):
     in ``c``; the whole box for ``c < min s``) reaches ``target`` within ``tol``: secant steps,
     regula falsi (Illinois) once the target is bracketed, levels kept in ``[c_min, c_max]``.
     Returns the best pass (level, volume, vertices, faces) and the number of passes."""
-    from optiporous.geometry.mesh import _signed_volume
+    from optiporous.geometry.meshops import signed_volume
 
     vbox = float(np.prod(box))
     tries: list = []
     best = None
     for it in range(_MAX_PASSES):
         v, f = _march(s, c, spacing, box)
-        vol = _signed_volume(v, f)
+        vol = signed_volume(v, f)
         say(f"marching cubes pass {it + 1} at level {c:+.5f}: {len(f):,} triangles, material "
             f"fraction {vol / vbox:.4f} (target {target / vbox:.4f}, "
             f"{time.perf_counter() - t0:.1f} s)")
@@ -224,7 +223,7 @@ def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
     See the module docstring.  ``edge_length`` is the node spacing (the triangles' mean edge
     is about 0.9 of it).
     """
-    from optiporous.geometry.mesh import _closed_oriented, _signed_volume
+    from optiporous.geometry.meshops import closed_oriented, signed_volume
 
     say = progress or (lambda msg: None)
     box = np.asarray(pores.box, float)
@@ -255,10 +254,10 @@ def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
             f"box from the target after {passes} passes (tolerance {tol / vbox:.1e})")
     del s
     v, f = _fuse(v, f, box)
-    if not _closed_oriented(f, len(v)):
+    if not closed_oriented(f, len(v)):
         raise OptiporousError("mesh: marching cubes gave a surface that is not closed and "
                               "consistently wound (a bug; use mesh.engine: boolean)")
-    vol = _signed_volume(v, f)
+    vol = signed_volume(v, f)
     info = {"engine": "contour", "edge_length_m": float(edge_length),
             "grid_cells": [int(k) for k in n], "grid_spacing_m": [float(x) for x in spacing],
             "level": float(c), "passes": passes, "calibrated": bool(calibrated),

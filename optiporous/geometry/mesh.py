@@ -53,6 +53,8 @@ import numpy as np
 
 from optiporous.errors import OptiporousError
 from optiporous.geometry import _meshops
+from optiporous.geometry.meshops import (closed_oriented, fuse_map, merge_keys, on_box_faces,
+                                         remove_flaps, signed_volume)
 from optiporous.geometry._texture import texture_modes, texture_values
 from optiporous.geometry.pores import PoreSet
 
@@ -466,7 +468,7 @@ def build_mesh(pores: PoreSet, edge_length: float | None = None, progress=None,
     v, f, info = ENGINES[engine](pores, e, progress)
     mesh = trimesh.Trimesh(vertices=v, faces=f, process=False)
     info.update(n_triangles=int(len(f)), n_vertices=int(len(v)),
-                volume_m3=_signed_volume(v, f), build_s=time.perf_counter() - t0,
+                volume_m3=signed_volume(v, f), build_s=time.perf_counter() - t0,
                 phase=pores.phase)
     mesh.metadata["optiporous"] = info
     if progress is not None:
@@ -478,23 +480,6 @@ def build_mesh(pores: PoreSet, edge_length: float | None = None, progress=None,
 # --------------------------------------------------------------------------------------------
 # metrics
 # --------------------------------------------------------------------------------------------
-def _signed_volume(v: np.ndarray, f: np.ndarray) -> float:
-    return float(_meshops.signed_volume(np.ascontiguousarray(v, np.float64),
-                                        np.ascontiguousarray(f, np.int64)))
-
-
-def _on_box_faces(v: np.ndarray, f: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Triangles lying in a face plane of the sample box (all three vertices in the plane)."""
-    tol = 1e-6 * float(box.max())          # >> float32 rounding of an exported mesh (6e-8 rel.)
-    on = np.zeros(len(f), dtype=bool)
-    for k in range(3):
-        x = v[:, k]
-        for plane in (0.0, float(box[k])):
-            near = np.abs(x - plane) <= tol
-            on |= near[f[:, 0]] & near[f[:, 1]] & near[f[:, 2]]
-    return on
-
-
 def mesh_metrics(mesh, pores: PoreSet) -> dict:
     """Metrics of a sample mesh from :func:`build_mesh` (SI units, JSON-ready).
 
@@ -513,9 +498,9 @@ def mesh_metrics(mesh, pores: PoreSet) -> dict:
     f = np.asarray(mesh.faces, dtype=np.int64)
     box = np.asarray(pores.box, float)
     vbox = float(np.prod(box))
-    vol = _signed_volume(v, f)
+    vol = signed_volume(v, f)
     area = _meshops.face_areas(np.ascontiguousarray(v), np.ascontiguousarray(f))
-    on = _on_box_faces(v, f, box)
+    on = on_box_faces(v, f, box)
     pore_area = float(area[~on].sum())
     porosity = 1.0 - vol / vbox
     return {
@@ -535,87 +520,6 @@ def mesh_metrics(mesh, pores: PoreSet) -> dict:
 # export
 # --------------------------------------------------------------------------------------------
 #: trimesh merges on load the vertices whose coordinates round to the same multiple of 1e-8
-_TRIMESH_MERGE = 1e-8
-
-
-def _merge_keys(v: np.ndarray) -> np.ndarray:
-    return np.round(v / _TRIMESH_MERGE).astype(np.int64)
-
-
-def _fuse_map(keys: np.ndarray):
-    """For integer keys (V, 3): rep[i] = the smallest index with the same key (None if all keys
-    are distinct).  A 64-bit hash finds the candidates; they are compared exactly."""
-    k = keys.astype(np.int64)
-    h = (k[:, 0] * np.int64(73856093)) ^ (k[:, 1] * np.int64(19349663)) \
-        ^ (k[:, 2] * np.int64(83492791))
-    order = np.argsort(h, kind="stable")
-    hs = h[order]
-    dup = np.zeros(len(h), dtype=bool)
-    same = hs[1:] == hs[:-1]
-    dup[1:] |= same
-    dup[:-1] |= same
-    if not dup.any():
-        return None
-    cand = np.sort(order[dup])
-    _, first, inv = np.unique(k[cand], axis=0, return_index=True, return_inverse=True)
-    if len(first) == len(cand):
-        return None
-    rep = np.arange(len(k))
-    rep[cand] = cand[first][inv.reshape(-1)]       # first = smallest index (cand is sorted)
-    return rep
-
-
-def _remove_flaps(f: np.ndarray, touched: np.ndarray | None = None) -> np.ndarray:
-    """Drop pairs of triangles on the same three vertices with opposite orientation.
-
-    Collapsing a tiny edge whose ends share a third neighbour on both sides folds a sliver into
-    such a zero-volume "flap"; removing both triangles leaves the surface closed.  With
-    ``touched`` (bool per vertex: the fused ones), only the triangles with a touched vertex are
-    searched (flaps arise nowhere else).
-    """
-    if touched is not None:
-        sub = np.nonzero(touched[f].any(axis=1))[0]
-        kept = _remove_flaps(f[sub])
-        if len(kept) == len(sub):
-            return f
-        keep = np.ones(len(f), dtype=bool)
-        keep[sub] = False
-        return np.concatenate([f[keep], kept])
-    s = np.sort(f, axis=1)
-    h = (s[:, 0] * np.int64(73856093)) ^ (s[:, 1] * np.int64(19349663)) \
-        ^ (s[:, 2] * np.int64(83492791))
-    order = np.argsort(h, kind="stable")
-    hs = h[order]
-    same = hs[1:] == hs[:-1]
-    if not same.any():
-        return f
-    dup = np.zeros(len(f), dtype=bool)
-    dup[1:] |= same
-    dup[:-1] |= same
-    cand = order[dup]
-    # even permutations of the sorted triple (a < b < c): abc, bca, cab
-    a, b, c = f[cand, 0], f[cand, 1], f[cand, 2]
-    even = ((a < b) & (b < c)) | ((b < c) & (c < a)) | ((c < a) & (a < b))
-    groups: dict = {}
-    for j, key in enumerate(map(tuple, s[cand].tolist())):
-        groups.setdefault(key, ([], []))[0 if even[j] else 1].append(int(cand[j]))
-    drop = []
-    for ev, od in groups.values():
-        m = min(len(ev), len(od))
-        drop += ev[:m] + od[:m]
-    if not drop:
-        return f
-    keep = np.ones(len(f), dtype=bool)
-    keep[drop] = False
-    return f[keep]
-
-
-def _closed_oriented(f: np.ndarray, nv: int) -> bool:
-    """Every directed edge occurs once and its reverse occurs too: watertight and consistently
-    wound (the conditions trimesh's is_watertight and is_winding_consistent test)."""
-    return bool(_meshops.closed_oriented(np.ascontiguousarray(f, np.int64), int(nv)))
-
-
 #: Mesh files are written in millimetres (the CAD / slicer convention for unit-less STL): the
 #: 1e-8 merge grid trimesh applies on reading is then 10 pm instead of 10 nm, so the thin
 #: walls of nearly touching pores survive a float32 round trip.
@@ -638,7 +542,7 @@ def portable_arrays(mesh, scale: float = 1.0):
     """
     v = (np.asarray(mesh.vertices, dtype=np.float64) * scale).astype(np.float32).astype(np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
-    rep = _fuse_map(_merge_keys(v))
+    rep = fuse_map(merge_keys(v))
     if rep is None:
         return v, f
     keep = rep == np.arange(len(v))
@@ -647,8 +551,8 @@ def portable_arrays(mesh, scale: float = 1.0):
     ok = (ff[:, 0] != ff[:, 1]) & (ff[:, 1] != ff[:, 2]) & (ff[:, 0] != ff[:, 2])
     absorbed = np.zeros(len(v), dtype=bool)         # representatives of fused groups
     absorbed[rep[~keep]] = True
-    v, f = v[keep], _remove_flaps(np.ascontiguousarray(ff[ok]), absorbed[keep])
-    if not _closed_oriented(f, len(v)):
+    v, f = v[keep], remove_flaps(np.ascontiguousarray(ff[ok]), absorbed[keep])
+    if not closed_oriented(f, len(v)):
         raise OptiporousError(
             f"mesh export: fusing the vertices closer than 1e-8 file units (as trimesh does when "
             f"it reads a mesh) opens the mesh: two surfaces are closer than {1e-8 / scale:.0e} m; "

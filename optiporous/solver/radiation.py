@@ -93,9 +93,9 @@ def element_rays(vertices, faces, dx: float, rays_per_element: int, seed: int):
 
 def surface_triangles(vertices: np.ndarray, faces: np.ndarray, box: np.ndarray) -> np.ndarray:
     """Faces of a sample mesh that are pore surfaces (not lying in a face of the box)."""
-    from optiporous.geometry.mesh import _on_box_faces
+    from optiporous.geometry.meshops import on_box_faces
 
-    return np.asarray(faces)[~_on_box_faces(vertices, faces, box)]
+    return np.asarray(faces)[~on_box_faces(vertices, faces, box)]
 
 
 def triangle_particles(vertices, faces, normals, solid: np.ndarray, dx: float) -> np.ndarray:
