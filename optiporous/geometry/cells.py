@@ -78,9 +78,9 @@ def cell_fractions(pores, shape, dx: float, sub: int = SUB, normals: bool = True
     index = PoreIndex(pores)
     # the hash with bounding spheres inflated by the cube's half-diagonal: the hash cell of a
     # cube's centre lists every pore that can reach the cube
-    reach = np.sqrt(index._rb2) + 0.5 * np.sqrt(3.0) * float(dx)
+    reach = index.inflated_radii + 0.5 * np.sqrt(3.0) * float(dx)
     offsets, items = _implicit.build_hash(index.centres, reach, index.hash_cell, index.ngrid)
-    cell, h, ngrid, _, _, centres, semi, rot, _, amp, shifts, k, ph = index._args()
+    cell, h, ngrid, _, _, centres, semi, rot, _, amp, shifts, k, ph = index.kernel_args()
     amin = np.ascontiguousarray(semi.min(axis=1)) if semi.size else np.ones(0)
     frac = np.empty(shape, dtype=np.float64)
     normal = np.zeros(shape + (3,) if normals else (1, 1, 1, 3), dtype=np.float32)

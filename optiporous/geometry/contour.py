@@ -94,7 +94,7 @@ def _index_args(pores: PoreSet, spacing: float):
 
     cap = _cap(pores, spacing)
     semi0 = np.ascontiguousarray(pores.semi_axes, dtype=np.float64)
-    return cap, semi0, PoreIndex(replace(pores, semi_axes=semi0 * cap))._args()
+    return cap, semi0, PoreIndex(replace(pores, semi_axes=semi0 * cap)).kernel_args()
 
 
 def material_field(pores: PoreSet, n: np.ndarray, spacing: np.ndarray):

@@ -115,6 +115,8 @@ class PoreIndex:
         self._k = np.ascontiguousarray(k, dtype=np.float64)
         self._ph = np.ascontiguousarray(ph, dtype=np.float64)
         r_inf = rb * (1.0 + _R_REL) + _R_ABS * cell.max()
+        #: bounding radii inflated against round-off (what the hash and the rejection use)
+        self.inflated_radii = np.ascontiguousarray(r_inf)
         self._rb2 = np.ascontiguousarray(r_inf * r_inf)
         #: hash cells per axis and their size (m)
         self.ngrid = _hash_grid(cell, rb)
@@ -127,7 +129,10 @@ class PoreIndex:
         """Number of (hash cell, pore) entries of the hash."""
         return int(self._items.shape[0])
 
-    def _args(self):
+    def kernel_args(self):
+        """The arrays the numba kernels of :mod:`._implicit` take, in their order: cell, hash
+        cell size, hash grid, hash offsets and items, centres, semi-axes, rotations, squared
+        inflated bounding radii, texture amplitude, shifts, wave vectors and phases."""
         return (self.cell, self.hash_cell, self.ngrid, self._offsets, self._items,
                 self.centres, self.semi_axes, self.rotations, self._rb2, self.amplitude,
                 self.shifts, self._k, self._ph)
@@ -158,7 +163,7 @@ class PoreIndex:
         ndarray of int64, shape (P,)
             The lowest index of a pore containing the point, or -1 outside all pores.
         """
-        return _implicit.label_points(self._points(points), *self._args())
+        return _implicit.label_points(self._points(points), *self.kernel_args())
 
     def inside(self, points) -> np.ndarray:
         """Whether each point is inside any pore.
@@ -173,12 +178,12 @@ class PoreIndex:
         ndarray of bool, shape (P,)
             True inside the union of the pores.
         """
-        return _implicit.inside_points(self._points(points), *self._args())
+        return _implicit.inside_points(self._points(points), *self.kernel_args())
 
     def voxels(self, nvox, voxel_size: float) -> np.ndarray:
         """Boolean image of voxel centres ``((i + 0.5) voxel_size, ...)``, no validation."""
         return _implicit.inside_voxels(np.asarray(nvox, np.int64), float(voxel_size),
-                                       *self._args())
+                                       *self.kernel_args())
 
 
 def offset_factors(pores: PoreSet, nvox, voxel_size: float, max_factor: float = 1.25
@@ -215,7 +220,7 @@ def offset_factors(pores: PoreSet, nvox, voxel_size: float, max_factor: float = 
     scaled = PoreIndex(replace(pores, semi_axes=semi0 * max_factor))
     out = np.empty(tuple(int(n) for n in nvox))
     _implicit.offset_grid(0.5, np.full(3, float(voxel_size)), out, float(max_factor), semi0,
-                          *scaled._args())
+                          *scaled.kernel_args())
     out[out >= max_factor] = np.inf
     return out
 
