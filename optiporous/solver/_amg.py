@@ -51,7 +51,6 @@ def prolongator(indptr, indices, data, agg, n_coarse, omega, smooth, out_indptr)
     vals = np.empty(out_indptr[n])
     for i in range(n):
         s = out_indptr[i]
-        cnt = 0
         cols[s] = agg[i]
         vals[s] = 1.0
         mark[agg[i]] = i

@@ -409,27 +409,11 @@ def _stencil_level(op: "StencilOperator", shape, omega: float, chunks: int = 16)
     def part(a, b):
         lo, hi = max(0, 2 * a - 1) * plane, min(shape[0], 2 * b + 1) * plane
         rows = _stencil_rows(op.g, op.diag, lo, hi)
-        return ((P[lo:hi, a * cplane:b * cplane].T.tocsr() @ rows) @ P).tocsr()
+        return (P[lo:hi, a * cplane:b * cplane].T.tocsr() @ rows) @ P
 
-    # the slabs are copied into the final arrays one by one, each freed once copied: the
-    # final arrays' pages are touched only as they fill (np.empty), so the coarse operator
-    # is held about once, not twice as by a stack of its parts
     slabs = _slabs(cshape[0], chunks)
-    parts = [part(a, b) for a, b in slabs]
-    total = int(sum(c.nnz for c in parts))
-    idx_t = np.int32 if max(total, nc) < 2**31 else np.int64
-    indptr, indices, data = np.zeros(nc + 1, idx_t), np.empty(total, idx_t), np.empty(total)
-    at = 0
-    for t, (a, b) in enumerate(slabs):
-        c, parts[t] = parts[t], None
-        c.sort_indices()
-        m = c.nnz
-        np.add(c.indptr[1:], at, out=indptr[a * cplane + 1:b * cplane + 1], dtype=idx_t)
-        indices[at:at + m], data[at:at + m] = c.indices, c.data
-        at += m
-        del c
-    Ac = sp.csr_matrix((data, indices, indptr), shape=(nc, nc))
-    Ac.has_sorted_indices = True
+    Ac = _stack_slabs([part(a, b) for a, b in slabs],
+                      [(a * cplane, b * cplane) for a, b in slabs], nc, sort=True)
     del P                             # the solve applies P and P^T from the stencil
     level = MultilevelSolver.Level()
     level.A = op
@@ -455,18 +439,44 @@ class _Transfer(spla.LinearOperator):
         return y
 
 
-def _slabs(n: int, chunks: int):
+def _slabs(n: int, chunks: int) -> list[tuple[int, int]]:
+    """``chunks`` (or ``n``) consecutive non-empty ranges ``(lo, hi)`` covering ``0..n``."""
     bounds = np.linspace(0, n, min(chunks, n) + 1).astype(np.int64)
     return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+
+def _stack_slabs(parts: list, rows: list, n: int, sort: bool) -> sp.csr_matrix:
+    """The (n, n) CSR matrix whose rows ``rows[t] = (lo, hi)`` are ``parts[t]`` (consecutive
+    slabs covering all rows).  The parts are copied into the final arrays one by one, each
+    freed once copied, and the final arrays' pages are touched only as they fill
+    (``np.empty``): the matrix is held about once, not twice as by ``sp.vstack``.  With
+    ``sort`` each row's columns are sorted, else kept in the parts' order (as ``sp.vstack``
+    keeps them: the coarse operators' summation order, hence the results' bits, unchanged).
+    ``parts`` is emptied."""
+    total = int(sum(c.nnz for c in parts))
+    idx_t = np.int32 if max(total, n) < 2**31 else np.int64
+    indptr, indices, data = np.zeros(n + 1, idx_t), np.empty(total, idx_t), np.empty(total)
+    at = 0
+    for t, (lo, hi) in enumerate(rows):
+        c, parts[t] = parts[t].tocsr(), None
+        if sort:
+            c.sort_indices()
+        m = c.nnz
+        np.add(c.indptr[1:], at, out=indptr[lo + 1:hi + 1], dtype=idx_t)
+        indices[at:at + m], data[at:at + m] = c.indices, c.data
+        at += m
+        del c
+    out = sp.csr_matrix((data, indices, indptr), shape=(n, n))
+    out.has_sorted_indices = sort
+    return out
 
 
 def _galerkin(A: sp.csr_matrix, P: sp.csr_matrix, chunks: int = 16) -> sp.csr_matrix:
     """``P^T A P`` by slabs of coarse rows, ``(P[:, a:b]^T A) P`` each: scipy's products
     without the whole ``A P`` (10 entries per fine row) or ``P^T`` as a second matrix."""
-    nc = P.shape[1]
-    bounds = np.linspace(0, nc, min(chunks, nc) + 1).astype(np.int64)
-    parts = [(P[:, a:b].T.tocsr() @ A) @ P for a, b in zip(bounds[:-1], bounds[1:])]
-    return sp.vstack(parts, format="csr")
+    slabs = _slabs(P.shape[1], chunks)
+    return _stack_slabs([(P[:, a:b].T.tocsr() @ A) @ P for a, b in slabs], slabs,
+                        P.shape[1], sort=False)
 
 
 def _blocks(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -587,8 +597,7 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
         raise ValueError(f"method must be 'amg' or 'explicit', but got {method!r}")
     k = system.k
     n0, n1, n2 = k.shape
-    # CG needs only products with the matrix: with no empty particles (no connectivity
-    # analysis, no sub-matrix) it gets an operator (matrix-free stencil, links), not a matrix
+    # CG needs only products: an operator (matrix-free stencil, links), not a matrix, unless
     # a particle may carry no heat (k = 0, or a laminate across k_gas = 0 with zero
     # conductance to every neighbour): then connectivity and a sub-system, on the matrix
     cut_off = k.min() <= 0.0 or float(system.diagonal().min()) <= 0.0
