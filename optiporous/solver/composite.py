@@ -69,7 +69,7 @@ class Conductivity:
 
 
 def composite_conductivity(solid_fraction: np.ndarray, normal: np.ndarray | None,
-                           k_solid: float, k_gas: float, rule: str = "laminate"
+                           k_solid: float, k_gas: float, rule: str = "arithmetic"
                            ) -> Conductivity:
     """Particle conductivities from solid fractions and surface normals.
 
