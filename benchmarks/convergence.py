@@ -43,12 +43,12 @@ FOAMS = {
 
 def _pores(box_mm: float, seed: int, foam: str = "paper"):
     from optiporous.config.job import job_config_from_dict
-    from optiporous.pipeline import build_geometry
+    from optiporous.job import build_geometry
 
     cfg = job_config_from_dict({"geometry": {
         "box": [f"{box_mm} mm"] * 3, "seed": seed, "pores": FOAMS[foam],
         "packing": {"equilibration_collisions": 50, "growth_rate": 0.05}}})
-    return build_geometry(cfg)[0]
+    return build_geometry(cfg).pores
 
 
 def _solver(um: float, **kw):
@@ -63,7 +63,7 @@ def _rss_gb() -> float:
 
 def main() -> None:
     from optiporous.solver.extrapolation import observed_order
-    from optiporous.solver.job import solve_pores
+    from optiporous.job import conductivity
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--box", type=float, default=0.75, help="box edge, mm")
@@ -85,7 +85,7 @@ def main() -> None:
         for rule in a.rules:
             for um in sorted(a.spacings, reverse=True):
                 t1 = time.perf_counter()
-                r = solve_pores(pores, _solver(um, particles=rule, extrapolation="none"))
+                r = conductivity(pores, _solver(um, particles=rule, extrapolation="none"))
                 k = r["k_conduction_W_mK"] * 1e3
                 ladders.setdefault(rule, []).append(k)
                 print(json.dumps({"seed": seed, "rule": rule, "spacing_um": um,
@@ -101,7 +101,7 @@ def main() -> None:
         defaults = []
         for um in a.default:
             t1 = time.perf_counter()
-            r = solve_pores(pores, _solver(um))
+            r = conductivity(pores, _solver(um))
             k, e = r["k_conduction_W_mK"] * 1e3, (r["k_eff_error_W_mK"] or math.nan) * 1e3
             defaults.append({"spacing_um": um, "k_mW_mK": round(k, 3),
                              "error_bar_mW_mK": round(e, 3),

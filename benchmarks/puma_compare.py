@@ -8,7 +8,7 @@ Foam: 1 mm periodic box, monodisperse 100 um pores expanded by 1.3, ``--porosity
 seed 1, k_solid = 0.3952, k_gas = 0.0262 W/m/K, heat flow along z, radiation off (PuMA's
 solver is conduction only).  ``--n`` particles / voxels per edge (resolution 1 mm / n).
 
-1. optiporous: ``solve_job`` timed around the call, once with the default Richardson
+1. optiporous: ``conductivity`` timed around the call, once with the default Richardson
    extrapolation and once with ``extrapolation: none`` (geometry generation not timed);
 2. the same pores voxelised at 1 mm / n (``voxelize``: True = pore, axes x, y, z), saved as
    .npy (pore = 0, solid = 1) under ``--workdir``;
@@ -119,12 +119,11 @@ def _cfg(n: int, porosity: float, extrapolation: str):
 
 
 def _timed_solve(cfg, pores) -> dict:
-    from optiporous.pipeline import solve_job
+    from optiporous.job import conductivity
 
     t0 = time.perf_counter()
-    res = solve_job(cfg, pores)
+    res = dict(conductivity(pores, cfg.solver, seed=int(cfg.geometry.seed)).values)
     wall = time.perf_counter() - t0
-    res.pop("fields", None)
     d = res.pop("directions")["z"]
     res["k_conduction_coarse_W_mK"] = d.get("k_conduction_coarse_W_mK")
     res["setup_s"] = d["setup_s"]  # AMG setup of the fine solve (the coarse one is in solve_s)
@@ -181,13 +180,14 @@ def main(argv=None) -> int:
     import numpy as np
 
     from optiporous.geometry.implicit import PoreIndex, voxelize
-    from optiporous.pipeline import build_geometry
+    from optiporous.job import build_geometry
 
     n = args.n
     dx = 1e-3 / n
     cfg = _cfg(n, args.porosity, "richardson")
     t0 = time.perf_counter()
-    pores, metrics = build_geometry(cfg)
+    geo = build_geometry(cfg)
+    pores, metrics = geo.pores, geo.metrics
     geom_s = time.perf_counter() - t0
 
     rich = _timed_solve(cfg, pores)
@@ -225,8 +225,8 @@ def main(argv=None) -> int:
     print("| solver | n | wall s | assembly + setup + solve s | k W/m/K | k raw W/m/K | iterations |"
           " time / PuMA | k vs PuMA (raw) | peak RSS MB |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for name, r in (("optiporous solve_job, richardson", rich),
-                    ("optiporous solve_job, none", none)):
+    for name, r in (("optiporous conductivity, richardson", rich),
+                    ("optiporous conductivity, none", none)):
         print(f"| {name} | {n} | {r['wall_s']:.2f} | {r['assembly_s']:.2f} + {r['setup_s']:.2f} +"
               f" {r['solve_s']:.2f} |"
               f" {r['k_conduction_W_mK']:.5f} | {r['k_conduction_raw_W_mK']:.5f} |"
@@ -256,7 +256,7 @@ def main(argv=None) -> int:
               f" process incl. interpreter start {puma['process_wall_s']:.2f} s; peak RSS = VmHWM of"
               f" the PuMA process (its ru_maxrss, {puma['ru_maxrss_mb']:.0f} MB, includes this"
               f" process's peak, inherited across fork); k vector {['%.5f' % v for v in puma['k']]}")
-    print(f"optiporous: solver_s (inside solve_job) {rich['solver_s']:.2f} / {none['solver_s']:.2f} s;"
+    print(f"optiporous: solver_s (inside conductivity) {rich['solver_s']:.2f} / {none['solver_s']:.2f} s;"
           f" phases {rich['phase_s']:.2f} / {none['phase_s']:.2f} s; extrapolation"
           f" {rich['extrapolation']!r}, coarse (2 dx) k {rich['k_conduction_coarse_W_mK'] or float('nan'):.5f};"
           f" amg tolerance {cfg.solver.tolerance:g}; peak RSS = ru_maxrss of this process"

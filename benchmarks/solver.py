@@ -15,7 +15,7 @@ Cases:
   are traced while the conduction solve runs, so ``rays_s`` (their wall time) overlaps it:
   ``added_fraction`` = (the wait for the rays after the conduction solve + the radiative
   CG) / the conduction solve (AMG set-up + CG); ``added_fraction_job`` = from the wall
-  times of the whole ``solve_pores`` with and without radiation (everything but the mesh:
+  times of the whole ``conductivity`` with and without radiation (everything but the mesh:
   element rays, the wait, particles under the triangles, links, the radiative CG),
   ``..._with_mesh`` with the mesh.  Both jobs are warmed up first (imports, numba caches).
 
@@ -34,13 +34,14 @@ import time
 
 def _geometry():
     from optiporous.config.job import job_config_from_dict
-    from optiporous.pipeline import build_geometry
+    from optiporous.job import build_geometry
 
     cfg = job_config_from_dict({"geometry": {
         "box": [1e-3] * 3, "seed": 1, "packing": {"growth_rate": 0.05},
         "pores": {"size_distribution": {"kind": "monodisperse", "diameter": 1e-4},
                   "porosity": 0.75, "expansion": 1.3}}})
-    pores, m = build_geometry(cfg)
+    geo = build_geometry(cfg)
+    pores, m = geo.pores, geo.metrics
     return pores, m["porosity"]
 
 
@@ -87,20 +88,20 @@ def worker(case: str, n: int) -> dict:
                    k_rel_diff=abs(a.k_eff / b.k_eff - 1), speedup=b.solve_s / t_amg)
     elif case == "radiation":
         from optiporous.geometry.mesh import build_mesh
-        from optiporous.solver.job import RADIATION_ENGINE, solve_pores
+        from optiporous.job import RADIATION_ENGINE, conductivity
 
         # warm-up at 20^3 (imports, numba caches, the embree library) for both jobs, so that
         # neither pays the process start-up that a study pays once
-        solve_pores(pores, _solver(20, radiation=True))
+        conductivity(pores, _solver(20, radiation=True))
         t0 = time.perf_counter()
         mesh = build_mesh(pores, edge_length=2 * dx, engine=RADIATION_ENGINE)
         mesh_s = time.perf_counter() - t0
         t0 = time.perf_counter()
-        res = solve_pores(pores, _solver(n, radiation=True), mesh=mesh)
+        res = conductivity(pores, _solver(n, radiation=True), mesh=mesh)
         wall_rad = time.perf_counter() - t0
         d = res["directions"]["z"]
         t0 = time.perf_counter()
-        cond = solve_pores(pores, _solver(n))["directions"]["z"]
+        cond = conductivity(pores, _solver(n))["directions"]["z"]
         wall_cond = time.perf_counter() - t0
         t_cond = cond["setup_s"] + cond["solve_s"]
         # everything radiation adds to the job (element rays, particles under the triangles,

@@ -72,46 +72,29 @@ def _say(args, tag: str):
 
 def _cmd_generate(args: argparse.Namespace) -> int:
     from optiporous.config import load_job_config
-    from optiporous.pipeline import write_geometry
+    from optiporous.job import write_geometry
 
     cfg = load_job_config(args.config)
     out = Path(args.out)
     t0 = time.perf_counter()
-    pores, m, _ = write_geometry(cfg, out, _say(args, "generate"), need_mesh=False)
-    print(f"generated {pores.n:,} pores, porosity {m['porosity']:.4f} +- "
+    geo = write_geometry(cfg, out, _say(args, "generate"))
+    m = geo.metrics
+    print(f"generated {geo.pores.n:,} pores, porosity {m['porosity']:.4f} +- "
           f"{m['porosity_error']:.4f} in {time.perf_counter() - t0:.1f} s -> {out}")
     return 0
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
     from optiporous.config import load_job_config
-    from optiporous.config.job import job_config_to_dict
-    from optiporous.io import atomic_write_json
-    from optiporous.pipeline import plot_temperature, solve_job, write_geometry
-    from optiporous.solver.lattice import lattice_shape
+    from optiporous.job import run_job
 
     cfg = load_job_config(args.config)
-    lattice_shape(cfg.geometry.box, cfg.solver.resolution)       # bad resolution: fail first
     out = Path(args.out)
-    say = _say(args, "solve")
     t0 = time.perf_counter()
-    pores, metrics, mesh = write_geometry(cfg, out, say,
-                                             need_mesh=cfg.solver.radiation.enabled)
-    res = solve_job(cfg, pores, mesh=mesh, progress=say)
-    fields = res.pop("fields")
-    for axis, field in fields.items():
-        name = "temperature.png" if len(fields) == 1 else f"temperature_{axis}.png"
-        plot_temperature(field, axis, out / name,
-                         title=f"k_eff = {res['directions'][axis]['k_eff_W_mK'] * 1e3:.2f} "
-                               f"mW/m/K (heat flow along {axis})")
-    result = {"k_eff_W_mK": res["k_eff_W_mK"], "k_conduction_W_mK": res["k_conduction_W_mK"],
-              "porosity": metrics["porosity"], "n_pores": metrics["n_pores"], **res,
-              "geometry_s": metrics["generate_s"], "total_s": time.perf_counter() - t0,
-              "config": job_config_to_dict(cfg)}
-    atomic_write_json(out / "result.json", result)
-    print(f"k_eff = {res['k_eff_W_mK'] * 1e3:.3f} mW/m/K (conduction "
-          f"{res['k_conduction_W_mK'] * 1e3:.3f}), porosity {metrics['porosity']:.4f}, "
-          f"{res['n_particles']:,} particles, heat balance {res['heat_balance_error']:.1e}, "
+    r = run_job(cfg, out, _say(args, "solve")).values
+    print(f"k_eff = {r['k_eff_W_mK'] * 1e3:.3f} mW/m/K (conduction "
+          f"{r['k_conduction_W_mK'] * 1e3:.3f}), porosity {r['porosity']:.4f}, "
+          f"{r['n_particles']:,} particles, heat balance {r['heat_balance_error']:.1e}, "
           f"{time.perf_counter() - t0:.1f} s -> {out}")
     return 0
 

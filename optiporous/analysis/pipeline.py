@@ -147,7 +147,7 @@ def image_conductivity(cfg: ImageConfig, image: PoreImage,
     t0 = time.perf_counter()
     res = solve_phases(solid_of, solid.shape, float(cfg.solver.resolution), cfg.solver,
                        progress=progress, rule=rule, order=order)
-    res.pop("fields", None)
+    res = dict(res.values)
     res.update({"coarsening": n, "solved_shape_xyz": list(solid.shape),
                 "solved_porosity": float(1.0 - (solid.mean() if rule == "centre" else
                                                 block_fraction(fine, n).mean())),

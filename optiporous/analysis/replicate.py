@@ -267,12 +267,11 @@ def replicate_image(analysis: ImageAnalysis,
                           for t in tried.values()],
                       measure=rep.measure, timings={"search_s": t1 - t0})
     if cfg.solver is not None:
-        from optiporous.solver.job import solve_pores
+        from optiporous.job import conductivity
 
         t2 = time.perf_counter()
-        res = solve_pores(cg.pores, cfg.solver, seed=int(rep.seed), progress=progress)
-        res.pop("fields", None)
-        replica.conductivity = res
+        res = conductivity(cg.pores, cfg.solver, seed=int(rep.seed), progress=progress)
+        replica.conductivity = dict(res.values)
         replica.timings["solve_s"] = time.perf_counter() - t2
     return replica
 

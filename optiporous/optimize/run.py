@@ -377,8 +377,8 @@ def optimize_study(path: str | Path, *, executor: str | None = None, workers: in
 
 def _best_geometry(study, best: Evaluation, folder: Path, stream) -> None:
     """Geometry files of the best design (replicate 0), with its mesh as STL."""
-    from optiporous.pipeline import write_geometry
     from optiporous.config.job import job_config_from_dict
+    from optiporous.job import write_geometry
     from optiporous.study.space import set_dotted
     from optiporous.study.store import JobStore
 
@@ -386,5 +386,5 @@ def _best_geometry(study, best: Evaluation, folder: Path, stream) -> None:
                            / "config.json").read_text())
     set_dotted(cfg_dict, "mesh.export", "pores.stl")
     cfg = job_config_from_dict(cfg_dict, source="best design")
-    write_geometry(cfg, folder, lambda m: None, need_mesh=False)
+    write_geometry(cfg, folder)
     print(f"[optimize] best geometry -> {folder}", file=stream, flush=True)

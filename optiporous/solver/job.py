@@ -1,19 +1,21 @@
-"""Effective conductivity of a PoreSet (or a phase image) for a ``SolverConfig``.
+"""Effective conductivity of a sample (or a phase image) for a ``SolverConfig``.
 
-For each heat-flow axis of ``solver.direction``:
+The solver is handed its inputs: a sample that answers for the phases of lattice cells
+(:class:`optiporous.geometry.sample.LatticeSample`) and, for radiation, the pore-surface
+triangles (:class:`optiporous.geometry.sample.RadiationSurface`); it imports nothing of the
+geometry.  For each heat-flow axis of ``solver.direction``:
 
 1. particles on the cubic lattice of spacing ``solver.resolution`` (:mod:`.lattice`).  With
    composite particles (``solver.particles``: ``arithmetic``, ``laminate``; ``auto`` picks
    arithmetic for foams, :func:`particle_rule`) a particle that a pore surface cuts carries
-   the solid fraction of its cube and the surface normal
-   (:func:`optiporous.geometry.cells.cell_fractions`) and a conductivity built from them
-   (:mod:`.composite`); with ``centre`` particles it is gas or solid by its centre, the pore
-   surfaces offset so that the lattice holds the geometry's pore fraction
-   (:func:`.lattice.matched_phase_grid`);
+   the solid fraction of its cube and the surface normal (the sample's ``cell_fractions``)
+   and a conductivity built from them (:mod:`.composite`); with ``centre`` particles it is
+   gas or solid by its centre, the pore surfaces offset so that the lattice holds the
+   sample's pore fraction (the sample's ``matched_inside``);
 2. conduction: the SPH operator (:mod:`.kernel`, :mod:`.conduction`) solved for the steady
    state → ``k_conduction``;
 3. radiation (``solver.radiation.enabled``): exchange factors of the pore-surface triangles of
-   the sample mesh traced with embree (:mod:`.radiation`) → conductances added to the same
+   the radiation surface traced with embree (:mod:`.radiation`) → conductances added to the same
    system → ``k_eff``;
 4. ``extrapolation: richardson``: the conduction solve is repeated on the lattice of spacing
    ``2 dx`` (and ``4 dx`` where the lattice allows: the observed order is reported) and
@@ -27,7 +29,8 @@ For each heat-flow axis of ``solver.direction``:
 from __future__ import annotations
 
 import time
-from typing import Callable
+from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
@@ -40,17 +43,34 @@ from optiporous.solver.extrapolation import ORDERS, observed_order, richardson
 from optiporous.solver.kernel import stencil
 
 AXES = "xyz"
-#: Default edge length of the radiation mesh, in lattice spacings.
-RADIATION_EDGE = 2.0
-#: Mesh engine of the pore surfaces the rays are traced on, whatever ``mesh.engine`` (the
-#: exported geometry's): the exact pore surfaces of the boolean engine.  The contour engine
-#: samples the pore field on nodes one edge apart, so it loses pores smaller than ~2 edges
-#: and narrows the windows between pores; on the paper's PSD (pores 20-400 um, mean 75 um,
-#: expansion 1.5, 75 %; dx 25 um) its surface at edge 2 dx had 26 % less area and gave
-#: k_rad 1.39 mW/m/K against 1.08 from the boolean mesh, converging only as O(edge)
-#: (1.26, 1.18, 1.13 at dx, dx/2, dx/4), while the boolean value was the same at 2 dx, dx
-#: and dx/2 (1.08 +- 0.005).
-RADIATION_ENGINE = "boolean"
+
+
+@dataclass(frozen=True)
+class Solution:
+    """What a solve gives: JSON-ready values and the temperature fields, kept apart.
+
+    ``solution[key]``, ``key in solution`` and ``solution.get(key)`` read the values.
+
+    Attributes
+    ----------
+    values : dict
+        JSON-ready results, SI units in the key names (``k_eff_W_mK``, ``k_conduction_W_mK``,
+        ``k_eff_error_W_mK``, ``directions`` with each heat-flow axis's own, timings ...).
+    fields : dict of str -> (nx, ny, nz) float64
+        Temperature (K) on the lattice for each heat-flow axis (``"x"``, ``"y"``, ``"z"``).
+    """
+
+    values: dict[str, Any]
+    fields: dict[str, np.ndarray]
+
+    def __getitem__(self, key: str) -> Any:
+        return self.values[key]
+
+    def __contains__(self, key: object) -> bool:
+        return key in self.values
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self.values.get(key, default)
 
 
 def _flow(grid: np.ndarray, axis: int) -> np.ndarray:
@@ -100,17 +120,18 @@ class _Traces:
     runner's workers) everything runs in the calling thread when the rays are needed.
     """
 
-    def __init__(self, mesh, dx: float, box: np.ndarray, solver, seed: int):
+    def __init__(self, surface, dx: float, box: np.ndarray, solver, seed: int):
         from optiporous.solver import _rays
         from optiporous.solver import radiation as rad
 
         self.rad, self.dx, self.box, self.solver, self.seed = rad, dx, box, solver, seed
-        self.on = bool(solver.radiation.enabled and mesh is not None and len(mesh[1]))
+        self.on = bool(solver.radiation.enabled and surface is not None
+                       and len(surface.faces))
         self.helpers = 1 if _rays._threads() > 1 else 0
         self.starters: dict = {}
         self.rays = self.area = None
         if self.on:
-            self.v, self.f = mesh
+            self.v, self.f = surface.vertices, surface.faces
 
     def _begin(self, i: int):
         """Element rays (first call) and the started trace of direction ``i``."""
@@ -165,9 +186,9 @@ def particle_rule(particles: str, phase: str, k_solid: float, k_gas: float
     return rule, order
 
 
-def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0,
+def solve_phases(solid_of, shape, dx: float, solver, *, surface=None, seed: int = 0,
                  progress: Callable[[str], None] | None = None, rule: str = "centre",
-                 order: float | None = None, coarsest: float = np.inf) -> dict:
+                 order: float | None = None, coarsest: float = np.inf) -> Solution:
     """Solve every direction of ``solver`` for a sample given by a phase function.
 
     Parameters
@@ -181,8 +202,9 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
     dx : float
         Lattice spacing (m).
     solver : SolverConfig
-    mesh : (vertices, faces), optional
-        Pore-surface triangles (normals into the void, box faces removed) for radiation.
+    surface : RadiationSurface, optional
+        Pore-surface triangles (``vertices``, ``faces``: normals into the void, box faces
+        removed) for radiation (:class:`optiporous.geometry.sample.RadiationSurface`).
     seed : int
         Seed of the ray tracing.
     rule : str
@@ -194,15 +216,15 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
 
     Returns
     -------
-    dict
-        JSON-ready results (SI units in the key names); ``"fields"`` holds the (nx, ny, nz)
-        temperature field of each direction in K (not JSON).  ``rays_s`` is the wall time of
+    Solution
+        JSON-ready values (SI units in the key names) and the (nx, ny, nz) temperature field
+        of each direction in K.  ``rays_s`` is the wall time of
         the ray tracing, which runs alongside the phases and the conduction solve;
         ``radiation.rays_wait_s`` the part of it the solve waited for.
     """
     lat.check_conductivities(solver.k_solid, solver.k_gas)
     lat.check_memory(shape, dx)
-    traces = _Traces(mesh, dx, np.asarray(shape, dtype=np.float64) * dx, solver, seed)
+    traces = _Traces(surface, dx, np.asarray(shape, dtype=np.float64) * dx, solver, seed)
     try:
         traces.start(0)
         return _solve_directions(solid_of, shape, dx, solver, traces, progress, rule, order,
@@ -212,7 +234,7 @@ def solve_phases(solid_of, shape, dx: float, solver, *, mesh=None, seed: int = 0
 
 
 def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progress,
-                      rule: str, order: float | None, coarsest: float) -> dict:
+                      rule: str, order: float | None, coarsest: float) -> Solution:
     """The body of :func:`solve_phases`."""
     from optiporous.solver import radiation as rad
 
@@ -312,82 +334,66 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
     if "observed_order" in first:
         out["observed_order"] = first["observed_order"]
     out["directions"] = per_axis
-    out["fields"] = fields
-    return out
+    return Solution(out, fields)
 
 
-def solve_pores(pores, solver, *, edge_length: float | None = None, mesh=None, seed: int = 0,
-                progress: Callable[[str], None] | None = None,
-                mesh_engine: str = RADIATION_ENGINE) -> dict:
-    """Effective conductivity of a PoreSet (phase void: pores are gas; solid: pores are solid).
+def solve_pores(sample, solver, *, surface=None, seed: int = 0,
+                progress: Callable[[str], None] | None = None) -> Solution:
+    """Effective conductivity of a sample of pores (gas pores in a solid, or solid pores).
 
-    ``mesh`` (a trimesh of the sample from :func:`optiporous.geometry.mesh.build_mesh`) is built
-    with ``edge_length`` and ``mesh_engine`` (default :data:`RADIATION_ENGINE`, see there why)
-    when radiation needs it and none is given.  The default edge length is
-    :data:`RADIATION_EDGE` lattice spacings: a triangle of edge ``2 dx`` has about the area of
-    1.7 surface particles; the exchange runs between particles, so finer elements only add
-    rays (a mesh at edge ``dx`` has more triangles than the lattice has surface particles).
+    Parameters
+    ----------
+    sample : LatticeSample
+        The pores as the solver asks about them (:class:`optiporous.geometry.sample.
+        LatticeSample`): ``box``, ``pores_are_solid``, ``cell_fractions(shape, dx,
+        subsamples, normals)``, ``matched_inside(shape, dx)``, ``pore_fraction()``,
+        ``max_spacing()``.
+    solver : SolverConfig
+    surface : RadiationSurface, optional
+        The pore-surface triangles of the rays (needed where ``solver.radiation.enabled``:
+        :class:`optiporous.geometry.sample.RadiationSurface`).
+    seed : int
+        Seed of the ray tracing.
     """
-    shape = lat.lattice_shape(pores.box, solver.resolution)
-    dx = float(pores.box[0]) / shape[0]
-    lat.check_memory(shape, dx)                # before the radiation mesh is built
-    pores_are_solid = pores.phase == "solid"
-    rule, order = particle_rule(solver.particles, pores.phase, solver.k_solid, solver.k_gas)
+    shape = lat.lattice_shape(sample.box, solver.resolution)
+    dx = float(sample.box[0]) / shape[0]
+    lat.check_memory(shape, dx)
+    if solver.radiation.enabled and surface is None:
+        raise ValueError("solver.radiation is enabled: pass the radiation surface")
+    solid_pores = sample.pores_are_solid
+    rule, order = particle_rule(solver.particles, "solid" if solid_pores else "void",
+                                solver.k_solid, solver.k_gas)
     fractions: dict = {}               # pore fraction of each lattice (composite particles)
-    target: list = []                  # estimated in the first call (while the rays trace)
-    offsets = {}
-
-    from optiporous.geometry.cells import max_spacing
+    offsets: dict = {}                 # surface offset of each lattice (centre particles)
 
     def composite(sh, h):
-        from optiporous.geometry.cells import cell_fractions
-
-        frac, normal, _ = cell_fractions(pores, sh, h, solver.subsamples,
-                                         normals=rule == "laminate")
+        frac, normal = sample.cell_fractions(sh, h, solver.subsamples, rule == "laminate")
         fractions[tuple(sh)] = float(frac.mean())
-        phi = frac if pores_are_solid else 1.0 - frac
+        phi = frac if solid_pores else 1.0 - frac
         return phi >= 0.5, composite_conductivity(phi, normal, solver.k_solid, solver.k_gas,
                                                   rule)
 
     def centre(sh, h):
-        from optiporous.geometry.implicit import union_porosity
+        inside, offsets[tuple(sh)] = sample.matched_inside(sh, h)
+        return inside if solid_pores else ~inside
 
-        if not target:
-            target.append(union_porosity(pores, target_error=5e-4, rng=seed)[0])
-        inside, offsets[tuple(sh)] = lat.matched_phase_grid(pores, sh, h, target[0])
-        return inside if pores_are_solid else ~inside
-
-    tri = None
-    mesh_s = 0.0
-    if solver.radiation.enabled:
-        t0 = time.perf_counter()
-        if mesh is None:
-            from optiporous.geometry.mesh import build_mesh
-
-            mesh = build_mesh(pores, edge_length=edge_length or RADIATION_EDGE * dx,
-                              progress=progress, engine=mesh_engine)
-        from optiporous.solver.radiation import surface_triangles
-
-        v = np.asarray(mesh.vertices, dtype=np.float64)
-        tri = (v, surface_triangles(v, np.asarray(mesh.faces), np.asarray(pores.box)))
-        mesh_s = time.perf_counter() - t0
     phases = centre if rule == "centre" else composite
-    res = solve_phases(phases, shape, dx, solver, mesh=tri, seed=seed, progress=progress,
+    res = solve_phases(phases, shape, dx, solver, surface=surface, seed=seed, progress=progress,
                        rule=rule, order=order,
-                       coarsest=np.inf if rule == "centre" else max_spacing(pores))
-    res["mesh_s"] = mesh_s
-    if target:
-        res["pore_fraction"] = float(target[0])
-        res["surface_offset"] = {"x".join(map(str, k)): v for k, v in offsets.items()}
+                       coarsest=np.inf if rule == "centre" else sample.max_spacing())
+    values = dict(res.values)
+    if offsets:
+        values["pore_fraction"] = float(sample.pore_fraction())
+        values["surface_offset"] = {"x".join(map(str, k)): v for k, v in offsets.items()}
     else:                              # the lattice's own fractions (sub-sampled)
-        res["pore_fraction"] = fractions[tuple(shape)]
-        res["solid_fraction"] = fractions[tuple(shape)] if pores_are_solid else \
+        values["pore_fraction"] = fractions[tuple(shape)]
+        values["solid_fraction"] = fractions[tuple(shape)] if solid_pores else \
             1.0 - fractions[tuple(shape)]
-    return res
+    return Solution(values, res.fields)
 
 
 def solve_image(solid: np.ndarray, voxel_size: float, solver, *,
-                progress: Callable[[str], None] | None = None) -> dict:
+                progress: Callable[[str], None] | None = None) -> Solution:
     """Effective conductivity of a boolean solid image (axes x, y, z; one particle per voxel).
 
     Radiation needs a surface mesh and is not computed for images (``k_radiation = 0``).

@@ -3,18 +3,8 @@
 Particles sit at the cell centres ``((i + 1/2) dx, (j + 1/2) dx, (k + 1/2) dx)`` of a cubic
 lattice filling the sample box; array axes are x, y, z.  A particle's phase is that of its
 centre (the implicit pore test of :mod:`optiporous.geometry.implicit`, or a voxel).
-
-Volume-matched phases
----------------------
-Phases by particle centre alone make the digitised pore volume jump with the resolution (a
-sphere of 10 particles' diameter gains or loses a few % of its volume depending on where the
-lattice cuts it), and that noise, not the smooth O(dx) interface error, is what spoils an
-extrapolation in ``dx`` (a simple-cubic array of gas pores at 40/20 particles per cell edge:
-+1.4 %, -2.0 % off Rayleigh's value).  :func:`matched_phase_grid` therefore offsets the pore
-surfaces — all semi-axes scaled by one factor ``1 + delta``, ``|delta|`` a fraction of
-``dx / d`` — so that the lattice holds the geometry's own pore fraction (the union fraction
-of the pores in the sample, by stratified Monte Carlo to +-5e-4).  With matched volumes the
-same array is within 0.3 % at 40/20 and 0.6 % at 48/24 after extrapolation.
+Volume-matched phases at the particle centres are the geometry's
+(:func:`optiporous.geometry.sample.matched_phase_grid`).
 """
 from __future__ import annotations
 
@@ -88,64 +78,6 @@ def check_memory(shape, resolution: float) -> None:
             f"at least {finest:.3g} m that divides the box, or a smaller box")
 
 
-_TIE = 1e-9   # relative difference of factors that counts as equal (one shell)
-
-
-def matched_phase_grid(pores, shape, dx: float, target: float, max_offset: float = 0.25):
-    """Phases (True inside a pore) at the particle centres, volume-matched to ``target``.
-
-    Parameters
-    ----------
-    pores : PoreSet
-    shape : tuple of 3 int
-        Lattice particles per axis (spacing ``dx``).
-    target : float
-        Pore (union) fraction to hold, e.g. ``union_porosity(pores)``.
-    max_offset : float
-        Largest relative offset of the pore surfaces looked at.
-
-    Returns
-    -------
-    inside : (n0, n1, n2) bool
-    delta : float
-        Relative offset of the pore surfaces (semi-axes scaled by ``1 + delta``).
-
-    One pass gives every particle the factor ``f`` by which the pores must be scaled to
-    contain it (:func:`~optiporous.geometry.implicit.offset_factors`); the pores scaled by
-    ``1 + delta`` hold the particles with ``f < 1 + delta``.  With ``m = round(target N)`` of
-    the ``N`` particles wanted inside, ``1 + delta`` is taken half-way between the ``m``-th
-    and the ``(m + 1)``-th smallest ``f`` (``delta = 0`` where the unscaled pores already hold
-    ``m``), so the lattice fraction is within half a particle of the target; clipped to
-    ``|delta| <= max_offset`` (then the closest fraction within that range) and to pores
-    below half the periodic cell.
-    """
-    from optiporous.geometry.implicit import offset_factors
-
-    # the scaled pores must stay below half the periodic cell (minimum-image test)
-    rb = np.asarray(pores.bounding_radii, dtype=np.float64)
-    grow = 0.5 * float(np.min(pores.cell)) / float(rb.max()) * (1 - 1e-6) if rb.size else 2.0
-    fmax = max(min(1.0 + max_offset, grow), 1.0)
-    f = offset_factors(pores, shape, dx, fmax).ravel()
-    n = f.size
-    want = target * n
-    m = min(max(int(round(want)), 1), n)
-    v = float(np.partition(f, m - 1)[m - 1])       # the m-th smallest factor
-    # particles at the same factor (to round-off: symmetric lattices) move together: the
-    # shell at v is either left out or taken in, whichever lands closer to the target; the
-    # unscaled pores (cut 1) where they are as close
-    lower, upper = f[f < v * (1 - _TIE)], f[f > v * (1 + _TIE)]
-    cuts = [0.5 * (float(lower.max()) + v) if lower.size else 1.0 - max_offset,
-            0.5 * (v + float(upper.min())) if upper.size and np.isfinite(upper.min()) else fmax,
-            1.0]
-    cuts = [min(max(c, 1.0 - max_offset), fmax) for c in cuts]
-    miss = [abs(np.count_nonzero(f < c) - want) for c in cuts]
-    # the unscaled pores only where no shell lies on their surface (it would be split)
-    on_surface = bool(np.any(np.abs(f - 1.0) <= _TIE))
-    best = int(np.argmin(miss[:2]))
-    cut = cuts[2] if miss[2] <= miss[best] and not on_surface else cuts[best]
-    return (f < cut).reshape(tuple(shape)), cut - 1.0
-
-
 def check_conductivities(k_solid: float, k_gas: float) -> None:
     """Both finite, ``k_solid > 0`` and ``k_gas >= 0`` (W/m/K)."""
     if not (np.isfinite(k_solid) and k_solid > 0):
@@ -162,7 +94,7 @@ def coarsen_solid(solid: np.ndarray, n: int) -> np.ndarray:
     the ``round(phi_s N)`` coarse particles of highest score are solid (``phi_s`` the solid
     fraction of the cropped fine image, ``N`` the coarse count; ties by C order).  So the
     coarse lattice keeps the fine solid fraction — as the solver's own lattice of analytic pores
-    does (:func:`optiporous.solver.lattice.matched_phase_grid`) — where a plain majority with
+    does (:func:`optiporous.geometry.sample.matched_phase_grid`) — where a plain majority with
     ties counted as solid adds solid (at 5 particles per pore diameter it raised a Richardson-
     extrapolated conductivity by 5-12 %).  The halo breaks most of the ties of the plain block
     count.

@@ -51,7 +51,8 @@ __all__ = ["OUTPUTS", "RESULT_SCHEMA", "TIMES", "RunReport", "evaluate", "job_id
 
 # ---------------------------------------------------------------- one job
 def evaluate(cfg, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Run one job end to end and return its outputs.
+    """Run one job end to end (:func:`optiporous.job.run_job`, no files) and return its
+    study outputs.
 
     Parameters
     ----------
@@ -65,12 +66,11 @@ def evaluate(cfg, progress: Callable[[str], None] | None = None) -> dict[str, An
     dict
         :data:`OUTPUTS` and :data:`TIMES` (SI units, seconds).
     """
-    from optiporous.pipeline import build_geometry, solve_job
+    from optiporous.job import run_job
 
     t0 = time.perf_counter()
-    pores, m = build_geometry(cfg, progress=progress)
-    res = solve_job(cfg, pores, progress=progress)
-    res.pop("fields", None)
+    job = run_job(cfg, progress=progress)
+    res, m = job.solution.values, job.geometry.metrics
     out = {k: res[k] if k in res else m.get(k) for k in OUTPUTS}
     out.update({k: res.get(k) for k in TIMES}, geometry_s=m["generate_s"],
                job_s=time.perf_counter() - t0)

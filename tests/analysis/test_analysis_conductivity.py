@@ -9,7 +9,7 @@ from analysis_scans import grey_scan, paint, separated_spheres, write_config
 
 from optiporous.analysis.commands import analyze
 from optiporous.config.schema import RadiationConfig, SolverConfig
-from optiporous.solver.job import solve_pores
+from optiporous.job import conductivity
 
 DX = 10e-6
 
@@ -44,7 +44,7 @@ def test_image_of_a_voxelised_geometry_matches_solve_pores(tmp_path, foam, extra
     assert analyze(cfg, tmp_path / "out", quiet=True) == 0
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     # an image's particles are voxels: compare with the pores' centre particles
-    ref = solve_pores(foam, _solver(extrapolation=extrapolation, particles="centre"))
+    ref = conductivity(foam, _solver(extrapolation=extrapolation, particles="centre"))
     assert m["conductivity"]["extrapolation"] == extrapolation
     assert m["k_eff_W_mK"] == pytest.approx(ref["k_eff_W_mK"], rel=0.02)
     assert m["conductivity"]["resolution_m"] == pytest.approx(DX)

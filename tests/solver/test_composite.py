@@ -11,7 +11,8 @@ import pytest
 from optiporous.config.schema import RadiationConfig, SolverConfig
 from optiporous.solver.composite import Conductivity, composite_conductivity
 from optiporous.solver.conduction import assemble, solve
-from optiporous.solver.job import particle_rule, solve_pores
+from optiporous.job import conductivity
+from optiporous.solver.job import particle_rule
 
 KS, KG = 0.3952, 0.0262
 
@@ -138,13 +139,13 @@ def test_the_error_bar_brackets_the_continuum_of_a_finer_ladder(small_foam):
     """The default job (arithmetic particles, Richardson from 20/40 um) is within its error
     bar of the continuum from a 4x finer ladder (10 and 5 um), and closer to it than the
     centre particles of the old default are."""
-    res = solve_pores(small_foam, _cfg(20))
+    res = conductivity(small_foam, _cfg(20))
     k, err = res["k_conduction_W_mK"], res["k_eff_error_W_mK"]
     assert res["particles"] == "arithmetic" and err > 0
-    fine = [solve_pores(small_foam, _cfg(um, extrapolation="none"))["k_conduction_W_mK"]
+    fine = [conductivity(small_foam, _cfg(um, extrapolation="none"))["k_conduction_W_mK"]
             for um in (10, 5)]
     ref, unc = fine[1], abs(fine[1] - fine[0])
     assert abs(k - ref) <= err + unc
     assert abs(k - ref) < 0.02 * ref
-    old = solve_pores(small_foam, _cfg(20, particles="centre"))["k_conduction_W_mK"]
+    old = conductivity(small_foam, _cfg(20, particles="centre"))["k_conduction_W_mK"]
     assert abs(k - ref) < abs(old - ref)

@@ -12,7 +12,8 @@ import pytest
 from optiporous.config.schema import RadiationConfig, SolverConfig
 from optiporous.geometry.pores import PoreSet
 from optiporous.solver.conduction import ConvergenceError, assemble, solve
-from optiporous.solver.job import solve_phases, solve_pores
+from optiporous.job import conductivity
+from optiporous.solver.job import solve_phases
 from optiporous.solver.kernel import stencil
 
 KS, KG = 0.3952, 0.0262
@@ -124,7 +125,7 @@ def _random_spheres(n, phi, box, rng, overlap=False):
 
 def test_dilute_pores_approach_maxwell_eucken():
     pores = _random_spheres(40, 0.08, 1e-3, np.random.default_rng(4))
-    res = solve_pores(pores, cfg(resolution=1e-3 / 48))
+    res = conductivity(pores, cfg(resolution=1e-3 / 48))
     phi = 1 - res["solid_fraction"]
     me = KS * (2 * KS + KG - 2 * phi * (KS - KG)) / (2 * KS + KG + phi * (KS - KG))
     assert res["k_conduction_W_mK"] == pytest.approx(me, rel=0.02)
@@ -132,7 +133,7 @@ def test_dilute_pores_approach_maxwell_eucken():
 
 def test_random_foam_inside_hashin_shtrikman_bounds():
     pores = _random_spheres(60, 0.75, 1e-3, np.random.default_rng(5), overlap=True)
-    res = solve_pores(pores, cfg(resolution=1e-3 / 32))
+    res = conductivity(pores, cfg(resolution=1e-3 / 32))
     phi = 1 - res["solid_fraction"]
     upper = KS + phi / (1 / (KG - KS) + (1 - phi) / (3 * KS))
     lower = KG + (1 - phi) / (1 / (KS - KG) + phi / (3 * KG))
@@ -144,8 +145,8 @@ def test_conduction_has_no_length_scale():
     p = _random_spheres(30, 0.3, 1e-3, np.random.default_rng(6))
     big = PoreSet(cell=3 * p.cell, box=3 * p.box, centres=3 * p.centres,
                   semi_axes=3 * p.semi_axes, rotations=p.rotations)
-    a = solve_pores(p, cfg(resolution=1e-3 / 20))
-    b = solve_pores(big, cfg(resolution=3e-3 / 20))
+    a = conductivity(p, cfg(resolution=1e-3 / 20))
+    b = conductivity(big, cfg(resolution=3e-3 / 20))
     assert b["k_conduction_W_mK"] == pytest.approx(a["k_conduction_W_mK"], rel=1e-9)
 
 
@@ -177,13 +178,13 @@ def test_voxel_image_gives_the_same_lattice_as_the_pores():
     from optiporous.solver.job import solve_image
 
     from optiporous.geometry.implicit import union_porosity
-    from optiporous.solver.lattice import matched_phase_grid
+    from optiporous.geometry.sample import matched_phase_grid
 
     pores = _random_spheres(30, 0.4, 1e-3, np.random.default_rng(8), overlap=True)
     # the image holds the particles' centre phases: compare with the pores' centre particles
     c = cfg(resolution=1e-3 / 24, extrapolation="none", direction=("x", "z"),
             particles="centre")
-    a = solve_pores(pores, c)
+    a = conductivity(pores, c)
     target = union_porosity(pores, target_error=5e-4, rng=0)[0]
     inside, _ = matched_phase_grid(pores, (24, 24, 24), 1e-3 / 24, target)
     b = solve_image(~inside, 1e-3 / 24, c)
@@ -196,7 +197,7 @@ def test_voxel_image_gives_the_same_lattice_as_the_pores():
     # extrapolated: the image's coarse level (volume-kept 2x2x2 blocks) against the pores'
     # own coarse lattice, two independent routes to the same k
     r = solve_image(~voxelize(pores, 1e-3 / 24), 1e-3 / 24, cfg(resolution=1e-3 / 24))
-    ref = solve_pores(pores, cfg(resolution=1e-3 / 24, particles="centre"))
+    ref = conductivity(pores, cfg(resolution=1e-3 / 24, particles="centre"))
     assert r["extrapolation"] == "richardson"
     assert r["k_conduction_W_mK"] == pytest.approx(ref["k_conduction_W_mK"], rel=0.02)
 
@@ -208,13 +209,13 @@ def test_simple_cubic_array_at_40_particles_with_matched_volume(phi, alpha):
     r = (3 * phi / (4 * np.pi)) ** (1 / 3) * 1e-3
     cell = PoreSet(cell=np.full(3, 1e-3), box=np.full(3, 1e-3), centres=np.full((1, 3), 5e-4),
                    semi_axes=np.full((1, 3), r), rotations=np.eye(3)[None])
-    res = solve_pores(cell, cfg(resolution=1e-3 / 40, k_solid=1.0, k_gas=alpha, tolerance=1e-9))
+    res = conductivity(cell, cfg(resolution=1e-3 / 40, k_solid=1.0, k_gas=alpha, tolerance=1e-9))
     assert res["pore_fraction"] == pytest.approx(phi, abs=1.5e-3)
     assert res["k_conduction_W_mK"] == pytest.approx(rayleigh_sc(phi, alpha), rel=0.01)
 
 
 def test_matched_phase_grid_holds_the_target_fraction():
-    from optiporous.solver.lattice import matched_phase_grid
+    from optiporous.geometry.sample import matched_phase_grid
 
     pores = _random_spheres(20, 0.25, 1e-3, np.random.default_rng(9))
     for target in (0.22, 0.25, 0.28):
@@ -227,7 +228,7 @@ def test_matched_phase_grid_moves_symmetric_shells_as_a_whole():
     # a centred sphere on a 20^3 lattice: particles come in shells of equal distance, so the
     # count nearest the target may need the unscaled sphere (delta = 0) rather than a cut
     # inside a shell; the count must be the closest reachable one, checked by brute force
-    from optiporous.solver.lattice import matched_phase_grid
+    from optiporous.geometry.sample import matched_phase_grid
 
     r = 0.41e-3
     cell = PoreSet(cell=np.full(3, 1e-3), box=np.full(3, 1e-3), centres=np.full((1, 3), 5e-4),
@@ -264,7 +265,7 @@ def test_a_shell_on_the_pore_surface_is_never_split():
     from dataclasses import replace
 
     from optiporous.geometry.implicit import PoreIndex, offset_factors
-    from optiporous.solver.lattice import matched_phase_grid
+    from optiporous.geometry.sample import matched_phase_grid
 
     h = 1e-3 / 20
     r = h * np.sqrt(2.5**2 + 3.5**2 + 4.5**2)
@@ -313,9 +314,9 @@ def test_rays_traced_alongside_the_conduction_solve_change_nothing(monkeypatch):
     import optiporous.solver._rays as rays
 
     monkeypatch.setattr(rays, "_threads", lambda: 2)      # a helper even on one core
-    ahead = solve_pores(pores, c, seed=3)
+    ahead = conductivity(pores, c, seed=3)
     monkeypatch.setattr(rays, "_threads", lambda: 1)      # everything in order
-    serial = solve_pores(pores, c, seed=3)
+    serial = conductivity(pores, c, seed=3)
     assert ahead["k_radiation_W_mK"] > 0.05 * ahead["k_eff_W_mK"]    # radiation matters here
     for key in ("k_eff_xx_W_mK", "k_eff_zz_W_mK", "k_conduction_zz_W_mK", "k_radiation_W_mK"):
         assert ahead[key] == serial[key]
@@ -334,13 +335,13 @@ def test_radiation_mesh_is_the_exact_surface_and_converged():
     dx = 1e-3 / 24                                     # pore diameter 4.3 dx
     c = cfg(resolution=dx, T_hot=1100.0, T_cold=1000.0, extrapolation="none",
             radiation=RadiationConfig(enabled=True, rays_per_element=64))
-    res = solve_pores(pores, c)
+    res = conductivity(pores, c)
     default = res["k_radiation_W_mK"]
     assert default > 0.05 * res["k_eff_W_mK"]                    # radiation matters here
     exact = build_mesh(pores, edge_length=2 * dx, engine="boolean")
-    assert solve_pores(pores, c, mesh=exact)["k_radiation_W_mK"] == default
+    assert conductivity(pores, c, mesh=exact)["k_radiation_W_mK"] == default
     fine = build_mesh(pores, edge_length=dx / 2, engine="boolean")
-    assert solve_pores(pores, c, mesh=fine)["k_radiation_W_mK"] == pytest.approx(default,
+    assert conductivity(pores, c, mesh=fine)["k_radiation_W_mK"] == pytest.approx(default,
                                                                                  rel=0.03)
 
 
@@ -360,7 +361,7 @@ def test_a_failing_solve_leaves_no_ray_tracing_behind(monkeypatch):
     monkeypatch.setattr(job, "_conduct", fail)
     before = threading.active_count()
     with pytest.raises(RuntimeError, match="conduction failed"):
-        solve_pores(pores, c)
+        conductivity(pores, c)
     assert threading.active_count() <= before              # helpers cancelled and joined
 
 
@@ -376,5 +377,5 @@ def test_a_lattice_larger_than_the_machine_is_refused_before_anything_runs(monke
     with pytest.raises(OptiporousError, match=r"solver.resolution 1e-05 m gives 125,000,000 "
                        r"particles, about 35 GiB .* more than this machine's 24 GiB; choose a "
                        r"solver.resolution of at least 1.17e-05 m"):
-        solve_pores(pores, cfg(resolution=1e-5))
+        conductivity(pores, cfg(resolution=1e-5))
     lattice.check_memory((250, 250, 250), 2e-5)          # 15.6 M particles fit
