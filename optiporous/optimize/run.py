@@ -223,35 +223,30 @@ class _Jobs:
 
     def __call__(self, x) -> tuple[float, float, dict]:
         from optiporous.study.jobs import config_id
-        from optiporous.study.runner import run_job
+        from optiporous.study.runner import compute_jobs, job_record
 
         configs = self.configs(x)
         ids = [config_id(c) for c in configs]
         records = {i: self.store.load(i) for i in ids}
-        todo = [{"id": i, "config": c} for i, c in zip(ids, configs)
+        todo = [r for r, i in enumerate(ids)
                 if records[i] is None or records[i].get("status") != "ok"]
         self.replayed += len(ids) - len(todo)
+        design = dict(zip(self.spec.keys, map(float, x)))
 
-        def crashed(payload, exc):
-            return {"id": payload["id"], "status": "failed", "result": {}, "log": [],
-                    "error": f"the executor lost this job: {type(exc).__name__}: {exc}"}
+        def record(pos: int, res: dict) -> dict:
+            r = todo[pos]
+            return job_record(res, design=design, replicate=r, seed=int(self.seeds[r]))
 
-        for pos, rec in self.executor.map_unordered(run_job, todo, crashed):
-            payload = todo[pos]
-            log = "\n".join(rec.get("log", []))
-            if rec.get("traceback"):
-                log += "\n" + rec["traceback"]
-            stored = {k: v for k, v in rec.items() if k not in ("log", "traceback")}
-            self.store.save(payload["id"], payload["config"], stored, log)
-            records[payload["id"]] = stored
+        payloads = [{"id": ids[r], "config": configs[r]} for r in todo]
+        for _, res, rec in compute_jobs(self.executor, payloads, self.store, record):
+            records[res["id"]] = rec
             self.ran += 1
         bad = [i for i in ids if records[i].get("status") != "ok"]
         if bad:
-            raise EvaluationFailed(f"job {bad[0]} of the evaluation at "
-                                   f"{dict(zip(self.spec.keys, map(float, x)))} failed: "
+            raise EvaluationFailed(f"job {bad[0]} of the evaluation at {design} failed: "
                                    f"{records[bad[0]].get('error')} (log: "
                                    f"{self.store.folder(bad[0]) / 'log.txt'})")
-        vals = np.array([float(records[i]["result"][self.spec.objective]) for i in ids])
+        vals = np.array([float(records[i][self.spec.objective]) for i in ids])
         std = float(vals.std(ddof=1)) if len(vals) > 1 else 0.0
         return float(vals.mean()), std, {"job_ids": ids, "n": len(vals)}
 

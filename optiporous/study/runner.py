@@ -45,8 +45,8 @@ from optiporous.study.schema import Study, load_study
 from optiporous.study.store import JobStore, json_ready
 from optiporous.study.tables import OUTPUTS, TIMES, write_results, write_summary
 
-__all__ = ["OUTPUTS", "RESULT_SCHEMA", "TIMES", "RunReport", "evaluate", "job_id",
-           "load_study", "run_job", "run_study", "warm_up"]
+__all__ = ["OUTPUTS", "RESULT_SCHEMA", "TIMES", "RunReport", "compute_jobs", "evaluate",
+           "job_id", "job_record", "load_study", "run_job", "run_study", "warm_up"]
 
 
 # ---------------------------------------------------------------- one job
@@ -209,13 +209,41 @@ def _row(jobs: JobSet, job: Job, rec: dict[str, Any]) -> dict[str, Any]:
             "error": rec.get("error") or "", "version": rec.get("version", __version__)}
 
 
-def _stored_record(jobs: JobSet, job: Job, out: dict[str, Any]) -> dict[str, Any]:
+def job_record(out: dict[str, Any], *, design: dict[str, Any], replicate: int,
+               seed: int) -> dict[str, Any]:
+    """The stored record of a finished job (``result.json``, one shape for studies and the
+    optimizer): the outputs at the top level, then the status, the error, the design, the
+    replicate, the seed, the code's version and schema and where and when it ran.
+
+    Parameters
+    ----------
+    out
+        What :func:`run_job` returned (or the executor's record of a lost job).
+    design
+        The job's design values by dotted key.
+    """
     res = out.get("result") or {}
-    return {**res, "job_id": job.id, "status": out["status"], "error": out["error"],
-            "design": jobs.design(job), "replicate": job.replicate, "seed": job.seed,
+    return {**res, "job_id": out["id"], "status": out["status"], "error": out["error"],
+            "design": design, "replicate": replicate, "seed": seed,
             "version": __version__, "result_schema": RESULT_SCHEMA,
             "started": out.get("started"), "wall_s": out.get("wall_s"),
             "host": out.get("host"), "pid": out.get("pid")}
+
+
+def compute_jobs(ex, payloads: Sequence[dict[str, Any]], store: JobStore,
+                 record_of: Callable[[int, dict[str, Any]], dict[str, Any]]):
+    """Run job payloads on an executor and store each as it finishes.
+
+    Each payload runs through :func:`run_job` (a job the executor loses becomes a failed
+    record); its config, log and ``record_of(position, output)`` are stored atomically, the
+    record last.  Yields ``(position, output, record)`` in the order the jobs finish.
+    """
+    for pos, res in ex.map_unordered(run_job, payloads, _crashed):
+        rec = record_of(pos, res)
+        log = "\n".join(res["log"]) + ("\n\n" + res["traceback"] if res.get("traceback")
+                                       else "")
+        store.save(res["id"], payloads[pos]["config"], rec, log)
+        yield pos, res, rec
 
 
 class _Progress:
@@ -328,13 +356,13 @@ def _compute(ex, jobs: JobSet, todo: list[Job], store: JobStore, table: _Table,
              prog: _Progress, report: RunReport, on_error: str, stream: TextIO) -> None:
     """Run the jobs on the executor; store, tabulate and report each as it finishes."""
     prog.start_compute()
-    payloads = _Payloads(jobs, todo)
-    for pos, res in ex.map_unordered(run_job, payloads, _crashed):
+
+    def record(pos: int, res: dict[str, Any]) -> dict[str, Any]:
         job = todo[pos]
-        rec = _stored_record(jobs, job, res)
-        log = "\n".join(res["log"]) + ("\n\n" + res["traceback"] if res.get("traceback")
-                                       else "")
-        store.save(job.id, payloads[pos]["config"], rec, log)
+        return job_record(res, design=jobs.design(job), replicate=job.replicate, seed=job.seed)
+
+    for pos, res, rec in compute_jobs(ex, _Payloads(jobs, todo), store, record):
+        job = todo[pos]
         report.job_s += float(res["result"].get("job_s") or 0.0)
         table.set(job.index, _row(jobs, job, rec))
         table.write()

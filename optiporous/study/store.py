@@ -55,11 +55,9 @@ class JobStore:
         return self.root / job_id
 
     def load(self, job_id: str) -> dict[str, Any] | None:
-        """The stored result of a job, or None if it has none (or an unreadable one).
-
-        The outputs are top-level keys; a record that nests them under ``result`` (as
-        :func:`~optiporous.study.runner.run_job` returns them) gets them copied up as well.
-        """
+        """The stored result of a job (outputs at the top level,
+        :func:`~optiporous.study.runner.job_record`), or None if it has none (or an
+        unreadable one)."""
         try:
             with open(self.root / job_id / "result.json", encoding="utf-8") as f:
                 rec = json.load(f)
@@ -67,8 +65,6 @@ class JobStore:
             return None
         if not isinstance(rec, dict) or rec.get("status") not in ("ok", "failed"):
             return None
-        if isinstance(rec.get("result"), dict):   # outputs nested (a raw run_job record)
-            rec = {**rec["result"], **rec}
         return rec
 
     def records(self, ids: Iterable[str]) -> dict[str, dict[str, Any]]:
