@@ -25,14 +25,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from optiporous.geometry._implicit import _grid_index, _local, _min_image, _wrap
+from optiporous.geometry._implicit import grid_index, to_local, min_image, wrap
 from optiporous.geometry._texture import N_CLIP, texture_value
 
 
 @njit(cache=True, inline="always")
 def _f(x, y, z, p, cell, centres, rot, semi, amp, shifts, k, ph):
     """``rho_p / (1 + A n_p)`` at the wrapped point and the local coordinates."""
-    _, q0, q1, q2, rho = _local(x, y, z, p, cell, centres, rot, semi)
+    _, q0, q1, q2, rho = to_local(x, y, z, p, cell, centres, rot, semi)
     if amp > 0.0:
         qn = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
         if qn > 0.0:
@@ -52,9 +52,9 @@ def _smooth_hits(cx, cy, cz, dx, sub, nc, cand, cell, centres, semi, rot, s0, ex
     multiply-adds per pore and no wrap, division or square root (the general path: ~3x)."""
     for t in range(nc):
         p = cand[t]
-        d0 = _min_image(cx - centres[p, 0], cell[0])
-        d1 = _min_image(cy - centres[p, 1], cell[1])
-        d2 = _min_image(cz - centres[p, 2], cell[2])
+        d0 = min_image(cx - centres[p, 0], cell[0])
+        d1 = min_image(cy - centres[p, 1], cell[1])
+        d2 = min_image(cz - centres[p, 2], cell[2])
         for a in range(3):
             inv = 1.0 / semi[p, a]
             s0[t, a] = (rot[p, 0, a] * d0 + rot[p, 1, a] * d1 + rot[p, 2, a] * d2) * inv
@@ -110,19 +110,19 @@ def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi
     total = sub * sub * sub
     cut = 0
     for i in range(n0):
-        cx = _wrap((i + 0.5) * dx, cell[0])
+        cx = wrap((i + 0.5) * dx, cell[0])
         for j in range(n1):
-            cy = _wrap((j + 0.5) * dx, cell[1])
+            cy = wrap((j + 0.5) * dx, cell[1])
             for m in range(n2):
-                cz = _wrap((m + 0.5) * dx, cell[2])
-                g = ((_grid_index(cx, h[0], ngrid[0]) * ngrid[1]
-                      + _grid_index(cy, h[1], ngrid[1])) * ngrid[2]
-                     + _grid_index(cz, h[2], ngrid[2]))
+                cz = wrap((m + 0.5) * dx, cell[2])
+                g = ((grid_index(cx, h[0], ngrid[0]) * ngrid[1]
+                      + grid_index(cy, h[1], ngrid[1])) * ngrid[2]
+                     + grid_index(cz, h[2], ngrid[2]))
                 nc = 0
                 full = False
                 for t in range(offsets[g], offsets[g + 1]):
                     p = items[t]
-                    d2, _, _, _, rho = _local(cx, cy, cz, p, cell, centres, rot, semi)
+                    d2, _, _, _, rho = to_local(cx, cy, cz, p, cell, centres, rot, semi)
                     if d2 >= reach2[p]:
                         continue
                     slack = half / amin[p]
@@ -146,11 +146,11 @@ def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi
                 tens[:, :] = 0.0
                 hits = 0
                 for a in range(sub):
-                    x = _wrap((i + (a + 0.5) * inv) * dx, cell[0])
+                    x = wrap((i + (a + 0.5) * inv) * dx, cell[0])
                     for b in range(sub):
-                        y = _wrap((j + (b + 0.5) * inv) * dx, cell[1])
+                        y = wrap((j + (b + 0.5) * inv) * dx, cell[1])
                         for c in range(sub):
-                            z = _wrap((m + (c + 0.5) * inv) * dx, cell[2])
+                            z = wrap((m + (c + 0.5) * inv) * dx, cell[2])
                             best = 1e300
                             bp = -1
                             b0 = 0.0

@@ -34,7 +34,7 @@ from optiporous.geometry._texture import N_CLIP, texture_value
 
 
 @njit(cache=True, inline="always")
-def _wrap(x, L):
+def wrap(x, L):
     y = x - L * np.floor(x / L)
     if y >= L or y < 0.0:  # round-off at the boundary: L - tiny == 0 (periodic)
         y = 0.0
@@ -42,7 +42,7 @@ def _wrap(x, L):
 
 
 @njit(cache=True, inline="always")
-def _grid_index(x, h, n):
+def grid_index(x, h, n):
     i = int(x / h)
     if i >= n:
         i = n - 1
@@ -134,7 +134,7 @@ def build_hash(centres, radii, h, ngrid):
 
 
 @njit(cache=True, inline="always")
-def _min_image(d, L):
+def min_image(d, L):
     # both ends in [0, L): |d| < L
     if d > 0.5 * L:
         return d - L
@@ -144,13 +144,13 @@ def _min_image(d, L):
 
 
 @njit(cache=True, inline="always")
-def _local(x, y, z, i, cell, centres, rot, semi):
+def to_local(x, y, z, i, cell, centres, rot, semi):
     """Pore ``i`` seen from the wrapped point: squared minimum-image distance to its centre,
     the point in the pore frame ``q = R^T d`` and ``rho = |(q0 / a, q1 / b, q2 / c)|`` (only
     meaningful where the caller has not rejected the point by the distance)."""
-    dx = _min_image(x - centres[i, 0], cell[0])
-    dy = _min_image(y - centres[i, 1], cell[1])
-    dz = _min_image(z - centres[i, 2], cell[2])
+    dx = min_image(x - centres[i, 0], cell[0])
+    dy = min_image(y - centres[i, 1], cell[1])
+    dz = min_image(z - centres[i, 2], cell[2])
     q0 = rot[i, 0, 0] * dx + rot[i, 1, 0] * dy + rot[i, 2, 0] * dz
     q1 = rot[i, 0, 1] * dx + rot[i, 1, 1] * dy + rot[i, 2, 1] * dz
     q2 = rot[i, 0, 2] * dx + rot[i, 1, 2] * dy + rot[i, 2, 2] * dz
@@ -166,9 +166,9 @@ def _query(x, y, z, first, cell, h, ngrid, offsets, items, centres, semi, rot, r
     """A pore containing the wrapped point (x, y, z), or -1: the lowest index if ``first``,
     else any (cheaper with texture). ``buf_i`` (M,) and ``buf_f`` (M, 4) are scratch space,
     M >= the largest hash-cell occupancy."""
-    ix = _grid_index(x, h[0], ngrid[0])
-    iy = _grid_index(y, h[1], ngrid[1])
-    iz = _grid_index(z, h[2], ngrid[2])
+    ix = grid_index(x, h[0], ngrid[0])
+    iy = grid_index(y, h[1], ngrid[1])
+    iz = grid_index(z, h[2], ngrid[2])
     g = (ix * ngrid[1] + iy) * ngrid[2] + iz
     # n is clipped to +-N_CLIP: rho < 1 - N_CLIP A is inside and rho >= 1 + N_CLIP A outside
     # whatever n; the field (64 cosines) is evaluated only in between, and only if no
@@ -180,7 +180,7 @@ def _query(x, y, z, first, cell, h, ngrid, offsets, items, centres, semi, rot, r
     nb = 0
     for t in range(offsets[g], offsets[g + 1]):
         i = items[t]
-        d2, q0, q1, q2, rho = _local(x, y, z, i, cell, centres, rot, semi)
+        d2, q0, q1, q2, rho = to_local(x, y, z, i, cell, centres, rot, semi)
         if d2 >= rb2[i]:
             continue
         if rho < lo:
@@ -228,9 +228,9 @@ def label_points(points, cell, h, ngrid, offsets, items, centres, semi, rot, rb2
     buf_i, buf_f = _scratch(offsets)
     out = np.empty(n, np.int64)
     for p in range(n):
-        x = _wrap(points[p, 0], cell[0])
-        y = _wrap(points[p, 1], cell[1])
-        z = _wrap(points[p, 2], cell[2])
+        x = wrap(points[p, 0], cell[0])
+        y = wrap(points[p, 1], cell[1])
+        z = wrap(points[p, 2], cell[2])
         out[p] = _query(x, y, z, True, cell, h, ngrid, offsets, items, centres, semi, rot, rb2,
                         amp, shifts, k, ph, buf_i, buf_f)
     return out
@@ -244,9 +244,9 @@ def inside_points(points, cell, h, ngrid, offsets, items, centres, semi, rot, rb
     buf_i, buf_f = _scratch(offsets)
     out = np.empty(n, np.bool_)
     for p in range(n):
-        x = _wrap(points[p, 0], cell[0])
-        y = _wrap(points[p, 1], cell[1])
-        z = _wrap(points[p, 2], cell[2])
+        x = wrap(points[p, 0], cell[0])
+        y = wrap(points[p, 1], cell[1])
+        z = wrap(points[p, 2], cell[2])
         out[p] = _query(x, y, z, False, cell, h, ngrid, offsets, items, centres, semi, rot, rb2,
                         amp, shifts, k, ph, buf_i, buf_f) >= 0
     return out
@@ -260,11 +260,11 @@ def inside_voxels(nvox, vsize, cell, h, ngrid, offsets, items, centres, semi, ro
     buf_i, buf_f = _scratch(offsets)
     out = np.empty((nx, ny, nz), np.bool_)
     for i in range(nx):
-        x = _wrap((i + 0.5) * vsize, cell[0])
+        x = wrap((i + 0.5) * vsize, cell[0])
         for j in range(ny):
-            y = _wrap((j + 0.5) * vsize, cell[1])
+            y = wrap((j + 0.5) * vsize, cell[1])
             for m in range(nz):
-                z = _wrap((m + 0.5) * vsize, cell[2])
+                z = wrap((m + 0.5) * vsize, cell[2])
                 out[i, j, m] = _query(x, y, z, False, cell, h, ngrid, offsets, items, centres,
                                       semi, rot, rb2, amp, shifts, k, ph, buf_i, buf_f) >= 0
     return out
@@ -276,14 +276,14 @@ def _offset_at(x, y, z, scale, semi0, cell, h, ngrid, offsets, items, centres, r
     """Offset factor ``min_i rho_i / (1 + A n_i)`` of the wrapped point, capped at ``scale``
     (see :func:`offset_grid`), and the pore ``i`` that attains it (-1 at the cap)."""
     lo_n = 1.0 + N_CLIP * amp        # largest 1 + A n (n clipped to +-N_CLIP)
-    g = ((_grid_index(x, h[0], ngrid[0]) * ngrid[1] + _grid_index(y, h[1], ngrid[1]))
-         * ngrid[2] + _grid_index(z, h[2], ngrid[2]))
+    g = ((grid_index(x, h[0], ngrid[0]) * ngrid[1] + grid_index(y, h[1], ngrid[1]))
+         * ngrid[2] + grid_index(z, h[2], ngrid[2]))
     best = scale
     arg = -1
     for t in range(offsets[g], offsets[g + 1]):
         p = items[t]
         # the implicit test's own arithmetic, with the unscaled semi-axes
-        d2, q0, q1, q2, f = _local(x, y, z, p, cell, centres, rot, semi0)
+        d2, q0, q1, q2, f = to_local(x, y, z, p, cell, centres, rot, semi0)
         if d2 >= rb2[p]:
             continue
         if amp > 0.0:
@@ -306,18 +306,18 @@ def offset_grid(o, spacing, out, scale, semi0, cell, h, ngrid, offsets, items, c
     0.5``: voxel centres; ``o = 0``: nodes), written into ``out`` (nx, ny, nz; any float type):
     the smallest factor ``f`` by which the pores' semi-axes ``semi0`` must be scaled (texture
     unchanged) for a pore to contain it, ``f = min_i rho_i / (1 + A n_i)`` with ``rho_i`` from
-    ``semi0`` (:func:`_local`, the arithmetic of :func:`_query`: ``f < 1`` is its test of the
+    ``semi0`` (:func:`to_local`, the arithmetic of :func:`_query`: ``f < 1`` is its test of the
     unscaled pores for smooth ones), capped at ``scale``; the index arrays are those of the
     pores scaled by ``scale`` (their bounding spheres are searched; their ``semi`` is not
     used). So the image of the pores scaled by ``f0`` is ``out < f0`` for every ``f0 <=
     scale``, and ``out - 1`` is a field whose zero level is the pore surface."""
     nx, ny, nz = out.shape
     for i in range(nx):
-        x = _wrap((i + o) * spacing[0], cell[0])
+        x = wrap((i + o) * spacing[0], cell[0])
         for j in range(ny):
-            y = _wrap((j + o) * spacing[1], cell[1])
+            y = wrap((j + o) * spacing[1], cell[1])
             for m in range(nz):
-                z = _wrap((m + o) * spacing[2], cell[2])
+                z = wrap((m + o) * spacing[2], cell[2])
                 out[i, j, m] = _offset_at(x, y, z, scale, semi0, cell, h, ngrid, offsets,
                                           items, centres, rot, rb2, amp, shifts, k, ph)[0]
 
@@ -334,7 +334,7 @@ def _g(x, y, z, sign, scale, semi0, cell, h, ngrid, offsets, items, centres, rot
 def _g_at(x, y, m, t, dz, sign, scale, semi0, cell, h, ngrid, offsets, items, centres, rot, rb2,
           amp, shifts, k, ph):
     """g at ``z = (m + t) dz`` on the grid line through (x, y)."""
-    return _g(x, y, _wrap((m + t) * dz, cell[2]), sign, scale, semi0, cell, h, ngrid, offsets,
+    return _g(x, y, wrap((m + t) * dz, cell[2]), sign, scale, semi0, cell, h, ngrid, offsets,
               items, centres, rot, rb2, amp, shifts, k, ph)[0]
 
 
@@ -384,16 +384,16 @@ def material_grid(spacing, out, sign, scale, semi0, cell, h, ngrid, offsets, ite
     dz = spacing[2]
     invphi = 0.6180339887498949
     for i in range(nx):
-        x = _wrap(i * spacing[0], cell[0])
+        x = wrap(i * spacing[0], cell[0])
         for j in range(ny):
-            y = _wrap(j * spacing[1], cell[1])
+            y = wrap(j * spacing[1], cell[1])
             total = 0.0
             gb, pb = _g(x, y, 0.0, sign, scale, semi0, cell, h, ngrid, offsets, items,
                         centres, rot, rb2, amp, shifts, k, ph)
             out[i, j, 0] = gb
             for m in range(nz - 1):
                 a, pa = gb, pb
-                gb, pb = _g(x, y, _wrap((m + 1) * dz, cell[2]), sign, scale, semi0, cell, h,
+                gb, pb = _g(x, y, wrap((m + 1) * dz, cell[2]), sign, scale, semi0, cell, h,
                             ngrid, offsets, items, centres, rot, rb2, amp, shifts, k, ph)
                 out[i, j, m + 1] = gb
                 b = gb
