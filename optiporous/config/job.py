@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from optiporous.config import schema as s
+from optiporous.config.lattice import lattice_rule
 from optiporous.config.fields import (boolean, choice, existing_file, integer, one_of_names,
                                       quantity, section, sequence, tagged)
 from optiporous.config.load import (FAILED, Check, Context, Field, Invalid, KeyPath, Section,
@@ -222,20 +223,10 @@ MESH = Section(s.MeshConfig, (
     Field("engine", choice(*s.MESH_ENGINES))))
 
 def _lattice(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[Any, str]]:
-    """The particle lattice must fit the box: a cubic lattice of whole spacings."""
-    box, res = v["geometry"].box, v.get("solver", s.SolverConfig()).resolution
-    if not res < min(box):
-        yield ("solver", "resolution"), (f"must be < min(geometry.box) = {min(box):g} m "
-                                         f"(choose at most min(box)/10)")
-        return
-    for axis, edge in zip("xyz", box):
-        n = max(round(edge / res), 1)
-        if abs(n * res - edge) > 1e-6 * edge:
-            yield ("solver", "resolution"), (
-                f"must divide every box edge into whole spacings (a cubic lattice), but "
-                f"box {axis} = {edge:g} m is {edge / res:.4g} spacings; use e.g. "
-                f"{edge / n:g} m")
-            return
+    """The particle lattice must fit the box (:func:`optiporous.config.lattice.lattice_rule`)."""
+    problem = lattice_rule(v["geometry"].box, v.get("solver", s.SolverConfig()).resolution)
+    if problem is not None:
+        yield ("solver", "resolution"), problem
 
 
 #: The whole job configuration.

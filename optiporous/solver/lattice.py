@@ -10,11 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from optiporous.config.lattice import lattice_rule
 from optiporous.errors import OptiporousError
-
-#: Relative tolerance for the box being a whole number of lattice spacings.
-COMMENSURATE_RTOL = 1e-6
-
 
 def lattice_shape(box, resolution: float) -> tuple[int, int, int]:
     """Particles per axis of a cubic lattice of spacing ``resolution`` filling ``box``.
@@ -22,23 +19,17 @@ def lattice_shape(box, resolution: float) -> tuple[int, int, int]:
     Raises
     ------
     OptiporousError
-        The resolution is not smaller than every box edge, or an edge is not a whole number of
+        The lattice rule is broken (:func:`optiporous.config.lattice.lattice_rule`): the
+        resolution is not smaller than every box edge, or an edge is not a whole number of
         spacings (the lattice must be cubic so that the SPH operator is isotropic).
     """
     box = np.asarray(box, dtype=np.float64).reshape(3)
     res = float(resolution)
-    if not res < box.min():
-        raise OptiporousError(
-            f"solver.resolution < min(geometry.box) must hold, but got resolution={res:.6g} m "
-            f"and box={box.tolist()} m; choose a resolution of at most min(box)/10")
+    problem = lattice_rule(box.tolist(), res)
+    if problem is not None:
+        raise OptiporousError(f"solver.resolution = {res:.6g} m {problem} "
+                              f"(box {box.tolist()} m)")
     n = np.rint(box / res).astype(np.int64)
-    bad = np.abs(n * res - box) > COMMENSURATE_RTOL * box
-    if bad.any():
-        a = int(np.argmax(bad))
-        raise OptiporousError(
-            f"every box edge must be a whole number of solver.resolution steps (a cubic "
-            f"lattice), but box[{'xyz'[a]}]={box[a]:.6g} m / resolution {res:.6g} m = "
-            f"{box[a] / res:.6g}; use e.g. resolution={box[a] / max(n[a], 1):.6g} m")
     return int(n[0]), int(n[1]), int(n[2])
 
 
