@@ -69,8 +69,8 @@ def render_mesh(mesh, path: str | Path, pixels: int = 500) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from optiporous.geometry import _meshops
     from optiporous.geometry._raster import rasterize
+    from optiporous.geometry.mesh.meshops import face_normals
 
     v = np.asarray(mesh.vertices, dtype=np.float64)
     faces = np.asarray(mesh.faces, dtype=np.int64)
@@ -90,7 +90,7 @@ def render_mesh(mesh, path: str | Path, pixels: int = 500) -> None:
     light = view + 0.4 * up
     light /= np.linalg.norm(light)
     # numba normals: trimesh's face_normals holds v[f] (72 bytes per triangle) and more
-    shade = 0.15 + 0.85 * np.abs(_meshops.face_normals(v, faces) @ light)
+    shade = 0.15 + 0.85 * np.abs(face_normals(v, faces) @ light)
     img = rasterize(uv, depth, faces, shade, pixels, pixels)
     img = np.where(np.isnan(img), 1.0, img)
     fig, ax = plt.subplots(figsize=(6, 6), constrained_layout=True)

@@ -93,7 +93,7 @@ def element_rays(vertices, faces, dx: float, rays_per_element: int, seed: int):
 
 def surface_triangles(vertices: np.ndarray, faces: np.ndarray, box: np.ndarray) -> np.ndarray:
     """Faces of a sample mesh that are pore surfaces (not lying in a face of the box)."""
-    from optiporous.geometry.meshops import on_box_faces
+    from optiporous.geometry.mesh.meshops import on_box_faces
 
     return np.asarray(faces)[~on_box_faces(vertices, faces, box)]
 

@@ -24,7 +24,7 @@ ENGINES = ["contour", "boolean"]
 #: Volume tolerance (relative) of a small sample: the boolean engine is exact by construction;
 #: the contour engine calibrates to the node count of the implicit field (up to 4 % for one
 #: pore at 2.5-3 nodes per semi-axis; samples of many pores average it out, see
-#: optiporous.geometry.contour)
+#: optiporous.geometry.mesh.contour)
 VOL_REL = {"boolean": 1e-6, "contour": 0.05}
 
 
@@ -400,7 +400,7 @@ def test_contour_box_faces_exact_and_level_calibrated():
     """The contour mesh: box faces exactly planar (every vertex on a face plane is exactly on
     it; the face triangles tile the face less the pore sections), and the calibrated level
     brings the volume to the node-count target where the plain level 0 misses it."""
-    from optiporous.geometry import contour
+    from optiporous.geometry.mesh import contour
 
     p = lattice(phase="void")
     m = build_mesh(p, 25 * UM, engine="contour")

@@ -1,5 +1,6 @@
 """Numba kernels on triangle meshes given as plain arrays (vertices (V, 3) float64, faces
-(F, 3) int64).  Private: no checks; :mod:`optiporous.geometry.mesh` calls them.
+(F, 3) int64).  Private to :mod:`optiporous.geometry.mesh`: no checks; the public wrappers
+are in :mod:`.meshops` (the export calls :func:`stl_records` itself).
 
 They replace numpy expressions whose temporaries grow with the mesh (a 55 M-triangle mesh:
 ``v[f]`` alone is 4 GB; the sort of all directed edges 1.3 GB per array).

@@ -30,22 +30,21 @@ and consistently wound (every directed edge once, its reverse once).
 Volume
 ------
 Flat triangles between surface vertices cut the sharp ridges where pores intersect (the struts
-of a foam) and inscribe the curved walls: at 5 nodes per pore diameter (100 um pores expanded
-1.3, 25 um spacing) the level ``c = 0`` gives a foam 8 % (relative) too porous, 2.4 % at 10 nodes
-and 0.6 % at 20 (O(spacing^2), measured).  The level is therefore calibrated: ``c`` is found by
+of a foam) and inscribe the curved walls: the level ``c = 0`` gives a foam too porous by
+O(spacing^2), several per cent at 5 nodes per pore diameter (the measured figures are in
+``benchmarks/README.md``, section Geometry).  The level is therefore calibrated: ``c`` is found by
 secant steps and regula falsi (:func:`_calibrate`) so that the enclosed volume equals the
 material volume of the implicit field
 (:func:`material_field`: the exact material length along every grid line parallel to z, cut
 at the roots of ``f`` between the nodes, and between nodes inside two different pores also at
 a thin strut or gap found by a golden-section search; integrated over x and y by the
 trapezoidal rule), within ``VOLUME_TOL`` of the box (and 2e-3 of the smaller phase).  The
-trapezoid over x, y depends on where the pores sit on the grid: one sphere at 5 nodes per
-radius -3.7 % centred on a node, +0.4 % off it (level 0: -2.4 %); a node-aligned regular lattice
-3e-3 of the box; many pores at random positions average it out (27 overlapping pores within
-0.1 % of an independent Monte Carlo porosity; 9,074 pores at 5 nodes per diameter -0.3 %
-relative).  Not searched: walls between a pore and its own periodic image.  The shift is a
-uniform offset of the surface well below the spacing (about 1 um at 25 um spacing in the
-example), like the volume correction of the inscribed polyhedra of the ``boolean`` engine.
+trapezoid over x, y depends on where the pores sit on the grid: a few per cent for one sphere
+at 5 nodes per radius, depending on whether it is centred on a node, less for a node-aligned
+regular lattice; many pores at random positions average it out (figures in
+``benchmarks/README.md``).  Not searched: walls between a pore and its own periodic image.
+The shift is a uniform offset of the surface well below the spacing, like the volume
+correction of the inscribed polyhedra of the ``boolean`` engine.
 Sharp pore-pore edges are rounded at the scale of the spacing and pores smaller than about two
 spacings are lost; where their exact shape matters use ``engine: boolean``.
 """
@@ -57,7 +56,8 @@ from dataclasses import replace
 import numpy as np
 
 from optiporous.errors import OptiporousError
-from optiporous.geometry import _meshops
+from optiporous.geometry.mesh.meshops import (closed_oriented, face_areas, fuse_map,
+                                              remove_flaps, signed_volume)
 from optiporous.geometry.pores import PoreSet
 
 #: Value of the padding layer outside the box (field units; the field lies in [-1, cap]).
@@ -154,8 +154,6 @@ def _fuse(v: np.ndarray, f: np.ndarray, box: np.ndarray):
     """Fuse coincident vertices, drop the triangles that became empty and the flaps, remove
     unused vertices.  Only vertices on the box faces can coincide (put there from the padding;
     elsewhere no vertex is within ``_GAP`` of a node), so only they are compared, exactly."""
-    from optiporous.geometry.meshops import fuse_map, remove_flaps
-
     on = np.nonzero(((v == 0.0) | (v == box)).any(axis=1))[0]
     sub = fuse_map(np.ascontiguousarray(v[on]).view(np.int64))
     if sub is not None:
@@ -177,8 +175,6 @@ def _calibrate(s, spacing, box, target, tol, c, c_min, c_max, a_s, say, t0):
     in ``c``; the whole box for ``c < min s``) reaches ``target`` within ``tol``: secant steps,
     regula falsi (Illinois) once the target is bracketed, levels kept in ``[c_min, c_max]``.
     Returns the best pass (level, volume, vertices, faces) and the number of passes."""
-    from optiporous.geometry.meshops import signed_volume
-
     vbox = float(np.prod(box))
     tries: list = []
     best = None
@@ -203,9 +199,10 @@ def _calibrate(s, spacing, box, target, tol, c, c_min, c_max, a_s, say, t0):
                 w = 0.5 * (w + 0.5)
             c_new = ca + w * (cb - ca)
         elif len(tries) == 1 or tries[-1][1] == tries[-2][1]:
-            # dV/dc ~ -S a (the surface moves by ~ a dc), steeper where the ridges are cut
-            # (measured 1.7x on a foam): 1.5x undershoots, and the secant takes over
-            slope = -1.5 * max(float(_meshops.face_areas(v, f).sum()), 1e-30) * a_s
+            # dV/dc ~ -S a (the surface moves by ~ a dc), steeper where the ridges are cut:
+            # a first step with 1.5x that slope stays short of the target (benchmarks/README.md),
+            # and the secant takes over
+            slope = -1.5 * max(float(face_areas(v, f).sum()), 1e-30) * a_s
             c_new = c - (vol - target) / slope
         else:
             (c0, v0), (c1, v1) = tries[-2], tries[-1]
@@ -223,8 +220,6 @@ def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
     See the module docstring.  ``edge_length`` is the node spacing (the triangles' mean edge
     is about 0.9 of it).
     """
-    from optiporous.geometry.meshops import closed_oriented, signed_volume
-
     say = progress or (lambda msg: None)
     box = np.asarray(pores.box, float)
     n, spacing = grid_for(box, edge_length)

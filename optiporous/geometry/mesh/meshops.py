@@ -1,24 +1,39 @@
 """Operations on triangle meshes given as plain arrays (vertices (V, 3) float64, faces (F, 3)
-int64): volume, closedness and winding, the sample box's face triangles, and the vertex fusing
-and flap removal that make an export survive a float32 round trip.
+int64): volume, face areas and normals, closedness and winding, the sample box's face
+triangles, and the vertex fusing and flap removal that make an export survive a float32 round
+trip.
 
-Shared by :mod:`optiporous.geometry.mesh` (the engines, export, metrics),
-:mod:`optiporous.geometry.contour` and the radiation's surface
-(:mod:`optiporous.solver.radiation`); the large-mesh kernels are in :mod:`._meshops`.
+Shared by the engines, the export and the metrics of :mod:`optiporous.geometry.mesh`, the
+rendered view (:mod:`optiporous.geometry.pictures`) and the radiation's surface
+(:mod:`optiporous.solver.radiation`); the large-mesh numba kernels are in :mod:`._kernels`.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from optiporous.geometry import _meshops
+from optiporous.geometry.mesh import _kernels
 
-__all__ = ["TRIMESH_MERGE", "closed_oriented", "fuse_map", "merge_keys", "on_box_faces",
-           "remove_flaps", "signed_volume"]
+__all__ = ["TRIMESH_MERGE", "closed_oriented", "face_areas", "face_normals", "fuse_map",
+           "merge_keys", "on_box_faces", "remove_flaps", "signed_volume"]
+
 
 def signed_volume(v: np.ndarray, f: np.ndarray) -> float:
     """Enclosed volume of a closed mesh (positive for outward winding)."""
-    return float(_meshops.signed_volume(np.ascontiguousarray(v, np.float64),
+    return float(_kernels.signed_volume(np.ascontiguousarray(v, np.float64),
                                         np.ascontiguousarray(f, np.int64)))
+
+
+def face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Area of every triangle, (F,) in the square of the vertices' unit."""
+    return _kernels.face_areas(np.ascontiguousarray(v, np.float64),
+                               np.ascontiguousarray(f, np.int64))
+
+
+def face_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Unit normal of every triangle (F, 3), right-hand rule on the vertex order (0 for a
+    degenerate triangle)."""
+    return _kernels.face_normals(np.ascontiguousarray(v, np.float64),
+                                 np.ascontiguousarray(f, np.int64))
 
 
 def on_box_faces(v: np.ndarray, f: np.ndarray, box: np.ndarray) -> np.ndarray:
@@ -114,4 +129,4 @@ def remove_flaps(f: np.ndarray, touched: np.ndarray | None = None) -> np.ndarray
 def closed_oriented(f: np.ndarray, nv: int) -> bool:
     """Every directed edge occurs once and its reverse occurs too: watertight and consistently
     wound (the conditions trimesh's is_watertight and is_winding_consistent test)."""
-    return bool(_meshops.closed_oriented(np.ascontiguousarray(f, np.int64), int(nv)))
+    return bool(_kernels.closed_oriented(np.ascontiguousarray(f, np.int64), int(nv)))
