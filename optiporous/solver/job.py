@@ -33,7 +33,7 @@ import numpy as np
 
 from optiporous.errors import OptiporousError
 from optiporous.solver import lattice as lat
-from optiporous.solver._background import BackgroundMap
+from optiporous.solver.rays.pool import BackgroundMap
 from optiporous.solver.composite import Conductivity, composite_conductivity
 from optiporous.solver.conduction import assemble, solve
 from optiporous.solver.extrapolation import ORDERS, observed_order, richardson
@@ -101,12 +101,12 @@ class _Traces:
     """
 
     def __init__(self, mesh, dx: float, box: np.ndarray, solver, seed: int):
-        from optiporous.solver import _rays
+        from optiporous.solver.rays import pool
         from optiporous.solver import radiation as rad
 
         self.rad, self.dx, self.box, self.solver, self.seed = rad, dx, box, solver, seed
         self.on = bool(solver.radiation.enabled and mesh is not None and len(mesh[1]))
-        self.helpers = 1 if _rays._threads() > 1 else 0
+        self.helpers = 1 if pool.usable_threads() > 1 else 0
         self.starters: dict = {}
         self.rays = self.area = None
         if self.on:

@@ -1,7 +1,7 @@
 """Radiative exchange in the pores as conductances between lattice particles.
 
 Every pore-surface triangle ``i`` (area ``A_i``, emissivity ``eps``) emits ``eps sigma A_i
-T_i^4`` with Lambert's cosine law; :func:`optiporous.solver._rays.exchange_factors` traces
+T_i^4`` with Lambert's cosine law; :func:`optiporous.solver.rays.exchange_factors` traces
 ``rays_per_element`` rays per triangle and returns the fraction ``F_ij`` absorbed by triangle
 ``j`` (``model: paper``: at the first hit; ``model: gray``: with probability ``eps`` per hit,
 diffusely reflected otherwise — then ``F_ij`` is Gebhart's absorption factor ``B_ij``) and the
@@ -41,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from optiporous.solver._rays import Exchange, PendingExchange, start_exchange_factors
+from optiporous.solver.rays import Exchange, PendingExchange, start_exchange_factors
 from optiporous.solver.conduction import Links
 
 #: Stefan-Boltzmann constant, W/m^2/K^4 (CODATA 2018, exact).
@@ -192,7 +192,7 @@ def start_trace(vertices, faces, box, axis: int, radiation, seed: int,
                 rays=None) -> PendingExchange:
     """Exchange factors of ``faces`` for a ``RadiationConfig`` (``rays``: per triangle), traced
     on background threads; ``.result()`` gives the :class:`Exchange` (see
-    :func:`optiporous.solver._rays.start_exchange_factors`)."""
+    :func:`optiporous.solver.rays.start_exchange_factors`)."""
     return start_exchange_factors(vertices, faces, box, axis, emissivity=radiation.emissivity,
                                   model=radiation.model, seed=seed,
                                   rays_per_element=radiation.rays_per_element if rays is None

@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from optiporous.solver._background import BackgroundMap
+from optiporous.solver.rays.pool import BackgroundMap
 
 
 def test_results_in_item_order_and_the_caller_helps():

@@ -310,11 +310,11 @@ def test_rays_traced_alongside_the_conduction_solve_change_nothing(monkeypatch):
     pores = _random_spheres(30, 0.5, 1e-3, np.random.default_rng(8), overlap=True)
     c = cfg(resolution=1e-3 / 20, direction=["x", "z"], T_hot=1100.0, T_cold=1000.0,
             radiation=RadiationConfig(enabled=True, rays_per_element=16))
-    import optiporous.solver._rays as rays
+    from optiporous.solver.rays import pool
 
-    monkeypatch.setattr(rays, "_threads", lambda: 2)      # a helper even on one core
+    monkeypatch.setattr(pool, "usable_threads", lambda: 2)      # a helper even on one core
     ahead = solve_pores(pores, c, seed=3)
-    monkeypatch.setattr(rays, "_threads", lambda: 1)      # everything in order
+    monkeypatch.setattr(pool, "usable_threads", lambda: 1)      # everything in order
     serial = solve_pores(pores, c, seed=3)
     assert ahead["k_radiation_W_mK"] > 0.05 * ahead["k_eff_W_mK"]    # radiation matters here
     for key in ("k_eff_xx_W_mK", "k_eff_zz_W_mK", "k_conduction_zz_W_mK", "k_radiation_W_mK"):
@@ -347,7 +347,7 @@ def test_radiation_mesh_is_the_exact_surface_and_converged():
 def test_a_failing_solve_leaves_no_ray_tracing_behind(monkeypatch):
     import threading
 
-    import optiporous.solver._rays as rays
+    from optiporous.solver.rays import pool
     import optiporous.solver.job as job
 
     def fail(*args, **kwargs):
@@ -356,7 +356,7 @@ def test_a_failing_solve_leaves_no_ray_tracing_behind(monkeypatch):
     pores = _random_spheres(30, 0.5, 1e-3, np.random.default_rng(8), overlap=True)
     c = cfg(resolution=1e-3 / 20, direction=["x", "z"],
             radiation=RadiationConfig(enabled=True, rays_per_element=16))
-    monkeypatch.setattr(rays, "_threads", lambda: 2)      # traces start ahead
+    monkeypatch.setattr(pool, "usable_threads", lambda: 2)      # traces start ahead
     monkeypatch.setattr(job, "_conduct", fail)
     before = threading.active_count()
     with pytest.raises(RuntimeError, match="conduction failed"):

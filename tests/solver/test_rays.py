@@ -1,11 +1,11 @@
-"""Monte-Carlo exchange factors (optiporous.solver._rays) against analytic references."""
+"""Monte-Carlo exchange factors (optiporous.solver.rays) against analytic references."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import trimesh
 
-from optiporous.solver._rays import Exchange, exchange_factors
+from optiporous.solver.rays import Exchange, exchange_factors
 
 BOX = np.ones(3)
 
@@ -261,7 +261,7 @@ def test_same_seed_same_result_other_seed_differs():
 
 def test_tracing_started_ahead_equals_the_synchronous_call():
     # the conduction solve runs while helper threads trace; the result must not change
-    from optiporous.solver._rays import start_exchange_factors
+    from optiporous.solver.rays import start_exchange_factors
 
     v, f = inward_sphere(subdivisions=2)
     kw = dict(model="gray", emissivity=0.6, rays_per_element=40, seed=5, batch=500)
@@ -278,14 +278,14 @@ def test_tracing_started_ahead_equals_the_synchronous_call():
 def test_the_number_of_threads_does_not_change_the_result(monkeypatch):
     # the rays are traced in fixed ranges with their own random streams; one thread and a
     # pool of threads must give the same numbers
-    import optiporous.solver._rays as rays
+    from optiporous.solver.rays import pool
 
     v, f = inward_sphere(subdivisions=2)
     kw = dict(model="gray", emissivity=0.6, rays_per_element=40, seed=5, batch=500)
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     pooled = exchange_factors(v, f, BOX, 1, **kw)
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
-    assert rays._threads() == 1
+    assert pool.usable_threads() == 1
     serial = exchange_factors(v, f, BOX, 1, **kw)
     assert pooled.n_rays == serial.n_rays > 40 * len(f)     # reflections traced as well
     for name in ("src", "dst", "fraction", "to_hot", "to_cold", "lost"):
@@ -349,7 +349,7 @@ def test_rays_per_triangle_array_with_zeros():
     still conserve their rays."""
     import numpy as np
 
-    from optiporous.solver._rays import exchange_factors
+    from optiporous.solver.rays import exchange_factors
 
     L = 1.0
     v = np.array([[0.3, 0, 0], [0.3, L, 0], [0.3, L, L], [0.3, 0, L],

@@ -1,4 +1,6 @@
-"""A function mapped over fixed work items by background threads, the caller helping at the end.
+"""The thread pools of the ray tracing: a function mapped over fixed work items by background
+threads, the caller helping at the end (:class:`BackgroundMap`); the threads a process may use
+(:func:`usable_threads`); the fixed ray ranges and their random streams (:func:`ray_ranges`).
 
 The radiation step uses it to trace its rays while the conduction solve runs: the multigrid
 CG keeps one core busy (BLAS pinned to one thread; pyamg's smoothers and scipy's products are
@@ -11,10 +13,18 @@ queries and the ``nogil`` numba kernels do), or the helpers only interleave with
 """
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections import deque
 from typing import Any, Callable, Sequence
+
+import numpy as np
+
+__all__ = ["CHUNKS", "BackgroundMap", "ray_ranges", "usable_threads"]
+
+#: Fixed number of ray ranges (independent random streams) of the tracer.
+CHUNKS = 8
 
 
 class BackgroundMap:
@@ -86,3 +96,26 @@ class BackgroundMap:
         if self._cancelled:
             raise RuntimeError("the work was cancelled; its results are incomplete")
         return self._out
+
+
+def usable_threads() -> int:
+    """Threads for the ray tracing: the CPUs this process may use, at most ``OMP_NUM_THREADS``
+    where that is set (the study runner's workers set it to 1: the pool is the parallelism)."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        n = os.cpu_count() or 1
+    limit = os.environ.get("OMP_NUM_THREADS", "").strip()
+    if limit.isdigit() and int(limit) > 0:
+        n = min(n, int(limit))
+    return max(n, 1)
+
+
+def ray_ranges(n_total: int, seed) -> list[tuple[int, int, np.random.Generator]]:
+    """The rays ``0 .. n_total`` in :data:`CHUNKS` fixed consecutive ranges ``(lo, hi, rng)``
+    (empty ones left out), each with its own random stream spawned from ``seed``, so the
+    result does not depend on the number of threads that trace them."""
+    bounds = np.linspace(0, n_total, CHUNKS + 1).astype(np.int64)
+    streams = np.random.SeedSequence(seed).spawn(CHUNKS)
+    return [(int(bounds[c]), int(bounds[c + 1]), np.random.default_rng(streams[c]))
+            for c in range(CHUNKS) if bounds[c + 1] > bounds[c]]

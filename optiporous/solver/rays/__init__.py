@@ -1,0 +1,17 @@
+"""Monte-Carlo radiative exchange factors of a pore surface by ray tracing.
+
+* :mod:`.tracer`: the public, validated tracer (:func:`exchange_factors`,
+  :func:`start_exchange_factors`, :class:`Exchange`); its Notes describe the method;
+* :mod:`.checks`: the checks of its arguments;
+* :mod:`.scene`: the Embree scene and the tracing of one range of rays in waves;
+* :mod:`.pool`: the thread pool, the usable threads and the fixed ray ranges;
+* :mod:`._kernels`: the numba kernels (no validation).
+"""
+from __future__ import annotations
+
+from optiporous.solver.rays.pool import usable_threads
+from optiporous.solver.rays.tracer import (NUDGE, Exchange, PendingExchange, exchange_factors,
+                                           start_exchange_factors)
+
+__all__ = ["NUDGE", "Exchange", "PendingExchange", "exchange_factors", "start_exchange_factors",
+           "usable_threads"]
