@@ -396,6 +396,20 @@ def test_unknown_engine():
         build_mesh(lattice(nside=2), 25 * UM, engine="voxel")
 
 
+@pytest.mark.parametrize("engine, fix", [("contour", "pip install scikit-image"),
+                                         ("boolean", "pip install manifold3d")])
+def test_an_engine_without_its_package_fails_when_used_with_the_fix(monkeypatch, engine, fix):
+    import dataclasses
+
+    from optiporous.geometry import mesh
+
+    missing = dataclasses.replace(mesh.ENGINES[engine], needs=("optiporous_missing_backend",))
+    monkeypatch.setitem(mesh.ENGINES, engine, missing)
+    with pytest.raises(OptiporousError, match=rf"mesh.engine: {engine} needs "
+                       rf"optiporous_missing_backend .*{fix}"):
+        build_mesh(lattice(nside=2), 25 * UM, engine=engine)
+
+
 def test_contour_box_faces_exact_and_level_calibrated():
     """The contour mesh: box faces exactly planar (every vertex on a face plane is exactly on
     it; the face triangles tile the face less the pore sections), and the calibrated level
