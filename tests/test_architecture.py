@@ -1,4 +1,5 @@
-"""The package's import graph has no circle (imports inside functions count too)."""
+"""The package's structure: its import graph (imports inside functions count too) has no
+circle and no upward import between the layers, and no module uses another's private names."""
 from __future__ import annotations
 
 import ast
@@ -68,3 +69,83 @@ def test_the_package_has_no_import_circle():
 def test_the_circle_finder_finds_a_circle():
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == ["a", "b", "c", "a"]
     assert _cycle({"a": {"b"}, "b": set()}) is None
+
+
+#: The layers of the package, lowest first: a module imports its own layer or lower ones.
+LAYERS = (("optiporous.errors", "optiporous.io"), ("optiporous.config",),
+          ("optiporous.packing",), ("optiporous.geometry",), ("optiporous.solver",),
+          ("optiporous.job",), ("optiporous.analysis", "optiporous.study"),
+          ("optiporous.optimize",), ("optiporous.cli", "optiporous.__main__"))
+
+
+def _layer(module: str) -> int:
+    for i, prefixes in enumerate(LAYERS):
+        if any(module == p or module.startswith(p + ".") for p in prefixes):
+            return i
+    return 0                                     # the package's face, optiporous/__init__.py
+
+
+def test_no_module_imports_a_higher_layer():
+    up = sorted(f"{m} -> {d}" for m, deps in _graph().items() for d in deps
+                if _layer(d) > _layer(m))
+    assert not up, "upward imports: " + "; ".join(up)
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+def _private_uses(module: str, tree: ast.AST, modules: set[str]) -> list[str]:
+    """Private names of other modules that ``module`` uses: ``from m import _name`` (``_name``
+    not a module), ``alias._name`` on an imported module, and private modules imported from
+    outside their package (its sub-packages count as inside)."""
+
+    def inside(package: str) -> bool:
+        return module.startswith(package + ".")
+
+    aliases: dict[str, str] = {}
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 \
+                and node.module.startswith("optiporous"):
+            for a in node.names:
+                full = f"{node.module}.{a.name}"
+                if full in modules:                                   # a module
+                    aliases[a.asname or a.name] = full
+                    if _private(a.name) and not inside(node.module):
+                        found.append(f"{module}: imports {full} from outside its package")
+                elif _private(a.name):
+                    found.append(f"{module}: from {node.module} import {a.name}")
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name in modules and a.asname:
+                    aliases[a.asname] = a.name
+                    if _private(a.name.rsplit(".", 1)[-1]) and \
+                            not inside(a.name.rsplit(".", 1)[0]):
+                        found.append(f"{module}: imports {a.name} from outside its package")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and _private(node.attr) and \
+                isinstance(node.value, ast.Name) and node.value.id in aliases:
+            found.append(f"{module}: {node.value.id}.{node.attr} "
+                         f"({aliases[node.value.id]}, line {node.lineno})")
+    return found
+
+
+def test_no_module_uses_another_modules_private_names():
+    modules = {_module(p): p for p in ROOT.rglob("*.py")}
+    found = [f for m, path in sorted(modules.items())
+             for f in _private_uses(m, ast.parse(path.read_text(encoding="utf-8")),
+                                    set(modules))]
+    assert not found, "private names used across modules:\n" + "\n".join(found)
+
+
+def test_the_private_name_finder_finds_them():
+    modules = {"optiporous.a.m", "optiporous.a._k", "optiporous.b.n"}
+    code = ("from optiporous.a import _k\nfrom optiporous.a.m import _helper\n"
+            "import optiporous.a._k as k\nk._fill()\n_k.fill()\n")
+    assert _private_uses("optiporous.a.m", ast.parse(code), modules) == [
+        "optiporous.a.m: from optiporous.a.m import _helper", "optiporous.a.m: k._fill "
+        "(optiporous.a._k, line 4)"]
+    outside = _private_uses("optiporous.b.n", ast.parse("from optiporous.a import _k\n"),
+                            modules)
+    assert outside == ["optiporous.b.n: imports optiporous.a._k from outside its package"]

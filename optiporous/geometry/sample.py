@@ -29,7 +29,7 @@ import numpy as np
 
 from optiporous.geometry.cells import cell_fractions, max_spacing
 from optiporous.geometry.implicit import offset_factors, union_porosity
-from optiporous.geometry.meshops import on_box_faces
+from optiporous.geometry.mesh.meshops import on_box_faces
 from optiporous.geometry.pores import PoreSet
 
 __all__ = ["PORE_FRACTION_ERROR", "LatticeSample", "RadiationSurface", "matched_phase_grid"]

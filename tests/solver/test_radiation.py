@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from optiporous.solver.conduction import assemble, solve
-from optiporous.solver.radiation import (SIGMA, element_rays, radiative_links,
-                                         surface_triangles, trace, triangle_particles)
+from optiporous.geometry.sample import RadiationSurface
+from optiporous.solver.radiation import (SIGMA, element_rays, radiative_links, trace,
+                                         triangle_particles)
 
 NF, NS, DX, M, GAP, KS = 20, 6, 1e-4, 8, 4, 1e3
 TH, TC = 288.15, 278.15
@@ -82,12 +83,12 @@ def test_gap_with_surface_elements(model):
     assert h == pytest.approx(ref, rel=0.03)
 
 
-def test_surface_triangles_drop_box_faces():
+def test_the_radiation_surface_drops_box_faces():
     import trimesh
 
     m = trimesh.creation.box(extents=[1, 1, 1])
     m.apply_translation([0.5, 0.5, 0.5])
-    assert len(surface_triangles(m.vertices, m.faces, np.ones(3))) == 0
+    assert RadiationSurface.from_mesh(m, np.ones(3)).n_triangles == 0
     s = trimesh.creation.icosphere(2, 0.2)
     s.apply_translation([0.5, 0.5, 0.5])
-    assert len(surface_triangles(s.vertices, s.faces, np.ones(3))) == len(s.faces)
+    assert RadiationSurface.from_mesh(s, np.ones(3)).n_triangles == len(s.faces)
