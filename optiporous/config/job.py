@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +19,7 @@ from optiporous.config.lattice import lattice_rule
 from optiporous.config.fields import (boolean, choice, existing_file, integer, one_of_names,
                                       quantity, section, sequence, tagged)
 from optiporous.config.load import (FAILED, Check, Context, Field, Invalid, KeyPath, Section,
-                                    read_yaml)
+                                    check_with, read_yaml)
 from optiporous.config.units import format_quantity
 
 __all__ = ["JOB", "job_config_from_dict", "job_config_to_dict", "load_job_config", "parse_job"]
@@ -235,6 +235,22 @@ JOB = Section(s.JobConfig, (
     Field("solver", section(SOLVER)),
     Field("mesh", section(MESH))),
     checks=(Check(("geometry", "solver"), _lattice),))
+
+
+def _object_rules(spec: Section) -> Callable[[Any], None]:
+    """The rules of ``spec`` for an object of its class built in Python: ``ValueError`` with
+    every problem (``<Class>: <key>: <rule>, but got <value>``)."""
+    def check(obj: Any) -> None:
+        ctx = Context(type(obj).__name__)
+        ctx.section((), _plain(obj), spec)
+        if ctx.problems:
+            raise ValueError("; ".join(ctx.problems))
+    return check
+
+
+for _spec in (*SIZE_DISTRIBUTIONS.values(), ORIENTATION, TEXTURE, PORES, PACKING, GEOMETRY,
+              RADIATION, SOLVER, MESH, JOB):
+    check_with(_spec.cls, _object_rules(_spec))
 
 
 # ---------------------------------------------------------------- public API

@@ -15,6 +15,7 @@ with the rule text, or records its own problems through ``ctx`` and returns :dat
 """
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import difflib
 import functools
@@ -30,7 +31,7 @@ from optiporous.config.units import UnitError
 from optiporous.errors import ConfigError
 
 __all__ = ["Check", "Context", "Document", "FAILED", "Field", "Invalid", "KeyPath", "MISSING",
-           "Parser", "Section", "format_path", "read_yaml"]
+           "Parser", "Section", "check_with", "checked", "format_path", "read_yaml"]
 
 KeyPath = tuple[Any, ...]
 """Keys (str) and list indices (int) from the top of the document to a value."""
@@ -297,6 +298,32 @@ class Section:
                 for name, default, factory in self._default_makers}
 
 
+#: True while a Section builds its class from values it has checked.
+_BUILDING: contextvars.ContextVar[bool] = contextvars.ContextVar("section_building",
+                                                                 default=False)
+#: The spec that checks each config class built directly in Python.
+_SPECS: dict[type, Callable[[Any], None]] = {}
+
+
+def check_with(cls: type, check: Callable[[Any], None]) -> None:
+    """Make ``check(obj)`` (raising ``ValueError``) the rules of ``cls`` objects built
+    directly in Python (:func:`checked`); the declarative specs register their classes."""
+    _SPECS[cls] = check
+
+
+def checked(obj: Any) -> None:
+    """Apply the registered spec's rules to ``obj`` (call from ``__post_init__``), unless a
+    :class:`Section` is building it from values it has already checked.
+
+    So each rule is stated once, in the declarative spec, and holds for objects from files,
+    from dicts and from Python alike.
+    """
+    if not _BUILDING.get():
+        check = _SPECS.get(type(obj))
+        if check is not None:
+            check(obj)
+
+
 def unknown_key_rule(key: Any, allowed: Iterable[str]) -> str:
     """``unknown key, did you mean 'x'? (allowed: ...)`` for a key not in ``allowed``."""
     allowed = sorted(allowed)
@@ -425,12 +452,15 @@ class Context:
                 failed = True
         if failed:
             return FAILED
+        token = _BUILDING.set(True)             # checked above: not again in the class
         try:
             return spec.cls(**{f.name: values[f.name] for f in spec.fields
                                if f.store and f.name in values})
         except (TypeError, ValueError) as exc:  # a rule the spec missed: still a problem
             self.problem(path, str(exc), value)
             return FAILED
+        finally:
+            _BUILDING.reset(token)
 
     def raise_if_problems(self) -> None:
         """Raise :class:`~optiporous.errors.ConfigError` with every problem, if any."""

@@ -1,9 +1,10 @@
 """Frozen dataclasses of the job configuration, in SI units.
 
-Lengths are metres, temperatures kelvin, conductivities W/m/K and angles radians.  The
-``__post_init__`` checks guard objects built directly in Python (they raise ``ValueError``);
-configuration *files* are checked by :mod:`optiporous.config.job`, which reports every problem
-with file, line and key.
+Lengths are metres, temperatures kelvin, conductivities W/m/K and angles radians.  The rules
+live in one place, the declarative spec of :mod:`optiporous.config.job`: it checks files and
+dicts (every problem, with file, line and key), and objects built directly in Python through
+``__post_init__`` (:func:`optiporous.config.load.checked`, ``ValueError`` with the same rule
+text).  ``__post_init__`` here only normalises (tuples, paths, fractions summing to 1).
 """
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar, Literal, Union
+
+from optiporous.config.load import checked
 
 __all__ = ["AXES", "BASES", "EXPORT_SUFFIXES", "ExponentialPSD", "GeometryConfig", "JobConfig",
            "LognormalPSD", "MeshConfig", "MonodispersePSD", "NormalPSD", "OrientationConfig",
@@ -22,18 +25,6 @@ BASES = ("number", "volume")
 EXPORT_SUFFIXES = (".stl", ".ply", ".obj", ".3mf")
 #: Meshing engines (:mod:`optiporous.geometry.mesh`).
 MESH_ENGINES = ("contour", "boolean")
-
-
-def _check(ok: bool, message: str) -> None:
-    if not ok:
-        raise ValueError(message)
-
-
-def _check_bounds(lo: float | None, mid: float, hi: float | None, lo_min: float = 0.0) -> None:
-    _check(lo is None or lo >= lo_min, f"min_diameter must be >= {lo_min} m")
-    _check(lo is None or hi is None or lo < hi, "min_diameter must be smaller than max_diameter")
-    _check(lo is None or lo < mid, "min_diameter must be smaller than the central diameter")
-    _check(hi is None or mid < hi, "max_diameter must be greater than the central diameter")
 
 
 # ---------------------------------------------------------------- pore size distributions
@@ -48,9 +39,7 @@ class ExponentialPSD:
     kind: ClassVar[str] = "exponential"
 
     def __post_init__(self) -> None:
-        _check(0 < self.min_diameter < self.mean_diameter < self.max_diameter,
-               "need 0 < min_diameter < mean_diameter < max_diameter")
-        _check(self.basis in BASES, f"basis must be one of {BASES}")
+        checked(self)
 
 
 @dataclass(frozen=True)
@@ -65,9 +54,7 @@ class LognormalPSD:
     kind: ClassVar[str] = "lognormal"
 
     def __post_init__(self) -> None:
-        _check(self.median_diameter > 0 and self.sigma > 0, "need median_diameter, sigma > 0")
-        _check_bounds(self.min_diameter, self.median_diameter, self.max_diameter)
-        _check(self.basis in BASES, f"basis must be one of {BASES}")
+        checked(self)
 
 
 @dataclass(frozen=True)
@@ -82,10 +69,7 @@ class NormalPSD:
     kind: ClassVar[str] = "normal"
 
     def __post_init__(self) -> None:
-        _check(self.mean_diameter > 0 and self.std_diameter > 0,
-               "need mean_diameter, std_diameter > 0")
-        _check_bounds(self.min_diameter, self.mean_diameter, self.max_diameter)
-        _check(self.basis in BASES, f"basis must be one of {BASES}")
+        checked(self)
 
 
 @dataclass(frozen=True)
@@ -96,7 +80,7 @@ class MonodispersePSD:
     kind: ClassVar[str] = "monodisperse"
 
     def __post_init__(self) -> None:
-        _check(self.diameter > 0, "diameter must be > 0")
+        checked(self)
 
 
 @dataclass(frozen=True)
@@ -108,15 +92,10 @@ class TablePSD:
     kind: ClassVar[str] = "table"
 
     def __post_init__(self) -> None:
+        checked(self)
         d = tuple(float(x) for x in self.diameters)
         f = tuple(float(x) for x in self.volume_fractions)
-        _check(len(d) >= 1 and len(d) == len(f), "diameters and volume_fractions need equal "
-                                                 "lengths >= 1")
-        _check(d[0] > 0 and all(a < b for a, b in zip(d, d[1:])),
-               "diameters must be positive and strictly increasing")
         total = math.fsum(f)
-        _check(all(x >= 0 for x in f) and total > 0, "volume_fractions must be >= 0 with a "
-                                                     "positive sum")
         object.__setattr__(self, "diameters", d)
         if abs(total - 1.0) > 1e-12:  # already normalised: keep (round trips stay exact)
             f = tuple(x / total for x in f)
@@ -137,8 +116,7 @@ class OrientationConfig:
     azimuth: float = 0.0
 
     def __post_init__(self) -> None:
-        _check(0.0 <= self.polar <= math.pi, "polar must be within [0, pi]")
-        _check(math.isfinite(self.azimuth), "azimuth must be finite")
+        checked(self)
 
 
 @dataclass(frozen=True)
@@ -149,8 +127,7 @@ class TextureConfig:
     correlation: float
 
     def __post_init__(self) -> None:
-        _check(0.0 <= self.amplitude < 1.0, "amplitude must be within [0, 1)")
-        _check(self.correlation > 0.0, "correlation must be > 0")
+        checked(self)
 
 
 @dataclass(frozen=True)
@@ -166,12 +143,7 @@ class PoresConfig:
     phase: Literal["void", "solid"] = "void"
 
     def __post_init__(self) -> None:
-        _check(0.0 < self.porosity < 1.0, "porosity must be within (0, 1)")
-        _check(self.expansion >= 1.0 and self.asphericity >= 1.0,
-               "expansion and asphericity must be >= 1")
-        _check(self.orientation == "random" or isinstance(self.orientation, OrientationConfig),
-               "orientation must be 'random' or an OrientationConfig")
-        _check(self.phase in ("void", "solid"), "phase must be void or solid")
+        checked(self)
 
 
 @dataclass(frozen=True)
@@ -183,9 +155,7 @@ class PackingConfig:
     n_spheres: int | None = None
 
     def __post_init__(self) -> None:
-        _check(self.equilibration_collisions >= 0, "equilibration_collisions must be >= 0")
-        _check(0.0 < self.growth_rate <= 1.0, "growth_rate must be within (0, 1]")
-        _check(self.n_spheres is None or self.n_spheres >= 2, "n_spheres must be >= 2")
+        checked(self)
 
 
 @dataclass(frozen=True)
@@ -200,14 +170,10 @@ class GeometryConfig:
     scale: float = 1.0
 
     def __post_init__(self) -> None:
+        checked(self)
         object.__setattr__(self, "box", tuple(float(b) for b in self.box))
-        _check(len(self.box) == 3 and all(b > 0 for b in self.box), "box needs 3 positive lengths")
-        _check(self.seed >= 0, "seed must be >= 0")
-        _check((self.pores is None) != (self.pores_file is None),
-               "give exactly one of pores, pores_file")
         if self.pores_file is not None:
             object.__setattr__(self, "pores_file", Path(self.pores_file))
-        _check(self.scale > 0, "scale must be > 0")
 
 
 # ---------------------------------------------------------------- solver, mesh, job
@@ -221,9 +187,7 @@ class RadiationConfig:
     rays_per_element: int = 64
 
     def __post_init__(self) -> None:
-        _check(0.0 < self.emissivity <= 1.0, "emissivity must be within (0, 1]")
-        _check(self.model in ("paper", "gray"), "model must be paper or gray")
-        _check(self.rays_per_element >= 1, "rays_per_element must be >= 1")
+        checked(self)
 
 
 @dataclass(frozen=True)
@@ -254,22 +218,10 @@ class SolverConfig:
     smoothing_length: float = 0.6
 
     def __post_init__(self) -> None:
+        checked(self)
         if isinstance(self.direction, str):
             object.__setattr__(self, "direction", (self.direction,))
-        d = tuple(self.direction)
-        object.__setattr__(self, "direction", d)
-        _check(len(d) >= 1 and all(a in AXES for a in d) and len(set(d)) == len(d),
-               "direction must be distinct axes from x, y, z")
-        _check(self.resolution > 0 and self.k_solid > 0 and self.k_gas >= 0,
-               "need resolution > 0, k_solid > 0, k_gas >= 0")
-        _check(0 < self.T_cold < self.T_hot, "need 0 K < T_cold < T_hot")
-        _check(self.extrapolation in ("richardson", "none"), "extrapolation: richardson | none")
-        _check(self.method in ("amg", "explicit"), "method: amg | explicit")
-        _check(self.particles in ("auto", "arithmetic", "laminate", "centre"),
-               "particles: auto | arithmetic | laminate | centre")
-        _check(self.subsamples >= 1, "subsamples must be >= 1")
-        _check(0 < self.tolerance < 1, "tolerance must be within (0, 1)")
-        _check(0.5 < self.smoothing_length <= 2.0, "smoothing_length must be within (0.5, 2]")
+        object.__setattr__(self, "direction", tuple(self.direction))
 
 
 @dataclass(frozen=True)
@@ -281,10 +233,7 @@ class MeshConfig:
     engine: str = "contour"
 
     def __post_init__(self) -> None:
-        _check(self.engine in MESH_ENGINES, f"engine must be one of {MESH_ENGINES}")
-        _check(self.export is None or Path(self.export).suffix.lower() in EXPORT_SUFFIXES,
-               f"export must end in one of {EXPORT_SUFFIXES}")
-        _check(self.edge_length is None or self.edge_length > 0, "edge_length must be > 0")
+        checked(self)
 
 
 @dataclass(frozen=True)
@@ -294,3 +243,6 @@ class JobConfig:
     geometry: GeometryConfig
     solver: SolverConfig = field(default_factory=SolverConfig)
     mesh: MeshConfig = field(default_factory=MeshConfig)
+
+    def __post_init__(self) -> None:
+        checked(self)
