@@ -316,22 +316,23 @@ class Context:
         Line maps from :class:`Document` (empty: messages carry no line).
     base_dir
         Folder for relative paths (``None``: the working directory).
+    problems
+        Problems found before, as ``(line, text)`` (e.g. while reading the document).
     """
 
     def __init__(self, source: str, lines: Mapping[KeyPath, int] | None = None,
-                 key_lines: Mapping[KeyPath, int] | None = None, base_dir: Path | None = None):
+                 key_lines: Mapping[KeyPath, int] | None = None, base_dir: Path | None = None,
+                 problems: Iterable[tuple[int | None, str]] = ()):
         self.source = source
         self.lines = dict(lines or {})
         self.key_lines = dict(key_lines or {})
         self.base_dir = base_dir
-        self._problems: list[tuple[int | None, str]] = []
+        self._problems: list[tuple[int | None, str]] = list(problems)
 
     @classmethod
     def for_document(cls, doc: Document) -> Context:
         """A context for ``doc`` that already holds its reading problems."""
-        ctx = cls(doc.source, doc.lines, doc.key_lines, doc.base_dir)
-        ctx._problems.extend(doc.problems)
-        return ctx
+        return cls(doc.source, doc.lines, doc.key_lines, doc.base_dir, problems=doc.problems)
 
     @property
     def problems(self) -> list[str]:

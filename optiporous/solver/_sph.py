@@ -76,8 +76,8 @@ def _row(k, kd, nrm, aniso, i0, i1, i2, offs, unit, w, dx, cols, vals):
             j2, s2 = _mirror(i2 + offs[m, 2], n2)
             if k[j0, j1, j2] <= 0.0:
                 continue
-            g = w[m] * dx * _pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, s0, s1, s2,
-                                    unit[m, 0], unit[m, 1], unit[m, 2])
+            g = w[m] * dx * pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, s0, s1, s2,
+                                   unit[m, 0], unit[m, 1], unit[m, 2])
             if g <= 0.0:
                 continue
             diag += g
@@ -95,7 +95,7 @@ def _row(k, kd, nrm, aniso, i0, i1, i2, offs, unit, w, dx, cols, vals):
 
 
 @njit(inline="always")
-def _pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, s0, s1, s2, e0, e1, e2):
+def pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, s0, s1, s2, e0, e1, e2):
     """Pair conductivity of particle i and neighbour j (a mirror ghost where ``s != 0``) along
     ``e``: the harmonic mean of both particles' conductivities along ``e``.  A ghost is the
     mirror image of ``j``, so its normal is ``n_j`` with the mirrored axes' components negated:
@@ -128,7 +128,7 @@ def _merge(cols, vals, cnt, j, a):
 
 
 @njit(**_OPTS)
-def _row_counts(k, kd, nrm, aniso, offs, unit, w, dx):
+def row_counts(k, kd, nrm, aniso, offs, unit, w, dx):
     n0, n1, n2 = k.shape
     counts = np.empty(n0 * n1 * n2, dtype=np.int64)
     cols = np.empty(offs.shape[0] + 1, dtype=np.int64)
@@ -145,7 +145,7 @@ def _row_counts(k, kd, nrm, aniso, offs, unit, w, dx):
 
 
 @njit(**_OPTS)
-def _fill(k, kd, nrm, aniso, offs, unit, w, dx, indptr, indices, data, hot, cold):
+def fill(k, kd, nrm, aniso, offs, unit, w, dx, indptr, indices, data, hot, cold):
     """Fill a CSR matrix (``indptr`` given) and the per-row plate ghost conductances."""
     n0, n1, n2 = k.shape
     cols = np.empty(offs.shape[0] + 1, dtype=np.int64)
@@ -166,7 +166,7 @@ def _fill(k, kd, nrm, aniso, offs, unit, w, dx, indptr, indices, data, hot, cold
 
 
 @njit(**_OPTS)
-def _plate_heat(k, kd, nrm, aniso, offs, unit, w, dx, theta, theta_plate, side):
+def plate_heat(k, kd, nrm, aniso, offs, unit, w, dx, theta, theta_plate, side):
     """Heat (W per unit temperature difference) from a plate into the sample.
 
     ``side`` -1: the plate at x0 = 0, +1: the plate at x0 = n0 dx.  Sum over the ghost pairs
@@ -194,14 +194,14 @@ def _plate_heat(k, kd, nrm, aniso, offs, unit, w, dx, theta, theta_plate, side):
                     j2, s2 = _mirror(i2 + offs[m, 2], n2)
                     if k[j0, j1, j2] <= 0.0:
                         continue
-                    g = w[m] * dx * _pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, s0,
-                                            s1, s2, unit[m, 0], unit[m, 1], unit[m, 2])
+                    g = w[m] * dx * pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, s0,
+                                           s1, s2, unit[m, 0], unit[m, 1], unit[m, 2])
                     q += g * (2.0 * theta_plate - theta[(j0 * n1 + j1) * n2 + j2] - ti)
     return q
 
 
 @njit(**_OPTS)
-def _explicit(indptr, indices, data, b, theta, dt, steps):
+def explicit(indptr, indices, data, b, theta, dt, steps):
     """``steps`` forward-Euler steps of ``C dtheta/dt = b - A theta`` (``dt`` = dt/C)."""
     n = theta.shape[0]
     new = np.empty(n)

@@ -6,7 +6,7 @@ per particle, ``g[a, i]`` between ``i`` and ``i + e_a`` (W/K; zero on the last l
 ``a``), and the plate ghosts ``hot[i]``, ``cold[i]``: the mirror ghost of a particle next to a
 plate is its own image, so it adds ``2 hot[i]`` to the diagonal and ``2 hot[i]`` to the
 right-hand side; a side face's symmetric ghost adds nothing.  That is the matrix of
-:func:`optiporous.solver._sph._fill` entry for entry (the same :func:`._sph._pair_g`), in
+:func:`optiporous.solver._sph.fill` entry for entry (the same :func:`._sph.pair_g`), in
 32 B per particle against 88 B of CSR:
 
     (A x)_i = sum_faces g (x_i - x_j) + 2 (hot_i + cold_i) x_i.
@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from optiporous.solver._sph import _pair_g
+from optiporous.solver._sph import pair_g
 
 _OPTS = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -34,11 +34,11 @@ def faces(k, kd, nrm, aniso, w, dx, g, hot, cold, diag):
                 cold[r] = 0.0
                 if k[i0, i1, i2] > 0.0:
                     if i0 == 0:
-                        hot[r] = w * dx * _pair_g(k, kd, nrm, aniso, i0, i1, i2, i0, i1, i2,
-                                                  -1, 0, 0, -1.0, 0.0, 0.0)
+                        hot[r] = w * dx * pair_g(k, kd, nrm, aniso, i0, i1, i2, i0, i1, i2,
+                                                 -1, 0, 0, -1.0, 0.0, 0.0)
                     if i0 == n0 - 1:
-                        cold[r] = w * dx * _pair_g(k, kd, nrm, aniso, i0, i1, i2, i0, i1, i2,
-                                                   1, 0, 0, 1.0, 0.0, 0.0)
+                        cold[r] = w * dx * pair_g(k, kd, nrm, aniso, i0, i1, i2, i0, i1, i2,
+                                                  1, 0, 0, 1.0, 0.0, 0.0)
                     d += 2.0 * (hot[r] + cold[r])
                 for a in range(3):
                     e0 = 1.0 if a == 0 else 0.0
@@ -50,8 +50,8 @@ def faces(k, kd, nrm, aniso, w, dx, g, hot, cold, diag):
                     ga = 0.0
                     if j0 < n0 and j1 < n1 and j2 < n2 and k[i0, i1, i2] > 0.0 \
                             and k[j0, j1, j2] > 0.0:
-                        ga = w * dx * _pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, 0, 0,
-                                              0, e0, e1, e2)
+                        ga = w * dx * pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, 0, 0,
+                                             0, e0, e1, e2)
                     g[a, i0, i1, i2] = ga
                     d += ga
                 diag[r] += d

@@ -220,7 +220,7 @@ def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
         return System(csr=None, hot=hot, cold=cold, k=k, dx=float(dx), offsets=offs,
                       weights=w, assembly_s=time.perf_counter() - t0, ops=ops,
                       stencil=(g, diag))
-    counts = _sph._row_counts(*ops)
+    counts = _sph.row_counts(*ops)
     n = counts.size
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=indptr[1:])
@@ -229,7 +229,7 @@ def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
     data = np.empty(indptr[-1], dtype=np.float64)
     hot = np.empty(n)
     cold = np.empty(n)
-    _sph._fill(*ops, indptr, indices, data, hot, cold)
+    _sph.fill(*ops, indptr, indices, data, hot, cold)
     A = sp.csr_matrix((data, indices, indptr.astype(idx_t)), shape=(n, n))
     A.has_sorted_indices = True
     return System(csr=A, hot=hot, cold=cold, k=k, dx=float(dx), offsets=offs, weights=w,
@@ -552,7 +552,7 @@ class _Explicit:
         nb = float(np.linalg.norm(b)) or 1.0
         steps = 0
         while steps < maxiter:
-            _sph._explicit(self.indptr, self.indices, A.data, b, x, self.dt, self.check_every)
+            _sph.explicit(self.indptr, self.indices, A.data, b, x, self.dt, self.check_every)
             steps += self.check_every
             if np.linalg.norm(b - A @ x) <= tol * nb:
                 break
@@ -652,8 +652,8 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
         else:
             theta[free] = xr
         th0 = np.nan_to_num(theta)
-        q_hot = _sph._plate_heat(*system.ops, th0, 1.0, -1)
-        q_cold = -_sph._plate_heat(*system.ops, th0, 0.0, 1)
+        q_hot = _sph.plate_heat(*system.ops, th0, 1.0, -1)
+        q_cold = -_sph.plate_heat(*system.ops, th0, 0.0, 1)
         if links is not None:
             q_hot += float((rh * (1.0 - th0)).sum())
             q_cold += float((rc * th0).sum())

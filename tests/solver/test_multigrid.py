@@ -58,12 +58,12 @@ def _reference_csr(system):
     """The CSR matrix of the general assembly kernel (any stencil), for the same particles."""
     from optiporous.solver import _sph
 
-    counts = _sph._row_counts(*system.ops)
+    counts = _sph.row_counts(*system.ops)
     indptr = np.zeros(counts.size + 1, np.int64)
     np.cumsum(counts, out=indptr[1:])
     indices, data = np.empty(indptr[-1], np.int64), np.empty(indptr[-1])
     hot, cold = np.empty(counts.size), np.empty(counts.size)
-    _sph._fill(*system.ops, indptr, indices, data, hot, cold)
+    _sph.fill(*system.ops, indptr, indices, data, hot, cold)
     return sp.csr_matrix((data, indices, indptr), shape=(counts.size,) * 2), hot, cold
 
 
