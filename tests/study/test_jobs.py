@@ -166,3 +166,59 @@ def test_zipped_coupled_keys_are_checked_together(tmp_path):
     with pytest.raises(ConfigError, match=r"bad\.yaml:15: design\.zip\.solver\.T_hot\.values\[1\]"
                                           r".*must satisfy T_hot > T_cold \(T_cold = 1010 K\)"):
         load_study(write_study(tmp_path, bad, name="bad.yaml"))
+
+
+def _zip(*lines):
+    return "  zip:\n" + "".join(f"    {x}\n" for x in lines)
+
+
+def _sampler(kind, n, bounds):
+    return f"  sampler:\n    kind: {kind}\n    n: {n}\n    seed: 5\n    bounds: {{{bounds}}}\n"
+
+
+_PRODUCT = "  product:\n    " + LINE + "\n"
+
+
+@pytest.mark.parametrize("design", [
+    _PRODUCT,
+    # product of a nested key with units and a key with a unit string in degrees
+    "  product:\n    geometry.pores.size_distribution.diameter: {values: [80 um, 0.1 mm]}\n"
+    "    geometry.pores.orientation: {values: [random, {polar: 30 deg}]}\n"
+    "    geometry.pores.asphericity: {linspace: [1, 2, 3]}\n",
+    # a key below a value the base gives as a name (not local: point by point)
+    "  product:\n    geometry.pores.orientation.polar: {values: [0 deg, 30 deg, 90 deg]}\n"
+    "    solver.k_gas: {values: [20 mW/m/K, 0.03]}\n",
+    # zip with partners (coupled temperatures), times a product
+    _zip("solver.T_hot: {values: [15 degC, 1005 K, 400 K]}",
+         "solver.T_cold: {values: [5 degC, 995 K, 300 K]}",
+         "geometry.pores.expansion: {linspace: [1.0, 1.2, 3]}")
+    + "  product:\n    solver.direction: {values: [x, z]}\n",
+    # samples with units, integers and log bounds
+    _sampler("lhs", 6, "geometry.pores.porosity: [0.3, 0.6], "
+             "geometry.pores.size_distribution.diameter: [80 um, 120 um], "
+             "geometry.pores.asphericity: [1, 3, log]"),
+    _sampler("sobol", 4, "solver.T_hot: [300 K, 400 K], geometry.pores.expansion: [1.0, 1.3]")
+    + "  product:\n    solver.direction: {values: [x, z]}\n",
+    # whole mappings as values, a range of integers, repeated values
+    "  product:\n    geometry.pores.size_distribution: {values: [{kind: monodisperse, "
+    "diameter: 100 um}, {kind: lognormal, median_diameter: 80 um, sigma: 0.3}]}\n"
+    "    solver.T_hot: {range: [300, 400, 50]}\n"
+    "    geometry.pores.porosity: {values: [0.4, 0.5, 0.4]}\n",
+])
+@pytest.mark.parametrize("replicates", [1, 3])
+def test_the_fast_path_gives_the_plain_implementations_jobs(tmp_path, design, replicates):
+    from optiporous.config.load import Context
+    from optiporous.study.jobs import resolve_jobs
+
+    text = BASE.replace(_PRODUCT, design).replace("replicates: 2", f"replicates: {replicates}")
+    st = load_study(write_study(tmp_path, text))
+    plain = resolve_jobs(Context("<plain>", base_dir=st.source.parent), st.base,
+                         st.base_config, st.space, st.replicates, st.seed, fast=False)
+    fast = st.jobs
+    assert len(fast) == len(plain) == len(st.space) * replicates
+    assert [j.id for j in fast] == [j.id for j in plain]
+    assert [(j.index, j.point, j.replicate, j.seed) for j in fast] == [
+        (j.index, j.point, j.replicate, j.seed) for j in plain]
+    for a, b in zip(fast, plain):
+        assert fast.config(a) == plain.config(b)
+        assert fast.design(a) == plain.design(b)
