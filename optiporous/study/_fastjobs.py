@@ -293,13 +293,14 @@ class PointBuilder:
         """The value slot of each axis at a design point."""
         return [self.axes[j].slot_of[i] for j, i in enumerate(point)]
 
-    def config(self, slots: list[int]) -> tuple[dict, list]:
-        """The point's config (the canonical base where it is invalid) and its problems."""
+    def config(self, point: tuple[int, ...], slots: list[int]) -> tuple[dict, list]:
+        """The config of the design point (value indices ``point``, value slots ``slots``; the
+        canonical base where it is invalid) and its problems."""
         d = self.canon_base if self.all_local else self.base
-        for j, s in enumerate(slots):
+        for j, (i, s) in enumerate(zip(point, slots)):
             a = self.space.axes[j]
             d = with_dotted(d, a.key, self.si_of[j][s] if j in self.si_of else (
-                self.axes[j].canon[s] if self.all_local and a.ends is None else a.values[s]))
+                self.axes[j].canon[s] if self.all_local and a.ends is None else a.values[i]))
         if not self.parse_points:
             return d, []
         cap = self.cap

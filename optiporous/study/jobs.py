@@ -197,7 +197,7 @@ def resolve_jobs(ctx: Context, base: dict, base_cfg, space: DesignSpace, replica
     failed: list[tuple[int, list]] = []
     for p, point in enumerate(space.points):
         slots = build.slots(point)
-        d, found = build.config(slots)
+        d, found = build.config(point, slots)
         design.append(build.shown(d, slots))
         if found:
             failed.append((p, found))

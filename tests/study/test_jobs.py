@@ -185,8 +185,9 @@ _PRODUCT = "  product:\n    " + LINE + "\n"
     "  product:\n    geometry.pores.size_distribution.diameter: {values: [80 um, 0.1 mm]}\n"
     "    geometry.pores.orientation: {values: [random, {polar: 30 deg}]}\n"
     "    geometry.pores.asphericity: {linspace: [1, 2, 3]}\n",
-    # a key below a value the base gives as a name (not local: point by point)
-    "  product:\n    geometry.pores.orientation.polar: {values: [0 deg, 30 deg, 90 deg]}\n"
+    # a key below a value the base gives as a name (not local: point by point), a value
+    # repeated (the third point was resolved with the second value, 0 deg, and shown as 30 deg)
+    "  product:\n    geometry.pores.orientation.polar: {values: [0 deg, 0 deg, 30 deg]}\n"
     "    solver.k_gas: {values: [20 mW/m/K, 0.03]}\n",
     # zip with partners (coupled temperatures), times a product
     _zip("solver.T_hot: {values: [15 degC, 1005 K, 400 K]}",
