@@ -1,4 +1,4 @@
-"""numba kernels of the lattice multigrid set-up (no checks; see conduction.lattice_hierarchy).
+"""numba kernels of the lattice multigrid set-up (no checks; see multigrid.lattice_hierarchy).
 
 The aggregates of a full lattice without a coordinate array, and the smoothed prolongator
 ``P = (I - omega D^-1 A) T`` of an aggregation ``agg`` (fine row -> coarse column) straight

@@ -11,17 +11,17 @@ T_cold)``; radiation adds pair conductances and conductances to the plates
 Steady state
 ------------
 Solved directly with conjugate gradients preconditioned by aggregation multigrid on the
-lattice's own 2x2x2 blocks (:func:`lattice_hierarchy`; W-cycles by pyamg: one forward
-Gauss-Seidel sweep before and one backward sweep after each coarse correction, so the cycle
-stays symmetric), from the linear profile, until
+lattice's own 2x2x2 blocks (:mod:`.multigrid`: :func:`~.multigrid.lattice_hierarchy`;
+W-cycles by pyamg: one forward Gauss-Seidel sweep before and one backward sweep after each
+coarse correction, so the cycle stays symmetric), from the linear profile, until
 ``||b - A theta|| <= tol ||b||``.  On the default 6-neighbour stencil the first level is
 matrix-free (:mod:`._stencil`: products, Gauss-Seidel sweeps, prolongation and restriction
 from three face conductances per particle; its Galerkin product by slabs), so a solve holds
-about 230 B per particle (13.8 M particles: 3.3 GB); ``System.A`` forms the CSR matrix only
-where it is needed (particles without heat path, explicit stepping).  BLAS is pinned to one
-thread during the solve (OpenBLAS
-thread wake-ups per CG iteration cost ~6x on two cores).  ``method="explicit"`` integrates the
-same operator in time, ``C dtheta/dt = b - A theta`` with forward Euler at the stability limit
+a few hundred bytes per particle (the measured figures are in ``benchmarks/README.md``);
+``System.A`` forms the CSR matrix only where it is needed (particles without heat path,
+explicit stepping).  BLAS is pinned to one thread during the solve (OpenBLAS thread
+wake-ups in every CG iteration cost more than they gain on few cores).
+``method="explicit"`` integrates the same operator in time, ``C dtheta/dt = b - A theta`` with forward Euler at the stability limit
 ``dt = C / max_i A_ii`` (Gershgorin: ``lambda_max <= 2 max A_ii``) and a uniform heat capacity
 (the steady state does not depend on it) — the route of the paper, kept as the reference.
 
@@ -47,6 +47,7 @@ from optiporous.errors import OptiporousError
 from optiporous.solver import _links, _sph, _stencil
 from optiporous.solver.composite import Conductivity
 from optiporous.solver.kernel import H_RATIO, stencil
+from optiporous.solver.multigrid import AMG, StencilOperator, stencil_rows
 
 
 class ConvergenceError(OptiporousError):
@@ -117,7 +118,7 @@ class System:
         """The operator as a CSR matrix (formed from the stencil on first use)."""
         if self.csr is None:
             g, diag = self.stencil
-            self.csr = _stencil_rows(g, diag, 0, diag.shape[0])
+            self.csr = stencil_rows(g, diag, 0, diag.shape[0])
         return self.csr
 
     def diagonal(self) -> np.ndarray:
@@ -132,45 +133,6 @@ class System:
         if "operator" not in self.cache:
             self.cache["operator"] = StencilOperator(*self.stencil)
         return self.cache["operator"]
-
-
-class StencilOperator(spla.LinearOperator):
-    """``A x`` of the 6-neighbour operator from its face conductances (numba, no matrix)."""
-
-    def __init__(self, g, diag):
-        super().__init__(dtype=np.float64, shape=(diag.shape[0], diag.shape[0]))
-        self.g, self.diag = g, diag
-
-    def _matvec(self, x):
-        x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
-        y = np.empty_like(x)
-        _stencil.matvec(self.g, self.diag, x, y)
-        return y
-
-    def _rmatvec(self, x):                          # symmetric
-        return self._matvec(x)
-
-    def diagonal(self):
-        return self.diag
-
-    @property
-    def nnz(self) -> int:
-        """Entries of the matrix it stands for (pyamg's complexity figures)."""
-        return int(self.diag.shape[0] + 2 * np.count_nonzero(self.g))
-
-
-def _stencil_rows(g, diag, lo: int, hi: int) -> sp.csr_matrix:
-    """Rows ``lo:hi`` of the stencil's operator as a CSR matrix (all columns)."""
-    n = diag.shape[0]
-    idx_t = np.int32 if 7 * n < 2**31 else np.int64
-    indptr = np.empty(hi - lo + 1, dtype=np.int64)
-    indices = np.empty(7 * (hi - lo), dtype=idx_t)
-    data = np.empty(7 * (hi - lo))
-    m = _stencil.csr_rows(g, diag, lo, hi, indptr, indices, data)
-    A = sp.csr_matrix((data[:m].copy(), indices[:m].copy(), indptr.astype(idx_t)),
-                      shape=(hi - lo, n))
-    A.has_sorted_indices = True
-    return A
 
 
 def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
@@ -238,8 +200,8 @@ def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
 
 class _LinkedOperator(spla.LinearOperator):
     """``A + L + diag(d)`` applied without forming it: the lattice matrix times ``x`` plus the
-    links' Laplacian in a numba loop (forming the matrix with scipy cost ~2 s at 10^6
-    particles and 4 M links, about ten of these products)."""
+    links' Laplacian in a numba loop (forming the matrix with scipy costs about as much as
+    ten of these products)."""
 
     def __init__(self, A, p, q, g, d):
         super().__init__(dtype=np.float64, shape=A.shape)
@@ -291,249 +253,6 @@ def _anchored(A: sp.csr_matrix, anchor: np.ndarray) -> np.ndarray:
     return good[lab] & (A.diagonal() > 0)
 
 
-def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray | None = None,
-                      shape: tuple[int, int, int] | None = None, max_coarse: int = 1000,
-                      omega: float = 0.8, smoothed_levels: int = 1):
-    """Aggregation multigrid with the lattice's own 2x2x2 blocks as aggregates.
-
-    Vanek, Mandel & Brezina (1996) with geometric aggregates: the tentative prolongator
-    ``T`` maps every unknown to its 2x2x2 block (``coords // 2``); on the first
-    ``smoothed_levels`` levels it is smoothed, ``P = (I - omega D^-1 A) T``, below that
-    ``P = T`` (plain aggregation); ``A_c = P^T A P`` (Galerkin, so the preconditioner is SPD
-    for any conductivity field), repeated on the block lattice.  Unknowns taken out of the
-    system (no heat path) simply leave their blocks smaller.  Against pyamg's algebraic
-    aggregation this skips the strength graph, the aggregation and the spectral-radius
-    estimate (``omega = 0.8`` is safe: ``rho(D^-1 A) <= 2`` by Gershgorin).
-
-    ``P`` is formed from ``A`` by a numba kernel (:mod:`._amg`, no ``T`` or ``A T``), ``A_c``
-    by slabs of coarse rows (:func:`_galerkin`, no whole ``A P``), and each level keeps ``R``
-    as the transposed view of ``P`` (no copy).  ``A`` may be the matrix-free
-    :class:`StencilOperator` of the 6-neighbour lattice (with ``shape``): then the first level
-    is built from the stencil (:func:`_stencil_level`) and applies ``P``, ``P^T`` and its
-    sweeps from it.
-
-    Why one smoothed level: smoothing widens the stencil at every level (7 -> 32 -> 153 ->
-    454 non-zeros per row on a 10^6 foam), and the Galerkin products of the wide coarse
-    operators were most of the set-up; plain aggregation of a 27-point operator stays
-    27-point.  The weaker coarse correction is made up by W-cycles (:class:`_AMG`).
-
-    Parameters
-    ----------
-    A : (N, N) csr_matrix
-        SPD system matrix.
-    coords : (N, 3) int, optional
-        Lattice index of each unknown (a lattice with unknowns taken out).
-    shape : 3 ints, optional
-        Instead of ``coords``: every particle of a full lattice of this shape is an unknown,
-        in C order (no coordinate array is formed).
-    """
-    from pyamg.multilevel import MultilevelSolver
-    from pyamg.relaxation.smoothing import change_smoothers
-
-    from optiporous.solver import _amg
-
-    levels = []
-    if coords is not None:
-        coords = np.asarray(coords, dtype=np.int64)
-    if isinstance(A, StencilOperator) and shape is None:
-        raise ValueError("a matrix-free operator needs the lattice shape (shape=...)")
-    if isinstance(A, StencilOperator):
-        if A.shape[0] <= max_coarse:               # too small for a hierarchy: the matrix
-            A = _stencil_rows(A.g, A.diag, 0, A.shape[0])
-        else:
-            level, A, shape = _stencil_level(A, shape, omega)
-            levels.append(level)
-    while A.shape[0] > max_coarse:
-        if coords is None:
-            agg, *cshape = _amg.lattice_aggregates(*shape)
-            nc = int(np.prod(cshape))
-        else:
-            blocks, agg = _blocks(coords)
-            nc = len(blocks)
-        if nc == A.shape[0]:
-            break
-        n = A.shape[0]
-        indptr = np.empty(n + 1, dtype=np.int64)
-        cols, vals = _amg.prolongator(A.indptr, A.indices, A.data, agg, nc, omega,
-                                      len(levels) < smoothed_levels, indptr)
-        del agg
-        P = sp.csr_matrix((vals, cols, indptr.astype(cols.dtype)), shape=(n, nc))
-        P.has_sorted_indices = True
-        level = MultilevelSolver.Level()
-        level.A, level.P, level.R = A, P, P.T
-        levels.append(level)
-        A = _galerkin(A, P)
-        if coords is None:
-            shape = tuple(cshape)
-        else:
-            coords = blocks
-    level = MultilevelSolver.Level()
-    level.A = A
-    levels.append(level)
-    ml = MultilevelSolver(levels, coarse_solver="splu")
-    change_smoothers(ml, ("gauss_seidel", {"sweep": "forward"}),
-                     ("gauss_seidel", {"sweep": "backward"}))
-    top = ml.levels[0].A
-    if isinstance(top, StencilOperator):          # the same sweeps, matrix-free
-        g, diag = top.g, top.diag
-        ml.levels[0].presmoother = lambda A, x, b: _stencil.gauss_seidel(g, diag, x, b, True)
-        ml.levels[0].postsmoother = lambda A, x, b: _stencil.gauss_seidel(g, diag, x, b,
-                                                                           False)
-    return ml
-
-
-def _stencil_level(op: "StencilOperator", shape, omega: float, chunks: int = 16):
-    """The first level of :func:`lattice_hierarchy` from the matrix-free operator: the
-    smoothed prolongator from the face conductances (:func:`._stencil.prolongator`) and the
-    Galerkin product by slabs of coarse planes, each from the CSR rows of its fine slab
-    alone (:func:`_stencil_rows`), so the fine matrix is never formed whole."""
-    from pyamg.multilevel import MultilevelSolver
-
-    from optiporous.solver import _amg
-
-    n = op.shape[0]
-    agg, *cshape = _amg.lattice_aggregates(*shape)
-    nc = int(np.prod(cshape))
-    indptr = np.empty(n + 1, dtype=np.int64)
-    _stencil.prolongator(op.g, op.diag, agg, omega, indptr, np.empty(0, np.int32),
-                         np.empty(0), False)
-    nnz = int(indptr[-1])
-    cols = np.empty(nnz, dtype=np.int32 if max(nnz, nc) < 2**31 else np.int64)
-    vals = np.empty(nnz)
-    _stencil.prolongator(op.g, op.diag, agg, omega, indptr, cols, vals, True)
-    del agg
-    P = sp.csr_matrix((vals, cols, indptr.astype(cols.dtype)), shape=(n, nc))
-    P.has_sorted_indices = True
-    plane, cplane = shape[1] * shape[2], cshape[1] * cshape[2]
-
-    def part(a, b):
-        lo, hi = max(0, 2 * a - 1) * plane, min(shape[0], 2 * b + 1) * plane
-        rows = _stencil_rows(op.g, op.diag, lo, hi)
-        return (P[lo:hi, a * cplane:b * cplane].T.tocsr() @ rows) @ P
-
-    slabs = _slabs(cshape[0], chunks)
-    Ac = _stack_slabs([part(a, b) for a, b in slabs],
-                      [(a * cplane, b * cplane) for a, b in slabs], nc, sort=True)
-    del P                             # the solve applies P and P^T from the stencil
-    level = MultilevelSolver.Level()
-    level.A = op
-    level.P = _Transfer(op, omega, cshape, restrict=False)
-    level.R = _Transfer(op, omega, cshape, restrict=True)
-    return level, Ac, tuple(cshape)
-
-
-class _Transfer(spla.LinearOperator):
-    """The first level's prolongation ``P`` (or restriction ``P^T``) applied from the
-    stencil (:func:`._stencil.transfer`): 52 B per particle less than P in CSR."""
-
-    def __init__(self, op: "StencilOperator", omega: float, cshape, restrict: bool):
-        n, nc = op.shape[0], int(np.prod(cshape))
-        super().__init__(dtype=np.float64, shape=(nc, n) if restrict else (n, nc))
-        self.op, self.omega, self.m = op, float(omega), (int(cshape[1]), int(cshape[2]))
-        self.restrict = restrict
-
-    def _matvec(self, x):
-        x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
-        y = np.empty(self.shape[0])
-        _stencil.transfer(self.op.g, self.op.diag, self.omega, *self.m, x, y, self.restrict)
-        return y
-
-
-def _slabs(n: int, chunks: int) -> list[tuple[int, int]]:
-    """``chunks`` (or ``n``) consecutive non-empty ranges ``(lo, hi)`` covering ``0..n``."""
-    bounds = np.linspace(0, n, min(chunks, n) + 1).astype(np.int64)
-    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-
-
-def _stack_slabs(parts: list, rows: list, n: int, sort: bool) -> sp.csr_matrix:
-    """The (n, n) CSR matrix whose rows ``rows[t] = (lo, hi)`` are ``parts[t]`` (consecutive
-    slabs covering all rows).  The parts are copied into the final arrays one by one, each
-    freed once copied, and the final arrays' pages are touched only as they fill
-    (``np.empty``): the matrix is held about once, not twice as by ``sp.vstack``.  With
-    ``sort`` each row's columns are sorted, else kept in the parts' order (as ``sp.vstack``
-    keeps them: the coarse operators' summation order, hence the results' bits, unchanged).
-    ``parts`` is emptied."""
-    total = int(sum(c.nnz for c in parts))
-    idx_t = np.int32 if max(total, n) < 2**31 else np.int64
-    indptr, indices, data = np.zeros(n + 1, idx_t), np.empty(total, idx_t), np.empty(total)
-    at = 0
-    for t, (lo, hi) in enumerate(rows):
-        c, parts[t] = parts[t].tocsr(), None
-        if sort:
-            c.sort_indices()
-        m = c.nnz
-        np.add(c.indptr[1:], at, out=indptr[lo + 1:hi + 1], dtype=idx_t)
-        indices[at:at + m], data[at:at + m] = c.indices, c.data
-        at += m
-        del c
-    out = sp.csr_matrix((data, indices, indptr), shape=(n, n))
-    out.has_sorted_indices = sort
-    return out
-
-
-def _galerkin(A: sp.csr_matrix, P: sp.csr_matrix, chunks: int = 16) -> sp.csr_matrix:
-    """``P^T A P`` by slabs of coarse rows, ``(P[:, a:b]^T A) P`` each: scipy's products
-    without the whole ``A P`` (10 entries per fine row) or ``P^T`` as a second matrix."""
-    slabs = _slabs(P.shape[1], chunks)
-    return _stack_slabs([(P[:, a:b].T.tocsr() @ A) @ P for a, b in slabs], slabs,
-                        P.shape[1], sort=False)
-
-
-def _blocks(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The 2x2x2 blocks of lattice points ``coords`` (N, 3) that hold at least one of them, in
-    lexicographic order, and the block of each point: like ``np.unique(coords // 2, axis=0,
-    return_inverse=True)`` (which sorts rows: ~2.7 s at 10^6) by counting flat block keys."""
-    b = coords // 2
-    ext = b.max(axis=0) + 1
-    key = (b[:, 0] * ext[1] + b[:, 1]) * ext[2] + b[:, 2]
-    used = np.zeros(int(np.prod(ext)), dtype=bool)
-    used[key] = True
-    present = np.flatnonzero(used)
-    slot = np.cumsum(used) - 1
-    blocks = np.stack(np.unravel_index(present, tuple(ext)), axis=1).astype(np.int64)
-    return blocks, slot[key]
-
-
-class _AMG:
-    """AMG-preconditioned CG; the hierarchy is built once and reused by every call.
-
-    ``matrix`` may differ from the matrix of the hierarchy: radiation adds conductances that
-    are small against conduction's, so the conduction hierarchy stays a good preconditioner
-    (and its set-up on the long-range radiation links would cost far more than the solve).
-    W-cycles: the coarse levels are plain aggregates (:func:`lattice_hierarchy`).
-    """
-
-    cycle = "W"
-
-    def __init__(self, A, coords=None, shape=None):
-        from threadpoolctl import threadpool_limits
-
-        t0 = time.perf_counter()
-        with threadpool_limits(1):
-            self.ml = lattice_hierarchy(A, coords, shape)
-        self.A = A
-        self.setup_s = time.perf_counter() - t0
-        self.solve_s = 0.0
-        self.iterations = 0
-
-    def __call__(self, A, b, x0, tol, maxiter):
-        from pyamg.krylov import cg
-        from threadpoolctl import threadpool_limits
-
-        t0 = time.perf_counter()
-        res: list[float] = []
-        with threadpool_limits(1):
-            if A is self.A:
-                x = self.ml.solve(b, x0=x0, tol=tol, accel="cg", maxiter=maxiter,
-                                  cycle=self.cycle, residuals=res)
-            else:
-                x, _ = cg(A, b, x0=x0, tol=tol, maxiter=maxiter, residuals=res,
-                          M=self.ml.aspreconditioner(cycle=self.cycle))
-        self.iterations += max(len(res) - 1, 0)
-        self.solve_s += time.perf_counter() - t0
-        return x
-
-
 class _Explicit:
     """Forward-Euler time stepping of ``C dtheta/dt = b - A theta`` (uniform C)."""
 
@@ -582,8 +301,8 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
         Largest accepted ``|Q_hot - Q_cold| / Q``: where the residual tolerance leaves a larger
         imbalance (heat flows tiny against the matrix entries, e.g. radiation across a gap),
         the solve continues with a 100x smaller tolerance.  The default is the validation
-        criterion of the solver (1e-6); 1e-7 cost the 10^6-particle foam 3 more CG iterations
-        in the conduction solve and 4 in the radiative one, for k changed by 3e-7.
+        criterion of the solver (1e-6; what a tighter one costs is in
+        ``benchmarks/README.md``).
     x0 : (n0, n1, n2) array, optional
         Initial temperatures (theta; nan allowed where no heat flows), e.g. the conduction
         solution when radiation is added; default the linear profile.
@@ -607,60 +326,22 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
     anchor = (hot > 0) | (cold > 0) | (rh > 0) | (rc > 0)
     if not anchor.any():
         raise ConvergenceError("no heat path: no particle with k > 0 touches a plate")
-    x_lin = np.broadcast_to((1.0 - (np.arange(n0) + 0.5) / n0)[:, None, None],
-                            k.shape).ravel().copy()
-    if x0 is not None:
-        given = np.asarray(x0, dtype=np.float64).ravel()
-        x_lin = np.where(np.isfinite(given), given, x_lin)
-    free = _anchored(A, anchor) if cut_off else None
-    if free is not None and not free.all():
-        Ar, br, x0 = A[free][:, free].tocsr(), b_full[free], x_lin[free]
-    else:
-        free = None
-        Ar, br, x0 = A, b_full, x_lin
+    free, Ar, br, xr = _reduced(A, b_full, _start_profile(k.shape, x0),
+                                anchor if cut_off else None)
     if maxiter is None:
         maxiter = 500 if method == "amg" else 10**7
-    if method == "amg":
-        cached = system.cache.get("amg")
-        if cached is not None and np.array_equal(cached[0], free if free is not None else []):
-            run = cached[1]
-            run.setup_s, run.solve_s, run.iterations = 0.0, 0.0, 0
-        else:
-            # an operator (stencil, links; no empty particles): the conduction hierarchy
-            if free is None:
-                run = _AMG(system.operator if isinstance(Ar, _LinkedOperator) else Ar,
-                           shape=k.shape)
-            else:
-                run = _AMG(Ar, np.indices(k.shape).reshape(3, -1).T[free])
-            if links is None or isinstance(Ar, (_LinkedOperator, StencilOperator)):
-                system.cache["amg"] = (free if free is not None else np.zeros(0), run)
-    else:
-        run = _Explicit(Ar)
+    run = _amg_run(system, links, Ar, free) if method == "amg" else _Explicit(Ar)
     nb = float(np.linalg.norm(br)) or 1.0
     theta = np.full(A.shape[0], np.nan)
-    t, xr = tol, x0
+    t = tol
     while True:
         xr = run(Ar, br, xr, t, maxiter)
-        residual = float(np.linalg.norm(br - Ar @ xr)) / nb
-        if not residual <= t * 1.0001:
-            raise ConvergenceError(
-                f"the {method} solve did not converge: relative residual {residual:.3g} > "
-                f"tol {t:g} after {run.iterations} iterations; raise maxiter or check the "
-                f"conductivities")
+        residual = _checked_residual(Ar, br, xr, nb, t, run, method)
         if free is None:
             theta[:] = xr
         else:
             theta[free] = xr
-        th0 = np.nan_to_num(theta)
-        q_hot = _sph.plate_heat(*system.ops, th0, 1.0, -1)
-        q_cold = -_sph.plate_heat(*system.ops, th0, 0.0, 1)
-        if links is not None:
-            q_hot += float((rh * (1.0 - th0)).sum())
-            q_cold += float((rc * th0).sum())
-        q = 0.5 * (q_hot + q_cold)
-        plates = 2.0 * hot.sum() + np.sum(rh) + np.sum(rc)
-        scale = max(abs(q), float(plates) * 1e-12)                        # q at rounding level
-        balance = abs(q_hot - q_cold) / scale if scale > 0 else 0.0
+        q_hot, q_cold, q, balance = _plate_flows(system, links, theta, hot, rh, rc)
         if balance <= heat_balance or t < 1e-14:
             break
         t *= 0.01
@@ -670,3 +351,75 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
         heat_balance_error=balance, residual=residual, iterations=int(run.iterations), theta=theta.reshape(k.shape),
         n_particles=int(k.size), n_unknowns=int(Ar.shape[0]), method=method,
         assembly_s=system.assembly_s, setup_s=run.setup_s, solve_s=run.solve_s)
+
+
+def _reduced(A, b: np.ndarray, x: np.ndarray, anchor: np.ndarray | None):
+    """``(free, A, b, x)`` of the unknowns that carry heat: with ``anchor`` (the particles
+    touching a plate, where a particle may carry no heat) the rows connected to one, the
+    sub-matrix and the sub-vectors; ``free`` None where every unknown stays."""
+    free = _anchored(A, anchor) if anchor is not None else None
+    if free is not None and not free.all():
+        return free, A[free][:, free].tocsr(), b[free], x[free]
+    return None, A, b, x
+
+
+def _checked_residual(A, b: np.ndarray, x: np.ndarray, nb: float, tol: float, run,
+                      method: str) -> float:
+    """The relative residual ``||b - A x|| / nb``; ConvergenceError where it misses ``tol``."""
+    residual = float(np.linalg.norm(b - A @ x)) / nb
+    if not residual <= tol * 1.0001:
+        raise ConvergenceError(
+            f"the {method} solve did not converge: relative residual {residual:.3g} > "
+            f"tol {tol:g} after {run.iterations} iterations; raise maxiter or check the "
+            f"conductivities")
+    return residual
+
+
+def _start_profile(shape: tuple[int, int, int], x0: np.ndarray | None) -> np.ndarray:
+    """The start temperatures (N,): ``x0`` where finite, else the linear profile from
+    ``theta = 1`` at the hot plate to 0 at the cold one."""
+    n0 = shape[0]
+    x_lin = np.broadcast_to((1.0 - (np.arange(n0) + 0.5) / n0)[:, None, None],
+                            shape).ravel().copy()
+    if x0 is not None:
+        given = np.asarray(x0, dtype=np.float64).ravel()
+        x_lin = np.where(np.isfinite(given), given, x_lin)
+    return x_lin
+
+
+def _amg_run(system: System, links: Links | None, Ar, free: np.ndarray | None) -> AMG:
+    """The AMG run for the (sub-)system ``Ar`` of the unknowns ``free`` (None: all): the one
+    cached in ``system`` for the same unknowns (its counters reset), else a new one, on the
+    conduction operator (cached unless it was built on a formed matrix with links)."""
+    k = system.k
+    cached = system.cache.get("amg")
+    if cached is not None and np.array_equal(cached[0], free if free is not None else []):
+        run = cached[1]
+        run.setup_s, run.solve_s, run.iterations = 0.0, 0.0, 0
+        return run
+    # an operator (stencil, links; no empty particles): the conduction hierarchy
+    if free is None:
+        run = AMG(system.operator if isinstance(Ar, _LinkedOperator) else Ar, shape=k.shape)
+    else:
+        run = AMG(Ar, np.indices(k.shape).reshape(3, -1).T[free])
+    if links is None or isinstance(Ar, (_LinkedOperator, StencilOperator)):
+        system.cache["amg"] = (free if free is not None else np.zeros(0), run)
+    return run
+
+
+def _plate_flows(system: System, links: Links | None, theta: np.ndarray, hot: np.ndarray,
+                rh, rc) -> tuple[float, float, float, float]:
+    """Heat per kelvin into the hot plate's side and out of the cold plate's side (ghost
+    pairs plus the links' plate conductances ``rh``, ``rc``), their mean and the heat
+    balance error of the temperatures ``theta`` (N,; nan where no heat flows)."""
+    th0 = np.nan_to_num(theta)
+    q_hot = _sph.plate_heat(*system.ops, th0, 1.0, -1)
+    q_cold = -_sph.plate_heat(*system.ops, th0, 0.0, 1)
+    if links is not None:
+        q_hot += float((rh * (1.0 - th0)).sum())
+        q_cold += float((rc * th0).sum())
+    q = 0.5 * (q_hot + q_cold)
+    plates = 2.0 * hot.sum() + np.sum(rh) + np.sum(rc)
+    scale = max(abs(q), float(plates) * 1e-12)                        # q at rounding level
+    balance = abs(q_hot - q_cold) / scale if scale > 0 else 0.0
+    return q_hot, q_cold, q, balance

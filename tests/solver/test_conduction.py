@@ -246,12 +246,12 @@ def test_matched_phase_grid_moves_symmetric_shells_as_a_whole():
 
 
 def test_lattice_blocks_equal_the_unique_rows():
-    from optiporous.solver.conduction import _blocks
+    from optiporous.solver.multigrid import lattice_blocks
 
     rng = np.random.default_rng(4)
     c = np.indices((9, 12, 7)).reshape(3, -1).T
     c = c[rng.random(len(c)) < 0.55]            # unknowns taken out leave holes
-    blocks, agg = _blocks(c)
+    blocks, agg = lattice_blocks(c)
     ref, inv = np.unique(c // 2, axis=0, return_inverse=True)
     np.testing.assert_array_equal(blocks, ref)
     np.testing.assert_array_equal(agg, inv.ravel())

@@ -7,7 +7,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from optiporous.solver import _amg
-from optiporous.solver.conduction import _blocks, _galerkin, assemble, lattice_hierarchy, solve
+from optiporous.solver.conduction import assemble, solve
+from optiporous.solver.multigrid import galerkin, lattice_blocks, lattice_hierarchy
 
 
 def _foam_matrix(shape, seed=0):
@@ -26,7 +27,7 @@ def _scipy_prolongator(A, agg, nc, omega, smooth):
 def test_prolongator_and_galerkin_equal_scipy(shape, smooth):
     A = _foam_matrix(shape)
     agg, *cshape = _amg.lattice_aggregates(*shape)
-    blocks, agg_ref = _blocks(np.indices(shape).reshape(3, -1).T)
+    blocks, agg_ref = lattice_blocks(np.indices(shape).reshape(3, -1).T)
     assert np.array_equal(agg, agg_ref) and int(np.prod(cshape)) == len(blocks)
     nc = len(blocks)
     indptr = np.empty(A.shape[0] + 1, np.int64)
@@ -34,7 +35,7 @@ def test_prolongator_and_galerkin_equal_scipy(shape, smooth):
     P = sp.csr_matrix((vals, cols, indptr), shape=(A.shape[0], nc))
     ref = _scipy_prolongator(A, agg, nc, 0.8, smooth)
     assert abs(P - ref).max() <= 1e-15
-    Ac = _galerkin(A, P, chunks=3)
+    Ac = galerkin(A, P, chunks=3)
     assert abs(Ac - (ref.T @ A @ ref)).max() <= 1e-12 * abs(A).max()
 
 
@@ -101,7 +102,7 @@ def test_the_matrix_free_stencil_is_the_assembled_matrix(laminate):
 def test_the_matrix_free_first_level_equals_the_csr_one():
     """Prolongation and restriction applied from the stencil equal the CSR prolongator of the
     assembled matrix, and the coarse operators of both hierarchies agree."""
-    from optiporous.solver.conduction import _Transfer
+    from optiporous.solver.multigrid import Transfer
 
     rng = np.random.default_rng(7)
     shape = (12, 10, 14)
@@ -113,8 +114,8 @@ def test_the_matrix_free_first_level_equals_the_csr_one():
     cols, vals = _amg.prolongator(A.indptr, A.indices, A.data, agg, nc, 0.8, True, indptr)
     P = sp.csr_matrix((vals, cols, indptr), shape=(A.shape[0], nc))
     xc, xf = rng.random(nc), rng.random(A.shape[0])
-    assert np.allclose(_Transfer(s.operator, 0.8, cshape, False) @ xc, P @ xc, rtol=1e-13)
-    assert np.allclose(_Transfer(s.operator, 0.8, cshape, True) @ xf, P.T @ xf, rtol=1e-13)
+    assert np.allclose(Transfer(s.operator, 0.8, cshape, False) @ xc, P @ xc, rtol=1e-13)
+    assert np.allclose(Transfer(s.operator, 0.8, cshape, True) @ xf, P.T @ xf, rtol=1e-13)
     free = lattice_hierarchy(s.operator, shape=shape, max_coarse=50)
     formed = lattice_hierarchy(A, shape=shape, max_coarse=50)
     assert len(free.levels) == len(formed.levels) >= 3
