@@ -206,66 +206,32 @@ def replicate_image(analysis: ImageAnalysis,
             "set a larger replicate.box")
     porosity = analysis.image.porosity
     target = float(analysis.stats["mean_overlap"])
-    edges = np.asarray(analysis.stats["psd"]["bin_edges_m"])
     heat_axis = cfg.solver.direction[0] if cfg.solver is not None else "z"
     t0 = time.perf_counter()
-    tried: dict[float, dict] = {}
-    best: list = []  # (|rel diff|, e, cg, measured, generated)
-
-    def evaluate(e: float) -> float:
-        """Overlap difference g(e) (or +-inf when the porosity is unreachable at e)."""
-        e = float(np.clip(round(e, 4), *EXPANSION_RANGE))
-        if e in tried:
-            return tried[e]["g"]
-        say(f"replicate: generating with expansion {e:.4f}")
-        try:
-            cg = _generate(box, psd, porosity, e, rep, heat_axis, progress=None)
-        except OptiporousError as exc:
-            g = _infeasible(str(exc)) * math.inf
-            tried[e] = {"expansion": e, "g": g, "status": f"unreachable: {exc}"}
-            say(f"replicate: expansion {e:.4f}: porosity unreachable")
-            return g
-        measured, generated = _measure(cg, analysis, rep.measure, edges)
-        o = float(measured["mean_overlap"])
-        g = o - target
-        tried[e] = {"expansion": e, "g": g, "status": "ok", "mean_overlap": o,
-                    "porosity": float(measured["porosity"]), "n_pores": int(cg.pores.n),
-                    "mean_overlap_generated": float(generated["mean_overlap"]),
-                    "porosity_generated": float(cg.porosity)}
-        rel = abs(g) / target if target > 0 else abs(g)
-        best.append((rel, e, cg, measured, generated))
-        say(f"replicate: expansion {e:.4f}: mean overlap {o:.4f} (image {target:.4f}), "
-            f"porosity {measured['porosity']:.4f}, {cg.pores.n:,} pores")
-        return g
-
-    def done() -> bool:
-        return bool(best) and min(b[0] for b in best) <= rep.overlap_tolerance
-
+    trials = _Trials(analysis, box, psd, rep, heat_axis, target, say)
     lo_e, hi_e = EXPANSION_RANGE
     if rep.expansion is not None:
-        evaluate(rep.expansion)
+        trials(rep.expansion)
     elif target <= 0.0:   # closed cells: the smallest expansion that reaches the porosity
         for e in (1.0, 1.05, 1.1, 1.2, 1.4, 1.7, 2.0, 2.5, 3.0)[:rep.max_generations]:
-            if math.isfinite(evaluate(e)):
+            if math.isfinite(trials(e)):
                 break
     else:
-        _search(evaluate, target, lo_e, hi_e, rep.max_generations, done)
-    if not best:
-        reasons = "; ".join(f"e = {t['expansion']:.3f}: {t['status']}" for t in tried.values())
+        _search(trials, target, lo_e, hi_e, rep.max_generations, trials.done)
+    if not trials.best:
+        reasons = "; ".join(f"e = {t['expansion']:.3f}: {t['status']}"
+                            for t in trials.tried.values())
         raise OptiporousError(
             f"replicate: no expansion in [{lo_e:g}, {hi_e:g}] gives a geometry at the image's "
             f"porosity {porosity:.4f} ({reasons}); check the image's porosity and size "
             "distribution, or give replicate.expansion")
-    rel, e, cg, measured, generated = min(best, key=lambda b: (b[0], b[1]))
+    rel, e, cg, measured, generated = min(trials.best, key=lambda b: (b[0], b[1]))
     t1 = time.perf_counter()
     say(f"replicate: chose expansion {e:.4f}: overlap {measured['mean_overlap']:.4f} vs image "
-        f"{target:.4f} ({len(tried)} generation(s), {t1 - t0:.1f} s)")
+        f"{target:.4f} ({len(trials.tried)} generation(s), {t1 - t0:.1f} s)")
     replica = Replica(pores=cg.pores, porosity=float(cg.porosity), expansion=e,
                       size_distribution=psd, measured=measured, generated=generated,
-                      search=[{k: v for k, v in t.items() if k != "g"} | {
-                          "overlap_difference": None if not math.isfinite(t["g"]) else t["g"]}
-                          for t in tried.values()],
-                      measure=rep.measure, timings={"search_s": t1 - t0})
+                      search=trials.log(), measure=rep.measure, timings={"search_s": t1 - t0})
     if cfg.solver is not None:
         from optiporous.solver.job import solve_pores
 
@@ -275,6 +241,63 @@ def replicate_image(analysis: ImageAnalysis,
         replica.conductivity = res
         replica.timings["solve_s"] = time.perf_counter() - t2
     return replica
+
+
+class _Trials:
+    """The generations of the expansion search: ``g(e)`` = the replica's measured mean
+    overlap minus the image's, each (rounded, clipped) expansion generated once.
+
+    ``tried`` holds a record of every expansion tried, ``best`` ``(|relative difference|, e,
+    geometry, measured, generated)`` of every one that reached the porosity.
+    """
+
+    def __init__(self, analysis: ImageAnalysis, box, psd, rep: ReplicateConfig,
+                 heat_axis: str, target: float, say: Callable[[str], None]):
+        self.analysis, self.box, self.psd, self.rep = analysis, box, psd, rep
+        self.heat_axis, self.target, self.say = heat_axis, target, say
+        self.porosity = analysis.image.porosity
+        self.edges = np.asarray(analysis.stats["psd"]["bin_edges_m"])
+        self.tried: dict[float, dict] = {}
+        self.best: list = []  # (|rel diff|, e, cg, measured, generated)
+
+    def __call__(self, e: float) -> float:
+        """Overlap difference g(e) (or +-inf when the porosity is unreachable at e)."""
+        say, tried, target = self.say, self.tried, self.target
+        e = float(np.clip(round(e, 4), *EXPANSION_RANGE))
+        if e in tried:
+            return tried[e]["g"]
+        say(f"replicate: generating with expansion {e:.4f}")
+        try:
+            cg = _generate(self.box, self.psd, self.porosity, e, self.rep, self.heat_axis,
+                           progress=None)
+        except OptiporousError as exc:
+            g = _infeasible(str(exc)) * math.inf
+            tried[e] = {"expansion": e, "g": g, "status": f"unreachable: {exc}"}
+            say(f"replicate: expansion {e:.4f}: porosity unreachable")
+            return g
+        measured, generated = _measure(cg, self.analysis, self.rep.measure, self.edges)
+        o = float(measured["mean_overlap"])
+        g = o - target
+        tried[e] = {"expansion": e, "g": g, "status": "ok", "mean_overlap": o,
+                    "porosity": float(measured["porosity"]), "n_pores": int(cg.pores.n),
+                    "mean_overlap_generated": float(generated["mean_overlap"]),
+                    "porosity_generated": float(cg.porosity)}
+        rel = abs(g) / target if target > 0 else abs(g)
+        self.best.append((rel, e, cg, measured, generated))
+        say(f"replicate: expansion {e:.4f}: mean overlap {o:.4f} (image {target:.4f}), "
+            f"porosity {measured['porosity']:.4f}, {cg.pores.n:,} pores")
+        return g
+
+    def done(self) -> bool:
+        """Whether a generation is within the overlap tolerance."""
+        return bool(self.best) and min(b[0] for b in self.best) <= self.rep.overlap_tolerance
+
+    def log(self) -> list[dict]:
+        """The record of every generation, with its overlap difference (None where the
+        porosity was unreachable)."""
+        return [{k: v for k, v in t.items() if k != "g"} | {
+            "overlap_difference": None if not math.isfinite(t["g"]) else t["g"]}
+            for t in self.tried.values()]
 
 
 def _search(evaluate, target: float, lo_e: float, hi_e: float, max_evals: int, done) -> None:

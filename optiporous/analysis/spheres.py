@@ -46,7 +46,8 @@ Algorithm
    number statistics of the smallest pores of a rough scan set ``coverage: 1``.
 
 Costs are linear in the number of voxels for steps 1-3 and proportional to the summed volume
-of the counted spheres in step 4 (512^3 voxels: ~15 s, < 1 GB; benchmarks/analysis.py); memory is one float32 array of the image's size (the distance
+of the counted spheres in step 4 (measured times and memory: ``benchmarks/README.md``, from
+``benchmarks/analysis.py``); memory is one float32 array of the image's size (the distance
 transform, reused for the coverage) besides the boolean pore image.
 """
 from __future__ import annotations
@@ -230,19 +231,8 @@ def fit_spheres(pore: np.ndarray, voxel_size: float, *, coverage: float = 0.95,
     """
     say = progress or (lambda m: None)
     pore = _check_pore(pore)
-    s = float(voxel_size)
-    if not (np.isfinite(s) and s > 0):
-        raise OptiporousError(f"voxel_size must be a positive length (m), but got {voxel_size!r}")
-    if not 0.0 < coverage <= 1.0:
-        raise OptiporousError(f"coverage must satisfy 0 < coverage <= 1, but got {coverage!r}")
-    if not 0.0 < min_gain <= 1.0:
-        raise OptiporousError(f"min_gain must satisfy 0 < min_gain <= 1, but got {min_gain!r}")
-    r_min = 2.0 * s if min_radius is None else float(min_radius)
-    if not r_min > 0:
-        raise OptiporousError(f"min_radius must be > 0 m, but got {min_radius!r}")
-    max_acc = int(max_spheres) if max_spheres is not None else np.iinfo(np.int64).max
-    if max_acc < 1:
-        raise OptiporousError(f"max_spheres must be >= 1, but got {max_spheres!r}")
+    s, r_min, max_acc = _checked_parameters(voxel_size, coverage, min_gain, min_radius,
+                                            max_spheres)
     n_pore = int(np.count_nonzero(pore))
     if n_pore == 0 or n_pore == pore.size:
         raise OptiporousError("the sphere fit needs pore and solid voxels, but the image has "
@@ -250,20 +240,7 @@ def fit_spheres(pore: np.ndarray, voxel_size: float, *, coverage: float = 0.95,
     t0 = time.perf_counter()
     sq = _spheres.squared_edt(pore)
     t1 = time.perf_counter()
-    r2min = np.float32((r_min / s) ** 2)
-    cand = _spheres.local_maxima(sq, r2min, _spheres.NEIGHBOURS, _spheres.BEFORE)
-    if cand.size == 0:
-        dmax = float(np.sqrt(sq.max())) * s
-        raise NoSphereError(
-            f"no pore is large enough for a sphere of at least spheres.min_radius = {r_min:.4g} m "
-            f"({r_min / s:.3g} voxels): the largest inscribed radius is {dmax:.4g} m; lower "
-            "spheres.min_radius or use a finer image")
-    d0 = np.sqrt(sq.ravel()[cand].astype(np.float64))
-    ijk = np.stack(np.unravel_index(cand, pore.shape), axis=1).astype(np.int64)
-    delta = _refine(sq, cand)
-    radius = d0 + np.linalg.norm(delta, axis=1)
-    order = np.lexsort((cand, -radius))
-    cand, d0, ijk, delta, radius = cand[order], d0[order], ijk[order], delta[order], radius[order]
+    cand, d0, ijk, delta, radius = _candidates(sq, s, r_min)
     t2 = time.perf_counter()
     say(f"sphere fit: {cand.size:,} candidate centres (distance transform "
         f"{t1 - t0:.1f} s, maxima {t2 - t1:.1f} s)")
@@ -290,6 +267,48 @@ def fit_spheres(pore: np.ndarray, voxel_size: float, *, coverage: float = 0.95,
     say(f"sphere fit: {fit.n:,} spheres cover {fit.coverage:.3f} of the pore space "
         f"({fit.stop}; {n_eval:,} candidates counted, {t3 - t2:.1f} s)")
     return fit
+
+
+def _checked_parameters(voxel_size: float, coverage: float, min_gain: float,
+                        min_radius: float | None, max_spheres: int | None
+                        ) -> tuple[float, float, int]:
+    """The voxel size (m), the smallest radius (m) and the largest number of spheres of
+    :func:`fit_spheres`' parameters; OptiporousError where one is invalid."""
+    s = float(voxel_size)
+    if not (np.isfinite(s) and s > 0):
+        raise OptiporousError(f"voxel_size must be a positive length (m), but got {voxel_size!r}")
+    if not 0.0 < coverage <= 1.0:
+        raise OptiporousError(f"coverage must satisfy 0 < coverage <= 1, but got {coverage!r}")
+    if not 0.0 < min_gain <= 1.0:
+        raise OptiporousError(f"min_gain must satisfy 0 < min_gain <= 1, but got {min_gain!r}")
+    r_min = 2.0 * s if min_radius is None else float(min_radius)
+    if not r_min > 0:
+        raise OptiporousError(f"min_radius must be > 0 m, but got {min_radius!r}")
+    max_acc = int(max_spheres) if max_spheres is not None else np.iinfo(np.int64).max
+    if max_acc < 1:
+        raise OptiporousError(f"max_spheres must be >= 1, but got {max_spheres!r}")
+    return s, r_min, max_acc
+
+
+def _candidates(sq: np.ndarray, s: float, r_min: float):
+    """The candidate spheres (steps 2 and 3 of the module docstring) of the squared distance
+    transform ``sq`` (voxel size ``s``, smallest radius ``r_min`` in m), largest first (ties by
+    position): flat index (M,), inscribed radius (M,), centre voxel (M, 3), sub-voxel offset
+    (M, 3) and refined radius (M,), in voxel units. NoSphereError where there is none."""
+    r2min = np.float32((r_min / s) ** 2)
+    cand = _spheres.local_maxima(sq, r2min, _spheres.NEIGHBOURS, _spheres.BEFORE)
+    if cand.size == 0:
+        dmax = float(np.sqrt(sq.max())) * s
+        raise NoSphereError(
+            f"no pore is large enough for a sphere of at least spheres.min_radius = {r_min:.4g} m "
+            f"({r_min / s:.3g} voxels): the largest inscribed radius is {dmax:.4g} m; lower "
+            "spheres.min_radius or use a finer image")
+    d0 = np.sqrt(sq.ravel()[cand].astype(np.float64))
+    ijk = np.stack(np.unravel_index(cand, sq.shape), axis=1).astype(np.int64)
+    delta = _refine(sq, cand)
+    radius = d0 + np.linalg.norm(delta, axis=1)
+    order = np.lexsort((cand, -radius))
+    return cand[order], d0[order], ijk[order], delta[order], radius[order]
 
 
 def _refine(sq: np.ndarray, cand: np.ndarray) -> np.ndarray:

@@ -341,7 +341,7 @@ def sample_unit_cube(kind: str, d: int, n: int, seed: int) -> np.ndarray:
     """
     rng = np.random.default_rng(seed)
     if kind == "sobol":
-        from scipy.stats import qmc   # ~1 s to import: only where a Sobol sample is asked for
+        from scipy.stats import qmc   # slow to import: only where a Sobol sample is asked for
 
         return qmc.Sobol(d, scramble=True, rng=rng).random_base2(int(n).bit_length() - 1)
     # Latin hypercube (McKay, Beckman & Conover 1979): in each dimension the n strata
