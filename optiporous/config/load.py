@@ -372,12 +372,14 @@ class Context:
         if not isinstance(value, dict):
             self.problem(path, f"expected a mapping with keys {', '.join(spec.names)}", value)
             return FAILED
-        values, failed = self._fields(path, value, spec)
-        return self._complete(path, value, spec, values, failed)
+        values, failed = self.parse_fields(path, value, spec)
+        return self.complete_section(path, value, spec, values, failed)
 
-    def _fields(self, path: KeyPath, value: dict, spec: Section) -> tuple[dict[str, Any], bool]:
+    def parse_fields(self, path: KeyPath, value: dict, spec: Section
+                     ) -> tuple[dict[str, Any], bool]:
         """The parsed value of every field of the mapping ``value`` (defaults filled in) and
-        whether a problem was found."""
+        whether a problem was found (the first step of :meth:`section`; a subclass may
+        call it)."""
         by_name = spec.by_name
         failed = False
         for key in value:
@@ -400,10 +402,10 @@ class Context:
                 values[f.name] = parsed
         return values, failed
 
-    def _complete(self, path: KeyPath, value: dict, spec: Section, values: dict[str, Any],
-                  failed: bool) -> Any:
+    def complete_section(self, path: KeyPath, value: dict, spec: Section,
+                         values: dict[str, Any], failed: bool) -> Any:
         """The rules across keys of ``spec`` on the parsed ``values``, then ``spec.cls(...)``
-        (FAILED where a problem was found)."""
+        (FAILED where a problem was found; the second step of :meth:`section`)."""
         for group in spec.exactly_one:
             given = [k for k in group if value.get(k) is not None]
             if not given:

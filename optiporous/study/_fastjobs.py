@@ -138,10 +138,10 @@ class MemoContext(Context):
                     values[key] = new
         else:
             n = len(self.found)
-            values, failed = self._fields(path, value, spec)
+            values, failed = self.parse_fields(path, value, spec)
             if not failed and len(self.found) == n:
                 self._last[slot] = (value, values)   # held: the ids of its values stay valid
-        return self._complete(path, value, spec, values, failed)
+        return self.complete_section(path, value, spec, values, failed)
 
 
 @dataclass
