@@ -21,9 +21,10 @@ a few hundred bytes per particle (the measured figures are in ``benchmarks/READM
 ``System.A`` forms the CSR matrix only where it is needed (particles without heat path,
 explicit stepping).  BLAS is pinned to one thread during the solve (OpenBLAS thread
 wake-ups in every CG iteration cost more than they gain on few cores).
-``method="explicit"`` integrates the same operator in time, ``C dtheta/dt = b - A theta`` with forward Euler at the stability limit
-``dt = C / max_i A_ii`` (Gershgorin: ``lambda_max <= 2 max A_ii``) and a uniform heat capacity
-(the steady state does not depend on it) — the route of the paper, kept as the reference.
+``method="explicit"`` integrates the same operator in time, ``C dtheta/dt = b - A theta``
+with forward Euler at the stability limit ``dt = C / max_i A_ii`` (Gershgorin: ``lambda_max
+<= 2 max A_ii``) and a uniform heat capacity (the steady state does not depend on it) — the
+route of the paper, kept as the reference.
 
 Effective conductivity
 ----------------------
