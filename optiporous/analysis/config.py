@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from optiporous.config.lattice import whole_steps
 from optiporous.config import schema as s
 from optiporous.config.fields import choice, integer, quantity, section, sequence
 from optiporous.config.job import PACKING, SOLVER
@@ -333,18 +334,13 @@ REPLICATE = Section(ReplicateConfig, (
     Field("packing", _replica_packing)))
 
 
-def _whole_multiple(x: float, step: float) -> int | None:
-    n = round(x / step)
-    return int(n) if n >= 1 and abs(n * step - x) <= 1e-6 * x else None
-
-
 def _solver_lattice(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[Any, str]]:
     solver, image = v.get("solver"), v["image"]
     if solver is None or solver is FAILED or not isinstance(given.get("solver"), Mapping) \
             or "resolution" not in given["solver"]:
         return
     vs = image.voxel_size
-    n = _whole_multiple(solver.resolution, vs)
+    n = whole_steps(solver.resolution, vs)
     if n is None:
         yield ("solver", "resolution"), (
             f"must be a whole multiple of image.voxel_size = {format_quantity(vs, 'length')} "
@@ -354,7 +350,7 @@ def _solver_lattice(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tup
     rep = v.get("replicate")
     if rep is not None and rep is not FAILED and rep.box is not None:
         for axis, edge in zip("xyz", rep.box):
-            if _whole_multiple(edge, solver.resolution) is None:
+            if whole_steps(edge, solver.resolution) is None:
                 yield ("replicate", "box"), (
                     f"every edge must be a whole number of solver.resolution = "
                     f"{format_quantity(solver.resolution, 'length')} steps, but box {axis} = "

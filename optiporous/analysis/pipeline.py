@@ -107,7 +107,7 @@ def image_conductivity(cfg: ImageConfig, image: PoreImage,
     :func:`~optiporous.solver.job.solve_image` runs — except that the coarse lattice of the
     Richardson extrapolation (spacing ``2 dx``) is volume-matched the same way instead of a
     plain 2 x 2 x 2 majority, like the solver's lattice of analytic pores; on voxelised
-    geometries this agrees with :func:`~optiporous.solver.job.solve_pores` on the same pores to
+    geometries this agrees with :func:`~optiporous.job.conductivity` on the same pores to
     < 1 %.  Radiation is not computed for images (it needs a surface mesh): ``k_eff`` is the
     conduction value.
 

@@ -343,22 +343,23 @@ class Context:
         Line maps from :class:`Document` (empty: messages carry no line).
     base_dir
         Folder for relative paths (``None``: the working directory).
+    problems
+        Problems found before, as ``(line, text)`` (e.g. while reading the document).
     """
 
     def __init__(self, source: str, lines: Mapping[KeyPath, int] | None = None,
-                 key_lines: Mapping[KeyPath, int] | None = None, base_dir: Path | None = None):
+                 key_lines: Mapping[KeyPath, int] | None = None, base_dir: Path | None = None,
+                 problems: Iterable[tuple[int | None, str]] = ()):
         self.source = source
         self.lines = dict(lines or {})
         self.key_lines = dict(key_lines or {})
         self.base_dir = base_dir
-        self._problems: list[tuple[int | None, str]] = []
+        self._problems: list[tuple[int | None, str]] = list(problems)
 
     @classmethod
     def for_document(cls, doc: Document) -> Context:
         """A context for ``doc`` that already holds its reading problems."""
-        ctx = cls(doc.source, doc.lines, doc.key_lines, doc.base_dir)
-        ctx._problems.extend(doc.problems)
-        return ctx
+        return cls(doc.source, doc.lines, doc.key_lines, doc.base_dir, problems=doc.problems)
 
     @property
     def problems(self) -> list[str]:
@@ -398,12 +399,14 @@ class Context:
         if not isinstance(value, dict):
             self.problem(path, f"expected a mapping with keys {', '.join(spec.names)}", value)
             return FAILED
-        values, failed = self._fields(path, value, spec)
-        return self._complete(path, value, spec, values, failed)
+        values, failed = self.parse_fields(path, value, spec)
+        return self.complete_section(path, value, spec, values, failed)
 
-    def _fields(self, path: KeyPath, value: dict, spec: Section) -> tuple[dict[str, Any], bool]:
+    def parse_fields(self, path: KeyPath, value: dict, spec: Section
+                     ) -> tuple[dict[str, Any], bool]:
         """The parsed value of every field of the mapping ``value`` (defaults filled in) and
-        whether a problem was found."""
+        whether a problem was found (the first step of :meth:`section`; a subclass may
+        call it)."""
         by_name = spec.by_name
         failed = False
         for key in value:
@@ -426,10 +429,10 @@ class Context:
                 values[f.name] = parsed
         return values, failed
 
-    def _complete(self, path: KeyPath, value: dict, spec: Section, values: dict[str, Any],
-                  failed: bool) -> Any:
+    def complete_section(self, path: KeyPath, value: dict, spec: Section,
+                         values: dict[str, Any], failed: bool) -> Any:
         """The rules across keys of ``spec`` on the parsed ``values``, then ``spec.cls(...)``
-        (FAILED where a problem was found)."""
+        (FAILED where a problem was found; the second step of :meth:`section`)."""
         for group in spec.exactly_one:
             given = [k for k in group if value.get(k) is not None]
             if not given:
