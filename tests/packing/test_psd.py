@@ -9,6 +9,7 @@ import dataclasses
 import json
 import math
 from types import SimpleNamespace
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from optiporous.packing.psd import (
     LognormalPSD,
     MonodispersePSD,
     NormalPSD,
+    PSD_CLASSES,
     PSDError,
     TablePSD,
     psd_from_config,
@@ -321,11 +323,12 @@ def test_describe_is_json(name):
 
 
 @dataclasses.dataclass
-class ExponentialSizeDistribution:  # stands in for the config dataclass (no 'kind')
+class ExponentialSizeDistribution:  # stands in for the config dataclass (declares its kind)
     mean_diameter: float
     min_diameter: float
     max_diameter: float
     basis: str = "volume"
+    kind: ClassVar[str] = "exponential"
 
 
 def test_psd_from_config():
@@ -346,6 +349,15 @@ def test_psd_from_config():
         psd_from_config({"kind": "exponential", "mean_diameter": 1e-5, "min_diameter": 0.0})
     with pytest.raises(PSDError, match="kind"):
         psd_from_config({"kind": "weibull"})
+    with pytest.raises(PSDError, match="declares no 'kind'"):  # the kind is never guessed
+        psd_from_config(SimpleNamespace(mean_diameter=5e-5, std_diameter=1e-5))
+
+
+def test_every_config_kind_has_a_distribution_class():
+    from optiporous.config.schema import PSD_KINDS
+
+    assert set(PSD_CLASSES) == set(PSD_KINDS)
+    assert all(cls.kind == kind for kind, cls in PSD_CLASSES.items())
 
 
 @pytest.mark.parametrize("args", [
