@@ -20,8 +20,10 @@ from optiporous.config.fields import (boolean, choice, existing_file, integer, o
 from optiporous.config.load import (FAILED, Check, Context, Field, Invalid, KeyPath, Section,
                                     read_yaml)
 from optiporous.config.units import format_quantity
+from optiporous.errors import OptiporousError
 
-__all__ = ["JOB", "job_config_from_dict", "job_config_to_dict", "load_job_config", "parse_job"]
+__all__ = ["JOB", "check_packing", "job_config_from_dict", "job_config_to_dict", "load_job_config",
+           "parse_job"]
 
 _LENGTH_POS = quantity("length", gt=0.0)
 _LENGTH_NONNEG = quantity("length", ge=0.0)
@@ -136,6 +138,34 @@ PACKING = Section(s.PackingConfig, (
     Field("equilibration_collisions", integer(ge=0)),
     Field("growth_rate", quantity("dimensionless", gt=0.0, le=1.0)),
     Field("n_spheres", integer(ge=2), nullable=True)))
+
+
+def check_packing(values: Mapping[str, Any], source: str = "pack()") -> None:
+    """Check packing settings given in Python against the rules of :data:`PACKING`.
+
+    The rules of ``geometry.packing`` are stated once, in :data:`PACKING`; the packing API
+    (:class:`optiporous.packing.pack.PackingSettings`) checks its arguments with them.
+
+    Parameters
+    ----------
+    values
+        Some of the keys of :data:`PACKING` (``equilibration_collisions``, ``growth_rate``,
+        ``n_spheres``) with their values, in SI.
+    source
+        What the values came from, at the head of each problem.
+
+    Raises
+    ------
+    OptiporousError
+        One line per value that breaks its rule, as ``<source>: <key>: <rule>, but got <value>``.
+    """
+    ctx = Context(source)
+    for name, value in values.items():
+        f = PACKING.by_name[name]
+        if not (value is None and f.nullable):
+            ctx.run(f.parse, (name,), value)
+    if ctx.problems:
+        raise OptiporousError("\n".join(ctx.problems))
 
 GEOMETRY = Section(s.GeometryConfig, (
     Field("box", sequence(quantity("length", gt=0.0, rule="must be a positive length"),

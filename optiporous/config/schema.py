@@ -176,16 +176,17 @@ class PoresConfig:
 
 @dataclass(frozen=True)
 class PackingConfig:
-    """Lubachevsky-Stillinger packing parameters."""
+    """Lubachevsky-Stillinger packing parameters.
+
+    These defaults are the packing's defaults (:class:`optiporous.packing.pack.PackingSettings`
+    extends this class).  The rules of the values are stated once, in
+    :data:`optiporous.config.job.PACKING`: a file is checked against them on loading, and the
+    packing checks its settings with :func:`optiporous.config.job.check_packing`.
+    """
 
     equilibration_collisions: int = 50
     growth_rate: float = 0.01
     n_spheres: int | None = None
-
-    def __post_init__(self) -> None:
-        _check(self.equilibration_collisions >= 0, "equilibration_collisions must be >= 0")
-        _check(0.0 < self.growth_rate <= 1.0, "growth_rate must be within (0, 1]")
-        _check(self.n_spheres is None or self.n_spheres >= 2, "n_spheres must be >= 2")
 
 
 @dataclass(frozen=True)

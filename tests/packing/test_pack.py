@@ -6,8 +6,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from optiporous.errors import JammingError, OptiporousError
-from optiporous.packing import (ExponentialPSD, LognormalPSD, MonodispersePSD, NormalPSD,
-                                TablePSD, pack)
+from optiporous.packing import (Compression, ExponentialPSD, LognormalPSD, MonodispersePSD,
+                                NormalPSD, PackingSettings, TablePSD, pack)
 
 
 def _box_for(psd, n, phi):
@@ -138,24 +138,35 @@ def test_bad_arguments(kwargs, match):
         pack(**args)
 
 
-def test_snapshots_are_exact_non_overlapping_packings():
+def test_compression_stops_are_exact_non_overlapping_packings():
     psd = ExponentialPSD(50e-6, 20e-6, 200e-6)
     box = _box_for(psd, 500, 0.5)
-    stops = [0.2, 0.35, 0.45]
-    got = []
-
-    def snap(phi_k, pk):
-        if pk is not None:
-            got.append((phi_k, pk))
-        return stops[len(got)] if len(got) < len(stops) else None
-
-    final = pack(box, psd, 0.5, seed=4, n_spheres=500, snapshots=snap, phi_equilibration=0.15)
-    assert [g[0] for g in got] == stops
+    settings = PackingSettings(n_spheres=500, phi_equilibration=0.15)
+    comp = Compression(box, psd, 0.5, seed=4, settings=settings)
+    got = list(comp.stops([0.2, 0.35, 0.45]))
+    assert [g[0] for g in got] == [0.2, 0.35, 0.45]
     for phi_k, pk in got:
         assert abs(pk.packing_fraction / phi_k - 1) < 1e-9
         assert _min_gap_kdtree(pk) > 0.0
+    final = comp.finish()
     assert abs(final.packing_fraction / 0.5 - 1) < 1e-9
-    # ending the run at a snapshot returns that snapshot with full stats
-    early = pack(box, psd, 0.5, seed=4, n_spheres=500, phi_equilibration=0.15,
-                 snapshots=lambda phi_k, pk: 0.3 if pk is None else 0.0)
-    assert abs(early.packing_fraction / 0.3 - 1) < 1e-9 and early.stats["collisions"] > 0
+    # a fraction at or below the current one is taken at once; the fractions are read lazily
+    comp = Compression(box, psd, 0.5, seed=4, settings=settings)
+
+    def fractions():
+        yield 0.15
+        yield 0.3
+
+    (phi0, p0), (phi1, p1) = comp.stops(fractions())
+    assert abs(phi0 / 0.15 - 1) < 1e-12 and phi1 == 0.3 and p1.stats["collisions"] > 0
+    with pytest.raises(OptiporousError, match="below the target"):
+        list(comp.stops([0.5]))
+
+
+def test_settings_take_the_config_defaults_and_rules():
+    from optiporous.config.schema import PackingConfig
+
+    assert PackingSettings.from_config(PackingConfig()) == PackingSettings()
+    assert PackingSettings().growth_rate == PackingConfig().growth_rate
+    with pytest.raises(OptiporousError, match=r"growth_rate: must satisfy 0 < growth_rate <= 1"):
+        PackingSettings(growth_rate=2.0)
