@@ -95,8 +95,8 @@ class Engine:
 
     def sort_spatially(self):
         """Renumber the spheres along a Morton (Z-order) curve of level-0 cells so that
-        spatial neighbours sit close in memory, then rebuild the lists (a full rebuild costs
-        about as much as 3 events per sphere); ``self.order`` maps new to original indices."""
+        spatial neighbours sit close in memory, then rebuild the lists (a full rebuild, so it
+        is done once per stage, not per event); ``self.order`` maps new to original indices."""
         K.advance_all(self.F, self.S, self.L)
         c = np.floor(self.F[:, K.PX:K.PZ + 1] / self.width[0]).astype(np.int64)
         key = np.zeros(self.n, np.int64)
