@@ -7,5 +7,5 @@ from optiporous.packing.psd import (ExponentialPSD, LognormalPSD, MonodispersePS
                                     volume_per_diameter)
 
 __all__ = ["Compression", "ExponentialPSD", "LognormalPSD", "MonodispersePSD", "NormalPSD",
-           "Packing", "PackingSettings", "PoreSizeDistribution", "TablePSD", "number_of_spheres", "pack", "psd_from_config",
-           "volume_per_diameter"]
+           "Packing", "PackingSettings", "PoreSizeDistribution", "TablePSD", "number_of_spheres",
+           "pack", "psd_from_config", "volume_per_diameter"]

@@ -9,7 +9,8 @@ from optiporous.packing.psd.base import PoreSizeDistribution, PSDError
 from optiporous.packing.psd.continuous import ExponentialPSD, LognormalPSD, NormalPSD
 from optiporous.packing.psd.discrete import MonodispersePSD, TablePSD
 
-#: The distribution class of each ``kind`` (the kinds of :data:`optiporous.config.schema.PSD_KINDS`).
+#: The distribution class of each ``kind`` (the kinds of
+#: :data:`optiporous.config.schema.PSD_KINDS`).
 PSD_CLASSES: dict[str, type[PoreSizeDistribution]] = {
     cls.kind: cls for cls in (ExponentialPSD, LognormalPSD, NormalPSD, MonodispersePSD, TablePSD)}
 
