@@ -148,7 +148,13 @@ class PoresConfig:
 
 @dataclass(frozen=True)
 class PackingConfig:
-    """Lubachevsky-Stillinger packing parameters."""
+    """Lubachevsky-Stillinger packing parameters.
+
+    These defaults are the packing's defaults (:class:`optiporous.packing.pack.PackingSettings`
+    extends this class).  The rules of the values are stated once, in
+    :data:`optiporous.config.job.PACKING`: a file is checked against them on loading, and the
+    packing checks its settings with :func:`optiporous.config.job.check_packing`.
+    """
 
     equilibration_collisions: int = 50
     growth_rate: float = 0.01
