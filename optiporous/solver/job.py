@@ -235,92 +235,113 @@ def solve_phases(solid_of, shape, dx: float, solver, *, surface=None, seed: int 
 
 def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progress,
                       rule: str, order: float | None, coarsest: float) -> Solution:
-    """The body of :func:`solve_phases`."""
-    from optiporous.solver import radiation as rad
-
+    """The body of :func:`solve_phases`: the phases of every level, each direction, the
+    summary."""
     say = progress or (lambda m: None)
-    t0 = time.perf_counter()
-    phases = solid_of(shape, dx)
-    solid, cond = _particles(phases, solver)
-    phase_s = time.perf_counter() - t0
-    coarse = []                      # conductivities at 2 dx (and 4 dx where the lattice allows)
     factors = _coarse_levels(shape, dx, solver, coarsest) \
         if solver.extrapolation == "richardson" else []
-    for f in factors:
-        t1 = time.perf_counter()
-        coarse.append(_particles(solid_of(tuple(n // f for n in shape), f * dx), solver)[1])
-        phase_s += time.perf_counter() - t1
+    solid, cond, coarse, phase_s = _levels(solid_of, shape, dx, solver, factors)
     order = (ORDERS[rule] if order is None else order) if coarse else None
-    dt = float(solver.T_hot - solver.T_cold)
-    t_mean = 0.5 * (solver.T_hot + solver.T_cold)
     out: dict = {"n_particles": int(np.prod(shape)), "lattice": list(map(int, shape)),
                  "resolution_m": float(dx), "solid_fraction": float(solid.mean()),
-                 "phase_s": phase_s,
-                 "particles": rule,
-                 "extrapolation": solver.extrapolation if coarse or
-                 solver.extrapolation == "none" else
-                 "none (odd lattice)" if any(n % 2 for n in shape) else
-                 "none (lattice too coarse for 2 dx)"}
-    fields = {}
-    per_axis = {}
+                 "phase_s": phase_s, "particles": rule,
+                 "extrapolation": _extrapolation_label(solver, shape, bool(coarse))}
+    fields, per_axis = {}, {}
     for i, name in enumerate(solver.direction):
-        a = AXES.index(name)
-        traces.start(i)
-        say(f"solve {name}: {np.prod(shape):,} particles, conduction")
-        system, hc = _conduct(cond, dx, a, solver)
-        r = {"k_conduction_raw_W_mK": hc.k_eff, "assembly_s": hc.assembly_s,
-             "setup_s": hc.setup_s, "solve_s": hc.solve_s, "iterations": hc.iterations,
-             "residual": hc.residual, "heat_balance_error": hc.heat_balance_error,
-             "rays_s": 0.0}
-        theta = hc.theta
-        k_rad_increment = 0.0
-        if traces.on:
-            say(f"solve {name}: radiation, {len(traces.f):,} triangles, "
-                f"{solver.radiation.rays_per_element} rays per surface element")
-            ex, wait_s = traces.result(i)
-            traces.start(i + 1)                # traced during this direction's radiative CG
-            pid = rad.triangle_particles(traces.v, traces.f, ex.normals, solid, dx)
-            links, info = rad.radiative_links(ex, pid, shape, a, solver.radiation.emissivity,
-                                              t_mean, area=traces.area)
-            info["n_elements"] = int(round(traces.rays.sum() /
-                                           solver.radiation.rays_per_element))
-            info["rays_wait_s"] = wait_s
-            he = solve(system, links, tol=solver.tolerance, method=solver.method, x0=hc.theta)
-            k_rad_increment = he.k_eff - hc.k_eff
-            info["solve_s"] = he.setup_s + he.solve_s
-            info["iterations"] = he.iterations
-            theta = he.theta
-            r.update(radiation=info, rays_s=info["rays_s"],
-                     solve_s=r["solve_s"] + he.setup_s + he.solve_s,
-                     iterations=r["iterations"] + he.iterations,
-                     residual=max(hc.residual, he.residual),
-                     heat_balance_error=max(hc.heat_balance_error, he.heat_balance_error))
-        r["k_radiation_W_mK"] = k_rad_increment
-        k_cond, err = hc.k_eff, None
-        levels = [hc.k_eff]
-        for f, c in zip(factors, coarse):
-            say(f"solve {name}: conduction at {f} dx (extrapolation)")
-            _, hf = _conduct(c, f * dx, a, solver)
-            levels.append(hf.k_eff)
-            r["solve_s"] += hf.setup_s + hf.solve_s
-            r["assembly_s"] += hf.assembly_s
-        if len(levels) > 1:
-            r["k_conduction_coarse_W_mK"] = levels[1]
-            k_cond, err = richardson(levels[0], levels[1], order)
-            r["extrapolation_order"] = order
-        if len(levels) > 2:
-            r["k_conduction_coarse4_W_mK"] = levels[2]
-            r["observed_order"] = observed_order(*levels)
-        r["k_eff_error_W_mK"] = err
-        r["k_conduction_W_mK"] = k_cond
-        r["k_eff_W_mK"] = k_cond + k_rad_increment
-        fields[name] = np.moveaxis(solver.T_cold + dt * theta, 0, a)
-        per_axis[name] = r
-        del system, hc, theta     # this direction's matrix and hierarchy: not kept alive
-    first = per_axis[solver.direction[0]]
-    scalar = ("k_eff_W_mK", "k_conduction_W_mK", "k_radiation_W_mK", "k_conduction_raw_W_mK",
-              "k_eff_error_W_mK")
-    out.update({k: first[k] for k in scalar})
+        per_axis[name], fields[name] = _direction(i, name, solid, cond, zip(factors, coarse),
+                                                  dx, solver, traces, order, say)
+    out.update(_summary(per_axis, solver.direction))
+    return Solution(out, fields)
+
+
+def _levels(solid_of, shape, dx: float, solver, factors: list[int]):
+    """The solid mask and particles of the lattice, the particles of the coarse levels
+    ``factors`` and the seconds all of it took."""
+    t0 = time.perf_counter()
+    solid, cond = _particles(solid_of(shape, dx), solver)
+    coarse = [_particles(solid_of(tuple(n // f for n in shape), f * dx), solver)[1]
+              for f in factors]
+    return solid, cond, coarse, time.perf_counter() - t0
+
+
+def _extrapolation_label(solver, shape, extrapolated: bool) -> str:
+    if extrapolated or solver.extrapolation == "none":
+        return solver.extrapolation
+    return "none (odd lattice)" if any(n % 2 for n in shape) else \
+        "none (lattice too coarse for 2 dx)"
+
+
+def _direction(i: int, name: str, solid, cond: Conductivity, coarse, dx: float, solver,
+               traces: _Traces, order: float | None, say) -> tuple[dict, np.ndarray]:
+    """One heat-flow axis: conduction, radiation, the coarse levels, Richardson; its values
+    and its temperature field (K, axes x, y, z)."""
+    a = AXES.index(name)
+    shape = solid.shape
+    traces.start(i)
+    say(f"solve {name}: {np.prod(shape):,} particles, conduction")
+    system, hc = _conduct(cond, dx, a, solver)
+    r = {"k_conduction_raw_W_mK": hc.k_eff, "assembly_s": hc.assembly_s,
+         "setup_s": hc.setup_s, "solve_s": hc.solve_s, "iterations": hc.iterations,
+         "residual": hc.residual, "heat_balance_error": hc.heat_balance_error,
+         "rays_s": 0.0}
+    theta, k_rad = hc.theta, 0.0
+    if traces.on:
+        theta, k_rad = _radiation(i, name, system, hc, solid, dx, solver, traces, r, say)
+    r["k_radiation_W_mK"] = k_rad
+    levels = [hc.k_eff]
+    for f, c in coarse:
+        say(f"solve {name}: conduction at {f} dx (extrapolation)")
+        _, hf = _conduct(c, f * dx, a, solver)
+        levels.append(hf.k_eff)
+        r["solve_s"] += hf.setup_s + hf.solve_s
+        r["assembly_s"] += hf.assembly_s
+    k_cond, err = hc.k_eff, None
+    if len(levels) > 1:
+        r["k_conduction_coarse_W_mK"] = levels[1]
+        k_cond, err = richardson(levels[0], levels[1], order)
+        r["extrapolation_order"] = order
+    if len(levels) > 2:
+        r["k_conduction_coarse4_W_mK"] = levels[2]
+        r["observed_order"] = observed_order(*levels)
+    r["k_eff_error_W_mK"] = err
+    r["k_conduction_W_mK"] = k_cond
+    r["k_eff_W_mK"] = k_cond + k_rad
+    dt = float(solver.T_hot - solver.T_cold)
+    return r, np.moveaxis(solver.T_cold + dt * theta, 0, a)
+
+
+def _radiation(i: int, name: str, system, hc, solid, dx: float, solver, traces: _Traces,
+               r: dict, say):
+    """The radiative solve of direction ``i`` from its conduction solution ``hc`` (``r``
+    gets its figures); its temperature (reduced) and its conductivity increment."""
+    from optiporous.solver import radiation as rad
+
+    say(f"solve {name}: radiation, {len(traces.f):,} triangles, "
+        f"{solver.radiation.rays_per_element} rays per surface element")
+    ex, wait_s = traces.result(i)
+    traces.start(i + 1)                # traced during this direction's radiative CG
+    pid = rad.triangle_particles(traces.v, traces.f, ex.normals, solid, dx)
+    links, info = rad.radiative_links(ex, pid, solid.shape, AXES.index(name),
+                                      solver.radiation.emissivity,
+                                      0.5 * (solver.T_hot + solver.T_cold), area=traces.area)
+    info["n_elements"] = int(round(traces.rays.sum() / solver.radiation.rays_per_element))
+    info["rays_wait_s"] = wait_s
+    he = solve(system, links, tol=solver.tolerance, method=solver.method, x0=hc.theta)
+    info["solve_s"] = he.setup_s + he.solve_s
+    info["iterations"] = he.iterations
+    r.update(radiation=info, rays_s=info["rays_s"],
+             solve_s=r["solve_s"] + he.setup_s + he.solve_s,
+             iterations=r["iterations"] + he.iterations,
+             residual=max(hc.residual, he.residual),
+             heat_balance_error=max(hc.heat_balance_error, he.heat_balance_error))
+    return he.theta, he.k_eff - hc.k_eff
+
+
+def _summary(per_axis: dict[str, dict], direction) -> dict:
+    """The job's values from its directions' (the first direction's k, sums and maxima)."""
+    first = per_axis[direction[0]]
+    out = {k: first[k] for k in ("k_eff_W_mK", "k_conduction_W_mK", "k_radiation_W_mK",
+                                 "k_conduction_raw_W_mK", "k_eff_error_W_mK")}
     for key in ("heat_balance_error", "residual"):
         out[key] = max(r[key] for r in per_axis.values())
     out["iterations"] = sum(r["iterations"] for r in per_axis.values())
@@ -334,7 +355,7 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
     if "observed_order" in first:
         out["observed_order"] = first["observed_order"]
     out["directions"] = per_axis
-    return Solution(out, fields)
+    return out
 
 
 def solve_pores(sample, solver, *, surface=None, seed: int = 0,
