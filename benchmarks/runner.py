@@ -2,7 +2,7 @@
 
 Cases (each in a fresh process; peak RSS = max RSS of that process and its children):
 
-* ``overhead``: 100 jobs of a no-op job (``optiporous.study.runner.evaluate`` replaced), serial
+* ``overhead``: 100 jobs of a no-op job (``optiporous.study.worker.evaluate`` replaced), serial
   and on a 2-worker process pool (fork start method, so that the workers inherit the no-op):
   runner overhead per job = (wall - sum of the jobs' own times) / n, target <= 0.5 s; and the
   time per job of the rerun that finds every job stored.
@@ -187,12 +187,12 @@ def _rss_mb() -> float:
 
 # ---------------------------------------------------------------- workers
 def _worker_overhead(kind: str) -> dict:
-    from optiporous.study import runner
+    from optiporous.study import runner, worker
 
     def noop(cfg, progress=None):
         return {"k_eff_W_mK": 0.03, "k_conduction_W_mK": 0.03, "porosity": 0.5, "job_s": 0.0}
 
-    runner.evaluate = noop
+    worker.evaluate = noop
     if kind == "process":
         os.environ["OPTIPOROUS_START_METHOD"] = "fork"
     tmp = Path(tempfile.mkdtemp())

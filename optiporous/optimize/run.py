@@ -223,7 +223,7 @@ class _Jobs:
 
     def __call__(self, x) -> tuple[float, float, dict]:
         from optiporous.study.jobs import config_id
-        from optiporous.study.runner import compute_jobs, job_record
+        from optiporous.study.worker import compute_jobs, job_record
 
         configs = self.configs(x)
         ids = [config_id(c) for c in configs]

@@ -16,7 +16,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 if not os.environ.get("OPTIPOROUS_NO_WARMUP"):
     try:
-        from optiporous.study.runner import warm_up
+        from optiporous.study.worker import warm_up
 
         warm_up()
     except Exception:  # noqa: BLE001 - a failed warm-up only costs time later

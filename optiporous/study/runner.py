@@ -1,7 +1,7 @@
 """Run a study: every job not yet stored, on an executor; the tables, provenance and plots.
 
 ``run_study(path)`` loads the study (:mod:`optiporous.study.schema`), looks up which jobs are
-stored (:mod:`optiporous.study.store`), runs the others with :func:`run_job` on the chosen
+stored (:mod:`optiporous.study.store`), runs the others with :func:`~optiporous.study.worker.run_job` on the chosen
 executor (:mod:`optiporous.study.executors`) and, as each job finishes:
 
 * stores it atomically in ``output/jobs/<id>/`` (config.json, log.txt, result.json);
@@ -19,134 +19,28 @@ At the end (also after ``on_error: stop`` or Ctrl-C) it writes ``results.csv``,
 executor, times and counts of the earlier runs of the same study in ``runs``), then one plot
 per design key.
 
-A job is the whole pipeline, :func:`evaluate`: packing, modifications, porosity calibration,
-(mesh,) conduction + radiation solve. Tests replace :func:`evaluate` (a module-level function,
-looked up at call time) to run studies of cheap jobs with the serial executor.
+A job is the whole pipeline (packing, modifications, porosity calibration, mesh, conduction
++ radiation solve), run and stored by :mod:`optiporous.study.worker`.
 """
 from __future__ import annotations
 
 import contextlib
-import datetime as _dt
 import os
-import platform
 import sys
 import time
-import traceback
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence, TextIO
+from typing import Any, Sequence, TextIO
 
 from optiporous import __version__
-from optiporous.config.job import job_config_from_dict
 from optiporous.io import atomic_write_json
-from optiporous.study.jobs import RESULT_SCHEMA, Job, JobSet, job_id  # noqa: F401 (re-export)
+from optiporous.study.jobs import Job, JobSet
 from optiporous.study.schema import Study, load_study
 from optiporous.study.store import JobStore, json_ready
 from optiporous.study.tables import OUTPUTS, TIMES, write_results, write_summary
+from optiporous.study.worker import compute_jobs, job_record, now
 
-__all__ = ["OUTPUTS", "RESULT_SCHEMA", "TIMES", "RunReport", "compute_jobs", "evaluate",
-           "job_id", "job_record", "load_study", "run_job", "run_study", "warm_up"]
-
-
-# ---------------------------------------------------------------- one job
-def evaluate(cfg, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Run one job end to end (:func:`optiporous.job.run_job`, no files) and return its
-    study outputs.
-
-    Parameters
-    ----------
-    cfg
-        The job's :class:`~optiporous.config.schema.JobConfig`.
-    progress
-        Receives progress lines of the stages (they go to the job's log).
-
-    Returns
-    -------
-    dict
-        :data:`OUTPUTS` and :data:`TIMES` (SI units, seconds).
-    """
-    from optiporous.job import run_job
-
-    t0 = time.perf_counter()
-    job = run_job(cfg, progress=progress)
-    res, m = job.solution.values, job.geometry.metrics
-    out = {k: res[k] if k in res else m.get(k) for k in OUTPUTS}
-    out.update({k: res.get(k) for k in TIMES}, geometry_s=m["generate_s"],
-               job_s=time.perf_counter() - t0)
-    return out
-
-
-def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
-    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
-
-
-def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-
-
-def run_job(payload: dict[str, Any]) -> dict[str, Any]:
-    """Run one job in this process (what the executors call); never raises for the job.
-
-    Parameters
-    ----------
-    payload
-        ``{"id": job id, "config": canonical job config dict}``.
-
-    Returns
-    -------
-    dict
-        ``id``, ``status`` (ok | failed), ``error`` (one line), ``result`` (outputs),
-        ``log`` (lines), ``traceback`` (or None), ``started``, ``wall_s``, ``host``, ``pid``.
-    """
-    started, t0 = _now(), time.perf_counter()
-    lines: list[str] = [f"job {payload['id']} on {platform.node()} (pid {os.getpid()}), "
-                        f"optiporous {__version__}, started {started}"]
-
-    def say(msg: str) -> None:
-        lines.append(f"{time.perf_counter() - t0:8.2f} s  {msg}")
-
-    status, error, tb, result = "ok", "", None, {}
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("default")
-        try:
-            cfg = job_config_from_dict(payload["config"], source=f"job {payload['id']}")
-            result = dict(evaluate(cfg, progress=say))
-        except Exception as exc:  # noqa: BLE001 - a failed job is a row, not the end
-            status, error, tb = "failed", _one_line(exc), traceback.format_exc()
-    for w in caught:
-        lines.append(f"warning: {w.category.__name__}: {w.message} ({w.filename}:{w.lineno})")
-    wall = time.perf_counter() - t0
-    result.setdefault("job_s", wall)
-    lines.append(f"{wall:8.2f} s  {status}" + (f": {error}" if error else ""))
-    return {"id": payload["id"], "status": status, "error": error, "result": result,
-            "log": lines, "traceback": tb, "started": started, "wall_s": wall,
-            "host": platform.node(), "pid": os.getpid()}
-
-
-def _crashed(payload: dict[str, Any], exc: BaseException) -> dict[str, Any]:
-    tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
-    err = f"the executor lost this job: {_one_line(exc)}"
-    return {"id": payload["id"], "status": "failed", "error": err, "result": {},
-            "log": [f"job {payload['id']}: {err}"], "traceback": tb, "started": _now(),
-            "wall_s": 0.0, "host": None, "pid": None}
-
-
-WARM_UP_JOB = {
-    "geometry": {"box": [3e-4] * 3, "seed": 1,
-                 "pores": {"size_distribution": {"kind": "monodisperse", "diameter": 1e-4},
-                           "porosity": 0.3},
-                 "packing": {"equilibration_collisions": 10, "growth_rate": 0.05}},
-    "solver": {"resolution": 3e-5, "radiation": {"enabled": False}}}
-
-
-def warm_up() -> float:
-    """Run one tiny job (no radiation) so that its numba kernels are loaded in this process;
-    returns the seconds it took."""
-    t0 = time.perf_counter()
-    evaluate(job_config_from_dict(WARM_UP_JOB, source="warm-up job"))
-    return time.perf_counter() - t0
+__all__ = ["RunReport", "plan_study", "run_study"]
 
 
 # ---------------------------------------------------------------- the study
@@ -171,6 +65,8 @@ class RunReport:
         Seconds of the whole run.
     job_s
         Sum of the computed jobs' own times (seconds).
+    status
+        ``finished``, ``stopped`` (``on_error: stop``) or ``interrupted``.
     """
 
     n_jobs: int
@@ -182,6 +78,7 @@ class RunReport:
     output: Path = Path(".")
     wall_s: float = 0.0
     job_s: float = 0.0
+    status: str = "finished"
 
 
 class _Payloads(Sequence):
@@ -207,43 +104,6 @@ def _row(jobs: JobSet, job: Job, rec: dict[str, Any]) -> dict[str, Any]:
             **{k: rec.get(k) for k in (*OUTPUTS, *TIMES)},
             "job_id": job.id, "seed": job.seed, "status": rec.get("status"),
             "error": rec.get("error") or "", "version": rec.get("version", __version__)}
-
-
-def job_record(out: dict[str, Any], *, design: dict[str, Any], replicate: int,
-               seed: int) -> dict[str, Any]:
-    """The stored record of a finished job (``result.json``, one shape for studies and the
-    optimizer): the outputs at the top level, then the status, the error, the design, the
-    replicate, the seed, the code's version and schema and where and when it ran.
-
-    Parameters
-    ----------
-    out
-        What :func:`run_job` returned (or the executor's record of a lost job).
-    design
-        The job's design values by dotted key.
-    """
-    res = out.get("result") or {}
-    return {**res, "job_id": out["id"], "status": out["status"], "error": out["error"],
-            "design": design, "replicate": replicate, "seed": seed,
-            "version": __version__, "result_schema": RESULT_SCHEMA,
-            "started": out.get("started"), "wall_s": out.get("wall_s"),
-            "host": out.get("host"), "pid": out.get("pid")}
-
-
-def compute_jobs(ex, payloads: Sequence[dict[str, Any]], store: JobStore,
-                 record_of: Callable[[int, dict[str, Any]], dict[str, Any]]):
-    """Run job payloads on an executor and store each as it finishes.
-
-    Each payload runs through :func:`run_job` (a job the executor loses becomes a failed
-    record); its config, log and ``record_of(position, output)`` are stored atomically, the
-    record last.  Yields ``(position, output, record)`` in the order the jobs finish.
-    """
-    for pos, res in ex.map_unordered(run_job, payloads, _crashed):
-        rec = record_of(pos, res)
-        log = "\n".join(res["log"]) + ("\n\n" + res["traceback"] if res.get("traceback")
-                                       else "")
-        store.save(res["id"], payloads[pos]["config"], rec, log)
-        yield pos, res, rec
 
 
 class _Progress:
@@ -413,14 +273,10 @@ def run_study(path: str | os.PathLike, *, executor: str | None = None,
     t_start = time.perf_counter()
     study = load_study(path)
     spec = study.executor.override(executor, workers, scheduler)
-    jobs = study.jobs
-    out = study.output
+    jobs, out = study.jobs, study.output
     store = JobStore(out)
-    stored = {} if force else store.records(j.id for j in jobs)
-    todo = [j for j in jobs
-            if j.id not in stored or (rerun_failed and stored[j.id]["status"] == "failed")]
-    todo_ids = {j.id for j in todo}
-    cached = [(j, stored[j.id]) for j in jobs if j.id not in todo_ids]
+    todo, cached = _split(jobs, {} if force else store.records(j.id for j in jobs),
+                          rerun_failed)
     report = RunReport(n_jobs=len(jobs), output=out)
     table = _Table(out / "results.csv", list(study.keys), len(jobs))
     prog = _Progress(len(jobs), stream)
@@ -448,32 +304,58 @@ def run_study(path: str | os.PathLike, *, executor: str | None = None,
             raise
         finally:
             _restore_sigterm(old_term)
-            rows = table.ordered()
-            report.not_run = len(jobs) - len(rows)
-            write_results(out / "results.csv", study.keys, rows)
-            write_summary(out / "summary.csv", study.keys, rows)
-            report.done, report.cached, report.failed = prog.done, prog.cached, prog.failed
-            report.wall_s = time.perf_counter() - t_start
-            if status == "finished" and report.stopped:
-                status = "stopped"
-            counts = {"jobs": len(jobs), "finished": len(rows), "done": report.done,
-                      "cached": report.cached, "failed": report.failed,
-                      "not_run": report.not_run}
-            this = {"command": info["command"], "executor": info["executor"],
-                    "started": info["started"], "finished": _now(), "status": status,
-                    "counts": counts}
-            atomic_write_json(out / "study.json", json_ready({
-                **info, "status": status, "finished": this["finished"],
-                "wall_s": report.wall_s, "counts": counts,
-                "runs": (history + [this])[-_HISTORY:]}))
+            rows = _finish(study, table, prog, report, info, history, status, t_start)
+    _conclude(study, rows, report, info, plots, stream)
+    return report
+
+
+def _split(jobs: JobSet, stored: dict[str, dict[str, Any]], rerun_failed: bool
+           ) -> tuple[list[Job], list[tuple[Job, dict[str, Any]]]]:
+    """The jobs to run and the stored ones with their records."""
+    todo = [j for j in jobs
+            if j.id not in stored or (rerun_failed and stored[j.id]["status"] == "failed")]
+    todo_ids = {j.id for j in todo}
+    return todo, [(j, stored[j.id]) for j in jobs if j.id not in todo_ids]
+
+
+def _finish(study: Study, table: _Table, prog: _Progress, report: RunReport,
+            info: dict[str, Any], history: list[dict[str, Any]], status: str,
+            t_start: float) -> list[dict[str, Any]]:
+    """The tables and study.json at the end of a run (also after a stop or Ctrl-C); the
+    report's counts; the rows."""
+    out, n = study.output, len(study.jobs)
+    rows = table.ordered()
+    report.not_run = n - len(rows)
+    write_results(out / "results.csv", study.keys, rows)
+    write_summary(out / "summary.csv", study.keys, rows)
+    report.done, report.cached, report.failed = prog.done, prog.cached, prog.failed
+    report.wall_s = time.perf_counter() - t_start
+    if status == "finished" and report.stopped:
+        status = "stopped"
+    report.status = status
+    counts = {"jobs": n, "finished": len(rows), "done": report.done, "cached": report.cached,
+              "failed": report.failed, "not_run": report.not_run}
+    this = {"command": info["command"], "executor": info["executor"],
+            "started": info["started"], "finished": now(), "status": status,
+            "counts": counts}
+    atomic_write_json(out / "study.json", json_ready({
+        **info, "status": status, "finished": this["finished"], "wall_s": report.wall_s,
+        "counts": counts, "runs": (history + [this])[-_HISTORY:]}))
+    return rows
+
+
+def _conclude(study: Study, rows: list[dict[str, Any]], report: RunReport,
+              info: dict[str, Any], plots: bool, stream: TextIO) -> None:
+    """The plots and the closing lines of a run that was not interrupted."""
+    out = study.output
     pictures: list[Path] = []
     if plots and study.keys:
         from optiporous.study.plots import plot_results
 
         pictures = plot_results(rows, study.keys, out, title=study.name,
                                 k_gas=info["k_gas_W_mK"], k_solid=info["k_solid_W_mK"])
-    print(f"[run] {status}: {len(rows)} of {len(jobs)} jobs in {report.wall_s:.1f} s (done "
-          f"{report.done}, cached {report.cached}, failed {report.failed}"
+    print(f"[run] {report.status}: {len(rows)} of {report.n_jobs} jobs in {report.wall_s:.1f} s"
+          f" (done {report.done}, cached {report.cached}, failed {report.failed}"
           + (f", not run {report.not_run}" if report.not_run else "")
           + f") -> {out / 'results.csv'}"
           + (f", {', '.join(p.name for p in pictures)}" if pictures else ""),
@@ -482,7 +364,6 @@ def run_study(path: str | os.PathLike, *, executor: str | None = None,
         print(f"[run] {report.failed} job{'s' if report.failed != 1 else ''} failed: see the "
               f"error column of results.csv and {out / 'jobs'}/<id>/log.txt; fix the cause and "
               "rerun them with --rerun-failed", file=stream, flush=True)
-    return report
 
 
 def plan_study(path: str | os.PathLike, stream: TextIO | None = None) -> Study:

@@ -56,7 +56,7 @@ class JobStore:
 
     def load(self, job_id: str) -> dict[str, Any] | None:
         """The stored result of a job (outputs at the top level,
-        :func:`~optiporous.study.runner.job_record`), or None if it has none (or an
+        :func:`~optiporous.study.worker.job_record`), or None if it has none (or an
         unreadable one)."""
         try:
             with open(self.root / job_id / "result.json", encoding="utf-8") as f:

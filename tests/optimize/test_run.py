@@ -49,9 +49,9 @@ def analytic(cfg, progress=None):
 
 @pytest.fixture
 def cheap_jobs(monkeypatch):
-    import optiporous.study.runner as runner
+    import optiporous.study.worker as worker
 
-    monkeypatch.setattr(runner, "evaluate", analytic)
+    monkeypatch.setattr(worker, "evaluate", analytic)
 
 
 def _study(tmp_path: Path, algo="LN_BOBYQA", evals=120, text=BASE) -> Path:
@@ -84,16 +84,16 @@ def test_rerun_replays_the_stored_jobs(tmp_path, cheap_jobs, monkeypatch):
     assert optimize_study(study, best_geometry=False) == 0
     first = json.loads((tmp_path / "out" / "best.json").read_text())
     assert first["jobs_run"] == 2 * first["evaluations"] and first["jobs_replayed"] == 0
-    import optiporous.study.runner as runner
+    import optiporous.study.worker as worker
 
-    monkeypatch.setattr(runner, "evaluate", lambda *a, **k: pytest.fail("job was rerun"))
+    monkeypatch.setattr(worker, "evaluate", lambda *a, **k: pytest.fail("job was rerun"))
     assert optimize_study(study, best_geometry=False) == 0
     second = json.loads((tmp_path / "out" / "best.json").read_text())
     assert second["jobs_run"] == 0 and second["design"] == first["design"]
 
 
 def test_failed_evaluation_stops_and_keeps_the_best(tmp_path, monkeypatch, capsys):
-    import optiporous.study.runner as runner
+    import optiporous.study.worker as worker
 
     calls = []
 
@@ -103,7 +103,7 @@ def test_failed_evaluation_stops_and_keeps_the_best(tmp_path, monkeypatch, capsy
             raise RuntimeError("solver blew up")
         return analytic(cfg)
 
-    monkeypatch.setattr(runner, "evaluate", flaky)
+    monkeypatch.setattr(worker, "evaluate", flaky)
     assert optimize_study(_study(tmp_path, evals=30), best_geometry=False) == 1
     best = json.loads((tmp_path / "out" / "best.json").read_text())
     assert best["evaluations"] == 3 and "solver blew up" in best["error"]

@@ -9,8 +9,8 @@ from study_helpers import FakeJob
 @pytest.fixture
 def fake(monkeypatch):
     """Replace the job by :class:`FakeJob` (serial executor only: same process)."""
-    from optiporous.study import runner
+    from optiporous.study import worker
 
     job = FakeJob()
-    monkeypatch.setattr(runner, "evaluate", job)
+    monkeypatch.setattr(worker, "evaluate", job)
     return job

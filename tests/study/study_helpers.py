@@ -54,7 +54,7 @@ def write_study(tmp_path: Path, text: str, name: str = "s.yaml", out: str = "out
 
 
 class FakeJob:
-    """A cheap deterministic stand-in for :func:`optiporous.study.runner.evaluate`.
+    """A cheap deterministic stand-in for :func:`optiporous.study.worker.evaluate`.
 
     ``k_eff = 30 mW/m/K + 10 mW/m/K x (expansion - 1) + seed-dependent noise``; jobs whose
     expansion is in ``fail`` raise; every call is recorded in ``calls``.

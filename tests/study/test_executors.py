@@ -18,7 +18,7 @@ def test_a_job_that_kills_its_worker_fails_alone(tmp_path, monkeypatch):
     """fork start method: the workers inherit the monkeypatched job (nothing numba has run)."""
     import os
 
-    from optiporous.study import runner
+    from optiporous.study import worker
 
     from optiporous.study.jobs import replicate_seeds
 
@@ -31,7 +31,7 @@ def test_a_job_that_kills_its_worker_fails_alone(tmp_path, monkeypatch):
         return job(cfg, progress)
 
     monkeypatch.setenv("OPTIPOROUS_START_METHOD", "fork")
-    monkeypatch.setattr(runner, "evaluate", dying)
+    monkeypatch.setattr(worker, "evaluate", dying)
     study = write_study(tmp_path, BASE.replace("[1.0, 1.2]", "[1.0, 1.1, 1.2]"))
     err = io.StringIO()
     report = run_study(study, executor="process", workers=2, stream=err)
@@ -44,11 +44,11 @@ def test_a_job_that_kills_its_worker_fails_alone(tmp_path, monkeypatch):
 
 
 def test_on_error_stop_on_a_process_pool(tmp_path, monkeypatch):
-    from optiporous.study import runner
+    from optiporous.study import worker
 
     job = FakeJob(fail={1.0})
     monkeypatch.setenv("OPTIPOROUS_START_METHOD", "fork")
-    monkeypatch.setattr(runner, "evaluate", job)
+    monkeypatch.setattr(worker, "evaluate", job)
     text = BASE.replace("[1.0, 1.2]", "[1.0, 1.1, 1.2, 1.3, 1.4]").replace(
         "seed: 3", "seed: 3\non_error: stop")
     report = run_study(write_study(tmp_path, text), executor="process", workers=2,

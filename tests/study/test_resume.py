@@ -14,7 +14,7 @@ from study_helpers import BASE, write_study
 #: Runs `optiporous run` with a slow fake job; each call appends a line to the marks file.
 DRIVER = """\
 import os, sys, time
-import optiporous.study.runner as runner
+import optiporous.study.worker as worker
 
 def job(cfg, progress=None):
     with open(sys.argv[2], "a") as f:
@@ -22,7 +22,7 @@ def job(cfg, progress=None):
     time.sleep(float(os.environ["FAKE_JOB_SLEEP"]))
     return {"k_eff_W_mK": 0.03 * cfg.geometry.pores.expansion, "job_s": 0.0}
 
-runner.evaluate = job
+worker.evaluate = job
 from optiporous.cli import main
 sys.exit(main(["run", sys.argv[1], "--executor", "serial"]))
 """
