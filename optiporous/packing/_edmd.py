@@ -1,7 +1,12 @@
 """Numba kernels of the event-driven MD / Lubachevsky–Stillinger packing engine.
 
-Private module: the kernels check nothing; :mod:`optiporous.packing.pack` validates inputs,
+Private module: the kernels check nothing; :mod:`optiporous.packing.engine` validates inputs,
 allocates the state arrays and drives the phases.
+
+Why one module of ~700 lines: the kernels share the state arrays' layout, the event heap and
+the inlined helpers (minimum image, pair times, grid search), and numba inlines a helper only
+from the module it compiles with (``cache=True`` keys the cache by module), so splitting them
+would cost either the inlining or a second copy of the helpers.
 
 Model (reduced units: particle mass m = 1, k_B T = 1, lengths in units of the number-mean
 final diameter)
