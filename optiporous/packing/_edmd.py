@@ -3,10 +3,10 @@
 Private module: the kernels check nothing; :mod:`optiporous.packing.engine` validates inputs,
 allocates the state arrays and drives the phases.
 
-Why one module of ~700 lines: the kernels share the state arrays' layout, the event heap and
-the inlined helpers (minimum image, pair times, grid search), and numba inlines a helper only
-from the module it compiles with (``cache=True`` keys the cache by module), so splitting them
-would cost either the inlining or a second copy of the helpers.
+Why one module of ~700 lines: the kernels are one event loop over one state (the arrays'
+layout, the event heap, the neighbour lists and the grid are shared by every event type and
+its helpers), so the whole path of an event — prediction, collision, list rebuild, heap
+update — reads in one place.
 
 Model (reduced units: particle mass m = 1, k_B T = 1, lengths in units of the number-mean
 final diameter)
