@@ -102,7 +102,7 @@ def build_geometry(cfg: JobConfig, progress: Progress | None = None) -> Geometry
 
     g = cfg.geometry
     t0 = time.perf_counter()
-    if g.pores_file is not None:
+    if g.pores is None:                          # geometry.pores_file (exactly one is given)
         pores = read_pores_file(g.pores_file, g.box)
         union, err, _ = union_porosity(pores, target_error=1e-3, rng=g.seed)
         por = union if pores.phase == "void" else 1.0 - union

@@ -60,7 +60,9 @@ class Conductivity:
     def along(self, axis: int) -> "Conductivity":
         """The same particles with ``axis`` moved to array axis 0 (the heat-flow axis), the
         other two in their order; the normals' components follow."""
-        move = lambda a: np.ascontiguousarray(np.moveaxis(a, axis, 0))
+        def move(a: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(np.moveaxis(a, axis, 0))
+
         if not self.anisotropic:
             return Conductivity(move(self.k))
         order = [axis] + [b for b in range(3) if b != axis]

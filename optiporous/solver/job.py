@@ -129,7 +129,8 @@ class _Traces:
                        and len(surface.faces))
         self.helpers = 1 if pool.usable_threads() > 1 else 0
         self.starters: dict = {}
-        self.rays = self.area = None
+        self.rays: Any = None                 # rays per triangle, set by the first trace
+        self.area: Any = None
         if self.on:
             self.v, self.f = surface.vertices, surface.faces
 
@@ -241,7 +242,7 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
     factors = _coarse_levels(shape, dx, solver, coarsest) \
         if solver.extrapolation == "richardson" else []
     solid, cond, coarse, phase_s = _levels(solid_of, shape, dx, solver, factors)
-    order = (ORDERS[rule] if order is None else order) if coarse else None
+    p = ORDERS[rule] if order is None else order       # used where there are coarse levels
     out: dict = {"n_particles": int(np.prod(shape)), "lattice": list(map(int, shape)),
                  "resolution_m": float(dx), "solid_fraction": float(solid.mean()),
                  "phase_s": phase_s, "particles": rule,
@@ -249,7 +250,7 @@ def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progr
     fields, per_axis = {}, {}
     for i, name in enumerate(solver.direction):
         per_axis[name], fields[name] = _direction(i, name, solid, cond, zip(factors, coarse),
-                                                  dx, solver, traces, order, say)
+                                                  dx, solver, traces, p, say)
     out.update(_summary(per_axis, solver.direction))
     return Solution(out, fields)
 
@@ -272,7 +273,7 @@ def _extrapolation_label(solver, shape, extrapolated: bool) -> str:
 
 
 def _direction(i: int, name: str, solid, cond: Conductivity, coarse, dx: float, solver,
-               traces: _Traces, order: float | None, say) -> tuple[dict, np.ndarray]:
+               traces: _Traces, order: float, say) -> tuple[dict, np.ndarray]:
     """One heat-flow axis: conduction, radiation, the coarse levels, Richardson; its values
     and its temperature field (K, axes x, y, z)."""
     a = AXES.index(name)

@@ -209,7 +209,7 @@ def _stencil_level(op: "StencilOperator", shape, omega: float, chunks: int = 16)
     slabs = _slabs(cshape[0], chunks)
     Ac = _stack_slabs([part(a, b) for a, b in slabs],
                       [(a * cplane, b * cplane) for a, b in slabs], nc, sort=True)
-    del P                             # the solve applies P and P^T from the stencil
+    P = None                          # freed: the solve applies P and P^T from the stencil
     level = MultilevelSolver.Level()
     level.A = op
     level.P = Transfer(op, omega, cshape, restrict=False)

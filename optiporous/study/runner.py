@@ -391,7 +391,7 @@ def plan_study(path: str | os.PathLike, stream: TextIO | None = None) -> Study:
     for j in jobs:
         design = " ".join(f"{k}={_fmt(v)}" for k, v in jobs.design(j).items())
         lines.append(f"{j.index:>{w}}  {j.id}  {j.replicate:>9}  {j.seed:>10}  "
-                     f"{shown.get(stored.get(j.id), 'no'):>6}  {design}")
+                     f"{shown.get(stored.get(j.id, ''), 'no'):>6}  {design}")
     n_ok = sum(s == "ok" for s in stored.values())
     n_failed = len(stored) - n_ok
     failed = (f", {n_failed} failed (stored; `run --rerun-failed` recomputes them)"

@@ -137,7 +137,7 @@ def build_manifold(pores: PoreSet, edge_length: float | None = None, progress=No
             n_tri = result.num_tri()
             say(f"joined group {c + 1}/{k} ({len(members[c]):,} pores): {n_tri:,} triangles "
                 f"({time.perf_counter() - t0:.1f} s)")
-    del images
+    images = None                              # the tessellations: freed before the repair
     if result.status() != m3.Error.NoError:
         raise OptiporousError(f"mesh: the boolean operations failed ({result.status()})")
     if result.is_empty() or not result.volume() > 0.0:
