@@ -484,3 +484,10 @@ def test_contour_faces_exact_in_a_non_cubic_box():
         near = np.abs(m.vertices[:, k] - box[k]) < 1e-9
         assert near.any() and np.all(m.vertices[near, k] == box[k])
     assert m.area_faces.min() > 1e-6 * (23.3 * UM) ** 2
+
+
+def test_the_config_knows_every_registered_engine():
+    from optiporous.config.schema import MESH_ENGINES
+    from optiporous.geometry.mesh import ENGINE_NAMES
+
+    assert set(ENGINE_NAMES) == set(MESH_ENGINES)
