@@ -62,8 +62,8 @@ def plot_slices(pores: PoreSet, path: str | Path, title: str = "") -> None:
 def render_mesh(mesh, path: str | Path, pixels: int = 500) -> None:
     """PNG of the mesh seen from the (+x, -y, +z) diagonal: orthographic projection, z-buffer
     rasterisation (:mod:`optiporous.geometry._raster`) and Lambert shading of the face
-    normals. (Embree ray casting gave the same picture but spent ~3 s building its BVH over
-    3 M triangles.)"""
+    normals (no ray tracer: its acceleration structure would cost more than the picture;
+    benchmarks/README.md, "Geometry")."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -10,15 +10,14 @@ Annu. Rev. Fluid Mech. 29 (1997) 123-160):
     \\varepsilon = \\frac{|k_1 - k_2|}{2^p - 1},
 
 ``p`` the particles' order (:data:`ORDERS`): 2 for arithmetic composite particles around
-pores less conducting than the matrix (measured 1.8-2.2 on the paper's foams from 50, 25
-and 12.5 um), 1 around more conducting ones (:func:`optiporous.solver.job.particle_rule`),
-1 for particles with the phase of their centre and for the laminate.  ``epsilon``, the size
-of the correction itself, is the error bar reported with the extrapolated value.  On the
-paper's foams (references at 3.125 um) the remaining error was 0.6-1.0 % against a bar of
-2.1-2.5 % at 25 um, and at 12.5 um 0.8-0.9 % against a bar of 0.5-0.6 %: below 12.5 um the
-ladder has a second, first-order error of the opposite sign (the arithmetic mix around
-insulating pores) that the bar does not include.  Where the true order is below ``p`` the bar is too small by about
-``(2^p - 1)/(2^p_true - 1)``: the reason the order is taken from the measured regime.
+pores less conducting than the matrix, 1 around more conducting ones
+(:func:`optiporous.solver.job.particle_rule`), 1 for particles with the phase of their centre
+and for the laminate.  ``epsilon``, the size of the correction itself, is the error bar
+reported with the extrapolated value.  Where the true order is below ``p`` the bar is too
+small by about ``(2^p - 1)/(2^p_true - 1)``, so the order is the one observed in the regime
+of the study spacings; the observed orders and the remaining errors against fine references
+are in ``benchmarks/README.md`` ("Convergence"), including the finer ladders where a second,
+opposite-sign first-order error makes the bar too small.
 
 With a third level ``k_4 = k(4 dx)`` the observed order ``p_obs = log2((k_2 - k_4)/(k_1 -
 k_2))`` is reported (monotone ladders only).  It is not used to extrapolate: on the study

@@ -170,13 +170,11 @@ def particle_rule(particles: str, phase: str, k_solid: float, k_gas: float
 
     ``auto``: ``arithmetic`` composite particles where the pores are the less conducting
     phase (a foam: gas pores in a solid), ``centre`` particles where they are the more
-    conducting one (a packed bed of solid spheres in gas).  Measured (benchmarks/README.md):
-    arithmetic particles converge at order ~2 on the paper's foams and within 0.5 % of
-    Rayleigh for simple-cubic arrays of gas pores at 40/20 particles per cell, but at first
-    order, from above, around conducting inclusions (+2 % at 40 particles per cell, +3.8 %
-    after extrapolation at phi = 0.3), where the centre phases of volume-matched particles
-    stay within 1 %.  So the order is 2 for arithmetic particles around less conducting
-    pores and 1 otherwise (:data:`.ORDERS`).
+    conducting one (a packed bed of solid spheres in gas): arithmetic particles converge at
+    second order around insulating pores but at first order, from above, around conducting
+    inclusions, where volume-matched centre phases are the more accurate (the figures:
+    ``benchmarks/README.md``, "Convergence").  So the order is 2 for arithmetic particles
+    around less conducting pores and 1 otherwise (:data:`.ORDERS`).
     """
     k_pores = k_gas if phase == "void" else k_solid
     k_matrix = k_solid if phase == "void" else k_gas

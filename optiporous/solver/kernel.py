@@ -32,11 +32,10 @@ Smoothing length ``h = 0.6 dx`` by default (:data:`H_RATIO`; ``solver.smoothing_
 the support ``1.2 dx`` holds the six face neighbours only, and the pair form becomes the
 7-point finite-volume scheme with harmonic face conductivities — the most compact consistent
 SPH operator.  Wider kernels are available: ``h = 0.85 dx`` (support 1.7 dx: 6 face + 12 edge
-neighbours, edge weight 0.068 of a face weight), ``h = 1.0 dx`` (26 neighbours).  Measured on
-simple-cubic arrays of spheres (phi = 0.1, 0.3; conductivity ratios 0.066 and 15; 20-48
-particles per cell edge) the three give the same error to +-0.15 %, while an SPH operator costs
-in memory, multigrid set-up and iterations in proportion to its non-zeros: at 10^6 particles
-h = 0.85 dx has 18.7 M non-zeros against 6.9 M and takes 1.8x the time.
+neighbours, edge weight 0.068 of a face weight), ``h = 1.0 dx`` (26 neighbours).  On
+simple-cubic arrays of spheres the three are equally accurate, while an SPH operator costs
+memory, multigrid set-up and iterations in proportion to its non-zeros, so the compact one
+is the default (the figures: ``benchmarks/README.md``, "Solver").
 
 Normalisation
 -------------
