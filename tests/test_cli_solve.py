@@ -8,6 +8,8 @@ import pytest
 
 from optiporous.cli import main
 
+pytestmark = pytest.mark.slow          # whole jobs / worker processes
+
 GOOD = """\
 geometry:
   box: [0.6 mm, 0.6 mm, 0.6 mm]

@@ -8,6 +8,8 @@ import pytest
 
 from optiporous.study.runner import run_study
 
+pytestmark = pytest.mark.slow          # whole jobs / worker processes
+
 from study_helpers import BASE, TINY, FakeJob, write_study
 
 SAME = ["geometry.pores.expansion", "replicate", "k_eff_W_mK", "k_conduction_W_mK",

@@ -8,8 +8,11 @@ import sys
 import time
 
 import pandas as pd
+import pytest
 
 from study_helpers import BASE, write_study
+
+pytestmark = pytest.mark.slow          # a study killed and resumed in subprocesses
 
 #: Runs `optiporous run` with a slow fake job; each call appends a line to the marks file.
 DRIVER = """\
