@@ -106,11 +106,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for flag in ("executor", "workers", "scheduler"):
         if getattr(args, flag) is not None:
             command += [f"--{flag}", str(getattr(args, flag))]
-    command += [f for f, on in (("--force", args.force), ("--rerun-failed", args.rerun_failed))
-                if on]
+    command += [f for f, on in (("--force", args.force), ("--rerun-failed", args.rerun_failed),
+                                ("--accept-stale", args.accept_stale)) if on]
     report = run_study(args.study, executor=args.executor, workers=args.workers,
                        scheduler=args.scheduler, force=args.force,
-                       rerun_failed=args.rerun_failed, command=command)
+                       rerun_failed=args.rerun_failed, command=command,
+                       accept_stale=args.accept_stale)
     return 1 if report.failed else 0
 
 
@@ -184,6 +185,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDR",
                    help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (implies dask)")
     p.add_argument("--force", action="store_true", help="rerun jobs that are stored")
+    p.add_argument("--accept-stale", action="store_true",
+                   help="keep stored jobs that other code made (another code fingerprint) "
+                   "instead of recomputing them; their rows say status stale")
     p.add_argument("--rerun-failed", action="store_true",
                    help="rerun stored jobs that failed (they are skipped otherwise)")
     p.set_defaults(func=_cmd_run)

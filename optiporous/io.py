@@ -16,10 +16,25 @@ def _umask() -> int:
     return mask
 
 
+def _holds(path: Path, data: bytes) -> bool:
+    """Whether ``path`` is a file with exactly these bytes (compared only at equal size)."""
+    try:
+        if path.stat().st_size != len(data):
+            return False
+        return path.read_bytes() == data
+    except OSError:
+        return False
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes | Iterable[bytes]) -> None:
     """Write ``data`` (bytes, or an iterable of byte chunks: large files without holding them
-    in memory) to ``path`` atomically (temp file + fsync + rename)."""
+    in memory) to ``path`` atomically (temp file + fsync + rename).
+
+    A file that already holds exactly ``data`` (bytes) is left untouched, so rewriting an
+    unchanged table or picture changes nothing on disk (a committed result stays clean)."""
     path = Path(path)
+    if isinstance(data, (bytes, bytearray, memoryview)) and _holds(path, bytes(data)):
+        return
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:

@@ -19,6 +19,7 @@ from typing import Sequence
 import numpy as np
 
 from optiporous.errors import OptiporousError
+from optiporous.study.tables import RESULTS
 
 __all__ = ["plot_results", "plot_results_file"]
 
@@ -122,7 +123,7 @@ def plot_results(rows, keys: Sequence[str], out_dir: str | os.PathLike, title: s
     Parameters
     ----------
     rows
-        results.csv rows (only those with status ok are drawn).
+        results.csv rows (only those with a result, status ok or stale, are drawn).
     keys
         Dotted design keys (the x axes).
     out_dir
@@ -142,7 +143,7 @@ def plot_results(rows, keys: Sequence[str], out_dir: str | os.PathLike, title: s
     df = rows if isinstance(rows, pd.DataFrame) else pd.DataFrame(list(rows))
     if df.empty or "status" not in df:
         return []
-    ok = df[df["status"] == "ok"]
+    ok = df[df["status"].isin(RESULTS)]
     if ok.empty:
         return []
     names = _file_names(keys)
@@ -204,7 +205,7 @@ def plot_results_file(path: str | os.PathLike, out_dir: str | os.PathLike | None
     if not keys:
         raise OptiporousError(f"{path}: the table has no design variables (columns before "
                               "'replicate'), so there is nothing to plot against")
-    if not (df["status"] == "ok").any():
+    if not df["status"].isin(RESULTS).any():
         raise OptiporousError(f"{path}: no job with status ok, nothing to plot")
     title, k_gas, k_solid = _reference_lines(path.parent, df)
     return plot_results(df, keys, Path(out_dir) if out_dir else path.parent, title,

@@ -36,6 +36,7 @@ from optiporous import __version__
 from optiporous.io import atomic_write_json
 from optiporous.study.jobs import Job, JobSet
 from optiporous.study.schema import Study, load_study
+from optiporous.study.fingerprint import is_current
 from optiporous.study.store import JobStore, json_ready
 from optiporous.study.tables import OUTPUTS, TIMES, write_results, write_summary
 from optiporous.study.worker import compute_jobs, job_record, now
@@ -67,6 +68,8 @@ class RunReport:
         Sum of the computed jobs' own times (seconds).
     status
         ``finished``, ``stopped`` (``on_error: stop``) or ``interrupted``.
+    stale
+        Stored jobs that another code made (recomputed, or kept with ``accept_stale``).
     """
 
     n_jobs: int
@@ -79,6 +82,7 @@ class RunReport:
     wall_s: float = 0.0
     job_s: float = 0.0
     status: str = "finished"
+    stale: int = 0
 
 
 class _Payloads(Sequence):
@@ -100,9 +104,12 @@ def _fmt(v: Any) -> str:
 
 
 def _row(jobs: JobSet, job: Job, rec: dict[str, Any]) -> dict[str, Any]:
+    status = rec.get("status")
+    if status == "ok" and not is_current(rec):
+        status = "stale"                   # kept with --accept-stale: made by other code
     return {**jobs.design(job), "replicate": job.replicate,
             **{k: rec.get(k) for k in (*OUTPUTS, *TIMES)},
-            "job_id": job.id, "seed": job.seed, "status": rec.get("status"),
+            "job_id": job.id, "seed": job.seed, "status": status,
             "error": rec.get("error") or "", "version": rec.get("version", __version__)}
 
 
@@ -237,7 +244,8 @@ def _compute(ex, jobs: JobSet, todo: list[Job], store: JobStore, table: _Table,
 def run_study(path: str | os.PathLike, *, executor: str | None = None,
               workers: int | None = None, scheduler: str | None = None, force: bool = False,
               rerun_failed: bool = False, stream: TextIO | None = None,
-              command: list[str] | None = None, plots: bool = True) -> RunReport:
+              command: list[str] | None = None, plots: bool = True,
+              accept_stale: bool = False) -> RunReport:
     """Run every job of a study that is not stored yet; write the tables and plots.
 
     Parameters
@@ -256,6 +264,10 @@ def run_study(path: str | os.PathLike, *, executor: str | None = None,
         The command line recorded in study.json (default ``sys.argv``).
     plots
         Write the plots at the end.
+    accept_stale
+        Keep stored jobs that another code made (another code fingerprint,
+        :mod:`optiporous.study.fingerprint`) instead of recomputing them; their rows say
+        ``stale`` in the status column.
 
     Returns
     -------
@@ -275,9 +287,10 @@ def run_study(path: str | os.PathLike, *, executor: str | None = None,
     spec = study.executor.override(executor, workers, scheduler)
     jobs, out = study.jobs, study.output
     store = JobStore(out)
-    todo, cached = _split(jobs, {} if force else store.records(j.id for j in jobs),
-                          rerun_failed)
-    report = RunReport(n_jobs=len(jobs), output=out)
+    stored = {} if force else store.records(j.id for j in jobs)
+    todo, cached = _split(jobs, stored, rerun_failed, accept_stale)
+    report = RunReport(n_jobs=len(jobs), output=out,
+                       stale=sum(not is_current(r) for r in stored.values()))
     table = _Table(out / "results.csv", list(study.keys), len(jobs))
     prog = _Progress(len(jobs), stream)
 
@@ -286,10 +299,16 @@ def run_study(path: str | os.PathLike, *, executor: str | None = None,
         info = provenance(study, command=command or list(sys.argv),
                           executor=ex.describe() if ex else "none (every job stored)")
         history = _history(out / "study.json", info["study_hash"])
-        atomic_write_json(out / "study.json", json_ready({**info, "status": "running"}))
+        record_run = ex is not None or not (out / "study.json").exists()
+        if record_run:
+            atomic_write_json(out / "study.json", json_ready({**info, "status": "running"}))
+        stale = (f" ({report.stale} made by other code: "
+                 + ("kept, --accept-stale" if accept_stale else "recomputed") + ")"
+                 if report.stale else "")
         print(f"[run] {study.name}: {len(jobs)} jobs ({jobs.n_points} design points x "
-              f"{study.replicates} replicates), {len(cached)} stored, {len(todo)} to run"
-              + (f" on {ex.describe()}" if ex else "") + f" -> {out}", file=stream, flush=True)
+              f"{study.replicates} replicates), {len(stored)} stored{stale}, {len(todo)} to "
+              "run" + (f" on {ex.describe()}" if ex else "") + f" -> {out}", file=stream,
+              flush=True)
         status = "finished"
         old_term = _raise_on_sigterm()
         try:
@@ -304,25 +323,34 @@ def run_study(path: str | os.PathLike, *, executor: str | None = None,
             raise
         finally:
             _restore_sigterm(old_term)
-            rows = _finish(study, table, prog, report, info, history, status, t_start)
+            rows = _finish(study, table, prog, report, info, history, status, t_start,
+                           record_run)
     _conclude(study, rows, report, info, plots, stream)
     return report
 
 
-def _split(jobs: JobSet, stored: dict[str, dict[str, Any]], rerun_failed: bool
-           ) -> tuple[list[Job], list[tuple[Job, dict[str, Any]]]]:
-    """The jobs to run and the stored ones with their records."""
-    todo = [j for j in jobs
-            if j.id not in stored or (rerun_failed and stored[j.id]["status"] == "failed")]
+def _split(jobs: JobSet, stored: dict[str, dict[str, Any]], rerun_failed: bool,
+           accept_stale: bool) -> tuple[list[Job], list[tuple[Job, dict[str, Any]]]]:
+    """The jobs to run and the stored ones kept, with their records: a job runs where it is
+    not stored, where its record is stale (another code) unless ``accept_stale``, and where
+    it failed with ``rerun_failed``."""
+    def runs(j: Job) -> bool:
+        rec = stored.get(j.id)
+        return rec is None or (not accept_stale and not is_current(rec)) or \
+            (rerun_failed and rec["status"] == "failed")
+
+    todo = [j for j in jobs if runs(j)]
     todo_ids = {j.id for j in todo}
     return todo, [(j, stored[j.id]) for j in jobs if j.id not in todo_ids]
 
 
 def _finish(study: Study, table: _Table, prog: _Progress, report: RunReport,
             info: dict[str, Any], history: list[dict[str, Any]], status: str,
-            t_start: float) -> list[dict[str, Any]]:
-    """The tables and study.json at the end of a run (also after a stop or Ctrl-C); the
-    report's counts; the rows."""
+            t_start: float, record_run: bool) -> list[dict[str, Any]]:
+    """The tables and, where the run computed jobs (``record_run``), study.json at the end
+    of a run (also after a stop or Ctrl-C); the report's counts; the rows.  A run that
+    computed nothing leaves every file as it was (tables with the same bytes are not
+    rewritten)."""
     out, n = study.output, len(study.jobs)
     rows = table.ordered()
     report.not_run = n - len(rows)
@@ -338,9 +366,10 @@ def _finish(study: Study, table: _Table, prog: _Progress, report: RunReport,
     this = {"command": info["command"], "executor": info["executor"],
             "started": info["started"], "finished": now(), "status": status,
             "counts": counts}
-    atomic_write_json(out / "study.json", json_ready({
-        **info, "status": status, "finished": this["finished"], "wall_s": report.wall_s,
-        "counts": counts, "runs": (history + [this])[-_HISTORY:]}))
+    if record_run:
+        atomic_write_json(out / "study.json", json_ready({
+            **info, "status": status, "finished": this["finished"], "wall_s": report.wall_s,
+            "counts": counts, "runs": (history + [this])[-_HISTORY:]}))
     return rows
 
 
@@ -384,21 +413,23 @@ def plan_study(path: str | os.PathLike, stream: TextIO | None = None) -> Study:
     stream = stream or sys.stdout
     study = load_study(path)
     jobs = study.jobs
-    stored = JobStore(study.output).statuses(j.id for j in jobs)
-    shown = {"ok": "yes", "failed": "failed"}
+    records = JobStore(study.output).records(j.id for j in jobs)
+    stored = {i: "stale" if not is_current(r) else r["status"] for i, r in records.items()}
+    shown = {"ok": "yes", "failed": "failed", "stale": "stale"}
     w = len(str(len(jobs) - 1))
     lines = [f"{'#':>{w}}  {'job_id':16}  replicate  {'seed':>10}  cached  design"]
     for j in jobs:
         design = " ".join(f"{k}={_fmt(v)}" for k, v in jobs.design(j).items())
         lines.append(f"{j.index:>{w}}  {j.id}  {j.replicate:>9}  {j.seed:>10}  "
                      f"{shown.get(stored.get(j.id, ''), 'no'):>6}  {design}")
-    n_ok = sum(s == "ok" for s in stored.values())
-    n_failed = len(stored) - n_ok
-    failed = (f", {n_failed} failed (stored; `run --rerun-failed` recomputes them)"
-              if n_failed else "")
+    n = {k: sum(v == k for v in stored.values()) for k in ("ok", "failed", "stale")}
+    failed = (f", {n['failed']} failed (stored; `run --rerun-failed` recomputes them)"
+              if n["failed"] else "")
+    stale = (f", {n['stale']} stale (made by other code: `run` recomputes them, "
+             "`run --accept-stale` keeps them)" if n["stale"] else "")
     lines.append(f"plan: {len(jobs)} jobs ({jobs.n_points} design points x {study.replicates} "
-                 f"replicates): {n_ok} cached{failed}, {len(jobs) - len(stored)} to run "
-                 f"-> {study.output}")
+                 f"replicates): {n['ok']} cached{failed}{stale}, {len(jobs) - len(stored)} "
+                 f"to run -> {study.output}")
     stream.write("\n".join(lines) + "\n")
     stream.flush()
     return study

@@ -2,11 +2,12 @@
 
 ``results.csv`` columns, in order: the design variables by their dotted names, ``replicate``,
 the outputs (:data:`OUTPUTS`, SI units in the names), the wall times per stage
-(:data:`TIMES`, seconds), then ``job_id``, ``seed``, ``status`` (ok | failed), ``error`` (one
-line) and ``version`` (of optiporous that computed the job). Rows are in study order; only
+(:data:`TIMES`, seconds), then ``job_id``, ``seed``, ``status`` (ok | failed | stale: a
+stored result of other code kept with ``--accept-stale``), ``error`` (one line) and
+``version`` (of optiporous that computed the job). Rows are in study order; only
 finished jobs have a row.
 
-``summary.csv``: one row per design point (over the jobs with status ok): the design
+``summary.csv``: one row per design point (over the jobs with a result, :data:`RESULTS`): the design
 variables, then ``<output>_mean`` of every output, ``<output>_std`` of every output (sample
 standard deviation over the replicates; empty for one replicate) and ``n`` (ok replicates).
 """
@@ -19,7 +20,7 @@ from typing import Any, Sequence
 
 from optiporous.io import atomic_write_text
 
-__all__ = ["META", "OUTPUTS", "TIMES", "columns", "write_results", "write_summary"]
+__all__ = ["META", "OUTPUTS", "RESULTS", "TIMES", "columns", "write_results", "write_summary"]
 
 #: Outputs of a job (results.csv columns after the design variables and ``replicate``).
 OUTPUTS = ("k_eff_W_mK", "k_eff_error_W_mK", "k_conduction_W_mK", "k_radiation_W_mK",
@@ -27,6 +28,8 @@ OUTPUTS = ("k_eff_W_mK", "k_eff_error_W_mK", "k_conduction_W_mK", "k_radiation_W
            "packing_fraction", "n_pores", "open_cell_fraction", "mean_overlap", "mean_pore_diameter_m", "n_particles", "heat_balance_error")
 #: Wall times per stage (s), after the outputs.
 TIMES = ("geometry_s", "mesh_s", "assembly_s", "rays_s", "solve_s", "job_s")
+#: The statuses of rows with a result (summary and plots use them).
+RESULTS = ("ok", "stale")
 #: Metadata columns, last.
 META = ("job_id", "seed", "status", "error", "version")
 
@@ -63,7 +66,7 @@ def write_summary(path: str | os.PathLike, keys: Sequence[str],
     """Write summary.csv atomically; False (and no file) when no job succeeded."""
     import pandas as pd
 
-    ok = [r for r in rows if r.get("status") == "ok"]
+    ok = [r for r in rows if r.get("status") in RESULTS]
     if not ok:
         return False
     df = pd.DataFrame(ok, columns=columns(keys))

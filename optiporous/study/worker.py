@@ -23,6 +23,7 @@ from typing import Any
 
 from optiporous import __version__
 from optiporous.config.job import job_config_from_dict
+from optiporous.study.fingerprint import code_record
 from optiporous.study.jobs import RESULT_SCHEMA
 from optiporous.study.store import JobStore
 from optiporous.study.tables import OUTPUTS, TIMES
@@ -79,7 +80,8 @@ def run_job(payload: dict[str, Any]) -> dict[str, Any]:
     -------
     dict
         ``id``, ``status`` (ok | failed), ``error`` (one line), ``result`` (outputs),
-        ``log`` (lines), ``traceback`` (or None), ``started``, ``wall_s``, ``host``, ``pid``.
+        ``log`` (lines), ``traceback`` (or None), ``started``, ``wall_s``, ``host``, ``pid``,
+        ``code`` (:func:`~optiporous.study.fingerprint.code_record`).
     """
     started, t0 = now(), time.perf_counter()
     lines: list[str] = [f"job {payload['id']} on {platform.node()} (pid {os.getpid()}), "
@@ -103,7 +105,7 @@ def run_job(payload: dict[str, Any]) -> dict[str, Any]:
     lines.append(f"{wall:8.2f} s  {status}" + (f": {error}" if error else ""))
     return {"id": payload["id"], "status": status, "error": error, "result": result,
             "log": lines, "traceback": tb, "started": started, "wall_s": wall,
-            "host": platform.node(), "pid": os.getpid()}
+            "host": platform.node(), "pid": os.getpid(), "code": code_record()}
 
 
 def _crashed(payload: dict[str, Any], exc: BaseException) -> dict[str, Any]:
@@ -134,7 +136,9 @@ def job_record(out: dict[str, Any], *, design: dict[str, Any], replicate: int,
                seed: int) -> dict[str, Any]:
     """The stored record of a finished job (``result.json``, one shape for studies and the
     optimizer): the outputs at the top level, then the status, the error, the design, the
-    replicate, the seed, the code's version and schema and where and when it ran.
+    replicate, the seed, the code's version and schema, the code that made it (``code``:
+    version, fingerprint, platform; :mod:`optiporous.study.fingerprint`) and where and when
+    it ran.
 
     Parameters
     ----------
@@ -146,7 +150,7 @@ def job_record(out: dict[str, Any], *, design: dict[str, Any], replicate: int,
     res = out.get("result") or {}
     return {**res, "job_id": out["id"], "status": out["status"], "error": out["error"],
             "design": design, "replicate": replicate, "seed": seed,
-            "version": __version__, "result_schema": RESULT_SCHEMA,
+            "version": __version__, "result_schema": RESULT_SCHEMA, "code": out.get("code"),
             "started": out.get("started"), "wall_s": out.get("wall_s"),
             "host": out.get("host"), "pid": out.get("pid")}
 

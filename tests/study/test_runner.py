@@ -66,13 +66,16 @@ def test_rerun_uses_the_store_and_force_recomputes(tmp_path, fake, capsys):
     study = write_study(tmp_path, BASE)
     assert main(["run", str(study)]) == 0
     df = pd.read_csv(tmp_path / "out" / "results.csv")
+    files = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (tmp_path / "out").glob("*.*")}
     capsys.readouterr()
     assert main(["run", str(study)]) == 0
     err = capsys.readouterr().err
     assert "cached 4" in err and "done 0" in err and len(fake.calls) == 4
-    assert pd.read_csv(tmp_path / "out" / "results.csv").equals(df)
+    # a run that computes nothing writes nothing: tables, plots and study.json untouched
+    assert {p: (p.read_bytes(), p.stat().st_mtime_ns)
+            for p in (tmp_path / "out").glob("*.*")} == files
     info = json.loads((tmp_path / "out" / "study.json").read_text())
-    assert [r["counts"]["done"] for r in info["runs"]] == [4, 0]
+    assert [r["counts"]["done"] for r in info["runs"]] == [4]
     assert main(["run", str(study), "--force"]) == 0
     assert len(fake.calls) == 8 and "done 4" in capsys.readouterr().err
     # a new design point reuses the stored ones
