@@ -20,25 +20,30 @@ unknown and duplicate keys, wrong types, bad design grammar, design keys that ar
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from optiporous.config.fields import choice
 from optiporous.config.job import parse_job
-from optiporous.config.load import FAILED, Context, read_yaml, unknown_key_rule
+from optiporous.config.load import (FAILED, Check, Context, Field, Invalid, KeyPath, Parser,
+                                    Section, read_yaml)
 from optiporous.errors import OptiporousError
 from optiporous.study.jobs import JobSet, resolve_jobs
-from optiporous.study.space import DesignSpace, parse_design
+from optiporous.study.space import DesignSpace, design
 
-__all__ = ["EXECUTORS", "TOP_KEYS", "ExecutorSpec", "Study", "load_study"]
+__all__ = ["EXECUTOR", "EXECUTORS", "ON_ERROR", "TOP_KEYS", "ExecutorSpec", "Study",
+           "load_study", "study_spec"]
 
 TOP_KEYS = ("study", "base", "design", "replicates", "seed", "executor", "on_error", "output",
             "optimize")
 EXECUTORS = ("serial", "process", "dask")
-_EXECUTOR_KEYS = ("kind", "workers", "scheduler")
+ON_ERROR = ("continue", "stop")
 
 
 @dataclass(frozen=True)
@@ -119,6 +124,10 @@ class Study:
         The ``optimize`` block as written (not used by plan and run), or None.
     jobs
         The resolved jobs.
+    optimize_spec
+        The ``optimize`` block parsed (an
+        :class:`~optiporous.optimize.spec.OptimizeSpec`) where :func:`load_study` was asked
+        to parse it, else None.
     """
 
     name: str
@@ -133,6 +142,7 @@ class Study:
     on_error: str
     optimize: dict[str, Any] | None
     jobs: JobSet
+    optimize_spec: Any = None
 
     @property
     def keys(self) -> list[str]:
@@ -149,47 +159,114 @@ class Study:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _int(ctx: Context, path, value, default: int | None, lo: int, rule: str) -> int | None:
-    if value is None:
-        return default
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        ctx.problem(path, rule, value)
-        return default
+# ---------------------------------------------------------------- field parsers
+def _whole(ge: int, rule: str, default: int | None) -> Parser:
+    """A whole number >= ``ge`` (no bools); ``null`` gives ``default``."""
+    def parse(ctx: Context, path: KeyPath, value: Any) -> int | None:
+        if value is None:
+            return default
+        if isinstance(value, bool) or not isinstance(value, int) or value < ge:
+            raise Invalid(rule)
+        return value
+    return parse
+
+
+def _text(rule: str) -> Parser:
+    """A non-empty string."""
+    def parse(ctx: Context, path: KeyPath, value: Any) -> str:
+        if not isinstance(value, str) or not value.strip():
+            raise Invalid(rule)
+        return value
+    return parse
+
+
+def _on_error(ctx: Context, path: KeyPath, value: Any) -> str:
+    if not isinstance(value, str) or value not in ON_ERROR:
+        raise Invalid("must be continue (record the failure, run the other jobs) or stop "
+                      "(cancel the pending jobs)")
     return value
 
 
-def _executor(ctx: Context, value: Any) -> ExecutorSpec:
+def _scheduler_needs_dask(v: dict[str, Any], given: Mapping[str, Any]
+                          ) -> Iterator[tuple[str, str]]:
+    if v["scheduler"] is not None and v["kind"] != "dask":
+        yield "scheduler", f"a scheduler address needs kind: dask (kind is {v['kind']})"
+
+
+EXECUTOR = Section(ExecutorSpec, (
+    Field("kind", choice(*EXECUTORS)),
+    Field("workers", _whole(1, "the number of worker processes must be an integer >= 1", None),
+          nullable=True),
+    Field("scheduler", _text("expected a scheduler address such as tcp://10.0.0.5:8786"),
+          nullable=True)),
+    checks=(Check(("kind", "scheduler"), _scheduler_needs_dask),))
+
+
+def _executor(ctx: Context, path: KeyPath, value: Any) -> Any:
     if value is None:
         return ExecutorSpec()
     if not isinstance(value, dict):
-        ctx.problem(("executor",), "expected a mapping such as {kind: process, workers: 2} "
-                    f"(kind: {', '.join(EXECUTORS)})", value)
-        return ExecutorSpec()
-    for k in value:
-        if k not in _EXECUTOR_KEYS:
-            ctx.problem(("executor", k), unknown_key_rule(k, _EXECUTOR_KEYS), k, key=True)
-    kind = value.get("kind", "process")
-    if kind not in EXECUTORS:
-        ctx.problem(("executor", "kind"), f"must be one of {', '.join(EXECUTORS)}", kind)
-        kind = "process"
-    workers = value.get("workers")
-    if workers is not None:
-        workers = _int(ctx, ("executor", "workers"), workers, None, 1,
-                       "the number of worker processes must be an integer >= 1")
-    sched = value.get("scheduler")
-    if sched is not None:
-        if not isinstance(sched, str) or not sched.strip():
-            ctx.problem(("executor", "scheduler"), "expected a scheduler address such as "
-                        "tcp://10.0.0.5:8786", sched)
-            sched = None
-        elif kind != "dask":
-            ctx.problem(("executor", "scheduler"), "a scheduler address needs kind: dask "
-                        f"(kind is {kind})", sched)
-            sched = None
-    return ExecutorSpec(kind=kind, workers=workers, scheduler=sched)
+        raise Invalid("expected a mapping such as {kind: process, workers: 2} "
+                      f"(kind: {', '.join(EXECUTORS)})")
+    return ctx.section(path, value, EXECUTOR)
 
 
-def load_study(path: str | os.PathLike, *, check_points: bool = True) -> Study:
+def _optimize_block(ctx: Context, path: KeyPath, value: Any) -> dict[str, Any]:
+    # only its shape: `optiporous optimize` parses it (load_study's optimize), plan and run
+    # ignore it
+    if not isinstance(value, dict):
+        raise Invalid("expected a mapping (objective, variables, algorithm, max_evals)")
+    return value
+
+
+@dataclass(frozen=True)
+class _StudyFile:
+    """The study file's keys, parsed (``output`` None: ``results/<study>``)."""
+
+    study: str
+    base: Any
+    design: DesignSpace = dataclasses.field(default_factory=DesignSpace)
+    replicates: int = 1
+    seed: int = 0
+    executor: ExecutorSpec = ExecutorSpec()
+    on_error: str = "continue"
+    output: str | None = None
+    optimize: dict[str, Any] | None = None
+
+
+_SEED = _whole(0, "must be an integer >= 0", 0)
+
+
+def study_spec(root_seed: int = 0) -> Section:
+    """The spec of a study file's top level (``root_seed``: the default seed of a sampler in
+    ``design``, the study's ``seed``)."""
+    return Section(_StudyFile, (
+        Field("study", _text("expected a non-empty name such as porosity_sweep"), required=True),
+        Field("base", parse_job, required=True),
+        Field("design", design(root_seed)),
+        Field("replicates", _whole(1, "must be an integer >= 1", 1)),
+        Field("seed", _SEED),
+        Field("executor", _executor),
+        Field("on_error", _on_error),
+        Field("output", _text("expected a folder path such as results/porosity_sweep")),
+        Field("optimize", _optimize_block, nullable=True)))
+
+
+def _root_seed(data: dict) -> int:
+    """The study's seed as its field parses it (0 where it has a problem, which the field
+    reports)."""
+    seed = Context("").run(_SEED, ("seed",), data.get("seed"))
+    return 0 if seed is FAILED else seed
+
+
+#: Parses a study's optimize block: ``(ctx, path, block, base, seed) -> spec or FAILED``,
+#: where ``base`` is the base as written (None where it has problems) and ``seed`` the
+#: study's seed.
+OptimizeParser = Callable[[Context, KeyPath, Any, "dict | None", int], Any]
+
+
+def load_study(path: str | os.PathLike, *, check_points: bool = True,
+               optimize: OptimizeParser | None = None) -> Study:
     """Read and validate a study file and resolve its jobs.
 
     Parameters
@@ -200,6 +277,10 @@ def load_study(path: str | os.PathLike, *, check_points: bool = True) -> Study:
         Validate every multi-key design point as a whole (rules across keys, such as the
         lattice spacing against the box). Each distinct value of each key and the base are
         always validated.
+    optimize
+        Parser of the ``optimize`` block (:func:`optiporous.optimize.spec.parse_optimize`),
+        run in the same pass, so that its problems come with the study's; None (plan, run):
+        the block is only checked to be a mapping and ``Study.optimize_spec`` is None.
 
     Returns
     -------
@@ -218,45 +299,23 @@ def load_study(path: str | os.PathLike, *, check_points: bool = True) -> Study:
     if not isinstance(data, dict):
         ctx.problem((), f"expected a study: a mapping with keys {', '.join(TOP_KEYS)}", data)
         ctx.raise_if_problems()
-    for k in data:
-        if k not in TOP_KEYS:
-            ctx.problem((k,), unknown_key_rule(k, TOP_KEYS), k, key=True)
-    name = data.get("study")
-    if not isinstance(name, str) or not name.strip():
-        ctx.problem(("study",), "expected a non-empty name such as porosity_sweep", name)
-        name = "study"
-    reps = _int(ctx, ("replicates",), data.get("replicates"), 1, 1,
-                "must be an integer >= 1")
-    seed = _int(ctx, ("seed",), data.get("seed"), 0, 0, "must be an integer >= 0")
-    out = data.get("output", f"results/{name}")
-    if not isinstance(out, str) or not out.strip():
-        ctx.problem(("output",), "expected a folder path such as results/porosity_sweep", out)
-        out = f"results/{name}"
-    executor = _executor(ctx, data.get("executor"))
-    on_error = data.get("on_error", "continue")
-    if on_error not in ("continue", "stop"):
-        ctx.problem(("on_error",), "must be continue (record the failure, run the other jobs) "
-                    "or stop (cancel the pending jobs)", on_error)
-    optimize = data.get("optimize")
-    if optimize is not None and not isinstance(optimize, dict):
-        ctx.problem(("optimize",), "expected a mapping (objective, variables, algorithm, "
-                    "max_evals)", optimize)
-        optimize = None
-    space = parse_design(ctx, ("design",), data.get("design"), root_seed=seed)
-    base = data.get("base")
-    if "base" not in data:
-        ctx.problem(("base",), "required key is missing (the job config every job starts "
-                    "from: geometry, solver, mesh)", None)
-        base_cfg = FAILED
-    else:
-        base_cfg = parse_job(ctx, ("base",), base)
-    jobs = None
+    spec = study_spec(_root_seed(data))
+    values, failed = ctx.parse_fields((), data, spec)
+    ok = {**spec.defaults(), **{k: v for k, v in values.items() if v is not FAILED}}
+    base, base_cfg = data.get("base"), values["base"]
+    jobs = opt_spec = None
     if base_cfg is not FAILED:   # design values are checked even when other keys have problems
         clean = not ctx.problems
-        jobs = resolve_jobs(ctx, base, base_cfg, space, reps, seed,
+        jobs = resolve_jobs(ctx, base, base_cfg, ok["design"], ok["replicates"], ok["seed"],
                             check_points=check_points and clean)
+    if optimize is not None and values.get("optimize") is not FAILED:
+        opt_spec = optimize(ctx, ("optimize",), data.get("optimize"),
+                            None if base_cfg is FAILED else base, ok["seed"])
+    parsed = ctx.complete_section((), data, spec, values, failed)
     ctx.raise_if_problems()
-    assert jobs is not None
-    return Study(name=name, source=Path(path), output=Path(out), base=base,
-                 base_config=base_cfg, space=space, replicates=reps, seed=seed,
-                 executor=executor, on_error=on_error, optimize=optimize, jobs=jobs)
+    assert jobs is not None and parsed is not FAILED
+    return Study(name=parsed.study, source=Path(path),
+                 output=Path(parsed.output or f"results/{parsed.study}"), base=base,
+                 base_config=base_cfg, space=parsed.design, replicates=parsed.replicates,
+                 seed=parsed.seed, executor=parsed.executor, on_error=parsed.on_error,
+                 optimize=parsed.optimize, jobs=jobs, optimize_spec=opt_spec)

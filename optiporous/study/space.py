@@ -36,10 +36,10 @@ from typing import Any
 
 import numpy as np
 
-from optiporous.config.load import Context, KeyPath, unknown_key_rule
+from optiporous.config.load import Context, KeyPath, Parser, unknown_key_rule
 
-__all__ = ["AXIS_KINDS", "BLOCKS", "Axis", "DesignSpace", "expand_product", "get_dotted",
-           "parse_design", "set_dotted", "with_dotted"]
+__all__ = ["AXIS_KINDS", "BLOCKS", "Axis", "DesignSpace", "design", "expand_product",
+           "get_dotted", "parse_design", "set_dotted", "with_dotted"]
 
 AXIS_KINDS = ("values", "linspace", "logspace", "range")
 BLOCKS = ("product", "zip", "sampler")
@@ -413,6 +413,25 @@ def parse_design(ctx: Context, path: KeyPath, design: Any, root_seed: int = 0) -
     space.points = [tuple(itertools.chain.from_iterable(combo))
                     for combo in itertools.product(*(pts for _, pts in blocks))]
     return space
+
+
+def design(root_seed: int = 0) -> Parser:
+    """:func:`parse_design` as a field parser (for the study file's ``design`` key).
+
+    Parameters
+    ----------
+    root_seed
+        Seed of a sampler that gives none (the study's root seed).
+
+    Returns
+    -------
+    Parser
+        Gives the :class:`DesignSpace` (empty where the design has problems; the problems go
+        to the context, so the study's other keys are still checked against it).
+    """
+    def parse(ctx: Context, path: KeyPath, value: Any) -> DesignSpace:
+        return parse_design(ctx, path, value, root_seed=root_seed)
+    return parse
 
 
 def expand_product(ctx: Context, path: KeyPath, product: Any) -> tuple[list[str], list[tuple]]:
