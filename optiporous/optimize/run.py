@@ -35,159 +35,22 @@ import copy
 import json
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from optiporous.config.job import job_config_to_dict, parse_job
-from optiporous.config.load import Context, read_yaml
+from optiporous.config.load import Context
 from optiporous.errors import OptiporousError
 from optiporous.io import atomic_write_json, atomic_write_text
-from optiporous.optimize.driver import ALGORITHMS, Evaluation, minimize
-
-OPT_KEYS = ("objective", "variables", "initial", "algorithm", "max_evals", "xtol_rel",
-            "ftol_rel", "seed")
+from optiporous.optimize.driver import Evaluation, minimize
+from optiporous.optimize.spec import OptimizeSpec, parse_optimize
 
 
 class EvaluationFailed(OptiporousError):
     """A job of an evaluation failed: the optimization stops (exit code 1)."""
 
     exit_code = 1
-
-
-@dataclass(frozen=True)
-class OptimizeSpec:
-    """A validated ``optimize`` block (bounds in SI units)."""
-
-    objective: str
-    keys: tuple[str, ...]
-    lower: tuple[float, ...]
-    upper: tuple[float, ...]
-    initial: tuple[float, ...] | None
-    algorithm: str
-    max_evals: int
-    xtol_rel: float
-    ftol_rel: float
-    seed: int
-
-
-def _si_value(ctx: Context, base: dict, key: str, raw: Any, path) -> float | None:
-    """The SI number the job schema makes of ``raw`` at ``key`` (problems go to ``ctx``)."""
-    from optiporous.study.space import get_dotted, set_dotted
-
-    d = copy.deepcopy(base)
-    set_dotted(d, key, raw)
-    sub = Context(ctx.source, ctx.lines, ctx.key_lines, ctx.base_dir)
-    cfg = parse_job(sub, (), d)
-    if sub.problems:
-        rule = sub.problems[0].split(": ", 2)[-1]
-        if "unknown key" in rule:
-            ctx.problem(path[:-1], f"is not a key of the job config ({rule.split(', but got')[0]})",
-                        key, key=True)
-        else:
-            ctx.problem(path, f"is not a valid value of the job key {key} ({rule})", raw)
-        return None
-    try:
-        v = get_dotted(job_config_to_dict(cfg), key)
-    except KeyError:
-        ctx.problem(path, f"{key} is not a key of the job config (the job keys: optiporous/config/job.py)", raw)
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        ctx.problem(path, f"{key} must be a continuous number to be optimized", raw)
-        return None
-    return float(v)
-
-
-def parse_optimize(path: str | Path, study) -> OptimizeSpec:
-    """Validate the ``optimize`` block of a study file (file:line, key, rule, value)."""
-    from optiporous.study.tables import OUTPUTS
-
-    doc = read_yaml(path)
-    ctx = Context.for_document(doc)
-    block = study.optimize
-    if not isinstance(block, dict):
-        ctx.problem(("optimize",), "expected a mapping with keys " + ", ".join(OPT_KEYS),
-                    block)
-        ctx.raise_if_problems()
-    for k in block:
-        if k not in OPT_KEYS:
-            ctx.problem(("optimize", k), f"unknown key (allowed: {', '.join(OPT_KEYS)})", k,
-                        key=True)
-    objective = block.get("objective", "k_eff_W_mK")
-    if objective not in OUTPUTS:
-        ctx.problem(("optimize", "objective"), f"must be a result column: "
-                    f"{', '.join(OUTPUTS)}", objective)
-    algorithm = block.get("algorithm", "LN_BOBYQA")
-    if algorithm not in ALGORITHMS:
-        ctx.problem(("optimize", "algorithm"), f"must be one of {', '.join(ALGORITHMS)}",
-                    algorithm)
-
-    def number(key, default, lo, integer=False):
-        v = block.get(key, default)
-        ok = (not isinstance(v, bool) and isinstance(v, (int, float)) and v > lo
-              and (not integer or isinstance(v, int)))
-        if not ok:
-            ctx.problem(("optimize", key), f"must be {'an integer' if integer else 'a number'}"
-                        f" > {lo}", v)
-        return v
-
-    max_evals = number("max_evals", 40, 0, integer=True)
-    xtol = number("xtol_rel", 1e-3, 0.0)
-    ftol = number("ftol_rel", 1e-4, 0.0)
-    seed = block.get("seed", study.seed)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        ctx.problem(("optimize", "seed"), "must be an integer >= 0", seed)
-    variables = block.get("variables")
-    keys, lower, upper = [], [], []
-    if not isinstance(variables, dict) or not variables:
-        ctx.problem(("optimize", "variables"), "expected a mapping {dotted.job.key: "
-                    "[low, high]} with at least one variable", variables)
-        variables = {}
-    for key, bounds in variables.items():
-        p = ("optimize", "variables", key)
-        if not (isinstance(bounds, list) and len(bounds) == 2):
-            ctx.problem(p, "expected bounds [low, high]", bounds)
-            continue
-        lo = _si_value(ctx, study.base, str(key), bounds[0], (*p, 0))
-        if lo is None:
-            continue
-        hi = _si_value(ctx, study.base, str(key), bounds[1], (*p, 1))
-        if lo is None or hi is None:
-            continue
-        if not lo < hi:
-            ctx.problem(p, f"low < high must hold, but got low={lo:g}, high={hi:g} (SI); "
-                        f"swap the bounds", bounds)
-            continue
-        keys.append(str(key))
-        lower.append(lo)
-        upper.append(hi)
-    initial = block.get("initial")
-    x0 = None
-    if initial is not None:
-        if not isinstance(initial, dict):
-            ctx.problem(("optimize", "initial"), "expected a mapping {variable: value}",
-                        initial)
-        else:
-            x0 = [0.5 * (a + b) for a, b in zip(lower, upper)]
-            for key, raw in initial.items():
-                p = ("optimize", "initial", key)
-                if key not in keys:
-                    ctx.problem(p, f"is not one of the variables ({', '.join(keys)})", key,
-                                key=True)
-                    continue
-                v = _si_value(ctx, study.base, str(key), raw, p)
-                i = keys.index(key)
-                if v is not None and not lower[i] <= v <= upper[i]:
-                    ctx.problem(p, f"must lie within the bounds [{lower[i]:g}, {upper[i]:g}]",
-                                raw)
-                elif v is not None:
-                    x0[i] = v
-    ctx.raise_if_problems()
-    return OptimizeSpec(objective, tuple(keys), tuple(lower), tuple(upper),
-                        None if x0 is None else tuple(x0), algorithm, int(max_evals),
-                        float(xtol), float(ftol), int(seed))
 
 
 class _Jobs:
@@ -300,8 +163,8 @@ def optimize_study(path: str | Path, *, executor: str | None = None, workers: in
     from optiporous.study.schema import load_study
 
     stream = stream or sys.stderr
-    study = load_study(path)
-    spec = parse_optimize(path, study)
+    study = load_study(path, optimize=parse_optimize)
+    spec = study.optimize_spec
     out = Path(study.output)
     ex_spec = study.executor
     if executor is not None or workers is not None or scheduler is not None:
