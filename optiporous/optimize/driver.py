@@ -97,8 +97,26 @@ def minimize(objective: Callable[[np.ndarray], tuple[float, float, dict]],
     on_evaluation : callable, optional
         Called with each :class:`Evaluation` as it finishes (for tables and progress).
     """
-    import nlopt
+    import nlopt  # noqa: F401  (imported first: a missing nlopt fails before anything else)
 
+    lo, hi = _box(lower, upper, algorithm, max_evals)
+    span = hi - lo
+    u0 = np.full(lo.size, 0.5) if x0 is None else np.clip((np.asarray(x0, float) - lo) / span,
+                                                           0, 1)
+    f = _UnitObjective(objective, lo, span, max_evals, on_evaluation)
+    opt = _nlopt_problem(f, algorithm, lo.size, max_evals, xtol_rel, ftol_rel, seed)
+    code = _optimize(opt, u0, f)
+    best = min((e for e in f.evals if math.isfinite(e.value)), key=lambda e: e.value,
+               default=None)
+    return Outcome(x=best.x if best else None, value=best.value if best else float("nan"),
+                   std=best.std if best else float("nan"), result_code=code,
+                   result=RESULT_NAMES.get(code, str(code)), evaluations=f.evals,
+                   error=f.failure[0] if f.failure else None)
+
+
+def _box(lower: Sequence[float], upper: Sequence[float], algorithm: str, max_evals: int
+         ) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds as arrays, after checking the arguments of :func:`minimize`."""
     lo = np.asarray(lower, dtype=np.float64)
     hi = np.asarray(upper, dtype=np.float64)
     if lo.shape != hi.shape or lo.ndim != 1 or lo.size < 1:
@@ -111,31 +129,48 @@ def minimize(objective: Callable[[np.ndarray], tuple[float, float, dict]],
                          f"{algorithm!r}")
     if not (isinstance(max_evals, int) and max_evals >= 1):
         raise ValueError(f"max_evals >= 1 must hold, but got {max_evals!r}")
-    n = lo.size
-    span = hi - lo
-    u0 = np.full(n, 0.5) if x0 is None else np.clip((np.asarray(x0, float) - lo) / span, 0, 1)
-    evals: list[Evaluation] = []
-    failure: list[BaseException] = []
+    return lo, hi
 
-    budget = []
 
-    def f(u, grad):
-        if len(evals) >= max_evals:          # nlopt's population methods may overshoot
-            budget.append(True)
+class _UnitObjective:
+    """nlopt's objective on the unit cube: evaluates at ``lo + u * span``, records every
+    :class:`Evaluation`, and stops nlopt (``ForcedStop``) at the budget or on an exception
+    of the objective (kept in :attr:`failure`)."""
+
+    def __init__(self, objective: Callable[[np.ndarray], tuple[float, float, dict]],
+                 lo: np.ndarray, span: np.ndarray, max_evals: int,
+                 on_evaluation: Callable[[Evaluation], None] | None):
+        self.objective, self.lo, self.span = objective, lo, span
+        self.max_evals, self.on_evaluation = max_evals, on_evaluation
+        self.evals: list[Evaluation] = []
+        self.failure: list[BaseException] = []
+        self.over_budget = False
+
+    def __call__(self, u: np.ndarray, grad: np.ndarray) -> float:
+        import nlopt
+
+        if len(self.evals) >= self.max_evals:   # nlopt's population methods may overshoot
+            self.over_budget = True
             raise nlopt.ForcedStop("max_evals reached")
-        x = lo + np.clip(u, 0.0, 1.0) * span
+        x = self.lo + np.clip(u, 0.0, 1.0) * self.span
         t0 = time.perf_counter()
         try:
-            value, std, info = objective(x)
+            value, std, info = self.objective(x)
         except BaseException as e:           # incl. KeyboardInterrupt: stop nlopt cleanly
-            failure.append(e)
+            self.failure.append(e)
             raise nlopt.ForcedStop(str(e)) from e
-        ev = Evaluation(len(evals), tuple(float(a) for a in x), float(value), float(std),
+        ev = Evaluation(len(self.evals), tuple(float(a) for a in x), float(value), float(std),
                         time.perf_counter() - t0, dict(info))
-        evals.append(ev)
-        if on_evaluation is not None:
-            on_evaluation(ev)
+        self.evals.append(ev)
+        if self.on_evaluation is not None:
+            self.on_evaluation(ev)
         return float(value) if math.isfinite(value) else float("inf")
+
+
+def _nlopt_problem(f: _UnitObjective, algorithm: str, n: int, max_evals: int,
+                   xtol_rel: float, ftol_rel: float, seed: int):
+    """The ``nlopt.opt`` of ``algorithm`` on the unit cube, with the budget and tolerances."""
+    import nlopt
 
     nlopt.srand(int(seed))
     opt = nlopt.opt(getattr(nlopt, algorithm), n)
@@ -147,22 +182,23 @@ def minimize(objective: Callable[[np.ndarray], tuple[float, float, dict]],
     opt.set_ftol_rel(float(ftol_rel))
     if algorithm.startswith("LN_"):
         opt.set_initial_step(np.full(n, INITIAL_STEP))
-    code = 0
+    return opt
+
+
+def _optimize(opt, u0: np.ndarray, f: _UnitObjective) -> int:
+    """Run ``opt`` from ``u0``; nlopt's result code (an nlopt failure is kept in
+    ``f.failure`` unless the objective failed first)."""
+    import nlopt
+
     try:
         opt.optimize(u0)
-        code = int(opt.last_optimize_result())
+        return int(opt.last_optimize_result())
     except nlopt.RoundoffLimited:
-        code = -4
+        return -4
     except nlopt.ForcedStop:
-        code = 5 if budget and not failure else -5
+        return 5 if f.over_budget and not f.failure else -5
     except (ValueError, RuntimeError) as e:  # nlopt failure; keep what we have
-        if failure:
-            code = -5
-        else:
-            code, failure = -1, [e]
-    best = min((e for e in evals if math.isfinite(e.value)), key=lambda e: e.value,
-               default=None)
-    return Outcome(x=best.x if best else None, value=best.value if best else float("nan"),
-                   std=best.std if best else float("nan"), result_code=code,
-                   result=RESULT_NAMES.get(code, str(code)), evaluations=evals,
-                   error=failure[0] if failure else None)
+        if f.failure:
+            return -5
+        f.failure.append(e)
+        return -1
