@@ -155,6 +155,29 @@ def plot_convergence(spec: OptimizeSpec, evals: list[Evaluation], path: Path) ->
     atomic_write_bytes(path, buf.getvalue())
 
 
+def _best_record(study, spec: OptimizeSpec, outcome, jobs: _Jobs, wall_s: float) -> dict:
+    """The contents of ``best.json``: the best design and the start, how the run ended, the
+    jobs run and replayed."""
+    best = outcome.best
+    return {
+        "study": study.name, "objective": spec.objective, "algorithm": spec.algorithm,
+        "result_code": outcome.result_code, "result": outcome.result,
+        "design": dict(zip(spec.keys, best.x)) if best else None,
+        "objective_mean": best.value if best else None,
+        "objective_std": best.std if best else None,
+        "best_evaluation": best.index if best else None,
+        "evaluations": len(outcome.evaluations), "replicates": study.replicates,
+        "jobs_run": jobs.ran, "jobs_replayed": jobs.replayed,
+        "start": dict(zip(spec.keys, outcome.evaluations[0].x)) if outcome.evaluations
+        else None,
+        "start_objective_mean": outcome.evaluations[0].value if outcome.evaluations else None,
+        "start_objective_std": outcome.evaluations[0].std if outcome.evaluations else None,
+        "error": None if outcome.error is None else
+        f"{type(outcome.error).__name__}: {outcome.error}",
+        "wall_s": wall_s, "best_job_ids": best.info["job_ids"] if best
+        else None}
+
+
 def optimize_study(path: str | Path, *, executor: str | None = None, workers: int | None = None,
                    scheduler: str | None = None, stream=None, best_geometry: bool = True) -> int:
     """Run the optimization of a study file; returns the exit code (0, or 1 after a failed
@@ -194,23 +217,7 @@ def optimize_study(path: str | Path, *, executor: str | None = None, workers: in
                            ftol_rel=spec.ftol_rel, x0=spec.initial, seed=spec.seed,
                            on_evaluation=record)
     best = outcome.best
-    result = {
-        "study": study.name, "objective": spec.objective, "algorithm": spec.algorithm,
-        "result_code": outcome.result_code, "result": outcome.result,
-        "design": dict(zip(spec.keys, best.x)) if best else None,
-        "objective_mean": best.value if best else None,
-        "objective_std": best.std if best else None,
-        "best_evaluation": best.index if best else None,
-        "evaluations": len(outcome.evaluations), "replicates": study.replicates,
-        "jobs_run": jobs.ran, "jobs_replayed": jobs.replayed,
-        "start": dict(zip(spec.keys, outcome.evaluations[0].x)) if outcome.evaluations
-        else None,
-        "start_objective_mean": outcome.evaluations[0].value if outcome.evaluations else None,
-        "start_objective_std": outcome.evaluations[0].std if outcome.evaluations else None,
-        "error": None if outcome.error is None else
-        f"{type(outcome.error).__name__}: {outcome.error}",
-        "wall_s": time.perf_counter() - t0, "best_job_ids": best.info["job_ids"] if best
-        else None}
+    result = _best_record(study, spec, outcome, jobs, time.perf_counter() - t0)
     atomic_write_json(out / "best.json", result)
     if outcome.evaluations:
         plot_convergence(spec, outcome.evaluations, out / "convergence.png")

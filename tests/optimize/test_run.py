@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -141,3 +142,45 @@ def test_tiny_real_optimization_end_to_end(tmp_path):
     for f in ("pores.csv", "metrics.json", "slices.png", "pores.stl"):
         assert (tmp_path / "out" / "best" / f).stat().st_size > 0
     assert np.isfinite(pd.read_csv(tmp_path / "out" / "evaluations.csv")["k_eff_W_mK_mean"]).all()
+
+
+def test_the_spec_comes_from_the_study_pass_with_its_defaults(tmp_path):
+    from optiporous.optimize.spec import OptimizeSpec, parse_optimize
+    from optiporous.study.schema import load_study
+
+    text = BASE.replace("  xtol_rel: 1.0e-6\n  ftol_rel: 1.0e-10\n", "") + \
+        "  initial: {geometry.pores.orientation.polar: 30 deg}\n"
+    st = load_study(_study(tmp_path, text=text), optimize=parse_optimize)
+    assert st.optimize_spec == OptimizeSpec(
+        "k_eff_W_mK", ("geometry.pores.asphericity", "geometry.pores.orientation.polar"),
+        (1.0, 0.0), (2.5, math.pi / 2), (1.75, math.pi / 6), "LN_BOBYQA", 120, 1e-3, 1e-4, 3)
+    assert load_study(_study(tmp_path, text=text)).optimize_spec is None   # plan and run
+
+
+def test_study_and_optimize_problems_are_reported_together(tmp_path):
+    from optiporous.errors import ConfigError
+    from optiporous.optimize.spec import parse_optimize
+    from optiporous.study.schema import load_study
+
+    text = (BASE.replace("replicates: 2", "replicates: 0").replace("ALGO", "LN_MAGIC")
+            + "  initial: {geometry.pores.asphericity: 3.0}\n")
+    with pytest.raises(ConfigError) as ei:
+        load_study(_study(tmp_path, text=text), optimize=parse_optimize)
+    msg = str(ei.value)
+    assert "3 problems" in msg, msg
+    for part in (r"opt.yaml:10: replicates: must be an integer >= 1",
+                 r"opt.yaml:18: optimize.algorithm: must be one of",
+                 r"opt.yaml:22: optimize.initial.geometry.pores.asphericity: must lie within "
+                 r"the bounds \[1, 2.5\], but got 3.0"):
+        assert re.search(part, msg), msg
+
+
+def test_run_ignores_a_bad_optimize_block_and_optimize_needs_one(tmp_path, capsys):
+    from optiporous.cli import main
+
+    p = _study(tmp_path, text=BASE.replace("ALGO", "LN_MAGIC"))
+    assert main(["plan", str(p)]) == 0
+    q = _study(tmp_path, text=BASE.split("optimize:")[0])
+    assert main(["optimize", str(q)]) == 2
+    assert re.search(r"opt.yaml:1: optimize: expected a mapping with keys algorithm, .*, but got "
+                     r"None", capsys.readouterr().err)

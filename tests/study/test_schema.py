@@ -157,3 +157,19 @@ def test_every_sampled_point_is_checked_against_the_rules_across_keys(tmp_path):
     assert f"{bad} of 64 design points give invalid jobs" in msg
     assert msg.count("gives an invalid job: geometry.pores.size_distribution.mean_diameter: "
                      "must satisfy min_diameter < mean_diameter") == 8   # the first 8 shown
+
+
+def test_a_sampler_without_a_seed_takes_the_study_seed(tmp_path):
+    from optiporous.config.load import Context
+    from optiporous.study.space import parse_design
+
+    sampler = {"kind": "lhs", "n": 4, "bounds": {"geometry.pores.expansion": [1.0, 1.4]}}
+    text = BASE.replace("  product:\n    " + LINE + "\n",
+                        "  sampler: {kind: lhs, n: 4, bounds: {geometry.pores.expansion: "
+                        "[1.0, 1.4]}}\n")
+    st = load_study(write_study(tmp_path, text))
+    assert st.seed == 3
+    want = parse_design(Context("x"), ("design",), {"sampler": sampler}, root_seed=3)
+    assert st.space.axes[0].values == want.axes[0].values
+    assert st.space.axes[0].values != parse_design(Context("x"), ("design",),
+                                                   {"sampler": sampler}).axes[0].values
