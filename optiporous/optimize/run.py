@@ -15,6 +15,8 @@ Study file: the usual ``study``, ``base``, ``replicates``, ``seed``, ``executor`
       xtol_rel: 1.0e-3
       ftol_rel: 1.0e-4
 
+(parsed with the study, in the same pass: :mod:`optiporous.optimize.spec`).
+
 An evaluation at ``x`` is the mean (and standard deviation) of the objective over the
 ``replicates`` jobs of ``base`` with ``x`` set — the same seeds at every ``x`` (common random
 numbers), so the objective is deterministic and nlopt's derivative-free methods apply.  The

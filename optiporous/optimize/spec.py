@@ -24,10 +24,7 @@ from optiporous.optimize.driver import ALGORITHMS
 from optiporous.study.space import get_dotted, set_dotted
 from optiporous.study.tables import OUTPUTS
 
-__all__ = ["OPT_KEYS", "OptimizeSpec", "optimize_section", "parse_optimize"]
-
-OPT_KEYS = ("objective", "variables", "initial", "algorithm", "max_evals", "xtol_rel",
-            "ftol_rel", "seed")
+__all__ = ["OptimizeSpec", "optimize_section", "parse_optimize"]
 
 
 @dataclass(frozen=True)
@@ -124,8 +121,9 @@ def _within_bounds(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tupl
     for key, x in (initial or {}).items():
         if key not in variables:
             yield ("initial", key), f"is not one of the variables ({', '.join(variables)})"
-        elif not variables[key][0] <= x <= variables[key][1]:
-            lo, hi = variables[key]
+            continue
+        lo, hi = variables[key]
+        if not lo <= x <= hi:
             yield ("initial", key), f"must lie within the bounds [{lo:g}, {hi:g}]"
 
 

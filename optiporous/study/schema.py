@@ -17,6 +17,11 @@
 Every problem is reported at once as ``<file>:<line>: <dotted.key>: <rule>, but got <value>``:
 unknown and duplicate keys, wrong types, bad design grammar, design keys that are not job keys
 (with a did-you-mean), design values that give an invalid job.
+
+The top level is a declarative section (:func:`study_spec`; the ``executor`` block is
+:data:`EXECUTOR`): ``base`` is parsed by the job spec, ``design`` by the design grammar
+(:func:`optiporous.study.space.design`).  The jobs, and for ``optiporous optimize`` the
+``optimize`` block, are then resolved against the parsed base in the same pass.
 """
 from __future__ import annotations
 
@@ -254,7 +259,8 @@ def study_spec(root_seed: int = 0) -> Section:
 
 def _root_seed(data: dict) -> int:
     """The study's seed as its field parses it (0 where it has a problem, which the field
-    reports)."""
+    reports): the design's field needs it, and the fields of one section do not see each
+    other's values."""
     seed = Context("").run(_SEED, ("seed",), data.get("seed"))
     return 0 if seed is FAILED else seed
 
@@ -262,7 +268,7 @@ def _root_seed(data: dict) -> int:
 #: Parses a study's optimize block: ``(ctx, path, block, base, seed) -> spec or FAILED``,
 #: where ``base`` is the base as written (None where it has problems) and ``seed`` the
 #: study's seed.
-OptimizeParser = Callable[[Context, KeyPath, Any, "dict | None", int], Any]
+OptimizeParser = Callable[[Context, KeyPath, Any, dict[str, Any] | None, int], Any]
 
 
 def load_study(path: str | os.PathLike, *, check_points: bool = True,
