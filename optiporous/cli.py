@@ -144,6 +144,18 @@ def build_parser() -> argparse.ArgumentParser:
         description="Model geometries of porous materials and their thermal conductivity.")
     ap.add_argument("--version", action="version", version=f"optiporous {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_job_commands(sub)
+    _add_study_commands(sub)
+    from optiporous.analysis.commands import add_subcommands
+
+    add_subcommands(sub)
+    return ap
+
+
+
+
+def _add_job_commands(sub) -> None:
+    """pack, generate, solve: one job config."""
     p = sub.add_parser("pack", help="pack spheres (event-driven MD + Lubachevsky-Stillinger)",
                        description="Read geometry.box, geometry.seed, "
                        "geometry.pores.size_distribution, geometry.pores.porosity (the target "
@@ -171,6 +183,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cmd_solve)
+
+
+def _add_study_commands(sub) -> None:
+    """run, plan, plot, optimize: a study file."""
     p = sub.add_parser("run", help="run a study: design space -> cached jobs -> CSV + plots",
                        description="Expand the study's design (product / zip of values, "
                        "linspace, logspace, range; lhs / sobol samples) and replicates, run "
@@ -215,10 +231,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, metavar="N", help="worker processes")
     p.add_argument("--scheduler", metavar="ADDR", help="a running Dask scheduler")
     p.set_defaults(func=_cmd_optimize)
-    from optiporous.analysis.commands import add_subcommands
-
-    add_subcommands(sub)
-    return ap
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -45,6 +45,7 @@ from optiporous.config.job import job_config_to_dict, parse_job
 from optiporous.config.load import Context
 from optiporous.errors import OptiporousError
 from optiporous.io import atomic_write_json, atomic_write_text
+from optiporous.study.fingerprint import is_current
 from optiporous.optimize.driver import Evaluation, minimize
 from optiporous.optimize.spec import OptimizeSpec, parse_optimize
 
@@ -67,6 +68,7 @@ class _Jobs:
         self.store = JobStore(study.output)
         self.replayed = 0
         self.ran = 0
+        self.stale = 0                 # stored jobs of other code, recomputed
 
     def configs(self, x) -> list[dict]:
         """Canonical config dicts of the replicates at ``x``."""
@@ -93,9 +95,11 @@ class _Jobs:
         configs = self.configs(x)
         ids = [config_id(c) for c in configs]
         records = {i: self.store.load(i) for i in ids}
-        todo = [r for r, i in enumerate(ids)
-                if records[i] is None or records[i].get("status") != "ok"]
+        todo = [r for r, i in enumerate(ids) if records[i] is None
+                or records[i].get("status") != "ok" or not is_current(records[i])]
         self.replayed += len(ids) - len(todo)
+        self.stale += sum(records[ids[r]] is not None and not is_current(records[ids[r]])
+                          for r in todo)
         design = dict(zip(self.spec.keys, map(float, x)))
 
         def record(pos: int, res: dict) -> dict:
@@ -169,7 +173,7 @@ def _best_record(study, spec: OptimizeSpec, outcome, jobs: _Jobs, wall_s: float)
         "objective_std": best.std if best else None,
         "best_evaluation": best.index if best else None,
         "evaluations": len(outcome.evaluations), "replicates": study.replicates,
-        "jobs_run": jobs.ran, "jobs_replayed": jobs.replayed,
+        "jobs_run": jobs.ran, "jobs_replayed": jobs.replayed, "jobs_stale": jobs.stale,
         "start": dict(zip(spec.keys, outcome.evaluations[0].x)) if outcome.evaluations
         else None,
         "start_objective_mean": outcome.evaluations[0].value if outcome.evaluations else None,
@@ -227,7 +231,9 @@ def optimize_study(path: str | Path, *, executor: str | None = None, workers: in
     if best is not None and best_geometry and not interrupted:
         _best_geometry(study, best, out / "best", stream)
     msg = (f"[optimize] {outcome.result} after {len(outcome.evaluations)} evaluations "
-           f"({jobs.ran} jobs run, {jobs.replayed} replayed): ")
+           f"({jobs.ran} jobs run, {jobs.replayed} replayed"
+           + (f", {jobs.stale} stored by other code recomputed" if jobs.stale else "")
+           + "): ")
     if best is not None:
         msg += ", ".join(f"{k}={v:.4g}" for k, v in zip(spec.keys, best.x)) + \
             f" -> {spec.objective} = {best.value:.6g} ± {best.std:.2g}"

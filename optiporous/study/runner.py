@@ -302,13 +302,7 @@ def run_study(path: str | os.PathLike, *, executor: str | None = None,
         record_run = ex is not None or not (out / "study.json").exists()
         if record_run:
             atomic_write_json(out / "study.json", json_ready({**info, "status": "running"}))
-        stale = (f" ({report.stale} made by other code: "
-                 + ("kept, --accept-stale" if accept_stale else "recomputed") + ")"
-                 if report.stale else "")
-        print(f"[run] {study.name}: {len(jobs)} jobs ({jobs.n_points} design points x "
-              f"{study.replicates} replicates), {len(stored)} stored{stale}, {len(todo)} to "
-              "run" + (f" on {ex.describe()}" if ex else "") + f" -> {out}", file=stream,
-              flush=True)
+        _header(study, len(stored), report.stale, accept_stale, len(todo), ex, stream)
         status = "finished"
         old_term = _raise_on_sigterm()
         try:
@@ -327,6 +321,18 @@ def run_study(path: str | os.PathLike, *, executor: str | None = None,
                            record_run)
     _conclude(study, rows, report, info, plots, stream)
     return report
+
+
+def _header(study: Study, n_stored: int, n_stale: int, accept_stale: bool, n_todo: int, ex,
+            stream: TextIO) -> None:
+    """The first line of a run: the jobs, how many are stored (and stale), where they run."""
+    stale = (f" ({n_stale} made by other code: "
+             + ("kept, --accept-stale" if accept_stale else "recomputed") + ")"
+             if n_stale else "")
+    print(f"[run] {study.name}: {len(study.jobs)} jobs ({study.jobs.n_points} design points x "
+          f"{study.replicates} replicates), {n_stored} stored{stale}, {n_todo} to run"
+          + (f" on {ex.describe()}" if ex else "") + f" -> {study.output}", file=stream,
+          flush=True)
 
 
 def _split(jobs: JobSet, stored: dict[str, dict[str, Any]], rerun_failed: bool,

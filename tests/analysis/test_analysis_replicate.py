@@ -38,6 +38,7 @@ def _rows(out):
         return {r["quantity"]: r for r in csv.DictReader(f)}
 
 
+@pytest.mark.slow
 def test_replicate_reaches_the_papers_tolerances(scan, capsys):
     cfg = write_config(scan, "image:\n  path: scan.npy\n  voxel_size: 4 um\n  pore: dark\n"
                              "  threshold: otsu\nreplicate:\n  size_distribution: table\n"

@@ -133,6 +133,7 @@ def test_bad_optimize_block_exits_2(tmp_path, capsys, edit, match):
     assert re.search(match, err), err
 
 
+@pytest.mark.slow
 def test_tiny_real_optimization_end_to_end(tmp_path):
     text = BASE.replace("replicates: 2", "replicates: 1").replace(
         "    geometry.pores.orientation.polar: [0 deg, 90 deg]\n", "")

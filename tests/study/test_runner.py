@@ -176,3 +176,30 @@ def test_a_sampled_study_runs_and_plots(tmp_path, fake):
     df = pd.read_csv(tmp_path / "out" / "results.csv")
     assert df["geometry.pores.expansion"].between(1.0, 1.5).all()
     assert (tmp_path / "out" / "porosity.png").exists()
+
+
+def test_a_job_stored_by_other_code_is_stale_recomputed_or_kept(tmp_path, fake, capsys):
+    study = write_study(tmp_path, BASE)
+    assert main(["run", str(study)]) == 0
+    out = tmp_path / "out"
+    jid = pd.read_csv(out / "results.csv")["job_id"].iloc[1]
+    path = out / "jobs" / jid / "result.json"
+    rec = json.loads(path.read_text())
+    assert len(rec["code"]["fingerprint"]) == 16 and rec["code"]["platform"]["numpy"]
+    rec["code"]["fingerprint"] = "0" * 16                    # made by another code
+    path.write_text(json.dumps(rec))
+    capsys.readouterr()
+    plan_study(study)
+    plan = capsys.readouterr().out
+    assert f"{jid}" in plan and "stale" in plan.splitlines()[2]
+    assert "3 cached, 1 stale (made by other code" in plan.splitlines()[-1]
+    assert main(["run", str(study), "--accept-stale"]) == 0
+    assert len(fake.calls) == 4                              # kept, not recomputed
+    df = pd.read_csv(out / "results.csv")
+    assert list(df["status"]) == ["ok", "stale", "ok", "ok"]
+    assert list(pd.read_csv(out / "summary.csv")["n"]) == [2, 2]   # a stale row counts
+    assert "1 made by other code: kept, --accept-stale" in capsys.readouterr().err
+    assert main(["run", str(study)]) == 0
+    assert len(fake.calls) == 5                              # recomputed
+    assert list(pd.read_csv(out / "results.csv")["status"]) == ["ok"] * 4
+    assert "1 made by other code: recomputed" in capsys.readouterr().err
