@@ -12,6 +12,7 @@ the size, the time of every stage and the peak memory (max RSS of the parent).
 
     python benchmarks/analysis.py [--size 512] [--porosity 0.75] [--keep DIR]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,7 +36,7 @@ def make_image(path: Path, n: int, porosity: float, seed: int = 1) -> dict:
     from optiporous.packing.psd import ExponentialPSD
 
     rng = np.random.default_rng(seed)
-    psd = ExponentialPSD(11.0, 6.0, 30.0)            # radii in voxels, by number
+    psd = ExponentialPSD(11.0, 6.0, 30.0)  # radii in voxels, by number
     er3 = psd.number_moment(3)
     margin = 30.0
     span = n + 2 * margin
@@ -43,14 +44,14 @@ def make_image(path: Path, n: int, porosity: float, seed: int = 1) -> dict:
     count = int(round(-np.log(1.0 - porosity) * span**3 / (4.0 / 3.0 * np.pi * er3)))
     centres = rng.uniform(-margin, n + margin, (count, 3))
     radii = psd.sample(count, rng)
-    pore = paint_balls(np.array([n, n, n]), centres - 0.5, radii)   # voxel centres at i + 1/2
+    pore = paint_balls(np.array([n, n, n]), centres - 0.5, radii)  # voxel centres at i + 1/2
     grey = np.where(pore, np.float32(60.0), np.float32(180.0))
     del pore
     grey = ndimage.gaussian_filter(grey, 1.0, output=np.float32)
     grey += rng.normal(0.0, 8.0, grey.shape).astype(np.float32)
     img = np.clip(grey, 0, 255).astype(np.uint8)
     del grey
-    np.save(path, img.transpose(2, 1, 0))            # file order [z, y, x]
+    np.save(path, img.transpose(2, 1, 0))  # file order [z, y, x]
     return {"spheres": count, "porosity": float((img < 120).mean())}
 
 
@@ -65,24 +66,39 @@ def analyse(config: Path) -> None:
     img = read_image(cfg)
     t1 = time.perf_counter()
     sp = cfg.spheres
-    fit = fit_spheres(img.pore, img.voxel_size, coverage=sp.coverage, min_gain=sp.min_gain,
-                      min_radius=cfg.min_radius, max_spheres=sp.max_spheres)
+    fit = fit_spheres(
+        img.pore,
+        img.voxel_size,
+        coverage=sp.coverage,
+        min_gain=sp.min_gain,
+        min_radius=cfg.min_radius,
+        max_spheres=sp.max_spheres,
+    )
     t2 = time.perf_counter()
-    st = sphere_statistics(fit.centres, fit.radii, img.porosity, bins=cfg.statistics.bins,
-                           window=fit.box, border=cfg.statistics.border)
+    st = sphere_statistics(
+        fit.centres,
+        fit.radii,
+        img.porosity,
+        bins=cfg.statistics.bins,
+        window=fit.box,
+        border=cfg.statistics.border,
+    )
     t3 = time.perf_counter()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     nx, ny, nz = img.shape
     m = st["moments"]
-    print(f"image: {nx} x {ny} x {nz} = {img.pore.size:,} voxels, {img.dtype}, "
-          f"pore = {img.rule}")
-    print(f"porosity {img.porosity:.4f}; {fit.n:,} spheres ({st['n_interior']:,} inside the "
-          f"image), coverage {fit.coverage:.3f} ({fit.stop}), {fit.n_candidates:,} candidates, "
-          f"{fit.n_evaluated:,} counted")
-    print(f"number mean diameter {m['number_mean_diameter_m'] / img.voxel_size:.2f} voxels, "
-          f"D43 {m['volume_mean_diameter_m'] / img.voxel_size:.2f} voxels, mean overlap "
-          f"{st['mean_overlap']:.4f}, open-cell fraction {st['open_cell_fraction']:.3f}, "
-          f"best fit {st['fits']['best']}")
+    print(f"image: {nx} x {ny} x {nz} = {img.pore.size:,} voxels, {img.dtype}, pore = {img.rule}")
+    print(
+        f"porosity {img.porosity:.4f}; {fit.n:,} spheres ({st['n_interior']:,} inside the "
+        f"image), coverage {fit.coverage:.3f} ({fit.stop}), {fit.n_candidates:,} candidates, "
+        f"{fit.n_evaluated:,} counted"
+    )
+    print(
+        f"number mean diameter {m['number_mean_diameter_m'] / img.voxel_size:.2f} voxels, "
+        f"D43 {m['volume_mean_diameter_m'] / img.voxel_size:.2f} voxels, mean overlap "
+        f"{st['mean_overlap']:.4f}, open-cell fraction {st['open_cell_fraction']:.3f}, "
+        f"best fit {st['fits']['best']}"
+    )
     print("| stage | s |")
     print("|---|---|")
     print(f"| read + binarise (Otsu) | {t1 - t0:.1f} |")
@@ -92,8 +108,10 @@ def analyse(config: Path) -> None:
     print(f"| statistics (PSD, fits, overlap) | {t3 - t2:.1f} |")
     print(f"| **total** | **{t3 - t0:.1f}** |")
     print(f"peak memory (max RSS): {rss:,.0f} MB")
-    print(f"targets: <= 60 s: {'met' if t3 - t0 <= 60 else 'NOT met'}; <= 4 GB: "
-          f"{'met' if rss <= 4096 else 'NOT met'}")
+    print(
+        f"targets: <= 60 s: {'met' if t3 - t0 <= 60 else 'NOT met'}; <= 4 GB: "
+        f"{'met' if rss <= 4096 else 'NOT met'}"
+    )
 
 
 def main(argv=None) -> int:
@@ -107,22 +125,26 @@ def main(argv=None) -> int:
     if a.make:
         t = time.perf_counter()
         truth = make_image(Path(a.make), a.size, a.porosity)
-        print(f"synthetic scan: {truth['spheres']:,} spheres (Boolean model), grey pore "
-              f"fraction {truth['porosity']:.4f}, made in {time.perf_counter() - t:.1f} s")
+        print(
+            f"synthetic scan: {truth['spheres']:,} spheres (Boolean model), grey pore "
+            f"fraction {truth['porosity']:.4f}, made in {time.perf_counter() - t:.1f} s"
+        )
         return 0
     if a.analyse:
         analyse(Path(a.analyse))
         return 0
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}")
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    )
     tmp = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="optiporous-bench-"))
     tmp.mkdir(parents=True, exist_ok=True)
     scan = tmp / "scan.npy"
     me = [sys.executable, __file__, "--size", str(a.size), "--porosity", str(a.porosity)]
     subprocess.run(me + ["--make", str(scan)], check=True)
     config = tmp / "scan.yaml"
-    config.write_text("image:\n  path: scan.npy\n  voxel_size: 1 um\n  pore: dark\n"
-                      "  threshold: otsu\n")
+    config.write_text(
+        "image:\n  path: scan.npy\n  voxel_size: 1 um\n  pore: dark\n  threshold: otsu\n"
+    )
     subprocess.run(me + ["--analyse", str(config)], check=True)  # fresh process: its own RSS
     if not a.keep:
         scan.unlink()

@@ -20,6 +20,7 @@ at each spacing, the observed order of each rule from its three finest levels.
     python benchmarks/convergence.py --foam puma --box 1 --seeds 1 \\
         --spacings 20 10 5 2.5 --rules arithmetic centre --default 10 5   # beside PuMA
 """
+
 from __future__ import annotations
 
 import argparse
@@ -29,15 +30,24 @@ import platform
 import resource
 import time
 
-
 #: the paper-study foam, and the foam of benchmarks/puma_compare.py (whose voxels NASA PuMA's
 #: finite-volume solver was run on: benchmarks/README.md, "Solver")
 FOAMS = {
-    "paper": {"size_distribution": {"kind": "exponential", "mean_diameter": "75 um",
-                                    "min_diameter": "20 um", "max_diameter": "400 um"},
-              "porosity": 0.75, "expansion": 1.5},
-    "puma": {"size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
-             "porosity": 0.75, "expansion": 1.3},
+    "paper": {
+        "size_distribution": {
+            "kind": "exponential",
+            "mean_diameter": "75 um",
+            "min_diameter": "20 um",
+            "max_diameter": "400 um",
+        },
+        "porosity": 0.75,
+        "expansion": 1.5,
+    },
+    "puma": {
+        "size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
+        "porosity": 0.75,
+        "expansion": 1.3,
+    },
 }
 
 
@@ -45,9 +55,16 @@ def _pores(box_mm: float, seed: int, foam: str = "paper"):
     from optiporous.config.job import job_config_from_dict
     from optiporous.job import build_geometry
 
-    cfg = job_config_from_dict({"geometry": {
-        "box": [f"{box_mm} mm"] * 3, "seed": seed, "pores": FOAMS[foam],
-        "packing": {"equilibration_collisions": 50, "growth_rate": 0.05}}})
+    cfg = job_config_from_dict(
+        {
+            "geometry": {
+                "box": [f"{box_mm} mm"] * 3,
+                "seed": seed,
+                "pores": FOAMS[foam],
+                "packing": {"equilibration_collisions": 50, "growth_rate": 0.05},
+            }
+        }
+    )
     return build_geometry(cfg).pores
 
 
@@ -62,8 +79,8 @@ def _rss_gb() -> float:
 
 
 def main() -> None:
-    from optiporous.solver.extrapolation import observed_order
     from optiporous.job import conductivity
+    from optiporous.solver.extrapolation import observed_order
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--box", type=float, default=0.75, help="box edge, mm")
@@ -73,14 +90,30 @@ def main() -> None:
     ap.add_argument("--rules", nargs="+", default=["arithmetic", "laminate", "centre"])
     ap.add_argument("--default", type=float, nargs="*", default=[25, 12.5])
     a = ap.parse_args()
-    print(json.dumps({"machine": platform.processor() or platform.machine(),
-                      "python": platform.python_version(), "box_mm": a.box,
-                      "foam": a.foam}), flush=True)
+    print(
+        json.dumps(
+            {
+                "machine": platform.processor() or platform.machine(),
+                "python": platform.python_version(),
+                "box_mm": a.box,
+                "foam": a.foam,
+            }
+        ),
+        flush=True,
+    )
     for seed in a.seeds:
         t0 = time.perf_counter()
         pores = _pores(a.box, seed, a.foam)
-        print(json.dumps({"seed": seed, "n_pores": int(pores.n),
-                          "generate_s": round(time.perf_counter() - t0, 1)}), flush=True)
+        print(
+            json.dumps(
+                {
+                    "seed": seed,
+                    "n_pores": int(pores.n),
+                    "generate_s": round(time.perf_counter() - t0, 1),
+                }
+            ),
+            flush=True,
+        )
         ladders: dict = {}
         for rule in a.rules:
             for um in sorted(a.spacings, reverse=True):
@@ -88,12 +121,22 @@ def main() -> None:
                 r = conductivity(pores, _solver(um, particles=rule, extrapolation="none"))
                 k = r["k_conduction_W_mK"] * 1e3
                 ladders.setdefault(rule, []).append(k)
-                print(json.dumps({"seed": seed, "rule": rule, "spacing_um": um,
-                                  "n_particles": r["n_particles"], "k_mW_mK": round(k, 3),
-                                  "wall_s": round(time.perf_counter() - t1, 2),
-                                  "phase_s": round(r["phase_s"], 2),
-                                  "solve_s": round(r["solve_s"], 2),
-                                  "peak_rss_gb": round(_rss_gb(), 2)}), flush=True)
+                print(
+                    json.dumps(
+                        {
+                            "seed": seed,
+                            "rule": rule,
+                            "spacing_um": um,
+                            "n_particles": r["n_particles"],
+                            "k_mW_mK": round(k, 3),
+                            "wall_s": round(time.perf_counter() - t1, 2),
+                            "phase_s": round(r["phase_s"], 2),
+                            "solve_s": round(r["solve_s"], 2),
+                            "peak_rss_gb": round(_rss_gb(), 2),
+                        }
+                    ),
+                    flush=True,
+                )
         ref = unc = None
         if "arithmetic" in ladders and len(ladders["arithmetic"]) >= 2:
             ref = ladders["arithmetic"][-1]
@@ -103,23 +146,40 @@ def main() -> None:
             t1 = time.perf_counter()
             r = conductivity(pores, _solver(um))
             k, e = r["k_conduction_W_mK"] * 1e3, (r["k_eff_error_W_mK"] or math.nan) * 1e3
-            defaults.append({"spacing_um": um, "k_mW_mK": round(k, 3),
-                             "error_bar_mW_mK": round(e, 3),
-                             "observed_order": r.get("observed_order"),
-                             "off_ref_percent": None if ref is None else
-                             round(100 * (k / ref - 1), 2),
-                             "bar_covers_ref": None if ref is None else
-                             bool(abs(k - ref) <= e + (unc or 0.0)),
-                             "wall_s": round(time.perf_counter() - t1, 2)})
-        orders = {rule: observed_order(*ks[-1:-4:-1]) if len(ks) >= 3 else None
-                  for rule, ks in ladders.items()}
-        print(json.dumps({"summary": {"box_mm": a.box, "seed": seed,
-                                      "ladders_mW_mK": {k: [round(x, 2) for x in v]
-                                                        for k, v in ladders.items()},
-                                      "spacings_um": sorted(a.spacings, reverse=True),
-                                      "k_ref": ref, "k_ref_unc": unc,
-                                      "observed_order_finest": orders,
-                                      "default": defaults}}), flush=True)
+            defaults.append(
+                {
+                    "spacing_um": um,
+                    "k_mW_mK": round(k, 3),
+                    "error_bar_mW_mK": round(e, 3),
+                    "observed_order": r.get("observed_order"),
+                    "off_ref_percent": None if ref is None else round(100 * (k / ref - 1), 2),
+                    "bar_covers_ref": None
+                    if ref is None
+                    else bool(abs(k - ref) <= e + (unc or 0.0)),
+                    "wall_s": round(time.perf_counter() - t1, 2),
+                }
+            )
+        orders = {
+            rule: observed_order(*ks[-1:-4:-1]) if len(ks) >= 3 else None
+            for rule, ks in ladders.items()
+        }
+        print(
+            json.dumps(
+                {
+                    "summary": {
+                        "box_mm": a.box,
+                        "seed": seed,
+                        "ladders_mW_mK": {k: [round(x, 2) for x in v] for k, v in ladders.items()},
+                        "spacings_um": sorted(a.spacings, reverse=True),
+                        "k_ref": ref,
+                        "k_ref_unc": unc,
+                        "observed_order_finest": orders,
+                        "default": defaults,
+                    }
+                }
+            ),
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

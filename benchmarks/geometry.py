@@ -14,6 +14,7 @@ Cases:
     python benchmarks/geometry.py [--sizes 1000 10000] [--cases mono paper] [--no-mesh]
                                   [--engine contour|boolean]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -25,13 +26,26 @@ import tempfile
 import time
 from pathlib import Path
 
-
 CASES = {
-    "mono": dict(psd={"kind": "monodisperse", "diameter": "100 um"}, porosity=0.75,
-                 expansion=1.3, edge="25 um", phi_guess=0.415),
-    "paper": dict(psd={"kind": "exponential", "mean_diameter": "75 um", "min_diameter": "20 um",
-                       "max_diameter": "400 um"}, porosity=0.60, expansion=1.2, edge="10 um",
-                  phi_guess=0.40),
+    "mono": dict(
+        psd={"kind": "monodisperse", "diameter": "100 um"},
+        porosity=0.75,
+        expansion=1.3,
+        edge="25 um",
+        phi_guess=0.415,
+    ),
+    "paper": dict(
+        psd={
+            "kind": "exponential",
+            "mean_diameter": "75 um",
+            "min_diameter": "20 um",
+            "max_diameter": "400 um",
+        },
+        porosity=0.60,
+        expansion=1.2,
+        edge="10 um",
+        phi_guess=0.40,
+    ),
 }
 
 
@@ -39,8 +53,14 @@ def box_for(case: dict, n: int) -> float:
     from optiporous.config import job_config_from_dict
     from optiporous.packing import psd_from_config
 
-    cfg = job_config_from_dict({"geometry": {"box": [1, 1, 1], "pores": {
-        "size_distribution": case["psd"], "porosity": 0.5}}})
+    cfg = job_config_from_dict(
+        {
+            "geometry": {
+                "box": [1, 1, 1],
+                "pores": {"size_distribution": case["psd"], "porosity": 0.5},
+            }
+        }
+    )
     ev = psd_from_config(cfg.geometry.pores.size_distribution).mean_volume_number()
     return (n * ev / case["expansion"] ** 3 / case["phi_guess"]) ** (1 / 3)
 
@@ -51,22 +71,46 @@ def run(case_name: str, n: int, mesh: bool, engine: str = "contour") -> dict:
     c = CASES[case_name]
     # whole 10 um: the default solver lattice must fit the box (generate checks the job)
     L = round(box_for(c, n) / 1e-5) * 1e-5
-    job = {"geometry": {"box": [L, L, L], "seed": 1,
-                        "pores": {"size_distribution": c["psd"], "porosity": c["porosity"],
-                                  "expansion": c["expansion"]},
-                        "packing": {"equilibration_collisions": 50, "growth_rate": 0.05}},
-           "mesh": {"export": "pores.stl" if mesh else None, "edge_length": c["edge"],
-                    "engine": engine}}
+    job = {
+        "geometry": {
+            "box": [L, L, L],
+            "seed": 1,
+            "pores": {
+                "size_distribution": c["psd"],
+                "porosity": c["porosity"],
+                "expansion": c["expansion"],
+            },
+            "packing": {"equilibration_collisions": 50, "growth_rate": 0.05},
+        },
+        "mesh": {
+            "export": "pores.stl" if mesh else None,
+            "edge_length": c["edge"],
+            "engine": engine,
+        },
+    }
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "job.yaml"
         cfg.write_text(yaml.safe_dump(job))
         t0 = time.perf_counter()
-        code = ("import resource, sys; from optiporous.cli import main; rc = main(sys.argv[1:]);"
-                "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss);"
-                "sys.exit(rc)")
-        out = subprocess.run([sys.executable, "-c", code, "generate", str(cfg), "--out",
-                              str(Path(tmp) / "out"), "--quiet"], capture_output=True,
-                             text=True)
+        code = (
+            "import resource, sys; from optiporous.cli import main; rc = main(sys.argv[1:]);"
+            "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss);"
+            "sys.exit(rc)"
+        )
+        out = subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                code,
+                "generate",
+                str(cfg),
+                "--out",
+                str(Path(tmp) / "out"),
+                "--quiet",
+            ],
+            capture_output=True,
+            text=True,
+        )
         wall = time.perf_counter() - t0
         if out.returncode != 0:
             raise SystemExit(out.stderr)
@@ -81,12 +125,22 @@ def run(case_name: str, n: int, mesh: bool, engine: str = "contour") -> dict:
         t1 = time.perf_counter()
         p, err, npts = union_porosity(ps, target_error=1e-3, rng=1)
         t_por = time.perf_counter() - t1
-    row = {"case": case_name, "n_pores": m["n_pores"], "porosity": m["porosity"],
-           "wall_s": wall, "generate_s": m["generate_s"], "porosity_eval_s": t_por,
-           "max_rss_mb": rss / 1024}
+    row = {
+        "case": case_name,
+        "n_pores": m["n_pores"],
+        "porosity": m["porosity"],
+        "wall_s": wall,
+        "generate_s": m["generate_s"],
+        "porosity_eval_s": t_por,
+        "max_rss_mb": rss / 1024,
+    }
     if "mesh" in m:
-        row.update(engine=engine, mesh_s=m["mesh"]["mesh_s"], triangles=m["mesh"]["n_triangles"],
-                   mesh_porosity=m["mesh"]["porosity"])
+        row.update(
+            engine=engine,
+            mesh_s=m["mesh"]["mesh_s"],
+            triangles=m["mesh"]["n_triangles"],
+            mesh_porosity=m["mesh"]["porosity"],
+        )
     return row
 
 

@@ -8,6 +8,7 @@ monodisperse cost per collision, and the N = 10^4 -> 10^5 cost ratio (N log N wo
 
     python benchmarks/packing.py [--sizes 10000 100000] [--growth-rate 0.05] [--phi 0.5 0.6]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,8 +35,12 @@ print("RESULT" + json.dumps(s))
 
 def run_case(kind: str, n: int, phi: float, g: float) -> dict:
     # warm the numba cache first so compile time is not measured
-    out = subprocess.run([sys.executable, "-c", CASE, kind, str(n), str(phi), str(g)],
-                         capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", CASE, kind, str(n), str(phi), str(g)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     line = [x for x in out.stdout.splitlines() if x.startswith("RESULT")][0]
     return json.loads(line[6:])
 
@@ -47,11 +52,15 @@ def main() -> None:
     ap.add_argument("--kinds", nargs="+", default=["mono", "exp"])
     ap.add_argument("--growth-rate", type=float, default=0.05)
     args = ap.parse_args()
-    print(f"# {time.strftime('%Y-%m-%d')} {platform.processor() or platform.machine()} "
-          f"python {platform.python_version()} growth_rate={args.growth_rate}")
+    print(
+        f"# {time.strftime('%Y-%m-%d')} {platform.processor() or platform.machine()} "
+        f"python {platform.python_version()} growth_rate={args.growth_rate}"
+    )
     run_case("mono", 500, 0.3, args.growth_rate)  # compile / load the numba cache
-    hdr = (f"{'psd':<5} {'N':>7} {'phi':>5} {'wall_s':>7} {'coll':>11} {'events':>11} "
-           f"{'ev/s':>9} {'coll/s':>9} {'us/coll':>8} {'rebuild':>10} {'Z':>6} {'RSS_MB':>7}")
+    hdr = (
+        f"{'psd':<5} {'N':>7} {'phi':>5} {'wall_s':>7} {'coll':>11} {'events':>11} "
+        f"{'ev/s':>9} {'coll/s':>9} {'us/coll':>8} {'rebuild':>10} {'Z':>6} {'RSS_MB':>7}"
+    )
     print(hdr)
     res = {}
     for phi in args.phi:
@@ -59,11 +68,14 @@ def main() -> None:
             for n in args.sizes:
                 s = run_case(kind, n, phi, args.growth_rate)
                 res[(kind, n, phi)] = s
-                print(f"{kind:<5} {n:>7} {phi:>5.2f} {s['wall_s']:>7.1f} {s['collisions']:>11,} "
-                      f"{s['events']:>11,} {s['events_per_s']:>9,.0f} "
-                      f"{s['collisions'] / s['wall_s']:>9,.0f} "
-                      f"{1e6 * s['wall_s'] / s['collisions']:>8.2f} {s['neighbour_rebuilds']:>10,} "
-                      f"{s['reduced_pressure']:>6.1f} {s['max_rss_mb']:>7.0f}", flush=True)
+                print(
+                    f"{kind:<5} {n:>7} {phi:>5.2f} {s['wall_s']:>7.1f} {s['collisions']:>11,} "
+                    f"{s['events']:>11,} {s['events_per_s']:>9,.0f} "
+                    f"{s['collisions'] / s['wall_s']:>9,.0f} "
+                    f"{1e6 * s['wall_s'] / s['collisions']:>8.2f} {s['neighbour_rebuilds']:>10,} "
+                    f"{s['reduced_pressure']:>6.1f} {s['max_rss_mb']:>7.0f}",
+                    flush=True,
+                )
     print("# ratios")
     for phi in args.phi:
         for n in args.sizes:
@@ -74,9 +86,11 @@ def main() -> None:
         for kind in args.kinds:
             a, b = res.get((kind, min(args.sizes), phi)), res.get((kind, max(args.sizes), phi))
             if a and b and a is not b:
-                print(f"{kind:<5} wall ratio N={min(args.sizes)}->{max(args.sizes)} phi={phi:.2f}: "
-                      f"{b['wall_s'] / a['wall_s']:.1f}  (per collision "
-                      f"{(b['wall_s'] / b['collisions']) / (a['wall_s'] / a['collisions']):.2f})")
+                print(
+                    f"{kind:<5} wall ratio N={min(args.sizes)}->{max(args.sizes)} phi={phi:.2f}: "
+                    f"{b['wall_s'] / a['wall_s']:.1f}  (per collision "
+                    f"{(b['wall_s'] / b['collisions']) / (a['wall_s'] / a['collisions']):.2f})"
+                )
 
 
 if __name__ == "__main__":

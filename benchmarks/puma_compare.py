@@ -34,6 +34,7 @@ Conventions that differ (both use adiabatic side faces; PuMA's 's' = symmetric):
     python benchmarks/puma_compare.py [--n 100] [--porosity 0.75]
         [--puma-python /tmp/pumavenv/bin/python] [--workdir /tmp/puma_compare]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -49,7 +50,7 @@ from pathlib import Path
 K_SOLID = 0.3952
 K_GAS = 0.0262
 
-HELPER = r'''
+HELPER = r"""
 import time
 _t_start = time.perf_counter()
 import contextlib, io, json, re, resource, sys
@@ -104,18 +105,34 @@ out.update(shape=list(img.shape), solid_fraction=float((img == 1).mean()),
 with open("/proc/self/status") as f:
     out["max_rss_mb"] = next(int(ln.split()[1]) / 1024 for ln in f if ln.startswith("VmHWM"))
 print(json.dumps(out))
-'''
+"""
 
 
 def _cfg(n: int, porosity: float, extrapolation: str):
     from optiporous.config.job import job_config_from_dict
 
-    return job_config_from_dict({
-        "geometry": {"box": [1e-3] * 3, "seed": 1, "packing": {"growth_rate": 0.05},
-                     "pores": {"size_distribution": {"kind": "monodisperse", "diameter": 1e-4},
-                               "porosity": porosity, "expansion": 1.3}},
-        "solver": {"resolution": 1e-3 / n, "direction": "z", "extrapolation": extrapolation,
-                   "k_solid": K_SOLID, "k_gas": K_GAS, "radiation": {"enabled": False}}})
+    return job_config_from_dict(
+        {
+            "geometry": {
+                "box": [1e-3] * 3,
+                "seed": 1,
+                "packing": {"growth_rate": 0.05},
+                "pores": {
+                    "size_distribution": {"kind": "monodisperse", "diameter": 1e-4},
+                    "porosity": porosity,
+                    "expansion": 1.3,
+                },
+            },
+            "solver": {
+                "resolution": 1e-3 / n,
+                "direction": "z",
+                "extrapolation": extrapolation,
+                "k_solid": K_SOLID,
+                "k_gas": K_GAS,
+                "radiation": {"enabled": False},
+            },
+        }
+    )
 
 
 def _timed_solve(cfg, pores) -> dict:
@@ -146,9 +163,22 @@ def run_puma(img_solid_u8, dx: float, args, tol: float) -> dict:
     helper.write_text(HELPER)
     t0 = time.perf_counter()
     try:
-        p = subprocess.run([str(py), str(helper), str(npy), repr(dx), repr(tol),
-                            str(args.maxiter), repr(K_GAS), repr(K_SOLID)], cwd=work,
-                           capture_output=True, text=True, timeout=args.puma_timeout)
+        p = subprocess.run(
+            [
+                str(py),
+                str(helper),
+                str(npy),
+                repr(dx),
+                repr(tol),
+                str(args.maxiter),
+                repr(K_GAS),
+                repr(K_SOLID),
+            ],
+            cwd=work,
+            capture_output=True,
+            text=True,
+            timeout=args.puma_timeout,
+        )
     except subprocess.TimeoutExpired:
         return {"error": f"PuMA run exceeded {args.puma_timeout} s"}
     wall = time.perf_counter() - t0
@@ -172,8 +202,12 @@ def main(argv=None) -> int:
     ap.add_argument("--tol", type=float, default=1e-5, help="PuMA bicgstab tolerance")
     ap.add_argument("--maxiter", type=int, default=10000, help="PuMA bicgstab max iterations")
     ap.add_argument("--puma-timeout", type=float, default=3600.0)
-    ap.add_argument("--puma-check-tol", type=float, default=None,
-                    help="also run PuMA at this (tighter) tolerance: is its k converged at --tol?")
+    ap.add_argument(
+        "--puma-check-tol",
+        type=float,
+        default=None,
+        help="also run PuMA at this (tighter) tolerance: is its k converged at --tol?",
+    )
     ap.add_argument("--json", help="also write all numbers to this JSON file")
     args = ap.parse_args(argv)
 
@@ -202,16 +236,25 @@ def main(argv=None) -> int:
     solid_u8 = (~pore_img).astype(np.uint8)  # pore = 0 (gas), solid = 1
     del lattice_pore
     puma = run_puma(solid_u8, dx, args, args.tol)
-    check = (run_puma(solid_u8, dx, args, args.puma_check_tol)
-             if args.puma_check_tol and "error" not in puma else None)
+    check = (
+        run_puma(solid_u8, dx, args, args.puma_check_tol)
+        if args.puma_check_tol and "error" not in puma
+        else None
+    )
 
-    print(f"# optiporous vs NASA PuMA FV conductivity  ({platform.processor() or platform.machine()},"
-          f" {os.cpu_count()} cores, Python {platform.python_version()})")
-    print(f"foam: 1 mm box, {metrics['n_pores']}"
-          f" pores, porosity {metrics['porosity']:.4f} (target {args.porosity}), geometry {geom_s:.1f} s"
-          f" (not timed below); lattice {n}^3 = {n**3:,}, dx = {dx * 1e6:g} um, heat along z")
-    print(f"voxelisation {vox_s:.2f} s: {n}^3 voxels, solid fraction {solid_u8.mean():.4f}; voxels that"
-          f" differ from optiporous' lattice phases: {mismatch}")
+    print(
+        f"# optiporous vs NASA PuMA FV conductivity  ({platform.processor() or platform.machine()},"
+        f" {os.cpu_count()} cores, Python {platform.python_version()})"
+    )
+    print(
+        f"foam: 1 mm box, {metrics['n_pores']}"
+        f" pores, porosity {metrics['porosity']:.4f} (target {args.porosity}), geometry {geom_s:.1f} s"
+        f" (not timed below); lattice {n}^3 = {n**3:,}, dx = {dx * 1e6:g} um, heat along z"
+    )
+    print(
+        f"voxelisation {vox_s:.2f} s: {n}^3 voxels, solid fraction {solid_u8.mean():.4f}; voxels that"
+        f" differ from optiporous' lattice phases: {mismatch}"
+    )
     k_p = puma.get("k_zz")
     t_p = puma.get("solve_call_s")
 
@@ -222,22 +265,30 @@ def main(argv=None) -> int:
         return f"{(k - k_p) / k_p * 100:+.2f} %" if k_p else "-"
 
     print()
-    print("| solver | n | wall s | assembly + setup + solve s | k W/m/K | k raw W/m/K | iterations |"
-          " time / PuMA | k vs PuMA (raw) | peak RSS MB |")
+    print(
+        "| solver | n | wall s | assembly + setup + solve s | k W/m/K | k raw W/m/K | iterations |"
+        " time / PuMA | k vs PuMA (raw) | peak RSS MB |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for name, r in (("optiporous conductivity, richardson", rich),
-                    ("optiporous conductivity, none", none)):
-        print(f"| {name} | {n} | {r['wall_s']:.2f} | {r['assembly_s']:.2f} + {r['setup_s']:.2f} +"
-              f" {r['solve_s']:.2f} |"
-              f" {r['k_conduction_W_mK']:.5f} | {r['k_conduction_raw_W_mK']:.5f} |"
-              f" {r['iterations']} | {ratio(r['wall_s'])} | {dk(r['k_conduction_W_mK'])}"
-              f" ({dk(r['k_conduction_raw_W_mK'])}) | {rss_opt:.0f} (process) |")
+    for name, r in (
+        ("optiporous conductivity, richardson", rich),
+        ("optiporous conductivity, none", none),
+    ):
+        print(
+            f"| {name} | {n} | {r['wall_s']:.2f} | {r['assembly_s']:.2f} + {r['setup_s']:.2f} +"
+            f" {r['solve_s']:.2f} |"
+            f" {r['k_conduction_W_mK']:.5f} | {r['k_conduction_raw_W_mK']:.5f} |"
+            f" {r['iterations']} | {ratio(r['wall_s'])} | {dk(r['k_conduction_W_mK'])}"
+            f" ({dk(r['k_conduction_raw_W_mK'])}) | {rss_opt:.0f} (process) |"
+        )
     if "error" in puma:
         print(f"| PuMA FV bicgstab tol {args.tol:g} | {n} | - | - | - | - | - | - | - | - |")
         print()
         print(f"PuMA NOT RUN: {puma['error']}")
-        print("  (the PyPI 'pumapy' is NFI's mobile-automation tool, not NASA PuMA; install NASA's"
-              " pumapy from github.com/nasa/puma or conda-forge into --puma-python's venv)")
+        print(
+            "  (the PyPI 'pumapy' is NFI's mobile-automation tool, not NASA PuMA; install NASA's"
+            " pumapy from github.com/nasa/puma or conda-forge into --puma-python's venv)"
+        )
     else:
         for r in (puma, check):
             if r is None:
@@ -245,28 +296,46 @@ def main(argv=None) -> int:
             if "error" in r:
                 print(f"| PuMA tol {r.get('tol', '?')} | {n} | failed: {r['error']} |")
                 continue
-            print(f"| PuMA FV bicgstab tol {r['tol']:g}, side 's' | {n} | {r['solve_call_s']:.2f} |"
-                  f" {r['assemble_s'] or 0:.2f} + - + {r['bicgstab_s'] or 0:.2f} | {r['k_zz']:.5f} | - |"
-                  f" {r['iterations']} | {ratio(r['solve_call_s'])} | {dk(r['k_zz'])} |"
-                  f" {r['max_rss_mb']:.0f} (process) |")
+            print(
+                f"| PuMA FV bicgstab tol {r['tol']:g}, side 's' | {n} | {r['solve_call_s']:.2f} |"
+                f" {r['assemble_s'] or 0:.2f} + - + {r['bicgstab_s'] or 0:.2f} | {r['k_zz']:.5f} | - |"
+                f" {r['iterations']} | {ratio(r['solve_call_s'])} | {dk(r['k_zz'])} |"
+                f" {r['max_rss_mb']:.0f} (process) |"
+            )
         print()
-        print(f"PuMA: pumapy {puma.get('pumapy_version')} at {puma.get('pumapy_file')}, numpy"
-              f" {puma.get('numpy')}, scipy {puma.get('scipy')}; wall = compute_thermal_conductivity"
-              f" call; whole helper script {puma['script_s']:.2f} s (imports {puma['import_s']:.2f} s),"
-              f" process incl. interpreter start {puma['process_wall_s']:.2f} s; peak RSS = VmHWM of"
-              f" the PuMA process (its ru_maxrss, {puma['ru_maxrss_mb']:.0f} MB, includes this"
-              f" process's peak, inherited across fork); k vector {['%.5f' % v for v in puma['k']]}")
-    print(f"optiporous: solver_s (inside conductivity) {rich['solver_s']:.2f} / {none['solver_s']:.2f} s;"
-          f" phases {rich['phase_s']:.2f} / {none['phase_s']:.2f} s; extrapolation"
-          f" {rich['extrapolation']!r}, coarse (2 dx) k {rich['k_conduction_coarse_W_mK'] or float('nan'):.5f};"
-          f" amg tolerance {cfg.solver.tolerance:g}; peak RSS = ru_maxrss of this process"
-          f" (geometry generation included)")
+        print(
+            f"PuMA: pumapy {puma.get('pumapy_version')} at {puma.get('pumapy_file')}, numpy"
+            f" {puma.get('numpy')}, scipy {puma.get('scipy')}; wall = compute_thermal_conductivity"
+            f" call; whole helper script {puma['script_s']:.2f} s (imports {puma['import_s']:.2f} s),"
+            f" process incl. interpreter start {puma['process_wall_s']:.2f} s; peak RSS = VmHWM of"
+            f" the PuMA process (its ru_maxrss, {puma['ru_maxrss_mb']:.0f} MB, includes this"
+            f" process's peak, inherited across fork); k vector {[f'{v:.5f}' for v in puma['k']]}"
+        )
+    print(
+        f"optiporous: solver_s (inside conductivity) {rich['solver_s']:.2f} / {none['solver_s']:.2f} s;"
+        f" phases {rich['phase_s']:.2f} / {none['phase_s']:.2f} s; extrapolation"
+        f" {rich['extrapolation']!r}, coarse (2 dx) k {rich['k_conduction_coarse_W_mK'] or float('nan'):.5f};"
+        f" amg tolerance {cfg.solver.tolerance:g}; peak RSS = ru_maxrss of this process"
+        f" (geometry generation included)"
+    )
     if args.json:
-        Path(args.json).write_text(json.dumps(
-            {"n": n, "porosity": metrics["porosity"], "geometry_s": geom_s,
-             "optiporous_richardson": rich, "optiporous_none": none, "optiporous_max_rss_mb": rss_opt,
-             "voxel_mismatch": mismatch, "puma": puma, "puma_check": check}, indent=1,
-            default=float))
+        Path(args.json).write_text(
+            json.dumps(
+                {
+                    "n": n,
+                    "porosity": metrics["porosity"],
+                    "geometry_s": geom_s,
+                    "optiporous_richardson": rich,
+                    "optiporous_none": none,
+                    "optiporous_max_rss_mb": rss_opt,
+                    "voxel_mismatch": mismatch,
+                    "puma": puma,
+                    "puma_check": check,
+                },
+                indent=1,
+                default=float,
+            )
+        )
     return 0
 
 

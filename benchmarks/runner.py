@@ -18,6 +18,7 @@ Cases (each in a fresh process; peak RSS = max RSS of that process and its child
 
     python benchmarks/runner.py [--cases overhead parallel plan]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -206,9 +207,14 @@ def _worker_overhead(kind: str) -> dict:
     rerun = time.perf_counter() - t1
     shutil.rmtree(tmp)
     assert rep.done == 100 and again.cached == 100
-    return {"n": rep.n_jobs, "wall_s": wall, "job_s": rep.job_s,
-            "overhead_per_job_s": (wall - rep.job_s) / rep.n_jobs,
-            "cached_per_job_s": rerun / again.n_jobs, "rss_mb": _rss_mb()}
+    return {
+        "n": rep.n_jobs,
+        "wall_s": wall,
+        "job_s": rep.job_s,
+        "overhead_per_job_s": (wall - rep.job_s) / rep.n_jobs,
+        "cached_per_job_s": rerun / again.n_jobs,
+        "rss_mb": _rss_mb(),
+    }
 
 
 def _worker_parallel(kind: str, out: str, resolution: str = "10 um") -> dict:
@@ -217,9 +223,22 @@ def _worker_parallel(kind: str, out: str, resolution: str = "10 um") -> dict:
     study.write_text(REAL.format(out=tmp / kind, resolution=resolution))
     t0 = time.perf_counter()
     with _CpuByTree() as cpu:
-        p = subprocess.Popen([sys.executable, "-m", "optiporous", "run", str(study),
-                              "--executor", kind, "--workers", "2"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        p = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "optiporous",
+                "run",
+                str(study),
+                "--executor",
+                kind,
+                "--workers",
+                "2",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         _, err = p.communicate()
     wall = time.perf_counter() - t0
     own, foreign = cpu.split(p.pid)
@@ -228,15 +247,26 @@ def _worker_parallel(kind: str, out: str, resolution: str = "10 um") -> dict:
     import pandas as pd
 
     df = pd.read_csv(tmp / kind / "results.csv")
-    return {"n": len(df), "wall_s": wall, "job_s": float(df["job_s"].sum()),
-            "job_s_mean": float(df["job_s"].mean()), "rss_mb": _rss_mb(),
-            "cpu_s": own, "foreign_cpu_s": foreign,
-            "k": df["k_eff_W_mK"].tolist(), "ids": df["job_id"].tolist()}
+    return {
+        "n": len(df),
+        "wall_s": wall,
+        "job_s": float(df["job_s"].sum()),
+        "job_s_mean": float(df["job_s"].mean()),
+        "rss_mb": _rss_mb(),
+        "cpu_s": own,
+        "foreign_cpu_s": foreign,
+        "k": df["k_eff_W_mK"].tolist(),
+        "ids": df["job_id"].tolist(),
+    }
 
 
 def _run_worker(case: str, *args: str) -> dict:
-    p = subprocess.run([sys.executable, __file__, "--worker", case, *args],
-                       capture_output=True, text=True, cwd=ROOT)
+    p = subprocess.run(
+        [sys.executable, __file__, "--worker", case, *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     if p.returncode != 0:
         raise SystemExit(f"{case} failed:\n{p.stderr[-3000:]}")
     return json.loads(p.stdout.strip().splitlines()[-1])
@@ -245,14 +275,19 @@ def _run_worker(case: str, *args: str) -> dict:
 # ---------------------------------------------------------------- cases
 def case_overhead() -> None:
     print("\n## Runner overhead (100 no-op jobs, 2 workers where parallel)")
-    print("| executor | jobs | wall s | sum of jobs s | overhead per job s | rerun (all "
-          "stored) per job s | max RSS MB |")
+    print(
+        "| executor | jobs | wall s | sum of jobs s | overhead per job s | rerun (all "
+        "stored) per job s | max RSS MB |"
+    )
     print("|---|---|---|---|---|---|---|")
     for kind in ("serial", "process"):
         r = _run_worker("overhead", kind)
-        print(f"| {kind} | {r['n']} | {r['wall_s']:.2f} | {r['job_s']:.3f} | "
-              f"{r['overhead_per_job_s']:.4f} | {r['cached_per_job_s']:.4f} | "
-              f"{r['rss_mb']:.0f} |", flush=True)
+        print(
+            f"| {kind} | {r['n']} | {r['wall_s']:.2f} | {r['job_s']:.3f} | "
+            f"{r['overhead_per_job_s']:.4f} | {r['cached_per_job_s']:.4f} | "
+            f"{r['rss_mb']:.0f} |",
+            flush=True,
+        )
     print("target: overhead per job <= 0.5 s")
 
 
@@ -267,11 +302,15 @@ def _steal_s() -> float:
 
 
 def case_parallel() -> None:
-    print("\n## 8-job study of real small jobs, 2 workers vs serial (`optiporous run`, "
-          "interpreter start included)")
-    print("| executor | jobs | wall s | sum of jobs s | mean job s | speedup vs serial | "
-          "max RSS MB | same k as serial | CPU s of the run | CPU s of other processes | "
-          "steal s |")
+    print(
+        "\n## 8-job study of real small jobs, 2 workers vs serial (`optiporous run`, "
+        "interpreter start included)"
+    )
+    print(
+        "| executor | jobs | wall s | sum of jobs s | mean job s | speedup vs serial | "
+        "max RSS MB | same k as serial | CPU s of the run | CPU s of other processes | "
+        "steal s |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     tmp = tempfile.mkdtemp()
     try:
@@ -283,16 +322,22 @@ def case_parallel() -> None:
             if base is None:
                 base = r
             same = r["ids"] == base["ids"] and all(
-                abs(a - b) <= 1e-9 * abs(b) for a, b in zip(r["k"], base["k"]))
-            print(f"| {kind} | {r['n']} | {r['wall_s']:.1f} | {r['job_s']:.1f} | "
-                  f"{r['job_s_mean']:.2f} | {base['wall_s'] / r['wall_s']:.2f} | "
-                  f"{r['rss_mb']:.0f} | {'yes' if same else 'NO'} | {r['cpu_s']:.1f} | "
-                  f"{r['foreign_cpu_s']:.1f} | {steal:.1f} |", flush=True)
+                abs(a - b) <= 1e-9 * abs(b) for a, b in zip(r["k"], base["k"])
+            )
+            print(
+                f"| {kind} | {r['n']} | {r['wall_s']:.1f} | {r['job_s']:.1f} | "
+                f"{r['job_s_mean']:.2f} | {base['wall_s'] / r['wall_s']:.2f} | "
+                f"{r['rss_mb']:.0f} | {'yes' if same else 'NO'} | {r['cpu_s']:.1f} | "
+                f"{r['foreign_cpu_s']:.1f} | {steal:.1f} |",
+                flush=True,
+            )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    print("target: speedup >= 1.7 on 2 workers (process and dask); 'CPU s of other "
-          "processes' > a few s means the machine was not idle, 'steal s' > a few s that the "
-          "host took the CPUs (a virtual machine): then the ratio is unreliable")
+    print(
+        "target: speedup >= 1.7 on 2 workers (process and dask); 'CPU s of other "
+        "processes' > a few s means the machine was not idle, 'steal s' > a few s that the "
+        "host took the CPUs (a virtual machine): then the ratio is unreliable"
+    )
 
 
 def case_plan() -> None:
@@ -303,17 +348,29 @@ def case_plan() -> None:
     try:
         for name, design in PLAN.items():
             text = PLAN_BASE.format(out=tmp / "out") + (
-                "  product:\n" + design if design is not None else LHS)
+                "  product:\n" + design if design is not None else LHS
+            )
             study = tmp / "plan.yaml"
             study.write_text(text)
             best = None
             for _ in range(3):
                 t0 = time.perf_counter()
                 with _CpuByTree() as cpu:
-                    p = subprocess.Popen(["/usr/bin/time", "-f", "%M", sys.executable, "-m",
-                                          "optiporous", "plan", str(study)],
-                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                         text=True)
+                    p = subprocess.Popen(
+                        [
+                            "/usr/bin/time",
+                            "-f",
+                            "%M",
+                            sys.executable,
+                            "-m",
+                            "optiporous",
+                            "plan",
+                            str(study),
+                        ],
+                        stdout=subprocess.PIPE,
+                        stderr=subprocess.PIPE,
+                        text=True,
+                    )
                     out, err = p.communicate()
                 wall = time.perf_counter() - t0
                 if p.returncode != 0:
@@ -322,24 +379,33 @@ def case_plan() -> None:
                 n = int(out.strip().splitlines()[-1].split()[1])
                 other = cpu.split(p.pid)[1]
                 best = min(best or (wall, rss, n, other), (wall, rss, n, other))
-            print(f"| {name} | {best[2]:,} | {best[0]:.2f} | {best[1]:.0f} | {best[3]:.1f} |",
-                  flush=True)
+            print(
+                f"| {name} | {best[2]:,} | {best[0]:.2f} | {best[1]:.0f} | {best[3]:.1f} |",
+                flush=True,
+            )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     print("target: <= 2 s (best of 3 runs)")
 
 
-RESOLUTION = ["10 um"]   # of the parallel case (set from the command line)
+RESOLUTION = ["10 um"]  # of the parallel case (set from the command line)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--cases", nargs="+", default=["overhead", "parallel", "plan"],
-                    choices=("overhead", "parallel", "plan"))
+    ap.add_argument(
+        "--cases",
+        nargs="+",
+        default=["overhead", "parallel", "plan"],
+        choices=("overhead", "parallel", "plan"),
+    )
     ap.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
-    ap.add_argument("--resolution", default="10 um",
-                    help="lattice spacing of the parallel case's jobs (1 mm box): 10 um = 10^6 "
-                         "particles, ~7 s per job; 12.5 um = 512,000, ~4 s")
+    ap.add_argument(
+        "--resolution",
+        default="10 um",
+        help="lattice spacing of the parallel case's jobs (1 mm box): 10 um = 10^6 "
+        "particles, ~7 s per job; 12.5 um = 512,000, ~4 s",
+    )
     args = ap.parse_args()
     RESOLUTION[0] = args.resolution
     if args.worker:
@@ -350,9 +416,11 @@ def main() -> None:
     import numba
     import numpy
 
-    print(f"# benchmarks/runner.py — {platform.node()}, {os.cpu_count()} CPUs, Python "
-          f"{platform.python_version()}, numpy {numpy.__version__}, numba {numba.__version__}, "
-          f"{time.strftime('%Y-%m-%d %H:%M')}")
+    print(
+        f"# benchmarks/runner.py — {platform.node()}, {os.cpu_count()} CPUs, Python "
+        f"{platform.python_version()}, numpy {numpy.__version__}, numba {numba.__version__}, "
+        f"{time.strftime('%Y-%m-%d %H:%M')}"
+    )
     for case in args.cases:
         {"overhead": case_overhead, "parallel": case_parallel, "plan": case_plan}[case]()
 

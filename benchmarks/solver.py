@@ -21,6 +21,7 @@ Cases:
 
     python benchmarks/solver.py [--sizes 46 100 200] [--cases conduction explicit radiation]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -36,10 +37,20 @@ def _geometry():
     from optiporous.config.job import job_config_from_dict
     from optiporous.job import build_geometry
 
-    cfg = job_config_from_dict({"geometry": {
-        "box": [1e-3] * 3, "seed": 1, "packing": {"growth_rate": 0.05},
-        "pores": {"size_distribution": {"kind": "monodisperse", "diameter": 1e-4},
-                  "porosity": 0.75, "expansion": 1.3}}})
+    cfg = job_config_from_dict(
+        {
+            "geometry": {
+                "box": [1e-3] * 3,
+                "seed": 1,
+                "packing": {"growth_rate": 0.05},
+                "pores": {
+                    "size_distribution": {"kind": "monodisperse", "diameter": 1e-4},
+                    "porosity": 0.75,
+                    "expansion": 1.3,
+                },
+            }
+        }
+    )
     geo = build_geometry(cfg)
     pores, m = geo.pores, geo.metrics
     return pores, m["porosity"]
@@ -49,14 +60,19 @@ def _solver(n: int, **kw):
     from optiporous.config.schema import RadiationConfig, SolverConfig
 
     rad = kw.pop("radiation", False)
-    return SolverConfig(resolution=1e-3 / n, extrapolation="none",
-                        radiation=RadiationConfig(enabled=rad, rays_per_element=64), **kw)
+    return SolverConfig(
+        resolution=1e-3 / n,
+        extrapolation="none",
+        radiation=RadiationConfig(enabled=rad, rays_per_element=64),
+        **kw,
+    )
 
 
 def _lattice(pores, n):
     import numpy as np
 
     from optiporous.geometry.implicit import PoreIndex
+
     t0 = time.perf_counter()
     solid = ~PoreIndex(pores).voxels(np.array([n, n, n]), 1e-3 / n)
     k = np.where(solid, 0.3952, 0.0262)
@@ -74,18 +90,32 @@ def worker(case: str, n: int) -> dict:
         t0 = time.perf_counter()
         s = assemble(k, dx)
         r = solve(s, tol=1e-9)
-        row.update(phase_s=phase_s, assembly_s=s.assembly_s, setup_s=r.setup_s,
-                   solve_s=r.solve_s, assembly_plus_solve_s=time.perf_counter() - t0,
-                   iterations=r.iterations, k_W_mK=r.k_eff, nnz=int(s.A.nnz if s.stencil is None else s.operator.nnz),
-                   heat_balance_error=r.heat_balance_error)
+        row.update(
+            phase_s=phase_s,
+            assembly_s=s.assembly_s,
+            setup_s=r.setup_s,
+            solve_s=r.solve_s,
+            assembly_plus_solve_s=time.perf_counter() - t0,
+            iterations=r.iterations,
+            k_W_mK=r.k_eff,
+            nnz=int(s.A.nnz if s.stencil is None else s.operator.nnz),
+            heat_balance_error=r.heat_balance_error,
+        )
     elif case == "explicit":
         s = assemble(k, dx)
         a = solve(s, tol=1e-6)
         b = solve(s, tol=1e-6, method="explicit", maxiter=10**8)
         t_amg = a.setup_s + a.solve_s
-        row.update(amg_s=t_amg, amg_iterations=a.iterations, explicit_s=b.solve_s,
-                   explicit_steps=b.iterations, k_amg=a.k_eff, k_explicit=b.k_eff,
-                   k_rel_diff=abs(a.k_eff / b.k_eff - 1), speedup=b.solve_s / t_amg)
+        row.update(
+            amg_s=t_amg,
+            amg_iterations=a.iterations,
+            explicit_s=b.solve_s,
+            explicit_steps=b.iterations,
+            k_amg=a.k_eff,
+            k_explicit=b.k_eff,
+            k_rel_diff=abs(a.k_eff / b.k_eff - 1),
+            speedup=b.solve_s / t_amg,
+        )
     elif case == "radiation":
         from optiporous.geometry.mesh import build_mesh
         from optiporous.job import RADIATION_ENGINE, conductivity
@@ -106,27 +136,34 @@ def worker(case: str, n: int) -> dict:
         t_cond = cond["setup_s"] + cond["solve_s"]
         # everything radiation adds to the job (element rays, particles under the triangles,
         # tracing, links, the second CG), the mesh not included: whole solve_pores wall times
-        row.update(job_wall_conduction_s=wall_cond, job_wall_radiation_s=wall_rad,
-                   added_fraction_job=(wall_rad - wall_cond) / wall_cond,
-                   added_fraction_job_with_mesh=(wall_rad + mesh_s - wall_cond) / wall_cond)
-        row.update(mesh_s=mesh_s, triangles=d["radiation"]["n_triangles"],
-                   rays=d["radiation"]["n_rays"], rays_per_s=d["radiation"]["rays_per_s"],
-                   rays_s=d["rays_s"], rays_wait_s=d["radiation"]["rays_wait_s"],
-                   radiative_solve_s=d["radiation"]["solve_s"],
-                   radiative_iterations=d["radiation"]["iterations"],
-                   conduction_solve_s=t_cond,
-                   solve_with_radiation_s=d["solve_s"],
-                   added_fraction=(d["radiation"]["rays_wait_s"] + d["radiation"]["solve_s"])
-                   / t_cond,
-                   k_conduction=res["k_conduction_W_mK"], k_eff=res["k_eff_W_mK"],
-                   heat_balance_error=res["heat_balance_error"])
+        row.update(
+            job_wall_conduction_s=wall_cond,
+            job_wall_radiation_s=wall_rad,
+            added_fraction_job=(wall_rad - wall_cond) / wall_cond,
+            added_fraction_job_with_mesh=(wall_rad + mesh_s - wall_cond) / wall_cond,
+        )
+        row.update(
+            mesh_s=mesh_s,
+            triangles=d["radiation"]["n_triangles"],
+            rays=d["radiation"]["n_rays"],
+            rays_per_s=d["radiation"]["rays_per_s"],
+            rays_s=d["rays_s"],
+            rays_wait_s=d["radiation"]["rays_wait_s"],
+            radiative_solve_s=d["radiation"]["solve_s"],
+            radiative_iterations=d["radiation"]["iterations"],
+            conduction_solve_s=t_cond,
+            solve_with_radiation_s=d["solve_s"],
+            added_fraction=(d["radiation"]["rays_wait_s"] + d["radiation"]["solve_s"]) / t_cond,
+            k_conduction=res["k_conduction_W_mK"],
+            k_eff=res["k_eff_W_mK"],
+            heat_balance_error=res["heat_balance_error"],
+        )
     row["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return row
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawTextHelpFormatter)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="+", default=[46, 100])
     ap.add_argument("--cases", nargs="+", default=["conduction", "explicit", "radiation"])
     ap.add_argument("--worker", nargs=2, metavar=("CASE", "N"), help=argparse.SUPPRESS)
@@ -134,16 +171,17 @@ def main() -> None:
     if a.worker:
         print(json.dumps(worker(a.worker[0], int(a.worker[1]))))
         return
-    print(f"# {time.strftime('%Y-%m-%d')} {platform.machine()} python "
-          f"{platform.python_version()}")
-    subprocess.run([sys.executable, __file__, "--worker", "conduction", "12"], check=True,
-                   capture_output=True)                      # numba caches
+    print(f"# {time.strftime('%Y-%m-%d')} {platform.machine()} python {platform.python_version()}")
+    subprocess.run(
+        [sys.executable, __file__, "--worker", "conduction", "12"], check=True, capture_output=True
+    )  # numba caches
     for case in a.cases:
         for n in a.sizes:
             if case == "explicit" and n > 60:
-                continue                                     # explicit: 1e5 only
-            out = subprocess.run([sys.executable, __file__, "--worker", case, str(n)],
-                                 capture_output=True, text=True)
+                continue  # explicit: 1e5 only
+            out = subprocess.run(
+                [sys.executable, __file__, "--worker", case, str(n)], capture_output=True, text=True
+            )
             if out.returncode != 0:
                 print(json.dumps({"case": case, "n": n, "error": out.stderr[-2000:]}))
                 continue

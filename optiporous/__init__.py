@@ -1,4 +1,5 @@
 """optiporous: model geometries of porous materials and their optimization."""
+
 from __future__ import annotations
 
 __version__ = "0.1.0"

@@ -3,13 +3,14 @@
 Exit codes: 0 success, 2 bad input (a message, no traceback; also an unreachable target such
 as a packing beyond jamming), 1 an internal error.
 """
+
 from __future__ import annotations
 
 import argparse
 import sys
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 from optiporous import __version__
 from optiporous.errors import OptiporousError
@@ -31,9 +32,13 @@ class _Progress:
             return
         rate = (info["events"] - self.ev_last) / max(now - self.t_last, 1e-9) if self.ev_last else 0
         self.t_last, self.ev_last = now, info["events"]
-        print(f"[pack] {info['stage']:<13} phi={info['phi']:.4f} collisions={info['collisions']:,} "
-              f"events={info['events']:,} ({rate:,.0f}/s) Z={info['reduced_pressure']:.3g} "
-              f"{info['wall_s']:.0f}s", file=self.stream, flush=True)
+        print(
+            f"[pack] {info['stage']:<13} phi={info['phi']:.4f} collisions={info['collisions']:,} "
+            f"events={info['events']:,} ({rate:,.0f}/s) Z={info['reduced_pressure']:.3g} "
+            f"{info['wall_s']:.0f}s",
+            file=self.stream,
+            flush=True,
+        )
 
 
 def _cmd_pack(args: argparse.Namespace) -> int:
@@ -46,28 +51,41 @@ def _cmd_pack(args: argparse.Namespace) -> int:
     if g.pores is None:
         raise OptiporousError(
             f"{args.config}: geometry.pores: `pack` generates pores and needs "
-            "geometry.pores (size_distribution, porosity), but the file gives geometry.pores_file")
+            "geometry.pores (size_distribution, porosity), but the file gives geometry.pores_file"
+        )
     psd = psd_from_config(g.pores.size_distribution)
     t0 = time.perf_counter()
-    p = pack(g.box, psd, g.pores.porosity, seed=g.seed, n_spheres=g.packing.n_spheres,
-             equilibration_collisions=g.packing.equilibration_collisions,
-             growth_rate=g.packing.growth_rate, progress=None if args.quiet else _Progress())
+    p = pack(
+        g.box,
+        psd,
+        g.pores.porosity,
+        seed=g.seed,
+        n_spheres=g.packing.n_spheres,
+        equilibration_collisions=g.packing.equilibration_collisions,
+        growth_rate=g.packing.growth_rate,
+        progress=None if args.quiet else _Progress(),
+    )
     write_packing(p, args.out, psd.describe())
     if not args.no_plot:
         from optiporous.packing.plots import plot_packing
 
         plot_packing(p, Path(args.out) / "packing.png", psd)
     s = p.stats
-    print(f"packed {p.n:,} spheres to phi={p.packing_fraction:.6f} in {time.perf_counter() - t0:.1f} s "
-          f"({s['collisions']:,} collisions, {s['events']:,} events, "
-          f"{s['events_per_s']:,.0f} events/s, Z={s['reduced_pressure']:.3g}) -> "
-          f"{Path(args.out) / 'packing.csv'}")
+    print(
+        f"packed {p.n:,} spheres to phi={p.packing_fraction:.6f} in {time.perf_counter() - t0:.1f} s "
+        f"({s['collisions']:,} collisions, {s['events']:,} events, "
+        f"{s['events_per_s']:,.0f} events/s, Z={s['reduced_pressure']:.3g}) -> "
+        f"{Path(args.out) / 'packing.csv'}"
+    )
     return 0
 
 
 def _say(args, tag: str):
-    return (lambda m: None) if args.quiet else (
-        lambda m: print(f"[{tag}] {m}", file=sys.stderr, flush=True))
+    return (
+        (lambda m: None)
+        if args.quiet
+        else (lambda m: print(f"[{tag}] {m}", file=sys.stderr, flush=True))
+    )
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
@@ -79,8 +97,10 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     geo = write_geometry(cfg, out, _say(args, "generate"))
     m = geo.metrics
-    print(f"generated {geo.pores.n:,} pores, porosity {m['porosity']:.4f} +- "
-          f"{m['porosity_error']:.4f} in {time.perf_counter() - t0:.1f} s -> {out}")
+    print(
+        f"generated {geo.pores.n:,} pores, porosity {m['porosity']:.4f} +- "
+        f"{m['porosity_error']:.4f} in {time.perf_counter() - t0:.1f} s -> {out}"
+    )
     return 0
 
 
@@ -92,10 +112,12 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     out = Path(args.out)
     t0 = time.perf_counter()
     r = run_job(cfg, out, _say(args, "solve")).values
-    print(f"k_eff = {r['k_eff_W_mK'] * 1e3:.3f} mW/m/K (conduction "
-          f"{r['k_conduction_W_mK'] * 1e3:.3f}), porosity {r['porosity']:.4f}, "
-          f"{r['n_particles']:,} particles, heat balance {r['heat_balance_error']:.1e}, "
-          f"{time.perf_counter() - t0:.1f} s -> {out}")
+    print(
+        f"k_eff = {r['k_eff_W_mK'] * 1e3:.3f} mW/m/K (conduction "
+        f"{r['k_conduction_W_mK'] * 1e3:.3f}), porosity {r['porosity']:.4f}, "
+        f"{r['n_particles']:,} particles, heat balance {r['heat_balance_error']:.1e}, "
+        f"{time.perf_counter() - t0:.1f} s -> {out}"
+    )
     return 0
 
 
@@ -106,12 +128,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for flag in ("executor", "workers", "scheduler"):
         if getattr(args, flag) is not None:
             command += [f"--{flag}", str(getattr(args, flag))]
-    command += [f for f, on in (("--force", args.force), ("--rerun-failed", args.rerun_failed),
-                                ("--accept-stale", args.accept_stale)) if on]
-    report = run_study(args.study, executor=args.executor, workers=args.workers,
-                       scheduler=args.scheduler, force=args.force,
-                       rerun_failed=args.rerun_failed, command=command,
-                       accept_stale=args.accept_stale)
+    command += [
+        f
+        for f, on in (
+            ("--force", args.force),
+            ("--rerun-failed", args.rerun_failed),
+            ("--accept-stale", args.accept_stale),
+        )
+        if on
+    ]
+    report = run_study(
+        args.study,
+        executor=args.executor,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        force=args.force,
+        rerun_failed=args.rerun_failed,
+        command=command,
+        accept_stale=args.accept_stale,
+    )
     return 1 if report.failed else 0
 
 
@@ -126,8 +161,9 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     from optiporous.optimize.run import optimize_study
 
     executor = "dask" if args.scheduler and not args.executor else args.executor
-    return optimize_study(args.study, executor=executor, workers=args.workers,
-                          scheduler=args.scheduler)
+    return optimize_study(
+        args.study, executor=executor, workers=args.workers, scheduler=args.scheduler
+    )
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
@@ -141,7 +177,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="optiporous",
-        description="Model geometries of porous materials and their thermal conductivity.")
+        description="Model geometries of porous materials and their thermal conductivity.",
+    )
     ap.add_argument("--version", action="version", version=f"optiporous {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_job_commands(sub)
@@ -152,33 +189,40 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-
-
 def _add_job_commands(sub) -> None:
     """pack, generate, solve: one job config."""
-    p = sub.add_parser("pack", help="pack spheres (event-driven MD + Lubachevsky-Stillinger)",
-                       description="Read geometry.box, geometry.seed, "
-                       "geometry.pores.size_distribution, geometry.pores.porosity (the target "
-                       "packing fraction) and geometry.packing from a job config; write "
-                       "OUT/packing.csv, OUT/packing.json and OUT/packing.png.")
+    p = sub.add_parser(
+        "pack",
+        help="pack spheres (event-driven MD + Lubachevsky-Stillinger)",
+        description="Read geometry.box, geometry.seed, "
+        "geometry.pores.size_distribution, geometry.pores.porosity (the target "
+        "packing fraction) and geometry.packing from a job config; write "
+        "OUT/packing.csv, OUT/packing.json and OUT/packing.png.",
+    )
     p.add_argument("config", help="job config (YAML)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--no-plot", action="store_true", help="do not write packing.png")
     p.set_defaults(func=_cmd_pack)
-    p = sub.add_parser("generate", help="pack, modify and calibrate pores; slices, metrics, mesh",
-                       description="Build the pores of a job config at its porosity (or read "
-                       "geometry.pores_file); write OUT/pores.csv, OUT/metrics.json, "
-                       "OUT/slices.png and, when mesh.export is set, the mesh and OUT/mesh.png.")
+    p = sub.add_parser(
+        "generate",
+        help="pack, modify and calibrate pores; slices, metrics, mesh",
+        description="Build the pores of a job config at its porosity (or read "
+        "geometry.pores_file); write OUT/pores.csv, OUT/metrics.json, "
+        "OUT/slices.png and, when mesh.export is set, the mesh and OUT/mesh.png.",
+    )
     p.add_argument("config", help="job config (YAML)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cmd_generate)
-    p = sub.add_parser("solve", help="generate (or read) the geometry and compute k_eff",
-                       description="Geometry as for `generate`, then the effective thermal "
-                       "conductivity (SPH conduction + ray-traced radiation) along "
-                       "solver.direction; write OUT/result.json and OUT/temperature.png "
-                       "besides the geometry files.")
+    p = sub.add_parser(
+        "solve",
+        help="generate (or read) the geometry and compute k_eff",
+        description="Geometry as for `generate`, then the effective thermal "
+        "conductivity (SPH conduction + ray-traced radiation) along "
+        "solver.direction; write OUT/result.json and OUT/temperature.png "
+        "besides the geometry files.",
+    )
     p.add_argument("config", help="job config (YAML)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -187,47 +231,78 @@ def _add_job_commands(sub) -> None:
 
 def _add_study_commands(sub) -> None:
     """run, plan, plot, optimize: a study file."""
-    p = sub.add_parser("run", help="run a study: design space -> cached jobs -> CSV + plots",
-                       description="Expand the study's design (product / zip of values, "
-                       "linspace, logspace, range; lhs / sobol samples) and replicates, run "
-                       "every job not yet stored in OUTPUT/jobs/<id>/ and write "
-                       "OUTPUT/results.csv, summary.csv, study.json and one plot per design "
-                       "key. Exit code 1 if a job failed, 2 for a bad study.")
+    p = sub.add_parser(
+        "run",
+        help="run a study: design space -> cached jobs -> CSV + plots",
+        description="Expand the study's design (product / zip of values, "
+        "linspace, logspace, range; lhs / sobol samples) and replicates, run "
+        "every job not yet stored in OUTPUT/jobs/<id>/ and write "
+        "OUTPUT/results.csv, summary.csv, study.json and one plot per design "
+        "key. Exit code 1 if a job failed, 2 for a bad study.",
+    )
     p.add_argument("study", help="study file (YAML)")
-    p.add_argument("--executor", choices=("serial", "process", "dask"),
-                   help="where the jobs run (default: the study's executor, else process)")
-    p.add_argument("--workers", type=int, metavar="N",
-                   help="worker processes (default: the study's, else one per CPU core)")
-    p.add_argument("--scheduler", metavar="ADDR",
-                   help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (implies dask)")
+    p.add_argument(
+        "--executor",
+        choices=("serial", "process", "dask"),
+        help="where the jobs run (default: the study's executor, else process)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="worker processes (default: the study's, else one per CPU core)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDR",
+        help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (implies dask)",
+    )
     p.add_argument("--force", action="store_true", help="rerun jobs that are stored")
-    p.add_argument("--accept-stale", action="store_true",
-                   help="keep stored jobs that other code made (another code fingerprint) "
-                   "instead of recomputing them; their rows say status stale")
-    p.add_argument("--rerun-failed", action="store_true",
-                   help="rerun stored jobs that failed (they are skipped otherwise)")
+    p.add_argument(
+        "--accept-stale",
+        action="store_true",
+        help="keep stored jobs that other code made (another code fingerprint) "
+        "instead of recomputing them; their rows say status stale",
+    )
+    p.add_argument(
+        "--rerun-failed",
+        action="store_true",
+        help="rerun stored jobs that failed (they are skipped otherwise)",
+    )
     p.set_defaults(func=_cmd_run)
-    p = sub.add_parser("plan", help="list a study's jobs (id, design, seed, cached); run nothing",
-                       description="Validate a study and print every job: index, id, "
-                       "replicate, seed, whether OUTPUT/jobs/<id> holds its result, design "
-                       "values; then a count line.")
+    p = sub.add_parser(
+        "plan",
+        help="list a study's jobs (id, design, seed, cached); run nothing",
+        description="Validate a study and print every job: index, id, "
+        "replicate, seed, whether OUTPUT/jobs/<id> holds its result, design "
+        "values; then a count line.",
+    )
     p.add_argument("study", help="study file (YAML)")
     p.set_defaults(func=_cmd_plan)
-    p = sub.add_parser("plot", help="plots of a study's results.csv",
-                       description="k_eff and k_conduction versus each design variable of a "
-                       "results.csv (error bars = replicate std, dashed k_gas and k_solid), "
-                       "one PNG per design key.")
+    p = sub.add_parser(
+        "plot",
+        help="plots of a study's results.csv",
+        description="k_eff and k_conduction versus each design variable of a "
+        "results.csv (error bars = replicate std, dashed k_gas and k_solid), "
+        "one PNG per design key.",
+    )
     p.add_argument("results", help="results.csv of a study")
     p.add_argument("--out", help="folder for the PNG files (default: the table's folder)")
     p.set_defaults(func=_cmd_plot)
-    p = sub.add_parser("optimize", help="minimise a result column over dotted job keys (nlopt)",
-                       description="Run the study's optimize block: every evaluation is the "
-                       "mean over the replicates (same seeds everywhere), every job is stored "
-                       "and replayed on a rerun; writes OUTPUT/evaluations.csv, best.json, "
-                       "convergence.png and the best geometry in OUTPUT/best/.")
+    p = sub.add_parser(
+        "optimize",
+        help="minimise a result column over dotted job keys (nlopt)",
+        description="Run the study's optimize block: every evaluation is the "
+        "mean over the replicates (same seeds everywhere), every job is stored "
+        "and replayed on a rerun; writes OUTPUT/evaluations.csv, best.json, "
+        "convergence.png and the best geometry in OUTPUT/best/.",
+    )
     p.add_argument("study", help="study file (YAML) with an optimize block")
-    p.add_argument("--executor", choices=("serial", "process", "dask"),
-                   help="how the replicates of an evaluation run (default: the study's)")
+    p.add_argument(
+        "--executor",
+        choices=("serial", "process", "dask"),
+        help="how the replicates of an evaluation run (default: the study's)",
+    )
     p.add_argument("--workers", type=int, metavar="N", help="worker processes")
     p.add_argument("--scheduler", metavar="ADDR", help="a running Dask scheduler")
     p.set_defaults(func=_cmd_optimize)

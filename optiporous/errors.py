@@ -4,6 +4,7 @@
 unreachable request, and the command line prints their message (no traceback) and exits
 with code 2.  Anything else that escapes is an internal error (exit code 1).
 """
+
 from __future__ import annotations
 
 

@@ -1,13 +1,15 @@
 """Crash-safe file output: every file is written to a temporary file in the same folder and
 renamed over the target (``os.replace`` is atomic on POSIX), so a killed run leaves either the
 old file or the new one, never a truncated one."""
+
 from __future__ import annotations
 
 import json
 import os
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 
 def _umask() -> int:

@@ -18,12 +18,14 @@ optimizer's best design through its geometry half, :func:`write_geometry`.  The 
 Results are :class:`JobResult` objects: the JSON-ready values of ``result.json`` apart from the
 pores, the mesh and the temperature fields.
 """
+
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from optiporous.config.schema import JobConfig, SolverConfig
 from optiporous.geometry.pores import PoreSet
@@ -31,8 +33,17 @@ from optiporous.geometry.sample import LatticeSample, RadiationSurface
 from optiporous.io import atomic_write_json
 from optiporous.solver.job import Solution
 
-__all__ = ["RADIATION_EDGE", "RADIATION_ENGINE", "Geometry", "JobResult", "build_geometry",
-           "conductivity", "radiation_surface", "run_job", "write_geometry"]
+__all__ = [
+    "RADIATION_EDGE",
+    "RADIATION_ENGINE",
+    "Geometry",
+    "JobResult",
+    "build_geometry",
+    "conductivity",
+    "radiation_surface",
+    "run_job",
+    "write_geometry",
+]
 
 Progress = Callable[[str], None]
 
@@ -102,7 +113,7 @@ def build_geometry(cfg: JobConfig, progress: Progress | None = None) -> Geometry
 
     g = cfg.geometry
     t0 = time.perf_counter()
-    if g.pores is None:                          # geometry.pores_file (exactly one is given)
+    if g.pores is None:  # geometry.pores_file (exactly one is given)
         pores = read_pores_file(g.pores_file, g.box)
         union, err, _ = union_porosity(pores, target_error=1e-3, rng=g.seed)
         por = union if pores.phase == "void" else 1.0 - union
@@ -112,12 +123,15 @@ def build_geometry(cfg: JobConfig, progress: Progress | None = None) -> Geometry
 
         cg = generate_pores(g, heat_axis=cfg.solver.direction[0], progress=progress)
         pores, por, err = cg.pores, cg.porosity, cg.porosity_error
-        extra = {"packing_fraction": cg.packing_fraction, "target_porosity": g.pores.porosity,
-                 "calibration": [{"packing_fraction": a, "pore_union_fraction": b}
-                                 for a, b in cg.iterations],
-                 "seed": g.seed}
-    metrics = {**geometry_metrics(pores, por, err), **extra,
-               "generate_s": time.perf_counter() - t0}
+        extra = {
+            "packing_fraction": cg.packing_fraction,
+            "target_porosity": g.pores.porosity,
+            "calibration": [
+                {"packing_fraction": a, "pore_union_fraction": b} for a, b in cg.iterations
+            ],
+            "seed": g.seed,
+        }
+    metrics = {**geometry_metrics(pores, por, err), **extra, "generate_s": time.perf_counter() - t0}
     return Geometry(pores, metrics)
 
 
@@ -132,8 +146,9 @@ def _rays_edge(edge_length: float | None, box, resolution: float) -> float:
     return edge_length or RADIATION_EDGE * _spacing(box, resolution)
 
 
-def write_geometry(cfg: JobConfig, out: Path, progress: Progress | None = None, *,
-                   for_rays: bool = False) -> Geometry:
+def write_geometry(
+    cfg: JobConfig, out: Path, progress: Progress | None = None, *, for_rays: bool = False
+) -> Geometry:
     """The geometry stage with its files in ``out``: pores.csv, slices.png, metrics.json and,
     where ``mesh.export`` is set or ``for_rays`` (the rays of this job need a mesh), the mesh
     (+ mesh.png).  A mesh of the radiation's engine serves the rays too (:func:`radiation_surface`).
@@ -155,9 +170,11 @@ def write_geometry(cfg: JobConfig, out: Path, progress: Progress | None = None, 
 
         t1 = time.perf_counter()
         engine = cfg.mesh.engine if cfg.mesh.export is not None else RADIATION_ENGINE
-        edge = _rays_edge(cfg.mesh.edge_length, cfg.geometry.box, cfg.solver.resolution) \
-            if for_rays and engine == RADIATION_ENGINE else \
-            cfg.mesh.edge_length or cfg.solver.resolution
+        edge = (
+            _rays_edge(cfg.mesh.edge_length, cfg.geometry.box, cfg.solver.resolution)
+            if for_rays and engine == RADIATION_ENGINE
+            else cfg.mesh.edge_length or cfg.solver.resolution
+        )
         say(f"meshing ({engine}) with edge length {edge:.3g} m")
         mesh = build_mesh(pores, edge_length=edge, progress=say, engine=engine)
         metrics["mesh"] = {**mesh_metrics(mesh, pores), "mesh_s": time.perf_counter() - t1}
@@ -172,9 +189,14 @@ def write_geometry(cfg: JobConfig, out: Path, progress: Progress | None = None, 
     return Geometry(pores, metrics, mesh, engine)
 
 
-def radiation_surface(pores: PoreSet, solver: SolverConfig, *, mesh=None,
-                      edge_length: float | None = None,
-                      progress: Progress | None = None) -> RadiationSurface | None:
+def radiation_surface(
+    pores: PoreSet,
+    solver: SolverConfig,
+    *,
+    mesh=None,
+    edge_length: float | None = None,
+    progress: Progress | None = None,
+) -> RadiationSurface | None:
     """The pore surfaces the rays are traced on (None without radiation): the one place that
     decides which mesh serves the rays.
 
@@ -186,15 +208,24 @@ def radiation_surface(pores: PoreSet, solver: SolverConfig, *, mesh=None,
     if mesh is None:
         from optiporous.geometry.mesh import build_mesh
 
-        mesh = build_mesh(pores, edge_length=_rays_edge(edge_length, pores.box,
-                                                        solver.resolution),
-                          progress=progress, engine=RADIATION_ENGINE)
+        mesh = build_mesh(
+            pores,
+            edge_length=_rays_edge(edge_length, pores.box, solver.resolution),
+            progress=progress,
+            engine=RADIATION_ENGINE,
+        )
     return RadiationSurface.from_mesh(mesh, pores.box)
 
 
-def conductivity(pores: PoreSet, solver: SolverConfig, *, mesh=None,
-                 edge_length: float | None = None, seed: int = 0,
-                 progress: Progress | None = None) -> Solution:
+def conductivity(
+    pores: PoreSet,
+    solver: SolverConfig,
+    *,
+    mesh=None,
+    edge_length: float | None = None,
+    seed: int = 0,
+    progress: Progress | None = None,
+) -> Solution:
     """Effective conductivity of a PoreSet: its solver inputs (a :class:`LatticeSample` and,
     for radiation, :func:`radiation_surface`), then :func:`optiporous.solver.job.solve_pores`.
 
@@ -215,23 +246,24 @@ def conductivity(pores: PoreSet, solver: SolverConfig, *, mesh=None,
         The solver's values plus ``mesh_s`` (the rays' surface) and ``solver_s`` (all).
     """
     from optiporous.solver.job import solve_pores
-
     from optiporous.solver.lattice import check_memory, lattice_shape
 
     shape = lattice_shape(pores.box, solver.resolution)
-    check_memory(shape, float(pores.box[0]) / shape[0])     # before the rays' mesh is built
+    check_memory(shape, float(pores.box[0]) / shape[0])  # before the rays' mesh is built
     t0 = time.perf_counter()
-    surface = radiation_surface(pores, solver, mesh=mesh, edge_length=edge_length,
-                                progress=progress)
+    surface = radiation_surface(
+        pores, solver, mesh=mesh, edge_length=edge_length, progress=progress
+    )
     mesh_s = time.perf_counter() - t0 if surface is not None else 0.0
-    sol = solve_pores(LatticeSample(pores, int(seed)), solver, surface=surface,
-                      seed=int(seed), progress=progress)
-    return Solution({**sol.values, "mesh_s": mesh_s, "solver_s": time.perf_counter() - t0},
-                    sol.fields)
+    sol = solve_pores(
+        LatticeSample(pores, int(seed)), solver, surface=surface, seed=int(seed), progress=progress
+    )
+    return Solution(
+        {**sol.values, "mesh_s": mesh_s, "solver_s": time.perf_counter() - t0}, sol.fields
+    )
 
 
-def run_job(cfg: JobConfig, out: Path | None = None,
-            progress: Progress | None = None) -> JobResult:
+def run_job(cfg: JobConfig, out: Path | None = None, progress: Progress | None = None) -> JobResult:
     """Run one job: geometry, solver inputs, solve; with ``out``, every file of the job.
 
     Parameters
@@ -246,19 +278,31 @@ def run_job(cfg: JobConfig, out: Path | None = None,
     from optiporous.config.job import job_config_to_dict
 
     t0 = time.perf_counter()
-    _spacing(cfg.geometry.box, cfg.solver.resolution)   # a bad resolution fails first
+    _spacing(cfg.geometry.box, cfg.solver.resolution)  # a bad resolution fails first
     if out is None:
         geo = build_geometry(cfg, progress=progress)
     else:
         geo = write_geometry(cfg, out, progress, for_rays=cfg.solver.radiation.enabled)
     rays_mesh = geo.mesh if geo.mesh_engine == RADIATION_ENGINE else None
-    sol = conductivity(geo.pores, cfg.solver, mesh=rays_mesh, edge_length=cfg.mesh.edge_length,
-                       seed=int(cfg.geometry.seed), progress=progress)
+    sol = conductivity(
+        geo.pores,
+        cfg.solver,
+        mesh=rays_mesh,
+        edge_length=cfg.mesh.edge_length,
+        seed=int(cfg.geometry.seed),
+        progress=progress,
+    )
     m = geo.metrics
-    values = {"k_eff_W_mK": sol["k_eff_W_mK"], "k_conduction_W_mK": sol["k_conduction_W_mK"],
-              "porosity": m["porosity"], "n_pores": m["n_pores"], **sol.values,
-              "geometry_s": m["generate_s"], "total_s": time.perf_counter() - t0,
-              "config": job_config_to_dict(cfg)}
+    values = {
+        "k_eff_W_mK": sol["k_eff_W_mK"],
+        "k_conduction_W_mK": sol["k_conduction_W_mK"],
+        "porosity": m["porosity"],
+        "n_pores": m["n_pores"],
+        **sol.values,
+        "geometry_s": m["generate_s"],
+        "total_s": time.perf_counter() - t0,
+        "config": job_config_to_dict(cfg),
+    }
     if out is not None:
         _write_solution(sol, out)
         values["total_s"] = time.perf_counter() - t0
@@ -273,5 +317,6 @@ def _write_solution(sol: Solution, out: Path) -> None:
     for axis, field in sol.fields.items():
         name = "temperature.png" if len(sol.fields) == 1 else f"temperature_{axis}.png"
         k = sol["directions"][axis]["k_eff_W_mK"]
-        plot_temperature(field, axis, out / name,
-                         title=f"k_eff = {k * 1e3:.2f} mW/m/K (heat flow along {axis})")
+        plot_temperature(
+            field, axis, out / name, title=f"k_eff = {k * 1e3:.2f} mW/m/K (heat flow along {axis})"
+        )

@@ -1,5 +1,6 @@
 """The package's structure: its import graph (imports inside functions count too) has no
 circle and no upward import between the layers, and no module uses another's private names."""
+
 from __future__ import annotations
 
 import ast
@@ -25,8 +26,12 @@ def _graph() -> dict[str, set[str]]:
                 names = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 # "from a.b import c": the module a.b, or a.b.c where c is a module
-                names = [f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in modules
-                         else node.module for a in node.names]
+                names = [
+                    f"{node.module}.{a.name}"
+                    if f"{node.module}.{a.name}" in modules
+                    else node.module
+                    for a in node.names
+                ]
             for name in names:
                 if name in modules and name != m and not name == "optiporous":
                     graph[m].add(name)
@@ -42,7 +47,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
         stack.append(m)
         for n in sorted(graph[m]):
             if state.get(n) == 1:
-                return stack[stack.index(n):] + [n]
+                return stack[stack.index(n) :] + [n]
             if n not in state:
                 found = visit(n)
                 if found:
@@ -61,7 +66,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_package_has_no_import_circle():
     graph = _graph()
-    assert len(graph) > 50 and graph["optiporous.cli"]          # the walk found the package
+    assert len(graph) > 50 and graph["optiporous.cli"]  # the walk found the package
     circle = _cycle(graph)
     assert circle is None, "import circle: " + " -> ".join(circle)
 
@@ -72,22 +77,30 @@ def test_the_circle_finder_finds_a_circle():
 
 
 #: The layers of the package, lowest first: a module imports its own layer or lower ones.
-LAYERS = (("optiporous.errors", "optiporous.io"), ("optiporous.config",),
-          ("optiporous.packing",), ("optiporous.geometry",), ("optiporous.solver",),
-          ("optiporous.job",), ("optiporous.analysis", "optiporous.study"),
-          ("optiporous.optimize",), ("optiporous.cli", "optiporous.__main__"))
+LAYERS = (
+    ("optiporous.errors", "optiporous.io"),
+    ("optiporous.config",),
+    ("optiporous.packing",),
+    ("optiporous.geometry",),
+    ("optiporous.solver",),
+    ("optiporous.job",),
+    ("optiporous.analysis", "optiporous.study"),
+    ("optiporous.optimize",),
+    ("optiporous.cli", "optiporous.__main__"),
+)
 
 
 def _layer(module: str) -> int:
     for i, prefixes in enumerate(LAYERS):
         if any(module == p or module.startswith(p + ".") for p in prefixes):
             return i
-    return 0                                     # the package's face, optiporous/__init__.py
+    return 0  # the package's face, optiporous/__init__.py
 
 
 def test_no_module_imports_a_higher_layer():
-    up = sorted(f"{m} -> {d}" for m, deps in _graph().items() for d in deps
-                if _layer(d) > _layer(m))
+    up = sorted(
+        f"{m} -> {d}" for m, deps in _graph().items() for d in deps if _layer(d) > _layer(m)
+    )
     assert not up, "upward imports: " + "; ".join(up)
 
 
@@ -106,11 +119,15 @@ def _private_uses(module: str, tree: ast.AST, modules: set[str]) -> list[str]:
     aliases: dict[str, str] = {}
     found = []
     for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 \
-                and node.module.startswith("optiporous"):
+        if (
+            isinstance(node, ast.ImportFrom)
+            and node.module
+            and node.level == 0
+            and node.module.startswith("optiporous")
+        ):
             for a in node.names:
                 full = f"{node.module}.{a.name}"
-                if full in modules:                                   # a module
+                if full in modules:  # a module
                     aliases[a.asname or a.name] = full
                     if _private(a.name) and not inside(node.module):
                         found.append(f"{module}: imports {full} from outside its package")
@@ -120,32 +137,41 @@ def _private_uses(module: str, tree: ast.AST, modules: set[str]) -> list[str]:
             for a in node.names:
                 if a.name in modules and a.asname:
                     aliases[a.asname] = a.name
-                    if _private(a.name.rsplit(".", 1)[-1]) and \
-                            not inside(a.name.rsplit(".", 1)[0]):
+                    if _private(a.name.rsplit(".", 1)[-1]) and not inside(a.name.rsplit(".", 1)[0]):
                         found.append(f"{module}: imports {a.name} from outside its package")
     for node in ast.walk(tree):
-        if isinstance(node, ast.Attribute) and _private(node.attr) and \
-                isinstance(node.value, ast.Name) and node.value.id in aliases:
-            found.append(f"{module}: {node.value.id}.{node.attr} "
-                         f"({aliases[node.value.id]}, line {node.lineno})")
+        if (
+            isinstance(node, ast.Attribute)
+            and _private(node.attr)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in aliases
+        ):
+            found.append(
+                f"{module}: {node.value.id}.{node.attr} "
+                f"({aliases[node.value.id]}, line {node.lineno})"
+            )
     return found
 
 
 def test_no_module_uses_another_modules_private_names():
     modules = {_module(p): p for p in ROOT.rglob("*.py")}
-    found = [f for m, path in sorted(modules.items())
-             for f in _private_uses(m, ast.parse(path.read_text(encoding="utf-8")),
-                                    set(modules))]
+    found = [
+        f
+        for m, path in sorted(modules.items())
+        for f in _private_uses(m, ast.parse(path.read_text(encoding="utf-8")), set(modules))
+    ]
     assert not found, "private names used across modules:\n" + "\n".join(found)
 
 
 def test_the_private_name_finder_finds_them():
     modules = {"optiporous.a.m", "optiporous.a._k", "optiporous.b.n"}
-    code = ("from optiporous.a import _k\nfrom optiporous.a.m import _helper\n"
-            "import optiporous.a._k as k\nk._fill()\n_k.fill()\n")
+    code = (
+        "from optiporous.a import _k\nfrom optiporous.a.m import _helper\n"
+        "import optiporous.a._k as k\nk._fill()\n_k.fill()\n"
+    )
     assert _private_uses("optiporous.a.m", ast.parse(code), modules) == [
-        "optiporous.a.m: from optiporous.a.m import _helper", "optiporous.a.m: k._fill "
-        "(optiporous.a._k, line 4)"]
-    outside = _private_uses("optiporous.b.n", ast.parse("from optiporous.a import _k\n"),
-                            modules)
+        "optiporous.a.m: from optiporous.a.m import _helper",
+        "optiporous.a.m: k._fill (optiporous.a._k, line 4)",
+    ]
+    outside = _private_uses("optiporous.b.n", ast.parse("from optiporous.a import _k\n"), modules)
     assert outside == ["optiporous.b.n: imports optiporous.a._k from outside its package"]

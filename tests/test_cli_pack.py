@@ -1,4 +1,5 @@
 """`optiporous pack`: outputs, reproducibility and bad input (exit code 2, key named)."""
+
 from __future__ import annotations
 
 import json
@@ -57,8 +58,16 @@ def test_progress_line(capsys):
     buf = io.StringIO()
     prog = _Progress(stream=buf, every_s=0.0)
     for ev in (10, 20):
-        prog({"stage": "compression", "phi": 0.5, "collisions": ev, "events": ev,
-              "wall_s": 1.0, "reduced_pressure": 14.0})
+        prog(
+            {
+                "stage": "compression",
+                "phi": 0.5,
+                "collisions": ev,
+                "events": ev,
+                "wall_s": 1.0,
+                "reduced_pressure": 14.0,
+            }
+        )
     lines = buf.getvalue().splitlines()
     assert len(lines) == 2 and "compression" in lines[0] and "phi=0.5000" in lines[0]
 
@@ -83,24 +92,39 @@ def test_same_config_and_seed_give_identical_files(tmp_path):
 
 
 BAD = {
-    "negative diameter": (GOOD.replace("min_diameter: 20 um", "min_diameter: -20 um"),
-                          r"geometry\.pores\.size_distribution\.min_diameter"),
-    "swapped diameters": (GOOD.replace("min_diameter: 20 um, max_diameter: 200 um",
-                                       "min_diameter: 200 um, max_diameter: 20 um"),
-                          r"geometry\.pores\.size_distribution\.(min|max)_diameter"),
+    "negative diameter": (
+        GOOD.replace("min_diameter: 20 um", "min_diameter: -20 um"),
+        r"geometry\.pores\.size_distribution\.min_diameter",
+    ),
+    "swapped diameters": (
+        GOOD.replace(
+            "min_diameter: 20 um, max_diameter: 200 um", "min_diameter: 200 um, max_diameter: 20 um"
+        ),
+        r"geometry\.pores\.size_distribution\.(min|max)_diameter",
+    ),
     "porosity 0": (GOOD.replace("porosity: 0.45", "porosity: 0"), r"geometry\.pores\.porosity"),
     "porosity 1": (GOOD.replace("porosity: 0.45", "porosity: 1"), r"geometry\.pores\.porosity"),
     "porosity 1.5": (GOOD.replace("porosity: 0.45", "porosity: 1.5"), r"geometry\.pores\.porosity"),
-    "unknown kind": (GOOD.replace("kind: exponential", "kind: weibull"),
-                     r"geometry\.pores\.size_distribution\.kind.*weibull"),
-    "unknown key": (GOOD.replace("porosity: 0.45", "porosity: 0.45\n    expnsion: 1.2"),
-                    r"geometry\.pores\.expnsion.*did you mean 'expansion'"),
-    "duplicate key": (GOOD.replace("porosity: 0.45", "porosity: 0.45\n    porosity: 0.5"),
-                      r"geometry\.pores\.porosity: duplicate key"),
-    "wrong unit": (GOOD.replace("mean_diameter: 50 um", "mean_diameter: 50 K"),
-                   r"geometry\.pores\.size_distribution\.mean_diameter.*not a length unit"),
-    "growth rate": (GOOD.replace("growth_rate: 0.05", "growth_rate: -1"),
-                    r"geometry\.packing\.growth_rate"),
+    "unknown kind": (
+        GOOD.replace("kind: exponential", "kind: weibull"),
+        r"geometry\.pores\.size_distribution\.kind.*weibull",
+    ),
+    "unknown key": (
+        GOOD.replace("porosity: 0.45", "porosity: 0.45\n    expnsion: 1.2"),
+        r"geometry\.pores\.expnsion.*did you mean 'expansion'",
+    ),
+    "duplicate key": (
+        GOOD.replace("porosity: 0.45", "porosity: 0.45\n    porosity: 0.5"),
+        r"geometry\.pores\.porosity: duplicate key",
+    ),
+    "wrong unit": (
+        GOOD.replace("mean_diameter: 50 um", "mean_diameter: 50 K"),
+        r"geometry\.pores\.size_distribution\.mean_diameter.*not a length unit",
+    ),
+    "growth rate": (
+        GOOD.replace("growth_rate: 0.05", "growth_rate: -1"),
+        r"geometry\.packing\.growth_rate",
+    ),
 }
 
 
@@ -114,6 +138,7 @@ def test_bad_input_exit_2_names_key(tmp_path, capsys, case):
     assert "Traceback" not in err
     assert f"{cfg}:" in err  # file:line
     import re
+
     assert re.search(pattern, err), err
     assert not (tmp_path / "out" / "packing.csv").exists()
 
@@ -148,8 +173,11 @@ geometry:
 
 def test_console_entry_point_no_traceback(tmp_path):
     cfg = _write(tmp_path, GOOD.replace("porosity: 0.45", "porosity: 1.5"))
-    r = subprocess.run([sys.executable, "-m", "optiporous", "pack", str(cfg), "--out",
-                        str(tmp_path / "o")], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "optiporous", "pack", str(cfg), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2
     assert "geometry.pores.porosity" in r.stderr and "Traceback" not in r.stderr
 

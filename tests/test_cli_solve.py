@@ -1,4 +1,5 @@
 """`optiporous solve`: outputs of a small foam and bad input (exit code 2, key named)."""
+
 from __future__ import annotations
 
 import json
@@ -8,7 +9,7 @@ import pytest
 
 from optiporous.cli import main
 
-pytestmark = pytest.mark.slow          # whole jobs / worker processes
+pytestmark = pytest.mark.slow  # whole jobs / worker processes
 
 GOOD = """\
 geometry:
@@ -41,7 +42,7 @@ def test_solve_writes_result_and_picture(tmp_path):
     upper = ks + phi / (1 / (kg - ks) + (1 - phi) / (3 * ks))
     lower = kg + (1 - phi) / (1 / (ks - kg) + phi / (3 * kg))
     assert lower < r["k_conduction_W_mK"] < upper
-    assert r["k_eff_W_mK"] > r["k_conduction_W_mK"]            # radiation adds heat flow
+    assert r["k_eff_W_mK"] > r["k_conduction_W_mK"]  # radiation adds heat flow
     assert r["k_eff_W_mK"] == pytest.approx(r["k_conduction_W_mK"] + r["k_radiation_W_mK"])
     assert r["heat_balance_error"] <= 1e-6
     assert r["n_particles"] == 20**3 and r["extrapolation"] == "richardson"
@@ -60,14 +61,17 @@ def test_rays_use_the_exact_surface_whatever_mesh_is_exported(tmp_path):
     assert ra["k_radiation_W_mK"] > 0 and rb["k_radiation_W_mK"] == ra["k_radiation_W_mK"]
 
 
-@pytest.mark.parametrize("edit, key, rule", [
-    ("  resolution: 30 um", "solver.resolution", "must be < min"),
-    ("  resolution: 0.7 mm", "job.yaml:10: solver.resolution", "must be < min(geometry.box)"),
-    ("  resolution: 35 um", "job.yaml:10: solver.resolution", "whole spacings"),
-    ("  resolution: 30 um\n  k_gas: -1 mW/m/K", "solver.k_gas", ">= 0"),
-    ("  resolution: 30 um\n  T_hot: 5 degC", "solver.T_hot", "T_hot > T_cold"),
-    ("  resolution: 30 um\n  method: magic", "solver.method", "amg"),
-])
+@pytest.mark.parametrize(
+    "edit, key, rule",
+    [
+        ("  resolution: 30 um", "solver.resolution", "must be < min"),
+        ("  resolution: 0.7 mm", "job.yaml:10: solver.resolution", "must be < min(geometry.box)"),
+        ("  resolution: 35 um", "job.yaml:10: solver.resolution", "whole spacings"),
+        ("  resolution: 30 um\n  k_gas: -1 mW/m/K", "solver.k_gas", ">= 0"),
+        ("  resolution: 30 um\n  T_hot: 5 degC", "solver.T_hot", "T_hot > T_cold"),
+        ("  resolution: 30 um\n  method: magic", "solver.method", "amg"),
+    ],
+)
 def test_bad_solver_input_exits_2(tmp_path, capsys, edit, key, rule):
     if rule == "must be < min":
         edit = "  resolution: 30 um\n  k_solid: 0 W/m/K"

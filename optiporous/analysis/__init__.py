@@ -86,6 +86,7 @@ reveals are reported the same way (exit code 2).
 
 Outputs: see :mod:`optiporous.analysis.commands`.
 """
+
 from __future__ import annotations
 
 __all__ = ["analyze", "replicate"]

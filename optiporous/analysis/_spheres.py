@@ -4,6 +4,7 @@ All arrays are C-contiguous ``(nx, ny, nz)``; distances are in voxel units.  Ker
 serial (numba's parallel layer does not survive the study runner's forks; see
 docs/architecture.md).
 """
+
 from __future__ import annotations
 
 import math
@@ -121,8 +122,13 @@ def squared_edt(pore):
 
 def _offsets() -> tuple[np.ndarray, np.ndarray]:
     """The 26 neighbour offsets (faces first) and whether each precedes the centre in C order."""
-    offs = [(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)
-            if (a, b, c) != (0, 0, 0)]
+    offs = [
+        (a, b, c)
+        for a in (-1, 0, 1)
+        for b in (-1, 0, 1)
+        for c in (-1, 0, 1)
+        if (a, b, c) != (0, 0, 0)
+    ]
     offs.sort(key=lambda o: (abs(o[0]) + abs(o[1]) + abs(o[2]), o))
     before = np.array([o < (0, 0, 0) for o in offs], dtype=np.bool_)
     return np.array(offs, dtype=np.int64), before
@@ -289,7 +295,7 @@ def greedy_cover(reach, pore, centres, radii, skip, target, min_gain, max_accept
                         old = reach[i, j, k]
                         val = np.float32(r - math.sqrt(d2))
                         if d2 < r2 and val <= 0.0:
-                            val = np.float32(1e-6)   # inside: covered, however close to r
+                            val = np.float32(1e-6)  # inside: covered, however close to r
                         if val > old:
                             reach[i, j, k] = val
                             if old <= 0.0 and val > 0.0:

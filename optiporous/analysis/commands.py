@@ -18,14 +18,15 @@ unit, image, replica, relative_difference, replica_generated; also printed), and
 ``metrics.json`` (``replica``, ``comparison``); ``slices.png`` gains the replica's slice and
 ``psd.png`` its curves.
 """
+
 from __future__ import annotations
 
 import csv
 import io
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 __all__ = ["add_subcommands", "analyze", "replicate"]
 
@@ -50,13 +51,25 @@ def _pictures(analysis, out: Path, replica=None) -> None:
         shape = (int(round(b[0] / img.voxel_size)), int(round(b[1] / img.voxel_size)))
         if z < b[2]:
             rep_xy = replica_slice(replica.pores, img.voxel_size, shape, z)
-    plot_slices(out / "slices.png", grey, img.pore, img.voxel_size, fit.centres, fit.radii, k,
-                replica_xy=rep_xy,
-                title=f"porosity {img.porosity:.4f}, {fit.n:,} spheres covering "
-                      f"{fit.coverage:.3f} of the pore space")
-    plot_psd(out / "psd.png", analysis.stats, replica.measured if replica is not None else None,
-             title=f"{analysis.cfg.image.path.name}: {fit.n:,} fitted spheres"
-                   + (f"; replica (expansion {replica.expansion:.3f})" if replica else ""))
+    plot_slices(
+        out / "slices.png",
+        grey,
+        img.pore,
+        img.voxel_size,
+        fit.centres,
+        fit.radii,
+        k,
+        replica_xy=rep_xy,
+        title=f"porosity {img.porosity:.4f}, {fit.n:,} spheres covering "
+        f"{fit.coverage:.3f} of the pore space",
+    )
+    plot_psd(
+        out / "psd.png",
+        analysis.stats,
+        replica.measured if replica is not None else None,
+        title=f"{analysis.cfg.image.path.name}: {fit.n:,} fitted spheres"
+        + (f"; replica (expansion {replica.expansion:.3f})" if replica else ""),
+    )
 
 
 def _run_analysis(config_path, out: Path, say):
@@ -77,8 +90,11 @@ def _k_text(c: dict | None) -> str:
     text = f", k_eff {c['k_eff_W_mK'] * 1e3:.3f} mW/m/K"
     dirs = c.get("directions", {})
     if len(dirs) > 1:
-        text += " (" + ", ".join(f"{a}{a} {r['k_eff_W_mK'] * 1e3:.3f}" for a, r in dirs.items()) \
+        text += (
+            " ("
+            + ", ".join(f"{a}{a} {r['k_eff_W_mK'] * 1e3:.3f}" for a, r in dirs.items())
             + " mW/m/K)"
+        )
     return text
 
 
@@ -114,11 +130,13 @@ def analyze(config_path: str | Path, out_dir: str | Path, quiet: bool = False) -
     metrics["total_s"] = time.perf_counter() - t0
     atomic_write_json(out / "metrics.json", metrics)
     _pictures(analysis, out)
-    print(f"porosity {analysis.image.porosity:.4f}, {analysis.fit.n:,} spheres covering "
-          f"{analysis.fit.coverage:.3f} of the pore space, mean overlap "
-          f"{analysis.stats['mean_overlap']:.4f}, open-cell fraction "
-          f"{analysis.stats['open_cell_fraction']:.3f}{_k_text(analysis.conductivity)} in "
-          f"{time.perf_counter() - t0:.1f} s -> {out}")
+    print(
+        f"porosity {analysis.image.porosity:.4f}, {analysis.fit.n:,} spheres covering "
+        f"{analysis.fit.coverage:.3f} of the pore space, mean overlap "
+        f"{analysis.stats['mean_overlap']:.4f}, open-cell fraction "
+        f"{analysis.stats['open_cell_fraction']:.3f}{_k_text(analysis.conductivity)} in "
+        f"{time.perf_counter() - t0:.1f} s -> {out}"
+    )
     return 0
 
 
@@ -160,8 +178,12 @@ def replicate(config_path: str | Path, out_dir: str | Path, quiet: bool = False)
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: ("" if r[k] is None else (f"{r[k]:.10g}" if isinstance(r[k], float)
-                                                  else r[k])) for k in cols})
+        w.writerow(
+            {
+                k: ("" if r[k] is None else (f"{r[k]:.10g}" if isinstance(r[k], float) else r[k]))
+                for k in cols
+            }
+        )
     atomic_write_text(out / "comparison.csv", buf.getvalue())
     metrics = analysis.metrics()
     metrics["replica"] = replica.metrics()
@@ -170,8 +192,10 @@ def replicate(config_path: str | Path, out_dir: str | Path, quiet: bool = False)
     atomic_write_json(out / "metrics.json", metrics)
     _pictures(analysis, out, replica)
     print(format_table(rows, replica.measure))
-    print(f"replica: {replica.pores.n:,} pores, expansion {replica.expansion:.4f}, "
-          f"{len(replica.search)} generation(s), {time.perf_counter() - t0:.1f} s -> {out}")
+    print(
+        f"replica: {replica.pores.n:,} pores, expansion {replica.expansion:.4f}, "
+        f"{len(replica.search)} generation(s), {time.perf_counter() - t0:.1f} s -> {out}"
+    )
     return 0
 
 
@@ -181,21 +205,25 @@ def add_subcommands(sub) -> None:
     Each gets ``config``, ``--out`` (required) and ``--quiet``; ``func(args) -> int``.
     """
     p = sub.add_parser(
-        "analyze", help="analyse a 3-D image: porosity, fitted spheres, PSD, overlap (+ k_eff)",
+        "analyze",
+        help="analyse a 3-D image: porosity, fitted spheres, PSD, overlap (+ k_eff)",
         description="Read a 3-D image (TIFF stack, .npy or .raw) as the image config says, "
         "binarise it, fit spheres to the pore space and write OUT/metrics.json, OUT/pores.csv, "
         "OUT/slices.png and OUT/psd.png; with a solver: block, metrics.json also holds the "
-        "image's own k_eff_W_mK. Exit code 2 for bad input.")
+        "image's own k_eff_W_mK. Exit code 2 for bad input.",
+    )
     p.add_argument("config", help="image config (YAML)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=lambda a: analyze(a.config, a.out, a.quiet))
     p = sub.add_parser(
-        "replicate", help="generate a geometry with an image's porosity, PSD and overlap",
+        "replicate",
+        help="generate a geometry with an image's porosity, PSD and overlap",
         description="Analyse the image as `analyze` does, then generate a replica with the "
         "measured size distribution at the measured porosity, with the expansion chosen so "
         "that the mean overlap matches; write OUT/comparison.csv (also printed), "
-        "OUT/replica_pores.csv and the analysis files. Exit code 2 for bad input.")
+        "OUT/replica_pores.csv and the analysis files. Exit code 2 for bad input.",
+    )
     p.add_argument("config", help="image config (YAML)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")

@@ -17,6 +17,7 @@ Keys (see :mod:`optiporous.analysis` for the full description)::
     replicate:  {box, size_distribution, seed, expansion, max_generations,
                  overlap_tolerance, measure, packing}
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -26,18 +27,35 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from optiporous.config.lattice import whole_steps
 from optiporous.config import schema as s
 from optiporous.config.fields import choice, integer, quantity, section, sequence
 from optiporous.config.job import PACKING, SOLVER
-from optiporous.config.load import (FAILED, Check, Context, Field, Invalid, KeyPath, Section,
-                                    read_yaml)
+from optiporous.config.lattice import whole_steps
+from optiporous.config.load import (
+    FAILED,
+    Check,
+    Context,
+    Field,
+    Invalid,
+    KeyPath,
+    Section,
+    read_yaml,
+)
 from optiporous.config.units import format_quantity, is_number
 from optiporous.errors import ConfigError
 
-__all__ = ["DTYPES", "IMAGE_SUFFIXES", "ImageConfig", "ImageSource", "PoreValue",
-           "ReplicateConfig", "SphereFitConfig", "StatisticsConfig", "image_config_from_dict",
-           "load_image_config"]
+__all__ = [
+    "DTYPES",
+    "IMAGE_SUFFIXES",
+    "ImageConfig",
+    "ImageSource",
+    "PoreValue",
+    "ReplicateConfig",
+    "SphereFitConfig",
+    "StatisticsConfig",
+    "image_config_from_dict",
+    "load_image_config",
+]
 
 #: File types read by :func:`optiporous.analysis.image.open_image` (a folder of 2-D TIFF
 #: slices is accepted as well).
@@ -214,8 +232,7 @@ class ImageConfig:
 # ---------------------------------------------------------------- parsers
 def _image_path(ctx: Context, path: KeyPath, value: Any) -> Path:
     if not isinstance(value, str) or not value.strip():
-        raise Invalid("expected a file path (.tif, .tiff, .npy, .raw or a folder of .tif "
-                      "slices)")
+        raise Invalid("expected a file path (.tif, .tiff, .npy, .raw or a folder of .tif slices)")
     p = Path(value).expanduser()
     if not p.is_absolute():
         p = (ctx.base_dir or Path.cwd()) / p
@@ -225,8 +242,7 @@ def _image_path(ctx: Context, path: KeyPath, value: Any) -> Path:
             raise Invalid(f"the folder holds no .tif/.tiff slices (looked in '{p}')")
         return p
     if p.suffix.lower() not in IMAGE_SUFFIXES:
-        raise Invalid(f"must end in {', '.join(IMAGE_SUFFIXES)} (or name a folder of .tif "
-                      "slices)")
+        raise Invalid(f"must end in {', '.join(IMAGE_SUFFIXES)} (or name a folder of .tif slices)")
     if not p.is_file():
         raise Invalid(f"file not found (looked for '{p}')")
     return p
@@ -263,42 +279,71 @@ def _raw_keys(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str
     if raw:
         for key in ("shape", "dtype"):
             if v.get(key) is None:
-                yield key, (f"required for a .raw volume (give {key}: "
-                            + ("[z, y, x] voxel counts)" if key == "shape" else
-                               f"one of {', '.join(DTYPES)})"))
+                yield (
+                    key,
+                    (
+                        f"required for a .raw volume (give {key}: "
+                        + (
+                            "[z, y, x] voxel counts)"
+                            if key == "shape"
+                            else f"one of {', '.join(DTYPES)})"
+                        )
+                    ),
+                )
     else:
         for key in ("shape", "dtype", "header_bytes", "byte_order"):
             if key in given:
-                yield key, ("only for .raw volumes (TIFF and .npy files carry their own shape "
-                            "and type); remove it")
+                yield (
+                    key,
+                    (
+                        "only for .raw volumes (TIFF and .npy files carry their own shape "
+                        "and type); remove it"
+                    ),
+                )
 
 
 def _pore_value_threshold(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
     if isinstance(v["pore"], PoreValue) and v.get("threshold") is not None:
-        yield "threshold", ("cannot be used with pore: {value: ...} (the voxels equal to the "
-                            "value are pore); remove threshold or use pore: dark | bright")
+        yield (
+            "threshold",
+            (
+                "cannot be used with pore: {value: ...} (the voxels equal to the "
+                "value are pore); remove threshold or use pore: dark | bright"
+            ),
+        )
 
 
-IMAGE = Section(ImageSource, (
-    Field("path", _image_path, required=True),
-    Field("voxel_size", quantity("length", gt=0.0), required=True),
-    Field("pore", _pore),
-    Field("threshold", _threshold, nullable=True),
-    Field("shape", sequence(integer(ge=1), length=3, what="voxel counts [z, y, x]"),
-          nullable=True),
-    Field("dtype", choice(*DTYPES), nullable=True),
-    Field("header_bytes", integer(ge=0)),
-    Field("byte_order", choice("little", "big"))),
-    checks=(Check(("path",), _raw_keys), Check(("pore",), _pore_value_threshold)))
+IMAGE = Section(
+    ImageSource,
+    (
+        Field("path", _image_path, required=True),
+        Field("voxel_size", quantity("length", gt=0.0), required=True),
+        Field("pore", _pore),
+        Field("threshold", _threshold, nullable=True),
+        Field(
+            "shape", sequence(integer(ge=1), length=3, what="voxel counts [z, y, x]"), nullable=True
+        ),
+        Field("dtype", choice(*DTYPES), nullable=True),
+        Field("header_bytes", integer(ge=0)),
+        Field("byte_order", choice("little", "big")),
+    ),
+    checks=(Check(("path",), _raw_keys), Check(("pore",), _pore_value_threshold)),
+)
 
-SPHERES = Section(SphereFitConfig, (
-    Field("coverage", quantity("dimensionless", gt=0.0, le=1.0)),
-    Field("min_gain", quantity("dimensionless", gt=0.0, le=1.0)),
-    Field("min_radius", quantity("length", gt=0.0), nullable=True),
-    Field("max_spheres", integer(ge=1), nullable=True)))
+SPHERES = Section(
+    SphereFitConfig,
+    (
+        Field("coverage", quantity("dimensionless", gt=0.0, le=1.0)),
+        Field("min_gain", quantity("dimensionless", gt=0.0, le=1.0)),
+        Field("min_radius", quantity("length", gt=0.0), nullable=True),
+        Field("max_spheres", integer(ge=1), nullable=True),
+    ),
+)
 
-STATISTICS = Section(StatisticsConfig, (Field("bins", integer(ge=1, le=200)),
-                                         Field("border", choice("weighted", "include"))))
+STATISTICS = Section(
+    StatisticsConfig,
+    (Field("bins", integer(ge=1, le=200)), Field("border", choice("weighted", "include"))),
+)
 
 
 def _expansion(ctx: Context, path: KeyPath, value: Any) -> Any:
@@ -316,45 +361,68 @@ REPLICA_PACKING = {"equilibration_collisions": 20, "growth_rate": 0.05}
 
 def _replica_packing(ctx: Context, path: KeyPath, value: Any) -> Any:
     if not isinstance(value, dict):
-        raise Invalid("expected a mapping with keys equilibration_collisions, growth_rate, "
-                      "n_spheres")
+        raise Invalid(
+            "expected a mapping with keys equilibration_collisions, growth_rate, n_spheres"
+        )
     return ctx.section(path, {**REPLICA_PACKING, **value}, PACKING)
 
 
-REPLICATE = Section(ReplicateConfig, (
-    Field("box", sequence(quantity("length", gt=0.0, rule="must be a positive length"),
-                          length=3, what="lengths (x, y, z) such as [1 mm, 1 mm, 1 mm]"),
-          nullable=True),
-    Field("size_distribution", choice(*SIZE_DISTRIBUTION_CHOICES)),
-    Field("seed", integer(ge=0)),
-    Field("expansion", _expansion, nullable=True),
-    Field("max_generations", integer(ge=1, le=50)),
-    Field("overlap_tolerance", quantity("dimensionless", gt=0.0, lt=1.0)),
-    Field("measure", choice("analysis", "pores")),
-    Field("packing", _replica_packing)))
+REPLICATE = Section(
+    ReplicateConfig,
+    (
+        Field(
+            "box",
+            sequence(
+                quantity("length", gt=0.0, rule="must be a positive length"),
+                length=3,
+                what="lengths (x, y, z) such as [1 mm, 1 mm, 1 mm]",
+            ),
+            nullable=True,
+        ),
+        Field("size_distribution", choice(*SIZE_DISTRIBUTION_CHOICES)),
+        Field("seed", integer(ge=0)),
+        Field("expansion", _expansion, nullable=True),
+        Field("max_generations", integer(ge=1, le=50)),
+        Field("overlap_tolerance", quantity("dimensionless", gt=0.0, lt=1.0)),
+        Field("measure", choice("analysis", "pores")),
+        Field("packing", _replica_packing),
+    ),
+)
 
 
 def _solver_lattice(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[Any, str]]:
     solver, image = v.get("solver"), v["image"]
-    if solver is None or solver is FAILED or not isinstance(given.get("solver"), Mapping) \
-            or "resolution" not in given["solver"]:
+    if (
+        solver is None
+        or solver is FAILED
+        or not isinstance(given.get("solver"), Mapping)
+        or "resolution" not in given["solver"]
+    ):
         return
     vs = image.voxel_size
     n = whole_steps(solver.resolution, vs)
     if n is None:
-        yield ("solver", "resolution"), (
-            f"must be a whole multiple of image.voxel_size = {format_quantity(vs, 'length')} "
-            "(the image is solved with one particle per voxel, or per n x n x n block); omit "
-            "it to use the voxel size")
+        yield (
+            ("solver", "resolution"),
+            (
+                f"must be a whole multiple of image.voxel_size = {format_quantity(vs, 'length')} "
+                "(the image is solved with one particle per voxel, or per n x n x n block); omit "
+                "it to use the voxel size"
+            ),
+        )
         return
     rep = v.get("replicate")
     if rep is not None and rep is not FAILED and rep.box is not None:
         for axis, edge in zip("xyz", rep.box):
             if whole_steps(edge, solver.resolution) is None:
-                yield ("replicate", "box"), (
-                    f"every edge must be a whole number of solver.resolution = "
-                    f"{format_quantity(solver.resolution, 'length')} steps, but box {axis} = "
-                    f"{edge:g} m is {edge / solver.resolution:.4g} steps")
+                yield (
+                    ("replicate", "box"),
+                    (
+                        f"every edge must be a whole number of solver.resolution = "
+                        f"{format_quantity(solver.resolution, 'length')} steps, but box {axis} = "
+                        f"{edge:g} m is {edge / solver.resolution:.4g} steps"
+                    ),
+                )
                 return
 
 
@@ -362,13 +430,17 @@ def _top(**values: Any) -> dict[str, Any]:
     return values
 
 
-TOP = Section(_top, (
-    Field("image", section(IMAGE), required=True),
-    Field("spheres", section(SPHERES)),
-    Field("statistics", section(STATISTICS)),
-    Field("solver", section(SOLVER), nullable=True),
-    Field("replicate", section(REPLICATE), nullable=True)),
-    checks=(Check(("image",), _solver_lattice),))
+TOP = Section(
+    _top,
+    (
+        Field("image", section(IMAGE), required=True),
+        Field("spheres", section(SPHERES)),
+        Field("statistics", section(STATISTICS)),
+        Field("solver", section(SOLVER), nullable=True),
+        Field("replicate", section(REPLICATE), nullable=True),
+    ),
+    checks=(Check(("image",), _solver_lattice),),
+)
 
 
 def _build(ctx: Context, data: Any) -> ImageConfig | Any:
@@ -376,12 +448,18 @@ def _build(ctx: Context, data: Any) -> ImageConfig | Any:
     if values is FAILED:
         return FAILED
     solver = values.get("solver")
-    if solver is not None and not ("resolution" in (data.get("solver") or {})):
+    if solver is not None and "resolution" not in (data.get("solver") or {}):
         solver = dataclasses.replace(solver, resolution=values["image"].voxel_size)
-    return ImageConfig(image=values["image"], spheres=values.get("spheres") or SphereFitConfig(),
-                       statistics=values.get("statistics") or StatisticsConfig(),
-                       solver=solver, replicate=values.get("replicate"), source=ctx.source,
-                       lines=dict(ctx.lines), key_lines=dict(ctx.key_lines))
+    return ImageConfig(
+        image=values["image"],
+        spheres=values.get("spheres") or SphereFitConfig(),
+        statistics=values.get("statistics") or StatisticsConfig(),
+        solver=solver,
+        replicate=values.get("replicate"),
+        source=ctx.source,
+        lines=dict(ctx.lines),
+        key_lines=dict(ctx.key_lines),
+    )
 
 
 def load_image_config(path: str | Path) -> ImageConfig:
@@ -410,8 +488,9 @@ def load_image_config(path: str | Path) -> ImageConfig:
     return cfg
 
 
-def image_config_from_dict(data: dict[str, Any], source: str = "<dict>", *,
-                           base_dir: str | Path | None = None) -> ImageConfig:
+def image_config_from_dict(
+    data: dict[str, Any], source: str = "<dict>", *, base_dir: str | Path | None = None
+) -> ImageConfig:
     """Validate an image configuration given as plain data (as YAML would parse it).
 
     Parameters

@@ -44,6 +44,7 @@ Large images are never copied whole: ``.npy`` files are memory-mapped (``mmap_mo
 tifffile (compressed ones are read into memory); min/max, the histogram and the binarisation
 each stream over slabs of about 16 M voxels.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -56,8 +57,15 @@ from optiporous.analysis.config import ImageConfig, PoreValue
 from optiporous.errors import OptiporousError
 from optiporous.solver.lattice import coarsen_solid  # noqa: F401 (public here too)
 
-__all__ = ["PoreImage", "binarise", "coarsen_solid", "grey_slice", "open_image",
-           "otsu_threshold", "read_image"]
+__all__ = [
+    "PoreImage",
+    "binarise",
+    "coarsen_solid",
+    "grey_slice",
+    "open_image",
+    "otsu_threshold",
+    "read_image",
+]
 
 #: Voxels per slab when streaming over an image.
 SLAB_VOXELS = 1 << 24
@@ -123,8 +131,11 @@ class PoreImage:
 
     def axes(self) -> dict[str, str]:
         """Which file axis is which direction (for metrics.json)."""
-        return {"x": "file array axis 2 (columns)", "y": "file array axis 1 (rows)",
-                "z": "file array axis 0 (slices / TIFF pages)"}
+        return {
+            "x": "file array axis 2 (columns)",
+            "y": "file array axis 1 (rows)",
+            "z": "file array axis 0 (slices / TIFF pages)",
+        }
 
 
 # ---------------------------------------------------------------- reading
@@ -170,17 +181,28 @@ def open_image(cfg: ImageConfig) -> np.ndarray:
     except (OSError, ValueError) as exc:
         if isinstance(exc, OptiporousError):
             raise
-        raise cfg.problem(("image", "path"), f"cannot read the image ({exc})",
-                          str(src.path)) from None
+        raise cfg.problem(
+            ("image", "path"), f"cannot read the image ({exc})", str(src.path)
+        ) from None
     vol = _squeeze(vol)
     if vol.ndim != 3:
-        raise cfg.problem(("image", "path"), "must be a 3-D image [z, y, x] (a stack of "
-                          f"slices), but the file holds an array of shape {tuple(vol.shape)}",
-                          str(src.path))
-    if not (vol.dtype == np.bool_ or np.issubdtype(vol.dtype, np.integer)
-            or np.issubdtype(vol.dtype, np.floating)):
-        raise cfg.problem(("image", "path"), "must hold real grey values (bool, integer or "
-                          f"float), but the array has dtype {vol.dtype}", str(src.path))
+        raise cfg.problem(
+            ("image", "path"),
+            "must be a 3-D image [z, y, x] (a stack of "
+            f"slices), but the file holds an array of shape {tuple(vol.shape)}",
+            str(src.path),
+        )
+    if not (
+        vol.dtype == np.bool_
+        or np.issubdtype(vol.dtype, np.integer)
+        or np.issubdtype(vol.dtype, np.floating)
+    ):
+        raise cfg.problem(
+            ("image", "path"),
+            "must hold real grey values (bool, integer or "
+            f"float), but the array has dtype {vol.dtype}",
+            str(src.path),
+        )
     return vol
 
 
@@ -206,11 +228,16 @@ def _open_raw(cfg: ImageConfig) -> np.ndarray:
     size = src.path.stat().st_size
     if size != need:
         voxels = (size - src.header_bytes) / dtype.itemsize
-        raise cfg.problem(("image", "shape"), (
-            f"with dtype {src.dtype} and header_bytes {src.header_bytes} this shape [z, y, x] "
-            f"needs {need:,} bytes, but the file has {size:,} bytes ({voxels:,.6g} voxels of "
-            f"{dtype.itemsize} byte(s)); correct image.shape, image.dtype or "
-            "image.header_bytes"), list(src.shape))
+        raise cfg.problem(
+            ("image", "shape"),
+            (
+                f"with dtype {src.dtype} and header_bytes {src.header_bytes} this shape [z, y, x] "
+                f"needs {need:,} bytes, but the file has {size:,} bytes ({voxels:,.6g} voxels of "
+                f"{dtype.itemsize} byte(s)); correct image.shape, image.dtype or "
+                "image.header_bytes"
+            ),
+            list(src.shape),
+        )
     return np.memmap(src.path, dtype=dtype, mode="r", offset=src.header_bytes, shape=shape)
 
 
@@ -273,8 +300,9 @@ def _histogram(vol: np.ndarray, lo: float, hi: float):
     return counts, 0.5 * (edges[:-1] + edges[1:]), edges[1:], two
 
 
-def otsu_threshold(counts: np.ndarray, values: np.ndarray, upper: np.ndarray | None = None
-                   ) -> float:
+def otsu_threshold(
+    counts: np.ndarray, values: np.ndarray, upper: np.ndarray | None = None
+) -> float:
     r"""Otsu's threshold of a histogram.
 
     Parameters
@@ -324,8 +352,14 @@ def otsu_threshold(counts: np.ndarray, values: np.ndarray, upper: np.ndarray | N
 
 
 # ---------------------------------------------------------------- binarisation
-def binarise(vol: np.ndarray, rule: str, lo: float, hi: float, value: float | None = None,
-             threshold: float | None = None) -> np.ndarray:
+def binarise(
+    vol: np.ndarray,
+    rule: str,
+    lo: float,
+    hi: float,
+    value: float | None = None,
+    threshold: float | None = None,
+) -> np.ndarray:
     """Pore grid on the solver's axes from a ``[z, y, x]`` volume, slab by slab.
 
     Parameters
@@ -384,12 +418,17 @@ def read_image(cfg: ImageConfig, progress=None) -> PoreImage:
     say = progress or (lambda m: None)
     src = cfg.image
     vol = open_image(cfg)
-    say(f"image {src.path.name}: {vol.shape[2]} x {vol.shape[1]} x {vol.shape[0]} voxels "
-        f"(x, y, z), {vol.dtype}")
+    say(
+        f"image {src.path.name}: {vol.shape[2]} x {vol.shape[1]} x {vol.shape[0]} voxels "
+        f"(x, y, z), {vol.dtype}"
+    )
     lo, hi, finite = _range(vol)
     if not finite:
-        raise cfg.problem(("image", "path"), "must hold finite grey values, but the image "
-                          "contains NaN or inf", str(src.path))
+        raise cfg.problem(
+            ("image", "path"),
+            "must hold finite grey values, but the image contains NaN or inf",
+            str(src.path),
+        )
     threshold = None
     if isinstance(src.pore, PoreValue):
         v = src.pore.value
@@ -399,20 +438,30 @@ def read_image(cfg: ImageConfig, progress=None) -> PoreImage:
         where: tuple[Any, ...] = ("image", "pore", "value")
     elif vol.dtype == np.bool_:
         pore = binarise(vol, src.pore, lo, hi)
-        binary, rule, where = True, f"{'False' if src.pore == 'dark' else 'True'} voxels " \
-                                    "(binary image)", ("image", "pore")
+        binary, rule, where = (
+            True,
+            f"{'False' if src.pore == 'dark' else 'True'} voxels (binary image)",
+            ("image", "pore"),
+        )
     else:
         counts, values, upper, binary = _histogram(vol, lo, hi)
         if binary:
             pore = binarise(vol, src.pore, lo, hi)
-            rule = (f"value == {_fmt(lo if src.pore == 'dark' else hi)} (binary image, "
-                    f"{src.pore} phase)")
+            rule = (
+                f"value == {_fmt(lo if src.pore == 'dark' else hi)} (binary image, "
+                f"{src.pore} phase)"
+            )
             where = ("image", "pore")
         else:
             if src.threshold is None:
-                raise cfg.problem(("image", "threshold"), (
-                    f"required for a grey-level image (it has more than two grey values, from "
-                    f"{_fmt(lo)} to {_fmt(hi)}); set threshold: otsu or a grey value"), None)
+                raise cfg.problem(
+                    ("image", "threshold"),
+                    (
+                        f"required for a grey-level image (it has more than two grey values, from "
+                        f"{_fmt(lo)} to {_fmt(hi)}); set threshold: otsu or a grey value"
+                    ),
+                    None,
+                )
             if src.threshold == "otsu":
                 threshold = otsu_threshold(counts, values, upper)
                 how = "otsu"
@@ -420,23 +469,38 @@ def read_image(cfg: ImageConfig, progress=None) -> PoreImage:
                 threshold = float(src.threshold)
                 how = "given"
             pore = binarise(vol, src.pore, lo, hi, threshold=threshold)
-            rule = (f"value {'<=' if src.pore == 'dark' else '>'} {_fmt(threshold)} ({how})")
+            rule = f"value {'<=' if src.pore == 'dark' else '>'} {_fmt(threshold)} ({how})"
             where = ("image", "threshold")
     n_pore = int(np.count_nonzero(pore))
     if n_pore == 0:
-        raise cfg.problem(where, (
-            f"the pore phase is empty (no voxel has {rule}; grey values {_fmt(lo)} to "
-            f"{_fmt(hi)}); check image.pore and image.threshold"),
-            _raw_value(cfg, where))
+        raise cfg.problem(
+            where,
+            (
+                f"the pore phase is empty (no voxel has {rule}; grey values {_fmt(lo)} to "
+                f"{_fmt(hi)}); check image.pore and image.threshold"
+            ),
+            _raw_value(cfg, where),
+        )
     if n_pore == pore.size:
-        raise cfg.problem(where, (
-            f"the solid phase is empty (every voxel has {rule}; grey values {_fmt(lo)} to "
-            f"{_fmt(hi)}); check image.pore and image.threshold"),
-            _raw_value(cfg, where))
-    img = PoreImage(pore=pore, voxel_size=float(src.voxel_size),
-                    file_shape=tuple(int(n) for n in vol.shape), dtype=str(vol.dtype),
-                    grey_min=lo, grey_max=hi, binary=bool(binary), threshold=threshold,
-                    rule=rule)
+        raise cfg.problem(
+            where,
+            (
+                f"the solid phase is empty (every voxel has {rule}; grey values {_fmt(lo)} to "
+                f"{_fmt(hi)}); check image.pore and image.threshold"
+            ),
+            _raw_value(cfg, where),
+        )
+    img = PoreImage(
+        pore=pore,
+        voxel_size=float(src.voxel_size),
+        file_shape=tuple(int(n) for n in vol.shape),
+        dtype=str(vol.dtype),
+        grey_min=lo,
+        grey_max=hi,
+        binary=bool(binary),
+        threshold=threshold,
+        rule=rule,
+    )
     say(f"pore = {rule}: porosity {img.porosity:.4f}")
     return img
 
@@ -446,5 +510,3 @@ def _raw_value(cfg: ImageConfig, where: tuple[Any, ...]) -> Any:
     for key in where[1:]:
         obj = getattr(obj, key, None)
     return obj.value if isinstance(obj, PoreValue) else obj
-
-

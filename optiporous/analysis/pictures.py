@@ -5,6 +5,7 @@ Slices are the plane ``z = (k + 1/2) s`` (file slice ``k``, the middle one), dra
 right and y up; a fitted sphere of centre ``c`` and radius ``r`` cuts it in a circle of radius
 ``sqrt(r^2 - (z - c_z)^2)`` where ``|z - c_z| < r``.
 """
+
 from __future__ import annotations
 
 import io
@@ -47,9 +48,17 @@ def replica_slice(pores, voxel_size: float, shape_xy: tuple[int, int], z: float)
     return PoreIndex(pores).inside(pts).reshape(nx, ny)
 
 
-def plot_slices(path: str | Path, grey_yx: np.ndarray | None, pore_xyz: np.ndarray,
-                voxel_size: float, centres: np.ndarray, radii: np.ndarray, k: int,
-                replica_xy: np.ndarray | None = None, title: str = "") -> None:
+def plot_slices(
+    path: str | Path,
+    grey_yx: np.ndarray | None,
+    pore_xyz: np.ndarray,
+    voxel_size: float,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    k: int,
+    replica_xy: np.ndarray | None = None,
+    title: str = "",
+) -> None:
     """Image slice | binarised slice with the fitted spheres' circles | replica slice.
 
     Parameters
@@ -77,8 +86,9 @@ def plot_slices(path: str | Path, grey_yx: np.ndarray | None, pore_xyz: np.ndarr
         panels.insert(0, "grey")
     if replica_xy is not None:
         panels.append("replica")
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.6),
-                             constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(panels), figsize=(4.6 * len(panels), 4.6), constrained_layout=True, squeeze=False
+    )
     z = (k + 0.5) * voxel_size
     for ax, p in zip(axes[0], panels):
         if p == "grey":
@@ -86,26 +96,45 @@ def plot_slices(path: str | Path, grey_yx: np.ndarray | None, pore_xyz: np.ndarr
             ax.set_title(f"image, slice z = {z * 1e3:.3g} mm (file slice {k})", fontsize=9)
         elif p == "fit":
             sl = pore_xyz[:, :, k]
-            ax.imshow(~sl.T, origin="lower", extent=ext, cmap="gray", vmin=0, vmax=1,
-                      interpolation="nearest")
+            ax.imshow(
+                ~sl.T,
+                origin="lower",
+                extent=ext,
+                cmap="gray",
+                vmin=0,
+                vmax=1,
+                interpolation="nearest",
+            )
             h = z - centres[:, 2]
             cut = np.abs(h) < radii
             rr = np.sqrt(np.maximum(radii[cut] ** 2 - h[cut] ** 2, 0.0))
-            circles = [Circle((x * 1e3, y * 1e3), r * 1e3)
-                       for (x, y), r in zip(centres[cut, :2], rr)]
-            ax.add_collection(PatchCollection(circles, facecolor="none", edgecolor="tab:red",
-                                              linewidth=0.7))
+            circles = [
+                Circle((x * 1e3, y * 1e3), r * 1e3) for (x, y), r in zip(centres[cut, :2], rr)
+            ]
+            ax.add_collection(
+                PatchCollection(circles, facecolor="none", edgecolor="tab:red", linewidth=0.7)
+            )
             ax.set_xlim(ext[0], ext[1])
             ax.set_ylim(ext[2], ext[3])
-            ax.set_title(f"pores (black) and {int(cut.sum())} fitted spheres cut by the slice",
-                         fontsize=9)
+            ax.set_title(
+                f"pores (black) and {int(cut.sum())} fitted spheres cut by the slice", fontsize=9
+            )
         else:
             rx, ry = replica_xy.shape
-            ax.imshow(~replica_xy.T, origin="lower", extent=(0, rx * mm, 0, ry * mm), cmap="gray",
-                      vmin=0, vmax=1, interpolation="nearest")
-            ax.set_title(f"replica (pores black), z = {z * 1e3:.3g} mm: pore fraction "
-                         f"{replica_xy.mean():.3f}",
-                         fontsize=9)
+            ax.imshow(
+                ~replica_xy.T,
+                origin="lower",
+                extent=(0, rx * mm, 0, ry * mm),
+                cmap="gray",
+                vmin=0,
+                vmax=1,
+                interpolation="nearest",
+            )
+            ax.set_title(
+                f"replica (pores black), z = {z * 1e3:.3g} mm: pore fraction "
+                f"{replica_xy.mean():.3f}",
+                fontsize=9,
+            )
         ax.set_xlabel("x / mm")
         ax.set_ylabel("y / mm")
     if title:
@@ -119,8 +148,9 @@ def _steps(ax, edges, values, label, **kw):
     ax.stairs(v, e, label=label, **kw)
 
 
-def plot_psd(path: str | Path, image: dict[str, Any], replica: dict[str, Any] | None = None,
-             title: str = "") -> None:
+def plot_psd(
+    path: str | Path, image: dict[str, Any], replica: dict[str, Any] | None = None, title: str = ""
+) -> None:
     """PSD (volume per diameter), number density with the fits, overlap versus diameter.
 
     ``image`` and ``replica`` are :func:`optiporous.analysis.stats.sphere_statistics` dicts
@@ -131,8 +161,10 @@ def plot_psd(path: str | Path, image: dict[str, Any], replica: dict[str, Any] | 
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.4), constrained_layout=True)
     ax = axes[0]
-    for st, label, kw in ((image, "image", {"color": "k", "linewidth": 1.6}),
-                          (replica, "replica", {"color": "tab:red", "linewidth": 1.2})):
+    for st, label, kw in (
+        (image, "image", {"color": "k", "linewidth": 1.6}),
+        (replica, "replica", {"color": "tab:red", "linewidth": 1.2}),
+    ):
         if st is None:
             continue
         _steps(ax, st["psd"]["bin_edges_m"], st["psd"]["volume_fraction"], label, **kw)
@@ -142,26 +174,41 @@ def plot_psd(path: str | Path, image: dict[str, Any], replica: dict[str, Any] | 
     ax.set_title("pore volume per diameter", fontsize=9)
     ax.legend(fontsize=8)
     ax = axes[1]
-    for st, label, kw in ((image, "image", {"color": "k", "linewidth": 1.6}),
-                          (replica, "replica", {"color": "tab:red", "linewidth": 1.2})):
+    for st, label, kw in (
+        (image, "image", {"color": "k", "linewidth": 1.6}),
+        (replica, "replica", {"color": "tab:red", "linewidth": 1.2}),
+    ):
         if st is None:
             continue
         npsd = st["number_psd"]
-        _steps(ax, npsd["bin_edges_m"], np.asarray(npsd["number_density_per_m"]) * 1e-6, label,
-               **kw)
+        _steps(
+            ax, npsd["bin_edges_m"], np.asarray(npsd["number_density_per_m"]) * 1e-6, label, **kw
+        )
     fits = image.get("fits") or {}
     d = np.geomspace(image["moments"]["min_diameter_m"], image["moments"]["max_diameter_m"], 200)
     ex, ln = fits.get("exponential"), fits.get("lognormal")
     if ex is not None:
-        pdf = ExponentialPSD(ex["mean_diameter_m"], ex["min_diameter_m"],
-                             ex["max_diameter_m"]).number_pdf(d)
-        ax.plot(d * 1e6, pdf * 1e-6, "--", color="tab:blue",
-                label=f"exponential fit (KS {ex['ks_statistic']:.3f})")
+        pdf = ExponentialPSD(
+            ex["mean_diameter_m"], ex["min_diameter_m"], ex["max_diameter_m"]
+        ).number_pdf(d)
+        ax.plot(
+            d * 1e6,
+            pdf * 1e-6,
+            "--",
+            color="tab:blue",
+            label=f"exponential fit (KS {ex['ks_statistic']:.3f})",
+        )
     if ln is not None and ln["min_diameter_m"] < ln["median_diameter_m"] < ln["max_diameter_m"]:
-        pdf = LognormalPSD(ln["median_diameter_m"], ln["sigma"], ln["min_diameter_m"],
-                           ln["max_diameter_m"]).number_pdf(d)
-        ax.plot(d * 1e6, pdf * 1e-6, ":", color="tab:green",
-                label=f"lognormal fit (KS {ln['ks_statistic']:.3f})")
+        pdf = LognormalPSD(
+            ln["median_diameter_m"], ln["sigma"], ln["min_diameter_m"], ln["max_diameter_m"]
+        ).number_pdf(d)
+        ax.plot(
+            d * 1e6,
+            pdf * 1e-6,
+            ":",
+            color="tab:green",
+            label=f"lognormal fit (KS {ln['ks_statistic']:.3f})",
+        )
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("pore diameter / µm")
@@ -169,8 +216,10 @@ def plot_psd(path: str | Path, image: dict[str, Any], replica: dict[str, Any] | 
     ax.set_title("number of pores per diameter (fits by number)", fontsize=9)
     ax.legend(fontsize=8)
     ax = axes[2]
-    for st, label, kw in ((image, "image", {"color": "k", "marker": "o"}),
-                          (replica, "replica", {"color": "tab:red", "marker": "s"})):
+    for st, label, kw in (
+        (image, "image", {"color": "k", "marker": "o"}),
+        (replica, "replica", {"color": "tab:red", "marker": "s"}),
+    ):
         if st is None:
             continue
         ov = st["overlap_vs_diameter"]

@@ -3,11 +3,13 @@
 Used by ``optiporous analyze`` and ``optiporous replicate``.  Results are JSON-ready dicts with
 SI units in the key names.
 """
+
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -47,12 +49,21 @@ class ImageAnalysis:
         """metrics.json content."""
         img, src = self.image, self.cfg.image
         out: dict[str, Any] = {
-            "image": {"path": str(src.path), "format": src.kind,
-                      "file_shape_zyx": list(img.file_shape), "shape_xyz": list(img.shape),
-                      "voxel_size_m": img.voxel_size, "box_m": img.box.tolist(),
-                      "dtype": img.dtype, "grey_min": img.grey_min, "grey_max": img.grey_max,
-                      "binary": img.binary, "threshold": img.threshold, "pore_rule": img.rule,
-                      "axes": img.axes()},
+            "image": {
+                "path": str(src.path),
+                "format": src.kind,
+                "file_shape_zyx": list(img.file_shape),
+                "shape_xyz": list(img.shape),
+                "voxel_size_m": img.voxel_size,
+                "box_m": img.box.tolist(),
+                "dtype": img.dtype,
+                "grey_min": img.grey_min,
+                "grey_max": img.grey_max,
+                "binary": img.binary,
+                "threshold": img.threshold,
+                "pore_rule": img.rule,
+                "axes": img.axes(),
+            },
             "porosity": img.porosity,
             "n_spheres": self.fit.n,
             "coverage": self.fit.coverage,
@@ -70,9 +81,15 @@ class ImageAnalysis:
         return out
 
 
-def analyse_pores(pore: np.ndarray, voxel_size: float, cfg: ImageConfig, *,
-                  edges: np.ndarray | None = None, fits: bool = True,
-                  progress: Callable[[str], None] | None = None):
+def analyse_pores(
+    pore: np.ndarray,
+    voxel_size: float,
+    cfg: ImageConfig,
+    *,
+    edges: np.ndarray | None = None,
+    fits: bool = True,
+    progress: Callable[[str], None] | None = None,
+):
     """Sphere fit and statistics of a boolean pore grid (axes x, y, z) with ``cfg``'s settings.
 
     Returns
@@ -80,17 +97,33 @@ def analyse_pores(pore: np.ndarray, voxel_size: float, cfg: ImageConfig, *,
     (SphereFit, dict)
     """
     sp = cfg.spheres
-    fit = fit_spheres(pore, voxel_size, coverage=sp.coverage, min_gain=sp.min_gain,
-                      min_radius=cfg.min_radius, max_spheres=sp.max_spheres, progress=progress)
+    fit = fit_spheres(
+        pore,
+        voxel_size,
+        coverage=sp.coverage,
+        min_gain=sp.min_gain,
+        min_radius=cfg.min_radius,
+        max_spheres=sp.max_spheres,
+        progress=progress,
+    )
     porosity = float(np.count_nonzero(pore)) / pore.size
-    st = sphere_statistics(fit.centres, fit.radii, porosity, bins=cfg.statistics.bins,
-                           edges=edges, window=fit.box, border=cfg.statistics.border, fits=fits)
+    st = sphere_statistics(
+        fit.centres,
+        fit.radii,
+        porosity,
+        bins=cfg.statistics.bins,
+        edges=edges,
+        window=fit.box,
+        border=cfg.statistics.border,
+        fits=fits,
+    )
     st["coverage"] = fit.coverage
     return fit, st
 
 
-def image_conductivity(cfg: ImageConfig, image: PoreImage,
-                       progress: Callable[[str], None] | None = None) -> dict:
+def image_conductivity(
+    cfg: ImageConfig, image: PoreImage, progress: Callable[[str], None] | None = None
+) -> dict:
     """Effective conductivity of the image itself (one particle per voxel, or per block).
 
     The solid is every voxel that is not pore, on the axes x, y, z of
@@ -125,9 +158,13 @@ def image_conductivity(cfg: ImageConfig, image: PoreImage,
     n = cfg.coarsening
     solid = coarsen_solid(~image.pore, n)
     if solid.ndim != 3 or min(solid.shape) < 2:
-        raise cfg.problem(("solver", "resolution"), "leaves fewer than 2 particles along an "
-                          f"axis of the image (solved shape {solid.shape}); choose a finer "
-                          "resolution", cfg.solver.resolution)
+        raise cfg.problem(
+            ("solver", "resolution"),
+            "leaves fewer than 2 particles along an "
+            f"axis of the image (solved shape {solid.shape}); choose a finer "
+            "resolution",
+            cfg.solver.resolution,
+        )
 
     # the image's pores are its gas: coarsened blocks are composite particles whose sub-grid
     # is the voxels (arithmetic; an image gives no normals for the laminate)
@@ -138,26 +175,40 @@ def image_conductivity(cfg: ImageConfig, image: PoreImage,
     fine = ~image.pore
 
     def solid_of(shape, h):
-        f = solid.shape[0] // shape[0]                 # 1, 2, 4: the level
+        f = solid.shape[0] // shape[0]  # 1, 2, 4: the level
         if rule == "centre":
             return solid if f == 1 else coarsen_solid(solid, f)
         phi = block_fraction(fine, n * f)
         return phi >= 0.5, composite_conductivity(phi, None, ks, kg, rule)
 
     t0 = time.perf_counter()
-    res = solve_phases(solid_of, solid.shape, float(cfg.solver.resolution), cfg.solver,
-                       progress=progress, rule=rule, order=order)
+    res = solve_phases(
+        solid_of,
+        solid.shape,
+        float(cfg.solver.resolution),
+        cfg.solver,
+        progress=progress,
+        rule=rule,
+        order=order,
+    )
     res = dict(res.values)
-    res.update({"coarsening": n, "solved_shape_xyz": list(solid.shape),
-                "solved_porosity": float(1.0 - (solid.mean() if rule == "centre" else
-                                                block_fraction(fine, n).mean())),
-                "radiation": "not computed for images (no surface mesh); k_eff = conduction",
-                "solve_wall_s": time.perf_counter() - t0})
+    res.update(
+        {
+            "coarsening": n,
+            "solved_shape_xyz": list(solid.shape),
+            "solved_porosity": float(
+                1.0 - (solid.mean() if rule == "centre" else block_fraction(fine, n).mean())
+            ),
+            "radiation": "not computed for images (no surface mesh); k_eff = conduction",
+            "solve_wall_s": time.perf_counter() - t0,
+        }
+    )
     return res
 
 
-def analyse(cfg: ImageConfig, *, conductivity: bool = True,
-            progress: Callable[[str], None] | None = None) -> ImageAnalysis:
+def analyse(
+    cfg: ImageConfig, *, conductivity: bool = True, progress: Callable[[str], None] | None = None
+) -> ImageAnalysis:
     """Read, binarise, fit spheres, measure; and solve the image when ``cfg.solver`` is set.
 
     Raises
@@ -175,14 +226,21 @@ def analyse(cfg: ImageConfig, *, conductivity: bool = True,
         fit, st = analyse_pores(img.pore, img.voxel_size, cfg, progress=progress)
     except NoSphereError as exc:
         given = cfg.spheres.min_radius is not None
-        raise cfg.problem(("spheres", "min_radius") if given else ("image", "voxel_size"),
-                          str(exc), cfg.spheres.min_radius if given
-                          else cfg.image.voxel_size) from None
+        raise cfg.problem(
+            ("spheres", "min_radius") if given else ("image", "voxel_size"),
+            str(exc),
+            cfg.spheres.min_radius if given else cfg.image.voxel_size,
+        ) from None
     t2 = time.perf_counter()
     cond = None
     if conductivity and cfg.solver is not None:
         cond = image_conductivity(cfg, img, progress=progress)
     t3 = time.perf_counter()
-    return ImageAnalysis(cfg, img, fit, st, cond,
-                         {"read_s": t1 - t0, "fit_and_statistics_s": t2 - t1,
-                          "conductivity_s": t3 - t2})
+    return ImageAnalysis(
+        cfg,
+        img,
+        fit,
+        st,
+        cond,
+        {"read_s": t1 - t0, "fit_and_statistics_s": t2 - t1, "conductivity_s": t3 - t2},
+    )

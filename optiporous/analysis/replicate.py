@@ -28,12 +28,14 @@ r"""Replication: an artificial geometry with the statistics of an image (the pap
    :func:`~optiporous.analysis.pipeline.image_conductivity`, the replica by
    :func:`optiporous.job.conductivity` with the same solver settings and resolution.
 """
+
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -42,8 +44,14 @@ from optiporous.analysis.pipeline import ImageAnalysis, analyse_pores
 from optiporous.analysis.stats import sphere_statistics
 from optiporous.errors import OptiporousError
 
-__all__ = ["Replica", "comparison_rows", "format_table", "replica_box", "replicate_image",
-           "size_distribution_config"]
+__all__ = [
+    "Replica",
+    "comparison_rows",
+    "format_table",
+    "replica_box",
+    "replicate_image",
+    "size_distribution_config",
+]
 
 EXPANSION_RANGE = (1.0, 3.0)
 
@@ -83,11 +91,18 @@ class Replica:
     timings: dict = field(default_factory=dict)
 
     def metrics(self) -> dict[str, Any]:
-        out = {"expansion": self.expansion, "porosity_generated": self.porosity,
-               "n_pores": int(self.pores.n), "box_m": np.asarray(self.pores.box).tolist(),
-               "size_distribution": self.size_distribution, "measure": self.measure,
-               "measured": self.measured, "generated": self.generated, "search": self.search,
-               "timings": self.timings}
+        out = {
+            "expansion": self.expansion,
+            "porosity_generated": self.porosity,
+            "n_pores": int(self.pores.n),
+            "box_m": np.asarray(self.pores.box).tolist(),
+            "size_distribution": self.size_distribution,
+            "measure": self.measure,
+            "measured": self.measured,
+            "generated": self.generated,
+            "search": self.search,
+            "timings": self.timings,
+        }
         if self.conductivity is not None:
             out["conductivity"] = self.conductivity
         return out
@@ -130,34 +145,62 @@ def size_distribution_config(kind: str, analysis: ImageAnalysis) -> dict[str, An
         return {"kind": "table", "diameters": u.tolist(), "volume_fractions": vol.tolist()}
     f = fits.get(kind)
     if f is None:
-        raise OptiporousError(f"replicate.size_distribution: {kind} needs at least 3 distinct "
-                              f"fitted sphere diameters, but the fit found {analysis.fit.n} "
-                              "sphere(s); use size_distribution: table")
+        raise OptiporousError(
+            f"replicate.size_distribution: {kind} needs at least 3 distinct "
+            f"fitted sphere diameters, but the fit found {analysis.fit.n} "
+            "sphere(s); use size_distribution: table"
+        )
     if kind == "exponential":
-        return {"kind": "exponential", "mean_diameter": f["mean_diameter_m"],
-                "min_diameter": f["min_diameter_m"], "max_diameter": f["max_diameter_m"]}
+        return {
+            "kind": "exponential",
+            "mean_diameter": f["mean_diameter_m"],
+            "min_diameter": f["min_diameter_m"],
+            "max_diameter": f["max_diameter_m"],
+        }
     if not f["min_diameter_m"] < f["median_diameter_m"] < f["max_diameter_m"]:
         raise OptiporousError(
             f"replicate.size_distribution: the lognormal fit has its median "
             f"{f['median_diameter_m']:.4g} m outside the observed diameters "
             f"[{f['min_diameter_m']:.4g}, {f['max_diameter_m']:.4g}] m; use exponential or "
-            "table")
-    return {"kind": "lognormal", "median_diameter": f["median_diameter_m"], "sigma": f["sigma"],
-            "min_diameter": f["min_diameter_m"], "max_diameter": f["max_diameter_m"]}
+            "table"
+        )
+    return {
+        "kind": "lognormal",
+        "median_diameter": f["median_diameter_m"],
+        "sigma": f["sigma"],
+        "min_diameter": f["min_diameter_m"],
+        "max_diameter": f["max_diameter_m"],
+    }
 
 
-def _generate(box, psd: dict, porosity: float, expansion: float, rep: ReplicateConfig,
-              heat_axis: str, progress):
+def _generate(
+    box,
+    psd: dict,
+    porosity: float,
+    expansion: float,
+    rep: ReplicateConfig,
+    heat_axis: str,
+    progress,
+):
     from optiporous.config import job_config_from_dict
     from optiporous.geometry.porosity import generate_pores
 
-    data = {"geometry": {"box": [float(b) for b in box], "seed": int(rep.seed),
-                         "pores": {"size_distribution": psd, "porosity": float(porosity),
-                                   "expansion": float(expansion)},
-                         "packing": {"equilibration_collisions":
-                                     rep.packing.equilibration_collisions,
-                                     "growth_rate": rep.packing.growth_rate,
-                                     "n_spheres": rep.packing.n_spheres}}}
+    data = {
+        "geometry": {
+            "box": [float(b) for b in box],
+            "seed": int(rep.seed),
+            "pores": {
+                "size_distribution": psd,
+                "porosity": float(porosity),
+                "expansion": float(expansion),
+            },
+            "packing": {
+                "equilibration_collisions": rep.packing.equilibration_collisions,
+                "growth_rate": rep.packing.growth_rate,
+                "n_spheres": rep.packing.n_spheres,
+            },
+        }
+    }
     g = job_config_from_dict(data, source="replicate").geometry
     return generate_pores(g, heat_axis=heat_axis, progress=progress)
 
@@ -166,8 +209,9 @@ def _measure(cg, analysis: ImageAnalysis, measure: str, edges: np.ndarray):
     """(measured stats, generated stats) of a generated geometry."""
     pores = cg.pores
     r = 0.5 * pores.equivalent_diameters()
-    generated = sphere_statistics(pores.centres, r, cg.porosity, edges=edges, cell=pores.cell,
-                                  fits=False)
+    generated = sphere_statistics(
+        pores.centres, r, cg.porosity, edges=edges, cell=pores.cell, fits=False
+    )
     if measure == "pores":
         return generated, generated
     from optiporous.geometry.implicit import voxelize
@@ -183,8 +227,9 @@ def _infeasible(msg: str) -> int:
     return +1 if "lower geometry.pores.expansion" in msg else -1
 
 
-def replicate_image(analysis: ImageAnalysis,
-                    progress: Callable[[str], None] | None = None) -> Replica:
+def replicate_image(
+    analysis: ImageAnalysis, progress: Callable[[str], None] | None = None
+) -> Replica:
     """Generate the replica of an analysed image (see the module docstring).
 
     Raises
@@ -203,7 +248,8 @@ def replicate_image(analysis: ImageAnalysis,
         raise OptiporousError(
             f"replicate.box: every edge must exceed the largest pore diameter {d_max:.4g} m (a "
             f"pore must be smaller than half the periodic cell), but got box {box.tolist()} m; "
-            "set a larger replicate.box")
+            "set a larger replicate.box"
+        )
     porosity = analysis.image.porosity
     target = float(analysis.stats["mean_overlap"])
     heat_axis = cfg.solver.direction[0] if cfg.solver is not None else "z"
@@ -212,26 +258,38 @@ def replicate_image(analysis: ImageAnalysis,
     lo_e, hi_e = EXPANSION_RANGE
     if rep.expansion is not None:
         trials(rep.expansion)
-    elif target <= 0.0:   # closed cells: the smallest expansion that reaches the porosity
-        for e in (1.0, 1.05, 1.1, 1.2, 1.4, 1.7, 2.0, 2.5, 3.0)[:rep.max_generations]:
+    elif target <= 0.0:  # closed cells: the smallest expansion that reaches the porosity
+        for e in (1.0, 1.05, 1.1, 1.2, 1.4, 1.7, 2.0, 2.5, 3.0)[: rep.max_generations]:
             if math.isfinite(trials(e)):
                 break
     else:
         _search(trials, target, lo_e, hi_e, rep.max_generations, trials.done)
     if not trials.best:
-        reasons = "; ".join(f"e = {t['expansion']:.3f}: {t['status']}"
-                            for t in trials.tried.values())
+        reasons = "; ".join(
+            f"e = {t['expansion']:.3f}: {t['status']}" for t in trials.tried.values()
+        )
         raise OptiporousError(
             f"replicate: no expansion in [{lo_e:g}, {hi_e:g}] gives a geometry at the image's "
             f"porosity {porosity:.4f} ({reasons}); check the image's porosity and size "
-            "distribution, or give replicate.expansion")
+            "distribution, or give replicate.expansion"
+        )
     rel, e, cg, measured, generated = min(trials.best, key=lambda b: (b[0], b[1]))
     t1 = time.perf_counter()
-    say(f"replicate: chose expansion {e:.4f}: overlap {measured['mean_overlap']:.4f} vs image "
-        f"{target:.4f} ({len(trials.tried)} generation(s), {t1 - t0:.1f} s)")
-    replica = Replica(pores=cg.pores, porosity=float(cg.porosity), expansion=e,
-                      size_distribution=psd, measured=measured, generated=generated,
-                      search=trials.log(), measure=rep.measure, timings={"search_s": t1 - t0})
+    say(
+        f"replicate: chose expansion {e:.4f}: overlap {measured['mean_overlap']:.4f} vs image "
+        f"{target:.4f} ({len(trials.tried)} generation(s), {t1 - t0:.1f} s)"
+    )
+    replica = Replica(
+        pores=cg.pores,
+        porosity=float(cg.porosity),
+        expansion=e,
+        size_distribution=psd,
+        measured=measured,
+        generated=generated,
+        search=trials.log(),
+        measure=rep.measure,
+        timings={"search_s": t1 - t0},
+    )
     if cfg.solver is not None:
         from optiporous.job import conductivity
 
@@ -250,8 +308,16 @@ class _Trials:
     geometry, measured, generated)`` of every one that reached the porosity.
     """
 
-    def __init__(self, analysis: ImageAnalysis, box, psd, rep: ReplicateConfig,
-                 heat_axis: str, target: float, say: Callable[[str], None]):
+    def __init__(
+        self,
+        analysis: ImageAnalysis,
+        box,
+        psd,
+        rep: ReplicateConfig,
+        heat_axis: str,
+        target: float,
+        say: Callable[[str], None],
+    ):
         self.analysis, self.box, self.psd, self.rep = analysis, box, psd, rep
         self.heat_axis, self.target, self.say = heat_axis, target, say
         self.porosity = analysis.image.porosity
@@ -267,8 +333,9 @@ class _Trials:
             return tried[e]["g"]
         say(f"replicate: generating with expansion {e:.4f}")
         try:
-            cg = _generate(self.box, self.psd, self.porosity, e, self.rep, self.heat_axis,
-                           progress=None)
+            cg = _generate(
+                self.box, self.psd, self.porosity, e, self.rep, self.heat_axis, progress=None
+            )
         except OptiporousError as exc:
             g = _infeasible(str(exc)) * math.inf
             tried[e] = {"expansion": e, "g": g, "status": f"unreachable: {exc}"}
@@ -277,14 +344,22 @@ class _Trials:
         measured, generated = _measure(cg, self.analysis, self.rep.measure, self.edges)
         o = float(measured["mean_overlap"])
         g = o - target
-        tried[e] = {"expansion": e, "g": g, "status": "ok", "mean_overlap": o,
-                    "porosity": float(measured["porosity"]), "n_pores": int(cg.pores.n),
-                    "mean_overlap_generated": float(generated["mean_overlap"]),
-                    "porosity_generated": float(cg.porosity)}
+        tried[e] = {
+            "expansion": e,
+            "g": g,
+            "status": "ok",
+            "mean_overlap": o,
+            "porosity": float(measured["porosity"]),
+            "n_pores": int(cg.pores.n),
+            "mean_overlap_generated": float(generated["mean_overlap"]),
+            "porosity_generated": float(cg.porosity),
+        }
         rel = abs(g) / target if target > 0 else abs(g)
         self.best.append((rel, e, cg, measured, generated))
-        say(f"replicate: expansion {e:.4f}: mean overlap {o:.4f} (image {target:.4f}), "
-            f"porosity {measured['porosity']:.4f}, {cg.pores.n:,} pores")
+        say(
+            f"replicate: expansion {e:.4f}: mean overlap {o:.4f} (image {target:.4f}), "
+            f"porosity {measured['porosity']:.4f}, {cg.pores.n:,} pores"
+        )
         return g
 
     def done(self) -> bool:
@@ -294,17 +369,19 @@ class _Trials:
     def log(self) -> list[dict]:
         """The record of every generation, with its overlap difference (None where the
         porosity was unreachable)."""
-        return [{k: v for k, v in t.items() if k != "g"} | {
-            "overlap_difference": None if not math.isfinite(t["g"]) else t["g"]}
-            for t in self.tried.values()]
+        return [
+            {k: v for k, v in t.items() if k != "g"}
+            | {"overlap_difference": None if not math.isfinite(t["g"]) else t["g"]}
+            for t in self.tried.values()
+        ]
 
 
 def _search(evaluate, target: float, lo_e: float, hi_e: float, max_evals: int, done) -> None:
     """Bracketing secant search of g(e) = 0 on [lo_e, hi_e] (Illinois regula falsi)."""
     n = 0
     e = float(np.clip(1.0 / max(1.0 - 1.5 * target, 1.0 / hi_e), lo_e, hi_e))
-    below: tuple[float, float] | None = None   # (e, g) with g < 0
-    above: tuple[float, float] | None = None   # (e, g) with g > 0
+    below: tuple[float, float] | None = None  # (e, g) with g < 0
+    above: tuple[float, float] | None = None  # (e, g) with g > 0
     side = 0
     while n < max_evals:
         g = evaluate(e)
@@ -331,14 +408,14 @@ def _search(evaluate, target: float, lo_e: float, hi_e: float, max_evals: int, d
                 e = min(max(e, e0 + 0.02 * (e1 - e0)), e1 - 0.02 * (e1 - e0))
             if e1 - e0 < 2e-3:
                 return
-        elif below is not None:           # overlap too small: expand more
+        elif below is not None:  # overlap too small: expand more
             e0, g0 = below
             if e0 >= hi_e:
                 return
-            slope = 0.3                   # d(overlap)/d(expansion), typical near e = 1.2-1.8
+            slope = 0.3  # d(overlap)/d(expansion), typical near e = 1.2-1.8
             step = (-g0) / slope if math.isfinite(g0) else 0.25
             e = min(hi_e, e0 + min(max(step, 0.02), 0.6))
-        else:                             # overlap too large: expand less
+        else:  # overlap too large: expand less
             e1, g1 = above
             if e1 <= lo_e:
                 return
@@ -347,16 +424,18 @@ def _search(evaluate, target: float, lo_e: float, hi_e: float, max_evals: int, d
 
 
 # ---------------------------------------------------------------- the comparison table
-_ROWS = (("porosity", "porosity", "1"),
-         ("n_spheres_per_mm3", None, "1/mm^3"),
-         ("number_mean_diameter_m", "number_mean_diameter_m", "m"),
-         ("number_std_diameter_m", "number_std_diameter_m", "m"),
-         ("number_median_diameter_m", "number_median_diameter_m", "m"),
-         ("volume_mean_diameter_m", "volume_mean_diameter_m", "m"),
-         ("sauter_mean_diameter_m", "sauter_mean_diameter_m", "m"),
-         ("d90_m", "d90_m", "m"),
-         ("mean_overlap", "mean_overlap", "1"),
-         ("open_cell_fraction", "open_cell_fraction", "1"))
+_ROWS = (
+    ("porosity", "porosity", "1"),
+    ("n_spheres_per_mm3", None, "1/mm^3"),
+    ("number_mean_diameter_m", "number_mean_diameter_m", "m"),
+    ("number_std_diameter_m", "number_std_diameter_m", "m"),
+    ("number_median_diameter_m", "number_median_diameter_m", "m"),
+    ("volume_mean_diameter_m", "volume_mean_diameter_m", "m"),
+    ("sauter_mean_diameter_m", "sauter_mean_diameter_m", "m"),
+    ("d90_m", "d90_m", "m"),
+    ("mean_overlap", "mean_overlap", "1"),
+    ("open_cell_fraction", "open_cell_fraction", "1"),
+)
 
 
 def _row_value(st: dict, key: str, src: str | None, volume: float) -> float | None:
@@ -384,9 +463,16 @@ def comparison_rows(analysis: ImageAnalysis, replica: Replica) -> list[dict[str,
         a = _row_value(analysis.stats | {"porosity": analysis.image.porosity}, key, src, v_img)
         b = _row_value(replica.measured, key, src, v_rep)
         c = _row_value(replica.generated, key, src, v_rep)
-        rows.append({"quantity": key, "unit": unit, "image": a, "replica": b,
-                     "relative_difference": (b - a) / a if a else None,
-                     "replica_generated": c})
+        rows.append(
+            {
+                "quantity": key,
+                "unit": unit,
+                "image": a,
+                "replica": b,
+                "relative_difference": (b - a) / a if a else None,
+                "replica_generated": c,
+            }
+        )
     ci, cr = analysis.conductivity, replica.conductivity
     if ci is not None and cr is not None:
         keys = ["k_conduction_W_mK", "k_eff_W_mK"]
@@ -400,10 +486,17 @@ def comparison_rows(analysis: ImageAnalysis, replica: Replica) -> list[dict[str,
             else:
                 a, b = ci[key], cr[key]
             if key.startswith("k_eff") and cr.get("k_radiation_W_mK", 0.0):
-                a = None   # the image has no radiation: only k_conduction compares alike
-            rows.append({"quantity": key, "unit": "W/m/K", "image": a, "replica": b,
-                         "relative_difference": (b - a) / a if a else None,
-                         "replica_generated": b})
+                a = None  # the image has no radiation: only k_conduction compares alike
+            rows.append(
+                {
+                    "quantity": key,
+                    "unit": "W/m/K",
+                    "image": a,
+                    "replica": b,
+                    "relative_difference": (b - a) / a if a else None,
+                    "replica_generated": b,
+                }
+            )
     return rows
 
 
@@ -412,14 +505,19 @@ def format_table(rows: list[dict[str, Any]], measure: str) -> str:
     head = ("quantity", "image", f"replica ({measure})", "difference", "replica pores")
     lines = [head]
     for r in rows:
+
         def f(x):
             return "" if x is None else f"{x:.5g}"
+
         rel = r["relative_difference"]
         diff = "" if rel is None else f"{100 * rel:+.1f} %"
-        lines.append((r["quantity"], f(r["image"]), f(r["replica"]), diff,
-                      f(r["replica_generated"])))
+        lines.append(
+            (r["quantity"], f(r["image"]), f(r["replica"]), diff, f(r["replica_generated"]))
+        )
     w = [max(len(x[i]) for x in lines) for i in range(len(head))]
-    out = ["  ".join(x[i].ljust(w[i]) if i == 0 else x[i].rjust(w[i]) for i in range(len(head)))
-           for x in lines]
+    out = [
+        "  ".join(x[i].ljust(w[i]) if i == 0 else x[i].rjust(w[i]) for i in range(len(head)))
+        for x in lines
+    ]
     out.insert(1, "  ".join("-" * n for n in w))
     return "\n".join(out)

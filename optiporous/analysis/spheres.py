@@ -50,12 +50,13 @@ of the counted spheres in step 4 (measured times and memory: ``benchmarks/README
 ``benchmarks/analysis.py``); memory is one float32 array of the image's size (the distance
 transform, reused for the coverage) besides the boolean pore image.
 """
+
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -63,8 +64,7 @@ from optiporous.analysis import _spheres
 from optiporous.errors import OptiporousError
 from optiporous.geometry.pores import PoreSet
 
-__all__ = ["NoSphereError", "SphereFit", "edt", "fit_spheres", "squared_edt",
-           "write_spheres_csv"]
+__all__ = ["NoSphereError", "SphereFit", "edt", "fit_spheres", "squared_edt", "write_spheres_csv"]
 
 
 class NoSphereError(OptiporousError):
@@ -181,25 +181,40 @@ class SphereFit:
         c = np.mod(self.centres, box)
         c[c >= box] = 0.0
         n = self.n
-        return PoreSet(cell=box.copy(), box=box.copy(), centres=c,
-                       semi_axes=np.repeat(self.radii[:, None], 3, axis=1),
-                       rotations=np.repeat(np.eye(3)[None], n, axis=0),
-                       meta={"source": "sphere fit"})
+        return PoreSet(
+            cell=box.copy(),
+            box=box.copy(),
+            centres=c,
+            semi_axes=np.repeat(self.radii[:, None], 3, axis=1),
+            rotations=np.repeat(np.eye(3)[None], n, axis=0),
+            meta={"source": "sphere fit"},
+        )
 
     def summary(self) -> dict:
         """JSON-ready description (without the per-sphere arrays)."""
-        return {"n_spheres": self.n, "coverage": self.coverage,
-                "coverage_target": self.parameters.get("coverage"), "stop": self.stop,
-                "n_pore_voxels": self.n_pore_voxels, "n_candidates": self.n_candidates,
-                "n_evaluated": self.n_evaluated, **{k: v for k, v in self.parameters.items()
-                                                     if k != "coverage"},
-                **self.timings}
+        return {
+            "n_spheres": self.n,
+            "coverage": self.coverage,
+            "coverage_target": self.parameters.get("coverage"),
+            "stop": self.stop,
+            "n_pore_voxels": self.n_pore_voxels,
+            "n_candidates": self.n_candidates,
+            "n_evaluated": self.n_evaluated,
+            **{k: v for k, v in self.parameters.items() if k != "coverage"},
+            **self.timings,
+        }
 
 
-def fit_spheres(pore: np.ndarray, voxel_size: float, *, coverage: float = 0.95,
-                min_gain: float = 0.1, min_radius: float | None = None,
-                max_spheres: int | None = None,
-                progress: Callable[[str], None] | None = None) -> SphereFit:
+def fit_spheres(
+    pore: np.ndarray,
+    voxel_size: float,
+    *,
+    coverage: float = 0.95,
+    min_gain: float = 0.1,
+    min_radius: float | None = None,
+    max_spheres: int | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> SphereFit:
     """Fit spheres to the pore space by greedy coverage (see the module docstring).
 
     Parameters
@@ -231,47 +246,69 @@ def fit_spheres(pore: np.ndarray, voxel_size: float, *, coverage: float = 0.95,
     """
     say = progress or (lambda m: None)
     pore = _check_pore(pore)
-    s, r_min, max_acc = _checked_parameters(voxel_size, coverage, min_gain, min_radius,
-                                            max_spheres)
+    s, r_min, max_acc = _checked_parameters(voxel_size, coverage, min_gain, min_radius, max_spheres)
     n_pore = int(np.count_nonzero(pore))
     if n_pore == 0 or n_pore == pore.size:
-        raise OptiporousError("the sphere fit needs pore and solid voxels, but the image has "
-                              f"{n_pore} pore voxels of {pore.size}")
+        raise OptiporousError(
+            "the sphere fit needs pore and solid voxels, but the image has "
+            f"{n_pore} pore voxels of {pore.size}"
+        )
     t0 = time.perf_counter()
     sq = _spheres.squared_edt(pore)
     t1 = time.perf_counter()
     cand, d0, ijk, delta, radius = _candidates(sq, s, r_min)
     t2 = time.perf_counter()
-    say(f"sphere fit: {cand.size:,} candidate centres (distance transform "
-        f"{t1 - t0:.1f} s, maxima {t2 - t1:.1f} s)")
+    say(
+        f"sphere fit: {cand.size:,} candidate centres (distance transform "
+        f"{t1 - t0:.1f} s, maxima {t2 - t1:.1f} s)"
+    )
     reach = sq  # reuse the memory: from here on sq holds the coverage depth
     reach.fill(-1e30)
     target = int(np.ceil(coverage * n_pore))
     centres_v = np.ascontiguousarray(ijk + delta)
     skip = radius + np.linalg.norm(delta, axis=1)
-    acc, covered, n_eval, stop = _spheres.greedy_cover(reach, pore, centres_v, radius, skip,
-                                                       target, float(min_gain), max_acc,
-                                                       float(SHELL))
+    acc, covered, n_eval, stop = _spheres.greedy_cover(
+        reach, pore, centres_v, radius, skip, target, float(min_gain), max_acc, float(SHELL)
+    )
     t3 = time.perf_counter()
     del reach, sq
     centres = (centres_v[acc] + 0.5) * s
     radii = radius[acc] * s
     ijk, d0 = ijk[acc], d0[acc]
-    fit = SphereFit(centres=centres, radii=radii, voxels=ijk, inscribed_radii=d0 * s,
-                    voxel_size=s, shape=tuple(int(n) for n in pore.shape),
-                    coverage=covered / n_pore, n_pore_voxels=n_pore, n_candidates=int(cand.size),
-                    n_evaluated=int(n_eval), stop=STOP_REASONS[int(stop)],
-                    parameters={"coverage": float(coverage), "min_gain": float(min_gain),
-                                "min_radius_m": r_min, "max_spheres": max_spheres},
-                    timings={"edt_s": t1 - t0, "maxima_s": t2 - t1, "cover_s": t3 - t2})
-    say(f"sphere fit: {fit.n:,} spheres cover {fit.coverage:.3f} of the pore space "
-        f"({fit.stop}; {n_eval:,} candidates counted, {t3 - t2:.1f} s)")
+    fit = SphereFit(
+        centres=centres,
+        radii=radii,
+        voxels=ijk,
+        inscribed_radii=d0 * s,
+        voxel_size=s,
+        shape=tuple(int(n) for n in pore.shape),
+        coverage=covered / n_pore,
+        n_pore_voxels=n_pore,
+        n_candidates=int(cand.size),
+        n_evaluated=int(n_eval),
+        stop=STOP_REASONS[int(stop)],
+        parameters={
+            "coverage": float(coverage),
+            "min_gain": float(min_gain),
+            "min_radius_m": r_min,
+            "max_spheres": max_spheres,
+        },
+        timings={"edt_s": t1 - t0, "maxima_s": t2 - t1, "cover_s": t3 - t2},
+    )
+    say(
+        f"sphere fit: {fit.n:,} spheres cover {fit.coverage:.3f} of the pore space "
+        f"({fit.stop}; {n_eval:,} candidates counted, {t3 - t2:.1f} s)"
+    )
     return fit
 
 
-def _checked_parameters(voxel_size: float, coverage: float, min_gain: float,
-                        min_radius: float | None, max_spheres: int | None
-                        ) -> tuple[float, float, int]:
+def _checked_parameters(
+    voxel_size: float,
+    coverage: float,
+    min_gain: float,
+    min_radius: float | None,
+    max_spheres: int | None,
+) -> tuple[float, float, int]:
     """The voxel size (m), the smallest radius (m) and the largest number of spheres of
     :func:`fit_spheres`' parameters; OptiporousError where one is invalid."""
     s = float(voxel_size)
@@ -302,7 +339,8 @@ def _candidates(sq: np.ndarray, s: float, r_min: float):
         raise NoSphereError(
             f"no pore is large enough for a sphere of at least spheres.min_radius = {r_min:.4g} m "
             f"({r_min / s:.3g} voxels): the largest inscribed radius is {dmax:.4g} m; lower "
-            "spheres.min_radius or use a finer image")
+            "spheres.min_radius or use a finer image"
+        )
     d0 = np.sqrt(sq.ravel()[cand].astype(np.float64))
     ijk = np.stack(np.unravel_index(cand, sq.shape), axis=1).astype(np.int64)
     delta = _refine(sq, cand)

@@ -53,6 +53,7 @@ geometry are measured alike):
   and in the coverage.  ``include``: every sphere, weight 1 (and so does a periodic geometry).
   With fewer than 3 interior spheres the statistics fall back to ``include``.
 """
+
 from __future__ import annotations
 
 import math
@@ -64,17 +65,28 @@ from scipy import optimize, special, stats
 from optiporous.geometry.metrics import overlap_statistics, pair_overlaps
 from optiporous.packing.psd import ExponentialPSD
 
-__all__ = ["border_weights", "diameter_bins", "fit_exponential", "fit_lognormal",
-           "fit_size_distributions", "number_per_diameter", "overlap_statistics",
-           "pair_overlaps", "psd_moments", "sphere_statistics", "volume_per_diameter"]
+__all__ = [
+    "border_weights",
+    "diameter_bins",
+    "fit_exponential",
+    "fit_lognormal",
+    "fit_size_distributions",
+    "number_per_diameter",
+    "overlap_statistics",
+    "pair_overlaps",
+    "psd_moments",
+    "sphere_statistics",
+    "volume_per_diameter",
+]
 
 
 def _w(d: np.ndarray, weights: np.ndarray | None) -> np.ndarray:
     return np.ones_like(d) if weights is None else np.asarray(weights, dtype=np.float64)
 
 
-def border_weights(centres: np.ndarray, radii: np.ndarray, box: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def border_weights(
+    centres: np.ndarray, radii: np.ndarray, box: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     r"""Interior spheres of an image window and their Miles-Lantuéjoul weights.
 
     Parameters
@@ -113,17 +125,21 @@ def diameter_bins(diameters: np.ndarray, bins: int = 20) -> np.ndarray:
     return edges
 
 
-def number_per_diameter(diameters: np.ndarray, edges: np.ndarray,
-                        weights: np.ndarray | None = None) -> dict[str, Any]:
+def number_per_diameter(
+    diameters: np.ndarray, edges: np.ndarray, weights: np.ndarray | None = None
+) -> dict[str, Any]:
     """Number fraction and number density (1/m) per diameter bin (``count``: spheres)."""
     d = np.asarray(diameters, dtype=np.float64)
     w = _w(d, weights)
     counts, _ = np.histogram(d, edges)
     wh, _ = np.histogram(d, edges, weights=w)
     frac = wh / max(float(w.sum()), 1e-300)
-    return {"bin_edges_m": np.asarray(edges).tolist(), "count": counts.astype(int).tolist(),
-            "number_fraction": frac.tolist(),
-            "number_density_per_m": (frac / np.diff(edges)).tolist()}
+    return {
+        "bin_edges_m": np.asarray(edges).tolist(),
+        "count": counts.astype(int).tolist(),
+        "number_fraction": frac.tolist(),
+        "number_density_per_m": (frac / np.diff(edges)).tolist(),
+    }
 
 
 def _wquantile(x: np.ndarray, w: np.ndarray, q: float) -> float:
@@ -140,18 +156,24 @@ def psd_moments(diameters: np.ndarray, weights: np.ndarray | None = None) -> dic
     w = _w(d, weights)
     wv = w * (d / d.max()) ** 3
     mean = float(np.sum(w * d) / np.sum(w))
-    return {"n": int(d.size), "number_mean_diameter_m": mean,
-            "number_std_diameter_m": float(np.sqrt(np.sum(w * (d - mean) ** 2) / np.sum(w))),
-            "number_median_diameter_m": _wquantile(d, w, 0.5),
-            "volume_mean_diameter_m": float(np.sum(wv * d) / np.sum(wv)),
-            "sauter_mean_diameter_m": float(np.sum(w * d**3) / np.sum(w * d**2)),
-            "min_diameter_m": float(d.min()), "max_diameter_m": float(d.max()),
-            "d10_m": _wquantile(d, wv, 0.1), "d50_m": _wquantile(d, wv, 0.5),
-            "d90_m": _wquantile(d, wv, 0.9)}
+    return {
+        "n": int(d.size),
+        "number_mean_diameter_m": mean,
+        "number_std_diameter_m": float(np.sqrt(np.sum(w * (d - mean) ** 2) / np.sum(w))),
+        "number_median_diameter_m": _wquantile(d, w, 0.5),
+        "volume_mean_diameter_m": float(np.sum(wv * d) / np.sum(wv)),
+        "sauter_mean_diameter_m": float(np.sum(w * d**3) / np.sum(w * d**2)),
+        "min_diameter_m": float(d.min()),
+        "max_diameter_m": float(d.max()),
+        "d10_m": _wquantile(d, wv, 0.1),
+        "d50_m": _wquantile(d, wv, 0.5),
+        "d90_m": _wquantile(d, wv, 0.9),
+    }
 
 
-def volume_per_diameter(diameters: np.ndarray, edges: np.ndarray,
-                        weights: np.ndarray | None = None) -> dict[str, Any]:
+def volume_per_diameter(
+    diameters: np.ndarray, edges: np.ndarray, weights: np.ndarray | None = None
+) -> dict[str, Any]:
     r"""Pore volume per diameter bin, optionally weighted.
 
     :math:`\Delta V_j = \sum_{i \in j} w_i d_i^3 / \sum_i w_i d_i^3`; the keys of
@@ -165,17 +187,21 @@ def volume_per_diameter(diameters: np.ndarray, edges: np.ndarray,
     wh, _ = np.histogram(d, edges, weights=wv)
     frac = wh / float(wv.sum())
     edges = np.asarray(edges, dtype=np.float64)
-    return {"bin_edges_m": edges.tolist(),
-            "bin_centres_m": np.sqrt(edges[:-1] * edges[1:]).tolist(),
-            "volume_fraction": frac.tolist(),
-            "volume_density_per_m": (frac / np.diff(edges)).tolist(),
-            "count": counts.astype(int).tolist(), "n": int(d.size),
-            "total_volume_m3": float(np.pi / 6.0 * np.sum(w * d**3)),
-            "volume_fraction_outside": float(max(0.0, 1.0 - frac.sum())),
-            "d10_m": _wquantile(d, wv, 0.1), "d50_m": _wquantile(d, wv, 0.5),
-            "d90_m": _wquantile(d, wv, 0.9),
-            "number_mean_diameter_m": float(np.sum(w * d) / np.sum(w)),
-            "volume_mean_diameter_m": float(np.sum(wv * d) / np.sum(wv))}
+    return {
+        "bin_edges_m": edges.tolist(),
+        "bin_centres_m": np.sqrt(edges[:-1] * edges[1:]).tolist(),
+        "volume_fraction": frac.tolist(),
+        "volume_density_per_m": (frac / np.diff(edges)).tolist(),
+        "count": counts.astype(int).tolist(),
+        "n": int(d.size),
+        "total_volume_m3": float(np.pi / 6.0 * np.sum(w * d**3)),
+        "volume_fraction_outside": float(max(0.0, 1.0 - frac.sum())),
+        "d10_m": _wquantile(d, wv, 0.1),
+        "d50_m": _wquantile(d, wv, 0.5),
+        "d90_m": _wquantile(d, wv, 0.9),
+        "number_mean_diameter_m": float(np.sum(w * d) / np.sum(w)),
+        "volume_mean_diameter_m": float(np.sum(wv * d) / np.sum(wv)),
+    }
 
 
 # ---------------------------------------------------------------- fits
@@ -188,8 +214,13 @@ def _gof(d: np.ndarray, w: np.ndarray, cdf, loglik: float, k: int = 2) -> dict[s
     ks = float(max(np.max(cw - f), np.max(f - np.concatenate([[0.0], cw[:-1]]))))
     n_eff = float(w.sum() ** 2 / np.sum(w * w))
     p = float(stats.kstwo.sf(ks, max(int(round(n_eff)), 1)))
-    return {"log_likelihood": float(loglik), "aic": float(2 * k - 2 * loglik),
-            "ks_statistic": ks, "ks_pvalue": p, "n_effective": n_eff}
+    return {
+        "log_likelihood": float(loglik),
+        "aic": float(2 * k - 2 * loglik),
+        "ks_statistic": ks,
+        "ks_pvalue": p,
+        "n_effective": n_eff,
+    }
 
 
 def _norm_weights(d: np.ndarray, weights: np.ndarray | None) -> np.ndarray:
@@ -198,8 +229,9 @@ def _norm_weights(d: np.ndarray, weights: np.ndarray | None) -> np.ndarray:
     return w / w.mean()
 
 
-def fit_exponential(diameters: np.ndarray, weights: np.ndarray | None = None
-                    ) -> dict[str, Any] | None:
+def fit_exponential(
+    diameters: np.ndarray, weights: np.ndarray | None = None
+) -> dict[str, Any] | None:
     r"""Maximum-likelihood truncated exponential of the diameters (m), or None.
 
     Parameters
@@ -227,29 +259,41 @@ def fit_exponential(diameters: np.ndarray, weights: np.ndarray | None = None
     if lam == 0.0:
         loglik = -n * math.log(L)
     elif lam > 0:
-        loglik = float(np.sum(w * (math.log(lam) - lam * (d - a)))
-                       - n * math.log(-math.expm1(-lam * L)))
+        loglik = float(
+            np.sum(w * (math.log(lam) - lam * (d - a))) - n * math.log(-math.expm1(-lam * L))
+        )
     else:  # growing exponential: f = |lam| e^{-lam (d - b)} / (1 - e^{lam L})
-        loglik = float(np.sum(w * (math.log(-lam) - lam * (d - b)))
-                       - n * math.log(-math.expm1(lam * L)))
-    return {"kind": "exponential", "mean_diameter_m": m, "min_diameter_m": a,
-            "max_diameter_m": b, "rate_per_m": float(lam), "n": int(d.size),
-            **_gof(d, w, psd.number_cdf, loglik)}
+        loglik = float(
+            np.sum(w * (math.log(-lam) - lam * (d - b))) - n * math.log(-math.expm1(lam * L))
+        )
+    return {
+        "kind": "exponential",
+        "mean_diameter_m": m,
+        "min_diameter_m": a,
+        "max_diameter_m": b,
+        "rate_per_m": float(lam),
+        "n": int(d.size),
+        **_gof(d, w, psd.number_cdf, loglik),
+    }
 
 
-def _lognormal_loglik(mu: float, sigma: float, logd: np.ndarray, w: np.ndarray, la: float,
-                      lb: float) -> float:
+def _lognormal_loglik(
+    mu: float, sigma: float, logd: np.ndarray, w: np.ndarray, la: float, lb: float
+) -> float:
     za, zb = (la - mu) / sigma, (lb - mu) / sigma
     mass = special.ndtr(zb) - special.ndtr(za)
     if not mass > 0:
         return -np.inf
     z = (logd - mu) / sigma
-    return float(np.sum(w * (-0.5 * z * z - logd))
-                 - w.sum() * (math.log(sigma * math.sqrt(2 * math.pi)) + math.log(mass)))
+    return float(
+        np.sum(w * (-0.5 * z * z - logd))
+        - w.sum() * (math.log(sigma * math.sqrt(2 * math.pi)) + math.log(mass))
+    )
 
 
-def fit_lognormal(diameters: np.ndarray, weights: np.ndarray | None = None
-                  ) -> dict[str, Any] | None:
+def fit_lognormal(
+    diameters: np.ndarray, weights: np.ndarray | None = None
+) -> dict[str, Any] | None:
     r"""Maximum-likelihood lognormal truncated to the observed range, or None.
 
     Returns
@@ -269,13 +313,17 @@ def fit_lognormal(diameters: np.ndarray, weights: np.ndarray | None = None
     s0 = max(float(np.sqrt(np.sum(w * (logd - mu0) ** 2) / w.sum())), 1e-6)
 
     def nll(p: np.ndarray) -> float:
-        if not abs(p[1]) < 700.0:                  # exp(log sigma) would overflow
+        if not abs(p[1]) < 700.0:  # exp(log sigma) would overflow
             return 1e300
         v = _lognormal_loglik(p[0], math.exp(p[1]), logd, w, la, lb)
         return -v if np.isfinite(v) else 1e300
 
-    res = optimize.minimize(nll, np.array([mu0, math.log(s0)]), method="Nelder-Mead",
-                            options={"xatol": 1e-9, "fatol": 1e-9, "maxiter": 4000})
+    res = optimize.minimize(
+        nll,
+        np.array([mu0, math.log(s0)]),
+        method="Nelder-Mead",
+        options={"xatol": 1e-9, "fatol": 1e-9, "maxiter": 4000},
+    )
     mu, log_sigma = float(res.x[0]), float(res.x[1])
     # the truncated MLE can run away (mu -> -inf with a large sigma: a power law, e.g. nearly
     # uniform diameters); keep the median within a factor 1e3 of the observed range (compared
@@ -290,29 +338,48 @@ def fit_lognormal(diameters: np.ndarray, weights: np.ndarray | None = None
 
     def cdf(x):
         z = (np.log(x) - mu) / sigma
-        return np.clip((special.ndtr(z) - special.ndtr(za))
-                       / (special.ndtr(zb) - special.ndtr(za)), 0.0, 1.0)
+        return np.clip(
+            (special.ndtr(z) - special.ndtr(za)) / (special.ndtr(zb) - special.ndtr(za)), 0.0, 1.0
+        )
 
-    return {"kind": "lognormal", "median_diameter_m": math.exp(mu), "sigma": sigma,
-            "min_diameter_m": a, "max_diameter_m": b, "n": int(d.size),
-            **_gof(d, w, cdf, _lognormal_loglik(mu, sigma, logd, w, la, lb))}
+    return {
+        "kind": "lognormal",
+        "median_diameter_m": math.exp(mu),
+        "sigma": sigma,
+        "min_diameter_m": a,
+        "max_diameter_m": b,
+        "n": int(d.size),
+        **_gof(d, w, cdf, _lognormal_loglik(mu, sigma, logd, w, la, lb)),
+    }
 
 
-def fit_size_distributions(diameters: np.ndarray, weights: np.ndarray | None = None
-                           ) -> dict[str, Any]:
+def fit_size_distributions(
+    diameters: np.ndarray, weights: np.ndarray | None = None
+) -> dict[str, Any]:
     """Both fits and ``best`` (the kind of lower AIC, or None)."""
-    out: dict[str, Any] = {"exponential": fit_exponential(diameters, weights),
-                           "lognormal": fit_lognormal(diameters, weights), "basis": "number"}
+    out: dict[str, Any] = {
+        "exponential": fit_exponential(diameters, weights),
+        "lognormal": fit_lognormal(diameters, weights),
+        "basis": "number",
+    }
     fits = [f for f in (out["exponential"], out["lognormal"]) if f is not None]
     out["best"] = min(fits, key=lambda f: f["aic"])["kind"] if fits else None
     return out
 
 
 # ---------------------------------------------------------------- all together
-def sphere_statistics(centres: np.ndarray, radii: np.ndarray, porosity: float, *,
-                      bins: int = 20, edges: np.ndarray | None = None,
-                      cell: np.ndarray | None = None, window: np.ndarray | None = None,
-                      border: str = "weighted", fits: bool = True) -> dict[str, Any]:
+def sphere_statistics(
+    centres: np.ndarray,
+    radii: np.ndarray,
+    porosity: float,
+    *,
+    bins: int = 20,
+    edges: np.ndarray | None = None,
+    cell: np.ndarray | None = None,
+    window: np.ndarray | None = None,
+    border: str = "weighted",
+    fits: bool = True,
+) -> dict[str, Any]:
     """PSD, moments, fits and overlap of spheres in a sample of the given porosity.
 
     Parameters
@@ -359,12 +426,16 @@ def sphere_statistics(centres: np.ndarray, radii: np.ndarray, porosity: float, *
     d, ws = d_all[sel], w[sel]
     if edges is None:
         edges = diameter_bins(d, bins)
-    out: dict[str, Any] = {"porosity": float(porosity), "n_spheres": int(r.size),
-                           "n_interior": int(sel.sum()), "border": mode,
-                           "number_per_m3": float(ws.sum() / volume) if volume else None,
-                           "moments": psd_moments(d, ws),
-                           "psd": volume_per_diameter(d, edges, ws),
-                           "number_psd": number_per_diameter(d, edges, ws)}
+    out: dict[str, Any] = {
+        "porosity": float(porosity),
+        "n_spheres": int(r.size),
+        "n_interior": int(sel.sum()),
+        "border": mode,
+        "number_per_m3": float(ws.sum() / volume) if volume else None,
+        "moments": psd_moments(d, ws),
+        "psd": volume_per_diameter(d, edges, ws),
+        "number_psd": number_per_diameter(d, edges, ws),
+    }
     if fits:
         out["fits"] = fit_size_distributions(d, ws)
     out.update(overlap_statistics(c, r, edges, cell, weights=w))

@@ -3,6 +3,7 @@
 Each factory returns a :data:`~optiporous.config.load.Parser`.  Range rules read like
 ``must satisfy 0 < porosity < 1`` and name the key they apply to.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -12,8 +13,19 @@ from typing import Any
 from optiporous.config.load import FAILED, MISSING, Context, Invalid, KeyPath, Parser, Section
 from optiporous.config.units import format_quantity, is_number, parse_quantity
 
-__all__ = ["boolean", "bounds_rule", "choice", "existing_file", "integer", "key_name",
-           "one_of_names", "quantity", "section", "sequence", "tagged"]
+__all__ = [
+    "boolean",
+    "bounds_rule",
+    "choice",
+    "existing_file",
+    "integer",
+    "key_name",
+    "one_of_names",
+    "quantity",
+    "section",
+    "sequence",
+    "tagged",
+]
 
 
 def key_name(path: KeyPath) -> str:
@@ -24,29 +36,55 @@ def key_name(path: KeyPath) -> str:
     return "value"
 
 
-def bounds_rule(name: str, dimension: str, gt: float | None = None, ge: float | None = None,
-                lt: float | None = None, le: float | None = None) -> str:
+def bounds_rule(
+    name: str,
+    dimension: str,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+) -> str:
     """``must satisfy 0 < name <= 1`` (bounds shown in display units)."""
+
     def show(x: float) -> str:
         return format_quantity(x, dimension)
+
     upper = f" < {show(lt)}" if lt is not None else (f" <= {show(le)}" if le is not None else "")
     if gt is not None:
-        return f"must satisfy {show(gt)} < {name}{upper}" if upper else \
-            f"must satisfy {name} > {show(gt)}"
+        return (
+            f"must satisfy {show(gt)} < {name}{upper}"
+            if upper
+            else f"must satisfy {name} > {show(gt)}"
+        )
     if ge is not None:
-        return f"must satisfy {show(ge)} <= {name}{upper}" if upper else \
-            f"must satisfy {name} >= {show(ge)}"
+        return (
+            f"must satisfy {show(ge)} <= {name}{upper}"
+            if upper
+            else f"must satisfy {name} >= {show(ge)}"
+        )
     return f"must satisfy {name}{upper}"
 
 
-def _in_bounds(x: float, gt: float | None, ge: float | None, lt: float | None,
-               le: float | None) -> bool:
-    return not ((gt is not None and not x > gt) or (ge is not None and not x >= ge)
-                or (lt is not None and not x < lt) or (le is not None and not x <= le))
+def _in_bounds(
+    x: float, gt: float | None, ge: float | None, lt: float | None, le: float | None
+) -> bool:
+    return not (
+        (gt is not None and not x > gt)
+        or (ge is not None and not x >= ge)
+        or (lt is not None and not x < lt)
+        or (le is not None and not x <= le)
+    )
 
 
-def quantity(dimension: str, *, gt: float | None = None, ge: float | None = None,
-             lt: float | None = None, le: float | None = None, rule: str | None = None) -> Parser:
+def quantity(
+    dimension: str,
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    rule: str | None = None,
+) -> Parser:
     """A number or ``"<value> <unit>"`` of ``dimension``, in SI, within the given bounds.
 
     Parameters
@@ -59,45 +97,54 @@ def quantity(dimension: str, *, gt: float | None = None, ge: float | None = None
     rule
         Rule text for a value out of bounds (default: generated from the bounds).
     """
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> float:
         x = parse_quantity(value, dimension)
         if not _in_bounds(x, gt, ge, lt, le):
             raise Invalid(rule or bounds_rule(key_name(path), dimension, gt, ge, lt, le))
         return x
+
     return parse
 
 
 def integer(*, ge: int | None = None, le: int | None = None) -> Parser:
     """A whole number (``int``; no floats, strings or booleans) within bounds."""
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> int:
         if not (is_number(value) and isinstance(value, int)):
             raise Invalid("expected an integer" + (f" >= {ge}" if ge is not None else ""))
         if not _in_bounds(value, None, ge, None, le):
             raise Invalid(bounds_rule(key_name(path), "dimensionless", ge=ge, le=le))
         return int(value)
+
     return parse
 
 
 def boolean() -> Parser:
     """``true`` or ``false``."""
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> bool:
         if not isinstance(value, bool):
             raise Invalid("expected true or false")
         return value
+
     return parse
 
 
 def choice(*options: str) -> Parser:
     """One of the given names."""
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> str:
         if not isinstance(value, str) or value not in options:
             raise Invalid(f"must be one of {', '.join(options)}")
         return value
+
     return parse
 
 
-def sequence(item: Parser, *, length: int | None = None, min_length: int = 0,
-             what: str = "values") -> Parser:
+def sequence(
+    item: Parser, *, length: int | None = None, min_length: int = 0, what: str = "values"
+) -> Parser:
     """A list whose items each pass ``item``; returned as a tuple.
 
     Parameters
@@ -109,20 +156,31 @@ def sequence(item: Parser, *, length: int | None = None, min_length: int = 0,
     what
         Words for the items in the rule text, e.g. ``"lengths (x, y, z)"``.
     """
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> tuple[Any, ...] | Any:
-        n = f"{length} " if length is not None else (f"at least {min_length} " if min_length else "")
-        if not isinstance(value, list) or (length is not None and len(value) != length) \
-                or len(value) < min_length:
+        n = (
+            f"{length} "
+            if length is not None
+            else (f"at least {min_length} " if min_length else "")
+        )
+        if (
+            not isinstance(value, list)
+            or (length is not None and len(value) != length)
+            or len(value) < min_length
+        ):
             raise Invalid(f"expected a list of {n}{what}")
         out = [ctx.run(item, (*path, i), v) for i, v in enumerate(value)]
         return FAILED if any(v is FAILED for v in out) else tuple(out)
+
     return parse
 
 
 def section(spec: Section) -> Parser:
     """A nested mapping parsed with ``spec``."""
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> Any:
         return ctx.section(path, value, spec)
+
     return parse
 
 
@@ -144,11 +202,13 @@ def tagged(variants: dict[str, Section], tag: str = "kind") -> Parser:
             ctx.problem((*path, tag), f"unknown {tag} (allowed: {kinds})", kind)
             return FAILED
         return ctx.section(path, value, variants[kind])
+
     return parse
 
 
 def existing_file() -> Parser:
     """A path string, resolved against ``ctx.base_dir``, that names an existing file."""
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> Path:
         if not isinstance(value, str) or not value.strip():
             raise Invalid("expected a file path")
@@ -159,10 +219,10 @@ def existing_file() -> Parser:
         if not p.is_file():
             raise Invalid(f"file not found (looked for '{p}')")
         return p
+
     return parse
 
 
 def one_of_names(names: Sequence[str]) -> str:
     """``"a, b or c"``."""
     return ", ".join(names[:-1]) + f" or {names[-1]}" if len(names) > 1 else names[0]
-

@@ -6,6 +6,7 @@
 :class:`~optiporous.config.load.Section`) is public so that the study loader can parse a
 study's ``base`` with ``ctx.section(("base",), data, JOB)``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -15,16 +16,40 @@ from pathlib import Path
 from typing import Any
 
 from optiporous.config import schema as s
+from optiporous.config.fields import (
+    boolean,
+    choice,
+    existing_file,
+    integer,
+    one_of_names,
+    quantity,
+    section,
+    sequence,
+    tagged,
+)
 from optiporous.config.lattice import lattice_rule
-from optiporous.config.fields import (boolean, choice, existing_file, integer, one_of_names,
-                                      quantity, section, sequence, tagged)
-from optiporous.config.load import (FAILED, Check, Context, Field, Invalid, KeyPath, Section,
-                                    check_with, read_yaml)
+from optiporous.config.load import (
+    FAILED,
+    Check,
+    Context,
+    Field,
+    Invalid,
+    KeyPath,
+    Section,
+    check_with,
+    read_yaml,
+)
 from optiporous.config.units import format_quantity
 from optiporous.errors import OptiporousError
 
-__all__ = ["JOB", "check_packing", "job_config_from_dict", "job_config_to_dict", "load_job_config",
-           "parse_job"]
+__all__ = [
+    "JOB",
+    "check_packing",
+    "job_config_from_dict",
+    "job_config_to_dict",
+    "load_job_config",
+    "parse_job",
+]
 
 _LENGTH_POS = quantity("length", gt=0.0)
 _LENGTH_NONNEG = quantity("length", ge=0.0)
@@ -40,20 +65,29 @@ def _exponential_order(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[
     if not lo < hi:
         yield "max_diameter", f"must satisfy min_diameter < max_diameter (min_diameter = {_m(lo)})"
     elif not lo < mean < hi:
-        yield "mean_diameter", ("must satisfy min_diameter < mean_diameter < max_diameter "
-                                f"({_m(lo)} < mean_diameter < {_m(hi)})")
+        yield (
+            "mean_diameter",
+            (
+                "must satisfy min_diameter < mean_diameter < max_diameter "
+                f"({_m(lo)} < mean_diameter < {_m(hi)})"
+            ),
+        )
 
 
 def _truncation(central: str) -> Check:
     def rule(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
         lo, mid, hi = v["min_diameter"], v[central], v["max_diameter"]
         if lo is not None and hi is not None and not lo < hi:
-            yield "max_diameter", f"must satisfy min_diameter < max_diameter (min_diameter = {_m(lo)})"
+            yield (
+                "max_diameter",
+                f"must satisfy min_diameter < max_diameter (min_diameter = {_m(lo)})",
+            )
             return
         if lo is not None and not lo < mid:
             yield "min_diameter", f"must satisfy min_diameter < {central} ({central} = {_m(mid)})"
         if hi is not None and not mid < hi:
             yield "max_diameter", f"must satisfy {central} < max_diameter ({central} = {_m(mid)})"
+
     return Check((central, "min_diameter", "max_diameter"), rule)
 
 
@@ -63,14 +97,18 @@ def _increasing_lengths(ctx: Context, path: KeyPath, value: Any) -> Any:
         return FAILED
     bad = [i for i in range(1, len(out)) if not out[i] > out[i - 1]]
     for i in bad:
-        ctx.problem((*path, i), f"diameters must be strictly increasing (previous = "
-                    f"{_m(out[i - 1])})", value[i])
+        ctx.problem(
+            (*path, i),
+            f"diameters must be strictly increasing (previous = {_m(out[i - 1])})",
+            value[i],
+        )
     return FAILED if bad else out
 
 
 def _fractions(ctx: Context, path: KeyPath, value: Any) -> Any:
-    out = sequence(quantity("dimensionless", ge=0.0, rule="must be >= 0"), min_length=1,
-                   what="numbers")(ctx, path, value)
+    out = sequence(
+        quantity("dimensionless", ge=0.0, rule="must be >= 0"), min_length=1, what="numbers"
+    )(ctx, path, value)
     if out is not FAILED and not math.fsum(out) > 0:
         raise Invalid("must have a positive sum")
     return out
@@ -83,35 +121,67 @@ def _table_lengths(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tupl
 
 _KIND = Field("kind", lambda ctx, path, value: value, required=True, store=False)
 _BASIS = Field("basis", choice(*s.BASES))
-_TRUNC = (Field("min_diameter", _LENGTH_NONNEG, nullable=True),
-          Field("max_diameter", _LENGTH_POS, nullable=True))
+_TRUNC = (
+    Field("min_diameter", _LENGTH_NONNEG, nullable=True),
+    Field("max_diameter", _LENGTH_POS, nullable=True),
+)
 
 SIZE_DISTRIBUTIONS: dict[str, Section] = {
-    "exponential": Section(s.ExponentialPSD, (
-        _KIND, Field("mean_diameter", _LENGTH_POS, required=True),
-        Field("min_diameter", _LENGTH_POS, required=True),
-        Field("max_diameter", _LENGTH_POS, required=True), _BASIS),
-        checks=(Check(("mean_diameter", "min_diameter", "max_diameter"), _exponential_order),)),
-    "lognormal": Section(s.LognormalPSD, (
-        _KIND, Field("median_diameter", _LENGTH_POS, required=True),
-        Field("sigma", quantity("dimensionless", gt=0.0), required=True), *_TRUNC, _BASIS),
-        checks=(_truncation("median_diameter"),)),
-    "normal": Section(s.NormalPSD, (
-        _KIND, Field("mean_diameter", _LENGTH_POS, required=True),
-        Field("std_diameter", _LENGTH_POS, required=True), *_TRUNC, _BASIS),
-        checks=(_truncation("mean_diameter"),)),
-    "monodisperse": Section(s.MonodispersePSD, (
-        _KIND, Field("diameter", _LENGTH_POS, required=True))),
-    "table": Section(s.TablePSD, (
-        _KIND, Field("diameters", _increasing_lengths, required=True),
-        Field("volume_fractions", _fractions, required=True)),
-        checks=(Check(("diameters", "volume_fractions"), _table_lengths),)),
+    "exponential": Section(
+        s.ExponentialPSD,
+        (
+            _KIND,
+            Field("mean_diameter", _LENGTH_POS, required=True),
+            Field("min_diameter", _LENGTH_POS, required=True),
+            Field("max_diameter", _LENGTH_POS, required=True),
+            _BASIS,
+        ),
+        checks=(Check(("mean_diameter", "min_diameter", "max_diameter"), _exponential_order),),
+    ),
+    "lognormal": Section(
+        s.LognormalPSD,
+        (
+            _KIND,
+            Field("median_diameter", _LENGTH_POS, required=True),
+            Field("sigma", quantity("dimensionless", gt=0.0), required=True),
+            *_TRUNC,
+            _BASIS,
+        ),
+        checks=(_truncation("median_diameter"),),
+    ),
+    "normal": Section(
+        s.NormalPSD,
+        (
+            _KIND,
+            Field("mean_diameter", _LENGTH_POS, required=True),
+            Field("std_diameter", _LENGTH_POS, required=True),
+            *_TRUNC,
+            _BASIS,
+        ),
+        checks=(_truncation("mean_diameter"),),
+    ),
+    "monodisperse": Section(
+        s.MonodispersePSD, (_KIND, Field("diameter", _LENGTH_POS, required=True))
+    ),
+    "table": Section(
+        s.TablePSD,
+        (
+            _KIND,
+            Field("diameters", _increasing_lengths, required=True),
+            Field("volume_fractions", _fractions, required=True),
+        ),
+        checks=(Check(("diameters", "volume_fractions"), _table_lengths),),
+    ),
 }
 
 # ---------------------------------------------------------------- pores, packing, geometry
-ORIENTATION = Section(s.OrientationConfig, (
-    Field("polar", quantity("angle", ge=0.0, le=math.pi), required=True),
-    Field("azimuth", quantity("angle"))))
+ORIENTATION = Section(
+    s.OrientationConfig,
+    (
+        Field("polar", quantity("angle", ge=0.0, le=math.pi), required=True),
+        Field("azimuth", quantity("angle")),
+    ),
+)
 
 
 def _orientation(ctx: Context, path: KeyPath, value: Any) -> Any:
@@ -122,23 +192,35 @@ def _orientation(ctx: Context, path: KeyPath, value: Any) -> Any:
     return "random"
 
 
-TEXTURE = Section(s.TextureConfig, (
-    Field("amplitude", quantity("dimensionless", ge=0.0, lt=1.0), required=True),
-    Field("correlation", quantity("dimensionless", gt=0.0), required=True)))
+TEXTURE = Section(
+    s.TextureConfig,
+    (
+        Field("amplitude", quantity("dimensionless", ge=0.0, lt=1.0), required=True),
+        Field("correlation", quantity("dimensionless", gt=0.0), required=True),
+    ),
+)
 
-PORES = Section(s.PoresConfig, (
-    Field("size_distribution", tagged(SIZE_DISTRIBUTIONS), required=True),
-    Field("porosity", quantity("dimensionless", gt=0.0, lt=1.0), required=True),
-    Field("expansion", quantity("dimensionless", ge=1.0)),
-    Field("asphericity", quantity("dimensionless", ge=1.0)),
-    Field("orientation", _orientation),
-    Field("texture", section(TEXTURE), nullable=True),
-    Field("phase", choice("void", "solid"))))
+PORES = Section(
+    s.PoresConfig,
+    (
+        Field("size_distribution", tagged(SIZE_DISTRIBUTIONS), required=True),
+        Field("porosity", quantity("dimensionless", gt=0.0, lt=1.0), required=True),
+        Field("expansion", quantity("dimensionless", ge=1.0)),
+        Field("asphericity", quantity("dimensionless", ge=1.0)),
+        Field("orientation", _orientation),
+        Field("texture", section(TEXTURE), nullable=True),
+        Field("phase", choice("void", "solid")),
+    ),
+)
 
-PACKING = Section(s.PackingConfig, (
-    Field("equilibration_collisions", integer(ge=0)),
-    Field("growth_rate", quantity("dimensionless", gt=0.0, le=1.0)),
-    Field("n_spheres", integer(ge=2), nullable=True)))
+PACKING = Section(
+    s.PackingConfig,
+    (
+        Field("equilibration_collisions", integer(ge=0)),
+        Field("growth_rate", quantity("dimensionless", gt=0.0, le=1.0)),
+        Field("n_spheres", integer(ge=2), nullable=True),
+    ),
+)
 
 
 def check_packing(values: Mapping[str, Any], source: str = "pack()") -> None:
@@ -168,16 +250,27 @@ def check_packing(values: Mapping[str, Any], source: str = "pack()") -> None:
     if ctx.problems:
         raise OptiporousError("\n".join(ctx.problems))
 
-GEOMETRY = Section(s.GeometryConfig, (
-    Field("box", sequence(quantity("length", gt=0.0, rule="must be a positive length"),
-                          length=3, what="lengths (x, y, z) such as [2 mm, 2 mm, 2 mm]"),
-          required=True),
-    Field("seed", integer(ge=0)),
-    Field("pores", section(PORES), nullable=True),
-    Field("pores_file", existing_file(), nullable=True),
-    Field("packing", section(PACKING)),
-    Field("scale", quantity("dimensionless", gt=0.0))),
-    exactly_one=(("pores", "pores_file"),))
+
+GEOMETRY = Section(
+    s.GeometryConfig,
+    (
+        Field(
+            "box",
+            sequence(
+                quantity("length", gt=0.0, rule="must be a positive length"),
+                length=3,
+                what="lengths (x, y, z) such as [2 mm, 2 mm, 2 mm]",
+            ),
+            required=True,
+        ),
+        Field("seed", integer(ge=0)),
+        Field("pores", section(PORES), nullable=True),
+        Field("pores_file", existing_file(), nullable=True),
+        Field("packing", section(PACKING)),
+        Field("scale", quantity("dimensionless", gt=0.0)),
+    ),
+    exactly_one=(("pores", "pores_file"),),
+)
 
 
 # ---------------------------------------------------------------- solver, mesh, job
@@ -212,33 +305,48 @@ def _temperatures(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple
 def _laminate_stencil(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
     # the laminate's pair form is its tensor only on the 6 face neighbours (h/dx < 1/sqrt(2))
     if v["particles"] == "laminate" and not v["smoothing_length"] < 1.0 / math.sqrt(2.0):
-        yield "particles", ("laminate particles need the 6-neighbour stencil "
-                            f"(smoothing_length < 0.707, got {v['smoothing_length']:g}); use "
-                            "particles: arithmetic or the default smoothing_length 0.6")
+        yield (
+            "particles",
+            (
+                "laminate particles need the 6-neighbour stencil "
+                f"(smoothing_length < 0.707, got {v['smoothing_length']:g}); use "
+                "particles: arithmetic or the default smoothing_length 0.6"
+            ),
+        )
 
 
-RADIATION = Section(s.RadiationConfig, (
-    Field("enabled", boolean()),
-    Field("emissivity", quantity("dimensionless", gt=0.0, le=1.0)),
-    Field("model", choice("paper", "gray")),
-    Field("rays_per_element", integer(ge=1))))
+RADIATION = Section(
+    s.RadiationConfig,
+    (
+        Field("enabled", boolean()),
+        Field("emissivity", quantity("dimensionless", gt=0.0, le=1.0)),
+        Field("model", choice("paper", "gray")),
+        Field("rays_per_element", integer(ge=1)),
+    ),
+)
 
-SOLVER = Section(s.SolverConfig, (
-    Field("direction", _direction),
-    Field("resolution", quantity("length", gt=0.0)),
-    Field("k_solid", quantity("conductivity", gt=0.0)),
-    Field("k_gas", quantity("conductivity", ge=0.0)),
-    Field("T_hot", quantity("temperature", gt=0.0)),
-    Field("T_cold", quantity("temperature", gt=0.0)),
-    Field("radiation", section(RADIATION)),
-    Field("extrapolation", choice("richardson", "none")),
-    Field("particles", choice("auto", "arithmetic", "laminate", "centre")),
-    Field("subsamples", integer(ge=1, le=32)),
-    Field("method", choice("amg", "explicit")),
-    Field("tolerance", quantity("dimensionless", gt=0.0, lt=1.0)),
-    Field("smoothing_length", quantity("dimensionless", gt=0.5, le=2.0))),
-    checks=(Check(("T_hot", "T_cold"), _temperatures),
-            Check(("particles", "smoothing_length"), _laminate_stencil)))
+SOLVER = Section(
+    s.SolverConfig,
+    (
+        Field("direction", _direction),
+        Field("resolution", quantity("length", gt=0.0)),
+        Field("k_solid", quantity("conductivity", gt=0.0)),
+        Field("k_gas", quantity("conductivity", ge=0.0)),
+        Field("T_hot", quantity("temperature", gt=0.0)),
+        Field("T_cold", quantity("temperature", gt=0.0)),
+        Field("radiation", section(RADIATION)),
+        Field("extrapolation", choice("richardson", "none")),
+        Field("particles", choice("auto", "arithmetic", "laminate", "centre")),
+        Field("subsamples", integer(ge=1, le=32)),
+        Field("method", choice("amg", "explicit")),
+        Field("tolerance", quantity("dimensionless", gt=0.0, lt=1.0)),
+        Field("smoothing_length", quantity("dimensionless", gt=0.5, le=2.0)),
+    ),
+    checks=(
+        Check(("T_hot", "T_cold"), _temperatures),
+        Check(("particles", "smoothing_length"), _laminate_stencil),
+    ),
+)
 
 
 def _export(ctx: Context, path: KeyPath, value: Any) -> str:
@@ -247,10 +355,15 @@ def _export(ctx: Context, path: KeyPath, value: Any) -> str:
     return value
 
 
-MESH = Section(s.MeshConfig, (
-    Field("export", _export, nullable=True),
-    Field("edge_length", quantity("length", gt=0.0), nullable=True),
-    Field("engine", choice(*s.MESH_ENGINES))))
+MESH = Section(
+    s.MeshConfig,
+    (
+        Field("export", _export, nullable=True),
+        Field("edge_length", quantity("length", gt=0.0), nullable=True),
+        Field("engine", choice(*s.MESH_ENGINES)),
+    ),
+)
+
 
 def _lattice(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[Any, str]]:
     """The particle lattice must fit the box (:func:`optiporous.config.lattice.lattice_rule`)."""
@@ -260,26 +373,42 @@ def _lattice(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[Any,
 
 
 #: The whole job configuration.
-JOB = Section(s.JobConfig, (
-    Field("geometry", section(GEOMETRY), required=True),
-    Field("solver", section(SOLVER)),
-    Field("mesh", section(MESH))),
-    checks=(Check(("geometry", "solver"), _lattice),))
+JOB = Section(
+    s.JobConfig,
+    (
+        Field("geometry", section(GEOMETRY), required=True),
+        Field("solver", section(SOLVER)),
+        Field("mesh", section(MESH)),
+    ),
+    checks=(Check(("geometry", "solver"), _lattice),),
+)
 
 
 def _object_rules(spec: Section) -> Callable[[Any], None]:
     """The rules of ``spec`` for an object of its class built in Python: ``ValueError`` with
     every problem (``<Class>: <key>: <rule>, but got <value>``)."""
+
     def check(obj: Any) -> None:
         ctx = Context(type(obj).__name__)
         ctx.section((), _plain(obj), spec)
         if ctx.problems:
             raise ValueError("; ".join(ctx.problems))
+
     return check
 
 
-for _spec in (*SIZE_DISTRIBUTIONS.values(), ORIENTATION, TEXTURE, PORES, PACKING, GEOMETRY,
-              RADIATION, SOLVER, MESH, JOB):
+for _spec in (
+    *SIZE_DISTRIBUTIONS.values(),
+    ORIENTATION,
+    TEXTURE,
+    PORES,
+    PACKING,
+    GEOMETRY,
+    RADIATION,
+    SOLVER,
+    MESH,
+    JOB,
+):
     check_with(_spec.cls, _object_rules(_spec))
 
 
@@ -316,8 +445,9 @@ def load_job_config(path: str | Path) -> s.JobConfig:
     return cfg
 
 
-def job_config_from_dict(data: dict[str, Any], source: str = "<dict>", *,
-                         base_dir: str | Path | None = None) -> s.JobConfig:
+def job_config_from_dict(
+    data: dict[str, Any], source: str = "<dict>", *, base_dir: str | Path | None = None
+) -> s.JobConfig:
     """Validate a job configuration given as plain data (as YAML would parse it).
 
     Parameters
@@ -350,8 +480,11 @@ def _plain(obj: Any) -> Any:
         out: dict[str, Any] = {"kind": obj.kind} if hasattr(type(obj), "kind") else {}
         for f in dataclasses.fields(obj):
             value = getattr(obj, f.name)
-            if isinstance(obj, s.GeometryConfig) and f.name in ("pores", "pores_file") \
-                    and value is None:
+            if (
+                isinstance(obj, s.GeometryConfig)
+                and f.name in ("pores", "pores_file")
+                and value is None
+            ):
                 continue
             out[f.name] = _plain(value)
         return out

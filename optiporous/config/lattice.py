@@ -5,6 +5,7 @@ number of ``solver.resolution`` steps (to :data:`COMMENSURATE_RTOL`) and the res
 be smaller than every edge.  The job spec (:mod:`optiporous.config.job`), the image spec and
 the solver's :func:`optiporous.solver.lattice.lattice_shape` all apply :func:`lattice_rule`.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -26,12 +27,13 @@ def lattice_rule(box: Sequence[float], resolution: float) -> str | None:
     """None where a cubic lattice of spacing ``resolution`` (m) fills ``box`` (m) with whole
     spacings; otherwise the rule that is broken, with the value and the next step."""
     if not resolution < min(box):
-        return (f"must be < min(geometry.box) = {min(box):g} m (choose at most "
-                f"min(box)/10)")
+        return f"must be < min(geometry.box) = {min(box):g} m (choose at most min(box)/10)"
     for axis, edge in zip("xyz", box):
         if whole_steps(edge, resolution) is None:
             n = max(round(edge / resolution), 1)
-            return (f"must divide every box edge into whole spacings (a cubic lattice), but "
-                    f"box {axis} = {edge:g} m is {edge / resolution:.4g} spacings; use e.g. "
-                    f"{edge / n:g} m")
+            return (
+                f"must divide every box edge into whole spacings (a cubic lattice), but "
+                f"box {axis} = {edge:g} m is {edge / resolution:.4g} spacings; use e.g. "
+                f"{edge / n:g} m"
+            )
     return None

@@ -13,6 +13,7 @@ A parser is any callable ``parser(ctx, path, value) -> parsed`` that either retu
 parsed value, raises :class:`Invalid` (or :class:`~optiporous.config.units.UnitError`)
 with the rule text, or records its own problems through ``ctx`` and returns :data:`FAILED`.
 """
+
 from __future__ import annotations
 
 import contextvars
@@ -30,8 +31,22 @@ import yaml
 from optiporous.config.units import UnitError
 from optiporous.errors import ConfigError
 
-__all__ = ["Check", "Context", "Document", "FAILED", "Field", "Invalid", "KeyPath", "MISSING",
-           "Parser", "Section", "check_with", "checked", "format_path", "read_yaml"]
+__all__ = [
+    "Check",
+    "Context",
+    "Document",
+    "FAILED",
+    "Field",
+    "Invalid",
+    "KeyPath",
+    "MISSING",
+    "Parser",
+    "Section",
+    "check_with",
+    "checked",
+    "format_path",
+    "read_yaml",
+]
 
 KeyPath = tuple[Any, ...]
 """Keys (str) and list indices (int) from the top of the document to a value."""
@@ -74,15 +89,23 @@ class _Loader(yaml.SafeLoader):
 _BOOL, _FLOAT = "tag:yaml.org,2002:bool", "tag:yaml.org,2002:float"
 _Loader.yaml_implicit_resolvers = {
     first: [(tag, rx) for tag, rx in resolvers if tag not in (_BOOL, _FLOAT)]
-    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
-_Loader.add_implicit_resolver(_BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
-                              list("tTfF"))
-_Loader.add_implicit_resolver(_FLOAT, re.compile(
-    r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver(
+    _BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
+)
+_Loader.add_implicit_resolver(
+    _FLOAT,
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
         |[-+]?(?:[0-9][0-9_]*)[eE][-+]?[0-9]+
         |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
         |[-+]?\.(?:inf|Inf|INF)
-        |\.(?:nan|NaN|NAN))$""", re.X), list("-+0123456789."))
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
 
 
 @dataclass
@@ -147,8 +170,13 @@ def read_yaml(path: str | Path) -> Document:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         why = getattr(exc, "strerror", None) or str(exc)
-        doc.problems.append((None, f"{doc.source}: (file): cannot read the configuration file "
-                                   f"({why}), but got {str(path)!r}"))
+        doc.problems.append(
+            (
+                None,
+                f"{doc.source}: (file): cannot read the configuration file "
+                f"({why}), but got {str(path)!r}",
+            )
+        )
         return doc
     doc.lines[()] = 1
     loader = _Loader(text)
@@ -163,8 +191,9 @@ def read_yaml(path: str | Path) -> Document:
         what = ": ".join(p for p in (exc.context, exc.problem) if p)
         what = what.replace(", but found", "; found").replace(", but got", "; found")
         doc.data = None
-        doc.problems.append((line, f"{_line(doc.source, line)}: (yaml): invalid YAML "
-                                   f"({what}), but got {src!r}"))
+        doc.problems.append(
+            (line, f"{_line(doc.source, line)}: (yaml): invalid YAML ({what}), but got {src!r}")
+        )
     except (yaml.YAMLError, RecursionError) as exc:  # unmarked errors, recursive aliases
         doc.data = None
         doc.problems.append((None, f"{doc.source}: (yaml): invalid YAML ({exc}), but got ''"))
@@ -179,8 +208,9 @@ _PLAIN_TAGS = ("tag:yaml.org,2002:map", "tag:yaml.org,2002:seq")
 def _convert(loader: _Loader, node: yaml.Node, path: KeyPath, doc: Document) -> Any:
     doc.lines[path] = node.start_mark.line + 1
     if isinstance(node, (yaml.MappingNode, yaml.SequenceNode)) and node.tag not in _PLAIN_TAGS:
-        raise yaml.MarkedYAMLError(problem=f"unsupported tag {node.tag!r}",
-                                   problem_mark=node.start_mark)
+        raise yaml.MarkedYAMLError(
+            problem=f"unsupported tag {node.tag!r}", problem_mark=node.start_mark
+        )
     if isinstance(node, yaml.MappingNode):
         n_own = sum(k.tag != "tag:yaml.org,2002:merge" for k, _ in node.value)
         loader.flatten_mapping(node)  # '<<' merge keys: merged pairs come first
@@ -190,16 +220,22 @@ def _convert(loader: _Loader, node: yaml.Node, path: KeyPath, doc: Document) -> 
         for i, (knode, vnode) in enumerate(node.value):
             kline = knode.start_mark.line + 1
             if not isinstance(knode, yaml.ScalarNode):
-                raise yaml.MarkedYAMLError(problem="keys must be plain names",
-                                           problem_mark=knode.start_mark)
+                raise yaml.MarkedYAMLError(
+                    problem="keys must be plain names", problem_mark=knode.start_mark
+                )
             key = loader.construct_object(knode)
             if not isinstance(key, (str, int, float, bool)) and key is not None:
                 key = str(key)
             sub = (*path, key)
             if i >= n_merged and key in own:
-                doc.problems.append((kline, f"{doc.source}:{kline}: {format_path(sub)}: duplicate "
-                                            f"key (first on line {doc.key_lines[sub]}, again on "
-                                            f"line {kline}), but got {key!r}"))
+                doc.problems.append(
+                    (
+                        kline,
+                        f"{doc.source}:{kline}: {format_path(sub)}: duplicate "
+                        f"key (first on line {doc.key_lines[sub]}, again on "
+                        f"line {kline}), but got {key!r}",
+                    )
+                )
                 continue
             if i >= n_merged:  # a key of this mapping overrides a merged one
                 own.add(key)
@@ -287,20 +323,23 @@ class Section:
     def _default_makers(self) -> tuple[tuple[str, Any, Any], ...]:
         if not dataclasses.is_dataclass(self.cls):
             return ()
-        return tuple((f.name, f.default, f.default_factory) for f in dataclasses.fields(self.cls)
-                     if f.default is not dataclasses.MISSING
-                     or f.default_factory is not dataclasses.MISSING)
+        return tuple(
+            (f.name, f.default, f.default_factory)
+            for f in dataclasses.fields(self.cls)
+            if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+        )
 
     def defaults(self) -> dict[str, Any]:
         """Default values of ``cls`` if it is a dataclass, else ``{}`` (a fresh dict; default
         factories are called each time)."""
-        return {name: default if default is not dataclasses.MISSING else factory()
-                for name, default, factory in self._default_makers}
+        return {
+            name: default if default is not dataclasses.MISSING else factory()
+            for name, default, factory in self._default_makers
+        }
 
 
 #: True while a Section builds its class from values it has checked.
-_BUILDING: contextvars.ContextVar[bool] = contextvars.ContextVar("section_building",
-                                                                 default=False)
+_BUILDING: contextvars.ContextVar[bool] = contextvars.ContextVar("section_building", default=False)
 #: The spec that checks each config class built directly in Python.
 _SPECS: dict[type, Callable[[Any], None]] = {}
 
@@ -347,9 +386,14 @@ class Context:
         Problems found before, as ``(line, text)`` (e.g. while reading the document).
     """
 
-    def __init__(self, source: str, lines: Mapping[KeyPath, int] | None = None,
-                 key_lines: Mapping[KeyPath, int] | None = None, base_dir: Path | None = None,
-                 problems: Iterable[tuple[int | None, str]] = ()):
+    def __init__(
+        self,
+        source: str,
+        lines: Mapping[KeyPath, int] | None = None,
+        key_lines: Mapping[KeyPath, int] | None = None,
+        base_dir: Path | None = None,
+        problems: Iterable[tuple[int | None, str]] = (),
+    ):
         self.source = source
         self.lines = dict(lines or {})
         self.key_lines = dict(key_lines or {})
@@ -384,7 +428,11 @@ class Context:
         """Record ``<file>:<line>: <path>: <rule>, but got <value!r>``."""
         line = self.line_of(path, key=key)
         self._problems.append(
-            (line, f"{_line(self.source, line)}: {format_path(path)}: {rule}, but got {_show(value)}"))
+            (
+                line,
+                f"{_line(self.source, line)}: {format_path(path)}: {rule}, but got {_show(value)}",
+            )
+        )
 
     def run(self, parser: Parser, path: KeyPath, value: Any) -> Any:
         """Apply ``parser``; turn :class:`Invalid`/``UnitError`` into a problem and FAILED."""
@@ -402,8 +450,9 @@ class Context:
         values, failed = self.parse_fields(path, value, spec)
         return self.complete_section(path, value, spec, values, failed)
 
-    def parse_fields(self, path: KeyPath, value: dict, spec: Section
-                     ) -> tuple[dict[str, Any], bool]:
+    def parse_fields(
+        self, path: KeyPath, value: dict, spec: Section
+    ) -> tuple[dict[str, Any], bool]:
         """The parsed value of every field of the mapping ``value`` (defaults filled in) and
         whether a problem was found (the first step of :meth:`section`; a subclass may
         call it)."""
@@ -429,25 +478,33 @@ class Context:
                 values[f.name] = parsed
         return values, failed
 
-    def complete_section(self, path: KeyPath, value: dict, spec: Section,
-                         values: dict[str, Any], failed: bool) -> Any:
+    def complete_section(
+        self, path: KeyPath, value: dict, spec: Section, values: dict[str, Any], failed: bool
+    ) -> Any:
         """The rules across keys of ``spec`` on the parsed ``values``, then ``spec.cls(...)``
         (FAILED where a problem was found; the second step of :meth:`section`)."""
         for group in spec.exactly_one:
             given = [k for k in group if value.get(k) is not None]
             if not given:
-                self.problem((*path, group[0]), "required key is missing (give exactly one of "
-                             f"{', '.join(group)})", MISSING)
+                self.problem(
+                    (*path, group[0]),
+                    f"required key is missing (give exactly one of {', '.join(group)})",
+                    MISSING,
+                )
                 failed = True
             for k in given[1:]:
-                self.problem((*path, k), f"cannot be given together with {given[0]} (give "
-                             f"exactly one of {', '.join(group)})", value[k])
+                self.problem(
+                    (*path, k),
+                    f"cannot be given together with {given[0]} (give "
+                    f"exactly one of {', '.join(group)})",
+                    value[k],
+                )
                 failed = True
         for check in spec.checks:
             if any(values.get(k, FAILED) is FAILED for k in check.keys):
                 continue
             for key, rule in check.rule(values, value):
-                keys = key if isinstance(key, tuple) else (key,)   # a tuple: a nested key
+                keys = key if isinstance(key, tuple) else (key,)  # a tuple: a nested key
                 raw: Any = value
                 for k in keys:
                     raw = raw.get(k, MISSING) if isinstance(raw, Mapping) else MISSING
@@ -455,10 +512,11 @@ class Context:
                 failed = True
         if failed:
             return FAILED
-        token = _BUILDING.set(True)             # checked above: not again in the class
+        token = _BUILDING.set(True)  # checked above: not again in the class
         try:
-            return spec.cls(**{f.name: values[f.name] for f in spec.fields
-                               if f.store and f.name in values})
+            return spec.cls(
+                **{f.name: values[f.name] for f in spec.fields if f.store and f.name in values}
+            )
         except (TypeError, ValueError) as exc:  # a rule the spec missed: still a problem
             self.problem(path, str(exc), value)
             return FAILED

@@ -6,19 +6,37 @@ dicts (every problem, with file, line and key), and objects built directly in Py
 ``__post_init__`` (:func:`optiporous.config.load.checked`, ``ValueError`` with the same rule
 text).  ``__post_init__`` here only normalises (tuples, paths, fractions summing to 1).
 """
+
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar, Literal, Union
+from typing import ClassVar, Literal
 
 from optiporous.config.load import checked
 
-__all__ = ["AXES", "BASES", "EXPORT_SUFFIXES", "ExponentialPSD", "GeometryConfig", "JobConfig",
-           "LognormalPSD", "MeshConfig", "MonodispersePSD", "NormalPSD", "OrientationConfig",
-           "PSD_KINDS", "PackingConfig", "PoresConfig", "RadiationConfig", "SizeDistribution",
-           "SolverConfig", "TablePSD", "TextureConfig"]
+__all__ = [
+    "AXES",
+    "BASES",
+    "EXPORT_SUFFIXES",
+    "ExponentialPSD",
+    "GeometryConfig",
+    "JobConfig",
+    "LognormalPSD",
+    "MeshConfig",
+    "MonodispersePSD",
+    "NormalPSD",
+    "OrientationConfig",
+    "PSD_KINDS",
+    "PackingConfig",
+    "PoresConfig",
+    "RadiationConfig",
+    "SizeDistribution",
+    "SolverConfig",
+    "TablePSD",
+    "TextureConfig",
+]
 
 AXES = ("x", "y", "z")
 BASES = ("number", "volume")
@@ -102,9 +120,10 @@ class TablePSD:
         object.__setattr__(self, "volume_fractions", f)
 
 
-SizeDistribution = Union[ExponentialPSD, LognormalPSD, NormalPSD, MonodispersePSD, TablePSD]
-PSD_KINDS: dict[str, type] = {c.kind: c for c in (ExponentialPSD, LognormalPSD, NormalPSD,
-                                                  MonodispersePSD, TablePSD)}
+SizeDistribution = ExponentialPSD | LognormalPSD | NormalPSD | MonodispersePSD | TablePSD
+PSD_KINDS: dict[str, type] = {
+    c.kind: c for c in (ExponentialPSD, LognormalPSD, NormalPSD, MonodispersePSD, TablePSD)
+}
 
 
 # ---------------------------------------------------------------- geometry

@@ -6,6 +6,7 @@ radians), or a string ``"<value> <unit>"`` such as ``"75 um"``, ``"15 degC"`` or
 value in SI units; on bad input it raises :class:`UnitError`, whose ``rule`` is the text
 that the loader puts into a ``file:line: key: rule, but got value`` problem line.
 """
+
 from __future__ import annotations
 
 import math
@@ -18,23 +19,36 @@ __all__ = ["DIMENSIONS", "UnitError", "format_quantity", "is_number", "parse_qua
 #: Unit -> (factor, offset) as decimal strings: ``si = value * factor + offset``, computed
 #: in decimal arithmetic so that ``"26.2 mW/m/K"`` is exactly the float ``0.0262``.
 _UNITS: dict[str, dict[str, tuple[str, str]]] = {
-    "length": {"m": ("1", "0"), "mm": ("1e-3", "0"), "um": ("1e-6", "0"),
-               "\u00b5m": ("1e-6", "0"), "\u03bcm": ("1e-6", "0"), "nm": ("1e-9", "0")},
+    "length": {
+        "m": ("1", "0"),
+        "mm": ("1e-3", "0"),
+        "um": ("1e-6", "0"),
+        "\u00b5m": ("1e-6", "0"),
+        "\u03bcm": ("1e-6", "0"),
+        "nm": ("1e-9", "0"),
+    },
     "temperature": {"K": ("1", "0"), "degC": ("1", "273.15")},
     "conductivity": {"W/m/K": ("1", "0"), "mW/m/K": ("1e-3", "0")},
     "angle": {"rad": ("1", "0"), "deg": ("nan", "0")},  # deg: math.radians
 }
 _SI = {"length": "m", "temperature": "K", "conductivity": "W/m/K", "angle": "rad"}
-_LISTED = {"length": "m, mm, um, nm", "temperature": "K, degC",
-           "conductivity": "W/m/K, mW/m/K", "angle": "deg, rad"}
-_EXAMPLE = {"length": "75 um", "temperature": "15 degC", "conductivity": "26.2 mW/m/K",
-            "angle": "90 deg"}
+_LISTED = {
+    "length": "m, mm, um, nm",
+    "temperature": "K, degC",
+    "conductivity": "W/m/K, mW/m/K",
+    "angle": "deg, rad",
+}
+_EXAMPLE = {
+    "length": "75 um",
+    "temperature": "15 degC",
+    "conductivity": "26.2 mW/m/K",
+    "angle": "90 deg",
+}
 
 #: Every dimension that :func:`parse_quantity` accepts.
 DIMENSIONS = ("length", "temperature", "conductivity", "angle", "dimensionless")
 
-_NUMBER_UNIT = re.compile(
-    r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(.*?)\s*$")
+_NUMBER_UNIT = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(.*?)\s*$")
 
 
 class UnitError(ValueError):
@@ -52,8 +66,10 @@ class UnitError(ValueError):
 
 
 def _expected(dimension: str) -> str:
-    return (f"expected {'an' if dimension == 'angle' else 'a'} {dimension} such as "
-            f"'{_EXAMPLE[dimension]}' (units {_LISTED[dimension]})")
+    return (
+        f"expected {'an' if dimension == 'angle' else 'a'} {dimension} such as "
+        f"'{_EXAMPLE[dimension]}' (units {_LISTED[dimension]})"
+    )
 
 
 def _unit_dimension(unit: str) -> str | None:
@@ -103,7 +119,7 @@ def parse_quantity(value: Any, dimension: str) -> float:
         hit = _PARSED.get((value, dimension))
         if hit is None:
             hit = _PARSED[(value, dimension)] = _parse_text(value, dimension)
-            if len(_PARSED) > 65536:   # a study's design values repeat; keep the memo bounded
+            if len(_PARSED) > 65536:  # a study's design values repeat; keep the memo bounded
                 _PARSED.clear()
         return hit
     return _parse_text(value, dimension)
@@ -132,8 +148,10 @@ def _parse_text(value: Any, dimension: str) -> float:
     if unit not in units:
         other = _unit_dimension(unit)
         if other is not None:
-            raise UnitError(f"unit '{unit}' is not {'an' if dimension == 'angle' else 'a'} "
-                            f"{dimension} unit (units {_LISTED[dimension]})")
+            raise UnitError(
+                f"unit '{unit}' is not {'an' if dimension == 'angle' else 'a'} "
+                f"{dimension} unit (units {_LISTED[dimension]})"
+            )
         raise UnitError(f"unknown unit '{unit}'; {_expected(dimension)}")
     if dimension == "angle" and unit == "deg":
         return _finite(math.radians(float(number)))

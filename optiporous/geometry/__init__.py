@@ -1,4 +1,5 @@
 """Pores from packings: modifications, implicit test, porosity calibration, mesh, metrics."""
+
 from __future__ import annotations
 
 from optiporous.geometry.modify import make_poreset

@@ -20,12 +20,13 @@ R_q diag(1/s^2) q_local / rho_q``; the cell normal is the dominant eigenvector o
 tensor ``sum u u^T``, which is blind to the sign of ``u``: on the two sides of a thin wall
 between two pores the gradients are opposite and their sum would cancel, the tensor does not.
 """
+
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-from optiporous.geometry._implicit import grid_index, to_local, min_image, wrap
+from optiporous.geometry._implicit import grid_index, min_image, to_local, wrap
 from optiporous.geometry._texture import N_CLIP, texture_value
 
 
@@ -36,8 +37,9 @@ def _f(x, y, z, p, cell, centres, rot, semi, amp, shifts, k, ph):
     if amp > 0.0:
         qn = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
         if qn > 0.0:
-            rho /= 1.0 + amp * texture_value(q0 / qn, q1 / qn, q2 / qn,
-                                             shifts[p, 0], shifts[p, 1], shifts[p, 2], k, ph)
+            rho /= 1.0 + amp * texture_value(
+                q0 / qn, q1 / qn, q2 / qn, shifts[p, 0], shifts[p, 1], shifts[p, 2], k, ph
+            )
     return rho, q0, q1, q2
 
 
@@ -86,8 +88,28 @@ def _dominant(m):
 
 
 @njit(cache=True)
-def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi, rot, reach2,
-                   amin, amp, shifts, k, ph, frac, normal, with_normal):
+def cell_fractions(
+    shape,
+    dx,
+    sub,
+    cell,
+    h,
+    ngrid,
+    offsets,
+    items,
+    centres,
+    semi,
+    rot,
+    reach2,
+    amin,
+    amp,
+    shifts,
+    k,
+    ph,
+    frac,
+    normal,
+    with_normal,
+):
     """Fill ``frac`` (n0, n1, n2) with the pore fraction of every cell and, ``with_normal``,
     ``normal`` (n0, n1, n2, 3; zeros on entry) with its unit surface normal where the cell is
     cut (without it a sub-point's test stops at the first pore that holds it).  ``reach2`` (N,):
@@ -101,7 +123,7 @@ def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi
     for g in range(offsets.shape[0] - 1):
         occ = max(occ, offsets[g + 1] - offsets[g])
     cand = np.empty(max(occ, 1), np.int64)
-    s0b = np.empty((max(occ, 1), 3))         # scratch of _smooth_hits
+    s0b = np.empty((max(occ, 1), 3))  # scratch of _smooth_hits
     cxb = np.empty((max(occ, 1), 3))
     cyb = np.empty((max(occ, 1), 3))
     czb = np.empty((max(occ, 1), 3))
@@ -115,9 +137,9 @@ def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi
             cy = wrap((j + 0.5) * dx, cell[1])
             for m in range(n2):
                 cz = wrap((m + 0.5) * dx, cell[2])
-                g = ((grid_index(cx, h[0], ngrid[0]) * ngrid[1]
-                      + grid_index(cy, h[1], ngrid[1])) * ngrid[2]
-                     + grid_index(cz, h[2], ngrid[2]))
+                g = (
+                    grid_index(cx, h[0], ngrid[0]) * ngrid[1] + grid_index(cy, h[1], ngrid[1])
+                ) * ngrid[2] + grid_index(cz, h[2], ngrid[2])
                 nc = 0
                 full = False
                 for t in range(offsets[g], offsets[g + 1]):
@@ -140,8 +162,26 @@ def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi
                     continue
                 cut += 1
                 if amp == 0.0 and not with_normal:
-                    frac[i, j, m] = _smooth_hits(cx, cy, cz, dx, sub, nc, cand, cell, centres,
-                                                 semi, rot, s0b, cxb, cyb, czb) / total
+                    frac[i, j, m] = (
+                        _smooth_hits(
+                            cx,
+                            cy,
+                            cz,
+                            dx,
+                            sub,
+                            nc,
+                            cand,
+                            cell,
+                            centres,
+                            semi,
+                            rot,
+                            s0b,
+                            cxb,
+                            cyb,
+                            czb,
+                        )
+                        / total
+                    )
                     continue
                 tens[:, :] = 0.0
                 hits = 0
@@ -158,8 +198,9 @@ def cell_fractions(shape, dx, sub, cell, h, ngrid, offsets, items, centres, semi
                             b2 = 0.0
                             for s in range(nc):
                                 p = cand[s]
-                                f, q0, q1, q2 = _f(x, y, z, p, cell, centres, rot, semi, amp,
-                                                   shifts, k, ph)
+                                f, q0, q1, q2 = _f(
+                                    x, y, z, p, cell, centres, rot, semi, amp, shifts, k, ph
+                                )
                                 if f < best:
                                     best, bp, b0, b1, b2 = f, p, q0, q1, q2
                                     if best < 1.0 and not with_normal:

@@ -25,6 +25,7 @@ threading layer here, which aborts a process that forks after using it ("fork() 
 process already using GNU OpenMP"), and studies run jobs in a forking process pool. The speed
 target is met serially.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -161,8 +162,27 @@ def to_local(x, y, z, i, cell, centres, rot, semi):
 
 
 @njit(cache=True)
-def _query(x, y, z, first, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp,
-           shifts, k, ph, buf_i, buf_f):
+def _query(
+    x,
+    y,
+    z,
+    first,
+    cell,
+    h,
+    ngrid,
+    offsets,
+    items,
+    centres,
+    semi,
+    rot,
+    rb2,
+    amp,
+    shifts,
+    k,
+    ph,
+    buf_i,
+    buf_f,
+):
     """A pore containing the wrapped point (x, y, z), or -1: the lowest index if ``first``,
     else any (cheaper with texture). ``buf_i`` (M,) and ``buf_f`` (M, 4) are scratch space,
     M >= the largest hash-cell occupancy."""
@@ -203,8 +223,9 @@ def _query(x, y, z, first, cell, h, ngrid, offsets, items, centres, semi, rot, r
         q1 = buf_f[b, 2]
         q2 = buf_f[b, 3]
         qn = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
-        nval = texture_value(q0 / qn, q1 / qn, q2 / qn,
-                             shifts[i, 0], shifts[i, 1], shifts[i, 2], k, ph)
+        nval = texture_value(
+            q0 / qn, q1 / qn, q2 / qn, shifts[i, 0], shifts[i, 1], shifts[i, 2], k, ph
+        )
         if rho < 1.0 + amp * nval:
             return i
     return hit
@@ -221,8 +242,9 @@ def _scratch(offsets):
 
 
 @njit(cache=True)
-def label_points(points, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp, shifts,
-                 k, ph):
+def label_points(
+    points, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp, shifts, k, ph
+):
     """Lowest index of a pore containing each point (P, 3) (any position: wrapped), else -1."""
     n = points.shape[0]
     buf_i, buf_f = _scratch(offsets)
@@ -231,14 +253,34 @@ def label_points(points, cell, h, ngrid, offsets, items, centres, semi, rot, rb2
         x = wrap(points[p, 0], cell[0])
         y = wrap(points[p, 1], cell[1])
         z = wrap(points[p, 2], cell[2])
-        out[p] = _query(x, y, z, True, cell, h, ngrid, offsets, items, centres, semi, rot, rb2,
-                        amp, shifts, k, ph, buf_i, buf_f)
+        out[p] = _query(
+            x,
+            y,
+            z,
+            True,
+            cell,
+            h,
+            ngrid,
+            offsets,
+            items,
+            centres,
+            semi,
+            rot,
+            rb2,
+            amp,
+            shifts,
+            k,
+            ph,
+            buf_i,
+            buf_f,
+        )
     return out
 
 
 @njit(cache=True)
-def inside_points(points, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp, shifts,
-                  k, ph):
+def inside_points(
+    points, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp, shifts, k, ph
+):
     """True where a point (P, 3) (any position: wrapped) is inside any pore."""
     n = points.shape[0]
     buf_i, buf_f = _scratch(offsets)
@@ -247,14 +289,37 @@ def inside_points(points, cell, h, ngrid, offsets, items, centres, semi, rot, rb
         x = wrap(points[p, 0], cell[0])
         y = wrap(points[p, 1], cell[1])
         z = wrap(points[p, 2], cell[2])
-        out[p] = _query(x, y, z, False, cell, h, ngrid, offsets, items, centres, semi, rot, rb2,
-                        amp, shifts, k, ph, buf_i, buf_f) >= 0
+        out[p] = (
+            _query(
+                x,
+                y,
+                z,
+                False,
+                cell,
+                h,
+                ngrid,
+                offsets,
+                items,
+                centres,
+                semi,
+                rot,
+                rb2,
+                amp,
+                shifts,
+                k,
+                ph,
+                buf_i,
+                buf_f,
+            )
+            >= 0
+        )
     return out
 
 
 @njit(cache=True)
-def inside_voxels(nvox, vsize, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp,
-                  shifts, k, ph):
+def inside_voxels(
+    nvox, vsize, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp, shifts, k, ph
+):
     """Boolean (nx, ny, nz) image: voxel [i, j, k] has centre ((i + 0.5) vsize, ...)."""
     nx, ny, nz = nvox[0], nvox[1], nvox[2]
     buf_i, buf_f = _scratch(offsets)
@@ -265,19 +330,43 @@ def inside_voxels(nvox, vsize, cell, h, ngrid, offsets, items, centres, semi, ro
             y = wrap((j + 0.5) * vsize, cell[1])
             for m in range(nz):
                 z = wrap((m + 0.5) * vsize, cell[2])
-                out[i, j, m] = _query(x, y, z, False, cell, h, ngrid, offsets, items, centres,
-                                      semi, rot, rb2, amp, shifts, k, ph, buf_i, buf_f) >= 0
+                out[i, j, m] = (
+                    _query(
+                        x,
+                        y,
+                        z,
+                        False,
+                        cell,
+                        h,
+                        ngrid,
+                        offsets,
+                        items,
+                        centres,
+                        semi,
+                        rot,
+                        rb2,
+                        amp,
+                        shifts,
+                        k,
+                        ph,
+                        buf_i,
+                        buf_f,
+                    )
+                    >= 0
+                )
     return out
 
 
 @njit(cache=True, inline="always")
-def _offset_at(x, y, z, scale, semi0, cell, h, ngrid, offsets, items, centres, rot, rb2, amp,
-               shifts, k, ph):
+def _offset_at(
+    x, y, z, scale, semi0, cell, h, ngrid, offsets, items, centres, rot, rb2, amp, shifts, k, ph
+):
     """Offset factor ``min_i rho_i / (1 + A n_i)`` of the wrapped point, capped at ``scale``
     (see :func:`offset_grid`), and the pore ``i`` that attains it (-1 at the cap)."""
-    lo_n = 1.0 + N_CLIP * amp        # largest 1 + A n (n clipped to +-N_CLIP)
-    g = ((grid_index(x, h[0], ngrid[0]) * ngrid[1] + grid_index(y, h[1], ngrid[1]))
-         * ngrid[2] + grid_index(z, h[2], ngrid[2]))
+    lo_n = 1.0 + N_CLIP * amp  # largest 1 + A n (n clipped to +-N_CLIP)
+    g = (grid_index(x, h[0], ngrid[0]) * ngrid[1] + grid_index(y, h[1], ngrid[1])) * ngrid[
+        2
+    ] + grid_index(z, h[2], ngrid[2])
     best = scale
     arg = -1
     for t in range(offsets[g], offsets[g + 1]):
@@ -287,12 +376,13 @@ def _offset_at(x, y, z, scale, semi0, cell, h, ngrid, offsets, items, centres, r
         if d2 >= rb2[p]:
             continue
         if amp > 0.0:
-            if f >= best * lo_n:      # cannot beat best whatever n
+            if f >= best * lo_n:  # cannot beat best whatever n
                 continue
             qn = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
             if qn > 0.0:
-                f /= 1.0 + amp * texture_value(q0 / qn, q1 / qn, q2 / qn,
-                                               shifts[p, 0], shifts[p, 1], shifts[p, 2], k, ph)
+                f /= 1.0 + amp * texture_value(
+                    q0 / qn, q1 / qn, q2 / qn, shifts[p, 0], shifts[p, 1], shifts[p, 2], k, ph
+                )
         if f < best:
             best = f
             arg = p
@@ -300,8 +390,26 @@ def _offset_at(x, y, z, scale, semi0, cell, h, ngrid, offsets, items, centres, r
 
 
 @njit(cache=True)
-def offset_grid(o, spacing, out, scale, semi0, cell, h, ngrid, offsets, items, centres, semi,
-                rot, rb2, amp, shifts, k, ph):
+def offset_grid(
+    o,
+    spacing,
+    out,
+    scale,
+    semi0,
+    cell,
+    h,
+    ngrid,
+    offsets,
+    items,
+    centres,
+    semi,
+    rot,
+    rb2,
+    amp,
+    shifts,
+    k,
+    ph,
+):
     """Per grid point ``((i + o) spacing[0], (j + o) spacing[1], (m + o) spacing[2])`` (``o =
     0.5``: voxel centres; ``o = 0``: nodes), written into ``out`` (nx, ny, nz; any float type):
     the smallest factor ``f`` by which the pores' semi-axes ``semi0`` must be scaled (texture
@@ -318,29 +426,126 @@ def offset_grid(o, spacing, out, scale, semi0, cell, h, ngrid, offsets, items, c
             y = wrap((j + o) * spacing[1], cell[1])
             for m in range(nz):
                 z = wrap((m + o) * spacing[2], cell[2])
-                out[i, j, m] = _offset_at(x, y, z, scale, semi0, cell, h, ngrid, offsets,
-                                          items, centres, rot, rb2, amp, shifts, k, ph)[0]
+                out[i, j, m] = _offset_at(
+                    x,
+                    y,
+                    z,
+                    scale,
+                    semi0,
+                    cell,
+                    h,
+                    ngrid,
+                    offsets,
+                    items,
+                    centres,
+                    rot,
+                    rb2,
+                    amp,
+                    shifts,
+                    k,
+                    ph,
+                )[0]
 
 
 @njit(cache=True, inline="always")
-def _g(x, y, z, sign, scale, semi0, cell, h, ngrid, offsets, items, centres, rot, rb2, amp,
-       shifts, k, ph):
-    f, arg = _offset_at(x, y, z, scale, semi0, cell, h, ngrid, offsets, items, centres, rot,
-                        rb2, amp, shifts, k, ph)
+def _g(
+    x,
+    y,
+    z,
+    sign,
+    scale,
+    semi0,
+    cell,
+    h,
+    ngrid,
+    offsets,
+    items,
+    centres,
+    rot,
+    rb2,
+    amp,
+    shifts,
+    k,
+    ph,
+):
+    f, arg = _offset_at(
+        x, y, z, scale, semi0, cell, h, ngrid, offsets, items, centres, rot, rb2, amp, shifts, k, ph
+    )
     return sign * (f - 1.0), arg
 
 
 @njit(cache=True, inline="always")
-def _g_at(x, y, m, t, dz, sign, scale, semi0, cell, h, ngrid, offsets, items, centres, rot, rb2,
-          amp, shifts, k, ph):
+def _g_at(
+    x,
+    y,
+    m,
+    t,
+    dz,
+    sign,
+    scale,
+    semi0,
+    cell,
+    h,
+    ngrid,
+    offsets,
+    items,
+    centres,
+    rot,
+    rb2,
+    amp,
+    shifts,
+    k,
+    ph,
+):
     """g at ``z = (m + t) dz`` on the grid line through (x, y)."""
-    return _g(x, y, wrap((m + t) * dz, cell[2]), sign, scale, semi0, cell, h, ngrid, offsets,
-              items, centres, rot, rb2, amp, shifts, k, ph)[0]
+    return _g(
+        x,
+        y,
+        wrap((m + t) * dz, cell[2]),
+        sign,
+        scale,
+        semi0,
+        cell,
+        h,
+        ngrid,
+        offsets,
+        items,
+        centres,
+        rot,
+        rb2,
+        amp,
+        shifts,
+        k,
+        ph,
+    )[0]
 
 
 @njit(cache=True, inline="always")
-def _root(x, y, m, dz, t0, t1, g0, g1, sign, scale, semi0, cell, h, ngrid, offsets, items,
-          centres, rot, rb2, amp, shifts, k, ph):
+def _root(
+    x,
+    y,
+    m,
+    dz,
+    t0,
+    t1,
+    g0,
+    g1,
+    sign,
+    scale,
+    semi0,
+    cell,
+    h,
+    ngrid,
+    offsets,
+    items,
+    centres,
+    rot,
+    rb2,
+    amp,
+    shifts,
+    k,
+    ph,
+):
     """Root in (t0, t1) of g along the line at z = (m + t) dz, g(t0) = g0 and g(t1) = g1 of
     opposite signs: Illinois variant of regula falsi, at most 6 steps (the field is nearly
     linear across a spacing: |g| < 1e-9, ~1e-9 pore radii, is reached in 2-4)."""
@@ -348,8 +553,28 @@ def _root(x, y, m, dz, t0, t1, g0, g1, sign, scale, semi0, cell, h, ngrid, offse
     t = 0.5 * (t0 + t1)
     for _ in range(6):
         t = (t0 * g1 - t1 * g0) / (g1 - g0)
-        g = _g_at(x, y, m, t, dz, sign, scale, semi0, cell, h, ngrid, offsets, items, centres,
-                  rot, rb2, amp, shifts, k, ph)
+        g = _g_at(
+            x,
+            y,
+            m,
+            t,
+            dz,
+            sign,
+            scale,
+            semi0,
+            cell,
+            h,
+            ngrid,
+            offsets,
+            items,
+            centres,
+            rot,
+            rb2,
+            amp,
+            shifts,
+            k,
+            ph,
+        )
         if abs(g) < 1e-9:
             break
         if (g > 0.0) == (g1 > 0.0):
@@ -366,8 +591,26 @@ def _root(x, y, m, dz, t0, t1, g0, g1, sign, scale, semi0, cell, h, ngrid, offse
 
 
 @njit(cache=True)
-def material_grid(spacing, out, sign, scale, semi0, cell, h, ngrid, offsets, items, centres,
-                  semi, rot, rb2, amp, shifts, k, ph):
+def material_grid(
+    spacing,
+    out,
+    sign,
+    scale,
+    semi0,
+    cell,
+    h,
+    ngrid,
+    offsets,
+    items,
+    centres,
+    semi,
+    rot,
+    rb2,
+    amp,
+    shifts,
+    k,
+    ph,
+):
     """The material field ``sign (f - 1)`` (``f`` of :func:`offset_grid`) on the nodes ``(i, j,
     m) * spacing`` into ``out`` (nx, ny, nz), and, in the same pass, the length of material
     along every grid line parallel to z through the nodes ``(i, j)``, returned (nx, ny).
@@ -388,53 +631,236 @@ def material_grid(spacing, out, sign, scale, semi0, cell, h, ngrid, offsets, ite
         for j in range(ny):
             y = wrap(j * spacing[1], cell[1])
             total = 0.0
-            gb, pb = _g(x, y, 0.0, sign, scale, semi0, cell, h, ngrid, offsets, items,
-                        centres, rot, rb2, amp, shifts, k, ph)
+            gb, pb = _g(
+                x,
+                y,
+                0.0,
+                sign,
+                scale,
+                semi0,
+                cell,
+                h,
+                ngrid,
+                offsets,
+                items,
+                centres,
+                rot,
+                rb2,
+                amp,
+                shifts,
+                k,
+                ph,
+            )
             out[i, j, 0] = gb
             for m in range(nz - 1):
                 a, pa = gb, pb
-                gb, pb = _g(x, y, wrap((m + 1) * dz, cell[2]), sign, scale, semi0, cell, h,
-                            ngrid, offsets, items, centres, rot, rb2, amp, shifts, k, ph)
+                gb, pb = _g(
+                    x,
+                    y,
+                    wrap((m + 1) * dz, cell[2]),
+                    sign,
+                    scale,
+                    semi0,
+                    cell,
+                    h,
+                    ngrid,
+                    offsets,
+                    items,
+                    centres,
+                    rot,
+                    rb2,
+                    amp,
+                    shifts,
+                    k,
+                    ph,
+                )
                 out[i, j, m + 1] = gb
                 b = gb
                 if (a > 0.0) != (b > 0.0):
-                    t = _root(x, y, m, dz, 0.0, 1.0, a, b, sign, scale, semi0, cell, h, ngrid,
-                              offsets, items, centres, rot, rb2, amp, shifts, k, ph)
+                    t = _root(
+                        x,
+                        y,
+                        m,
+                        dz,
+                        0.0,
+                        1.0,
+                        a,
+                        b,
+                        sign,
+                        scale,
+                        semi0,
+                        cell,
+                        h,
+                        ngrid,
+                        offsets,
+                        items,
+                        centres,
+                        rot,
+                        rb2,
+                        amp,
+                        shifts,
+                        k,
+                        ph,
+                    )
                     total += dz * (t if a > 0.0 else 1.0 - t)
                     continue
-                inner = 1.0 if a > 0.0 else 0.0        # whole segment of the ends' phase
+                inner = 1.0 if a > 0.0 else 0.0  # whole segment of the ends' phase
                 # both ends inside pores (void: g <= 0; solid: g > 0), different pores
                 if pa != pb and pa >= 0 and pb >= 0 and (a > 0.0) == (sign < 0.0):
-                    sg = -1.0 if a > 0.0 else 1.0       # maximise sg g: the other phase
+                    sg = -1.0 if a > 0.0 else 1.0  # maximise sg g: the other phase
                     lo, hi = 0.0, 1.0
                     c = hi - invphi * (hi - lo)
                     d = lo + invphi * (hi - lo)
-                    gc = sg * _g_at(x, y, m, c, dz, sign, scale, semi0, cell, h, ngrid,
-                                    offsets, items, centres, rot, rb2, amp, shifts, k, ph)
-                    gd = sg * _g_at(x, y, m, d, dz, sign, scale, semi0, cell, h, ngrid,
-                                    offsets, items, centres, rot, rb2, amp, shifts, k, ph)
+                    gc = sg * _g_at(
+                        x,
+                        y,
+                        m,
+                        c,
+                        dz,
+                        sign,
+                        scale,
+                        semi0,
+                        cell,
+                        h,
+                        ngrid,
+                        offsets,
+                        items,
+                        centres,
+                        rot,
+                        rb2,
+                        amp,
+                        shifts,
+                        k,
+                        ph,
+                    )
+                    gd = sg * _g_at(
+                        x,
+                        y,
+                        m,
+                        d,
+                        dz,
+                        sign,
+                        scale,
+                        semi0,
+                        cell,
+                        h,
+                        ngrid,
+                        offsets,
+                        items,
+                        centres,
+                        rot,
+                        rb2,
+                        amp,
+                        shifts,
+                        k,
+                        ph,
+                    )
                     for _ in range(10):
                         if gc > 0.0 or gd > 0.0:
                             break
                         if gc > gd:
                             hi, d, gd = d, c, gc
                             c = hi - invphi * (hi - lo)
-                            gc = sg * _g_at(x, y, m, c, dz, sign, scale, semi0, cell, h,
-                                            ngrid, offsets, items, centres, rot, rb2, amp,
-                                            shifts, k, ph)
+                            gc = sg * _g_at(
+                                x,
+                                y,
+                                m,
+                                c,
+                                dz,
+                                sign,
+                                scale,
+                                semi0,
+                                cell,
+                                h,
+                                ngrid,
+                                offsets,
+                                items,
+                                centres,
+                                rot,
+                                rb2,
+                                amp,
+                                shifts,
+                                k,
+                                ph,
+                            )
                         else:
                             lo, c, gc = c, d, gd
                             d = lo + invphi * (hi - lo)
-                            gd = sg * _g_at(x, y, m, d, dz, sign, scale, semi0, cell, h,
-                                            ngrid, offsets, items, centres, rot, rb2, amp,
-                                            shifts, k, ph)
+                            gd = sg * _g_at(
+                                x,
+                                y,
+                                m,
+                                d,
+                                dz,
+                                sign,
+                                scale,
+                                semi0,
+                                cell,
+                                h,
+                                ngrid,
+                                offsets,
+                                items,
+                                centres,
+                                rot,
+                                rb2,
+                                amp,
+                                shifts,
+                                k,
+                                ph,
+                            )
                     if gc > 0.0 or gd > 0.0:
                         tm, gm = (c, gc) if gc > gd else (d, gd)
-                        gm = sg * gm                     # back to g
-                        t1 = _root(x, y, m, dz, 0.0, tm, a, gm, sign, scale, semi0, cell, h,
-                                   ngrid, offsets, items, centres, rot, rb2, amp, shifts, k, ph)
-                        t2 = _root(x, y, m, dz, tm, 1.0, gm, b, sign, scale, semi0, cell, h,
-                                   ngrid, offsets, items, centres, rot, rb2, amp, shifts, k, ph)
+                        gm = sg * gm  # back to g
+                        t1 = _root(
+                            x,
+                            y,
+                            m,
+                            dz,
+                            0.0,
+                            tm,
+                            a,
+                            gm,
+                            sign,
+                            scale,
+                            semi0,
+                            cell,
+                            h,
+                            ngrid,
+                            offsets,
+                            items,
+                            centres,
+                            rot,
+                            rb2,
+                            amp,
+                            shifts,
+                            k,
+                            ph,
+                        )
+                        t2 = _root(
+                            x,
+                            y,
+                            m,
+                            dz,
+                            tm,
+                            1.0,
+                            gm,
+                            b,
+                            sign,
+                            scale,
+                            semi0,
+                            cell,
+                            h,
+                            ngrid,
+                            offsets,
+                            items,
+                            centres,
+                            rot,
+                            rb2,
+                            amp,
+                            shifts,
+                            k,
+                            ph,
+                        )
                         inner = (t1 + 1.0 - t2) if a > 0.0 else (t2 - t1)
                 total += dz * inner
             lengths[i, j] = total

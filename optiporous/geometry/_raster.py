@@ -1,4 +1,5 @@
 """Z-buffer rasteriser for the rendered view of a mesh (numba kernel, no validation)."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -11,6 +11,7 @@ n is clipped to +-3 (3 standard deviations). The textured surface in local coord
 ellipsoid's radius in direction u, A = ``texture.amplitude``. Mesh and implicit test both call
 :func:`texture_value`, so they describe the same surface.
 """
+
 from __future__ import annotations
 
 import numpy as np

@@ -15,6 +15,7 @@ The fraction's error is the sub-grid's: a plane through a cube is resolved to ab
 cells of a sample (the lattice's mean fraction reproduces the union porosity to a few 1e-4 at
 ``sub = 6``, see the tests).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -74,7 +75,8 @@ def cell_fractions(pores, shape, dx: float, sub: int = SUB, normals: bool = True
         raise OptiporousError(
             f"the lattice spacing must be at most {max_spacing(pores):.6g} m for these pores "
             f"(the largest pore plus a cell's half-diagonal must stay below half the periodic "
-            f"cell), but got {dx:.6g} m; choose a finer solver.resolution or a larger box")
+            f"cell), but got {dx:.6g} m; choose a finer solver.resolution or a larger box"
+        )
     index = PoreIndex(pores)
     # the hash with bounding spheres inflated by the cube's half-diagonal: the hash cell of a
     # cube's centre lists every pore that can reach the cube
@@ -84,8 +86,26 @@ def cell_fractions(pores, shape, dx: float, sub: int = SUB, normals: bool = True
     amin = np.ascontiguousarray(semi.min(axis=1)) if semi.size else np.ones(0)
     frac = np.empty(shape, dtype=np.float64)
     normal = np.zeros(shape + (3,) if normals else (1, 1, 1, 3), dtype=np.float32)
-    n_cut = _cells.cell_fractions(np.asarray(shape, np.int64), float(dx), int(sub), cell, h,
-                                  ngrid, offsets, items, centres, semi, rot,
-                                  np.ascontiguousarray(reach * reach), amin, amp, shifts, k,
-                                  ph, frac, normal, bool(normals))
+    n_cut = _cells.cell_fractions(
+        np.asarray(shape, np.int64),
+        float(dx),
+        int(sub),
+        cell,
+        h,
+        ngrid,
+        offsets,
+        items,
+        centres,
+        semi,
+        rot,
+        np.ascontiguousarray(reach * reach),
+        amin,
+        amp,
+        shifts,
+        k,
+        ph,
+        frac,
+        normal,
+        bool(normals),
+    )
     return frac, normal, int(n_cut)

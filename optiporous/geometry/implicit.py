@@ -19,6 +19,7 @@ The test runs over a spatial hash (CSR, see :mod:`optiporous.geometry._implicit`
 stored in every hash cell its bounding sphere overlaps, periodically, and a point query tests
 only the pores of its own hash cell.
 """
+
 from __future__ import annotations
 
 import warnings
@@ -83,12 +84,12 @@ class PoreIndex:
 
     def __init__(self, pores: PoreSet):
         if not isinstance(pores, PoreSet):
-            raise OptiporousError(
-                f"PoreIndex needs a PoreSet, but got {type(pores).__name__}")
+            raise OptiporousError(f"PoreIndex needs a PoreSet, but got {type(pores).__name__}")
         cell = np.ascontiguousarray(pores.cell, dtype=np.float64).reshape(-1)
         if cell.shape != (3,) or not np.all(np.isfinite(cell)) or np.any(cell <= 0):
             raise OptiporousError(
-                f"PoreSet.cell must be 3 positive finite lengths, but got {pores.cell!r}")
+                f"PoreSet.cell must be 3 positive finite lengths, but got {pores.cell!r}"
+            )
         centres = np.asarray(pores.centres, dtype=np.float64)
         if not np.all(np.isfinite(centres)):
             raise OptiporousError("PoreSet.centres must be finite")
@@ -99,7 +100,8 @@ class PoreIndex:
                 raise OptiporousError(
                     f"pores must be smaller than half the periodic cell (bounding radius < "
                     f"min(cell)/2 = {0.5 * cell.min():.6g} m), but pore {i} has bounding radius "
-                    f"{rb[i]:.6g} m; the implicit test uses the minimum image only")
+                    f"{rb[i]:.6g} m; the implicit test uses the minimum image only"
+                )
         self.pores = pores
         self.cell = cell
         self.centres = np.ascontiguousarray(np.mod(centres, cell))
@@ -122,7 +124,8 @@ class PoreIndex:
         self.ngrid = _hash_grid(cell, rb)
         self.hash_cell = cell / self.ngrid
         self._offsets, self._items = _implicit.build_hash(
-            self.centres, np.ascontiguousarray(r_inf), self.hash_cell, self.ngrid)
+            self.centres, np.ascontiguousarray(r_inf), self.hash_cell, self.ngrid
+        )
 
     @property
     def n_entries(self) -> int:
@@ -133,16 +136,29 @@ class PoreIndex:
         """The arrays the numba kernels of :mod:`._implicit` take, in their order: cell, hash
         cell size, hash grid, hash offsets and items, centres, semi-axes, rotations, squared
         inflated bounding radii, texture amplitude, shifts, wave vectors and phases."""
-        return (self.cell, self.hash_cell, self.ngrid, self._offsets, self._items,
-                self.centres, self.semi_axes, self.rotations, self._rb2, self.amplitude,
-                self.shifts, self._k, self._ph)
+        return (
+            self.cell,
+            self.hash_cell,
+            self.ngrid,
+            self._offsets,
+            self._items,
+            self.centres,
+            self.semi_axes,
+            self.rotations,
+            self._rb2,
+            self.amplitude,
+            self.shifts,
+            self._k,
+            self._ph,
+        )
 
     @staticmethod
     def _points(points) -> np.ndarray:
         p = np.asarray(points)
         if p.ndim != 2 or p.shape[1] != 3:
             raise OptiporousError(
-                f"points must be an array of shape (P, 3), but got shape {p.shape}")
+                f"points must be an array of shape (P, 3), but got shape {p.shape}"
+            )
         if not np.issubdtype(p.dtype, np.number) or np.iscomplexobj(p):
             raise OptiporousError(f"points must be real numbers, but got dtype {p.dtype}")
         p = np.ascontiguousarray(p, dtype=np.float64)
@@ -182,12 +198,12 @@ class PoreIndex:
 
     def voxels(self, nvox, voxel_size: float) -> np.ndarray:
         """Boolean image of voxel centres ``((i + 0.5) voxel_size, ...)``, no validation."""
-        return _implicit.inside_voxels(np.asarray(nvox, np.int64), float(voxel_size),
-                                       *self.kernel_args())
+        return _implicit.inside_voxels(
+            np.asarray(nvox, np.int64), float(voxel_size), *self.kernel_args()
+        )
 
 
-def offset_factors(pores: PoreSet, nvox, voxel_size: float, max_factor: float = 1.25
-                   ) -> np.ndarray:
+def offset_factors(pores: PoreSet, nvox, voxel_size: float, max_factor: float = 1.25) -> np.ndarray:
     """The surface offset that puts each voxel centre inside a pore.
 
     For voxel centre ``x`` (at ``((i + 0.5) s, ...)``, ``s = voxel_size``), the smallest
@@ -219,8 +235,9 @@ def offset_factors(pores: PoreSet, nvox, voxel_size: float, max_factor: float = 
     semi0 = np.ascontiguousarray(pores.semi_axes, dtype=np.float64)
     scaled = PoreIndex(replace(pores, semi_axes=semi0 * max_factor))
     out = np.empty(tuple(int(n) for n in nvox))
-    _implicit.offset_grid(0.5, np.full(3, float(voxel_size)), out, float(max_factor), semi0,
-                          *scaled.kernel_args())
+    _implicit.offset_grid(
+        0.5, np.full(3, float(voxel_size)), out, float(max_factor), semi0, *scaled.kernel_args()
+    )
     out[out >= max_factor] = np.inf
     return out
 
@@ -233,7 +250,8 @@ def _box(pores: PoreSet) -> np.ndarray:
     box = np.asarray(pores.box, dtype=np.float64).reshape(-1)
     if box.shape != (3,) or not np.all(np.isfinite(box)) or np.any(box <= 0):
         raise OptiporousError(
-            f"PoreSet.box must be 3 positive finite lengths, but got {pores.box!r}")
+            f"PoreSet.box must be 3 positive finite lengths, but got {pores.box!r}"
+        )
     return box
 
 
@@ -260,8 +278,9 @@ def _stratified_fraction(index: PoreIndex, box: np.ndarray, m: np.ndarray, rng) 
     return hits / n
 
 
-def union_porosity(pores: PoreSet, *, target_error: float = 1e-3, rng=None,
-                   max_points: int = 4_000_000):
+def union_porosity(
+    pores: PoreSet, *, target_error: float = 1e-3, rng=None, max_points: int = 4_000_000
+):
     """Fraction of the sample box ``[0, box)`` covered by the union of the pores.
 
     This is the pore-phase fraction: the porosity for ``phase == "void"`` (foam) and the solid
@@ -306,11 +325,15 @@ def union_porosity(pores: PoreSet, *, target_error: float = 1e-3, rng=None,
         t = float(target_error)
     except (TypeError, ValueError):
         raise OptiporousError(
-            f"target_error must be a positive number, but got {target_error!r}") from None
+            f"target_error must be a positive number, but got {target_error!r}"
+        ) from None
     if not (np.isfinite(t) and t > 0):
         raise OptiporousError(f"target_error must be a positive number, but got {target_error!r}")
-    if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) \
-            or max_points < 1:
+    if (
+        isinstance(max_points, bool)
+        or not isinstance(max_points, (int, np.integer))
+        or max_points < 1
+    ):
         raise OptiporousError(f"max_points must be an integer >= 1, but got {max_points!r}")
     max_points = int(max_points)
     index = _index(pores)
@@ -336,7 +359,10 @@ def union_porosity(pores: PoreSet, *, target_error: float = 1e-3, rng=None,
     if se > t:
         warnings.warn(
             f"union_porosity: standard error {se:.3g} > target_error {t:.3g} with max_points = "
-            f"{max_points}; raise max_points", RuntimeWarning, stacklevel=2)
+            f"{max_points}; raise max_points",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     return float(p), se, n
 
 
@@ -359,7 +385,8 @@ def sum_volume_fraction(pores: PoreSet) -> float:
         pores = pores.pores
     if not isinstance(pores, PoreSet):
         raise OptiporousError(
-            f"sum_volume_fraction needs a PoreSet, but got {type(pores).__name__}")
+            f"sum_volume_fraction needs a PoreSet, but got {type(pores).__name__}"
+        )
     return float(np.sum(pores.volumes) / np.prod(_box(pores)))
 
 
@@ -392,12 +419,13 @@ def voxelize(pores: PoreSet, voxel_size: float) -> np.ndarray:
         s = float(voxel_size)
     except (TypeError, ValueError):
         raise OptiporousError(
-            f"voxel_size must be a number with 0 < voxel_size <= min(box), but got "
-            f"{voxel_size!r}") from None
+            f"voxel_size must be a number with 0 < voxel_size <= min(box), but got {voxel_size!r}"
+        ) from None
     if not (np.isfinite(s) and 0 < s <= box.min()):
         raise OptiporousError(
             f"voxel_size must satisfy 0 < voxel_size <= min(box) = {box.min():.6g} m, but got "
-            f"{voxel_size!r}")
+            f"{voxel_size!r}"
+        )
     nvox = np.rint(box / s).astype(np.int64)
     if np.any(nvox < 1):  # unreachable with s <= min(box); kept as a guard
         raise OptiporousError(f"voxel_size {s:.6g} m gives no voxel along an axis of {box}")

@@ -13,6 +13,7 @@ equivalent spheres (exact for spherical pores, an approximation for ellipsoids).
 functions (:func:`pair_overlaps`, :func:`overlap_statistics`, weighted) serve the spheres
 fitted to an image (:mod:`optiporous.analysis.stats`).
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -64,9 +65,13 @@ def pair_overlaps(centres: np.ndarray, radii: np.ndarray, cell: np.ndarray | Non
     return pairs, o
 
 
-def overlap_statistics(centres: np.ndarray, radii: np.ndarray, edges: np.ndarray,
-                       cell: np.ndarray | None = None, weights: np.ndarray | None = None
-                       ) -> dict[str, Any]:
+def overlap_statistics(
+    centres: np.ndarray,
+    radii: np.ndarray,
+    edges: np.ndarray,
+    cell: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
+) -> dict[str, Any]:
     """Mean overlap, open-cell fraction and overlap versus diameter (bins ``edges``, m).
 
     Parameters
@@ -110,11 +115,16 @@ def overlap_statistics(centres: np.ndarray, radii: np.ndarray, edges: np.ndarray
         c.append(int(m.sum()))
         mo.append(float(np.sum(w[m] * per[m]) / np.sum(w[m])) if m.any() else None)
     wh = w * has
-    return {"mean_overlap": float(np.sum(wh * per) / np.sum(wh)) if wh.sum() > 0 else 0.0,
-            "open_cell_fraction": float(wh.sum() / w.sum()) if w.sum() > 0 else 0.0,
-            "n_overlapping_pairs": int(len(o)),
-            "overlap_vs_diameter": {"bin_edges_m": np.asarray(edges).tolist(),
-                                    "mean_overlap": mo, "count": c}}
+    return {
+        "mean_overlap": float(np.sum(wh * per) / np.sum(wh)) if wh.sum() > 0 else 0.0,
+        "open_cell_fraction": float(wh.sum() / w.sum()) if w.sum() > 0 else 0.0,
+        "n_overlapping_pairs": int(len(o)),
+        "overlap_vs_diameter": {
+            "bin_edges_m": np.asarray(edges).tolist(),
+            "mean_overlap": mo,
+            "count": c,
+        },
+    }
 
 
 def overlap_metrics(pores: PoreSet, bins: int = 12) -> dict:
@@ -122,13 +132,19 @@ def overlap_metrics(pores: PoreSet, bins: int = 12) -> dict:
     of a PoreSet's equivalent spheres (periodic), the metrics.json part of the module's
     definition (:func:`overlap_statistics` with unit weights)."""
     r = 0.5 * pores.equivalent_diameters()
-    out = {"open_cell_fraction": 0.0, "mean_overlap": 0.0,
-           "overlap_vs_diameter": {"bin_edges_m": [], "mean_overlap": [], "count": []}}
+    out = {
+        "open_cell_fraction": 0.0,
+        "mean_overlap": 0.0,
+        "overlap_vs_diameter": {"bin_edges_m": [], "mean_overlap": [], "count": []},
+    }
     if pores.n < 2:
         return out
     dia = 2 * r
-    edges = np.geomspace(dia.min(), dia.max() * (1 + 1e-9), bins + 1) if dia.max() > dia.min() \
+    edges = (
+        np.geomspace(dia.min(), dia.max() * (1 + 1e-9), bins + 1)
+        if dia.max() > dia.min()
         else np.array([dia.min() * 0.995, dia.min() * 1.005])
+    )
     st = overlap_statistics(pores.centres, r, edges, cell=pores.cell)
     return {k: st[k] for k in out}
 

@@ -18,6 +18,7 @@ Definitions (Buchele et al., §2)
 * Scale ``f``: the periodic cell and every pore are scaled by f about the origin and the sample
   ``[0, box)`` is cropped from it: pores f times larger at unchanged porosity (in expectation).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -45,8 +46,20 @@ def _axis_rotations(n, polar, azimuth, heat_axis, rng):
     return R
 
 
-def make_poreset(centres, radii, box, *, expansion=1.0, asphericity=1.0, orientation="random",
-                 heat_axis="z", texture=None, scale=1.0, phase="void", seed=0) -> PoreSet:
+def make_poreset(
+    centres,
+    radii,
+    box,
+    *,
+    expansion=1.0,
+    asphericity=1.0,
+    orientation="random",
+    heat_axis="z",
+    texture=None,
+    scale=1.0,
+    phase="void",
+    seed=0,
+) -> PoreSet:
     """Pores from sphere centres and radii (a packing) and the modifications above.
 
     Parameters
@@ -75,15 +88,22 @@ def make_poreset(centres, radii, box, *, expansion=1.0, asphericity=1.0, orienta
         if n == 1:
             R = R.reshape(1, 3, 3)
     else:
-        R = _axis_rotations(n, float(orientation.polar), float(orientation.azimuth), heat_axis,
-                            rng)
+        R = _axis_rotations(n, float(orientation.polar), float(orientation.azimuth), heat_axis, rng)
     f = float(scale)
     amp = 0.0 if texture is None else float(texture.amplitude)
     corr = 0.3 if texture is None else float(texture.correlation)
     shift = rng.uniform(-10.0, 10.0, (n, 3))
     box = np.asarray(box, float)
-    return PoreSet(cell=box * f, box=box.copy(), centres=np.mod(centres * f, box * f),
-                   semi_axes=semi * f, rotations=R, texture_amplitude=amp,
-                   texture_correlation=corr, texture_seed=int(seed), texture_shift=shift,
-                   phase=phase,
-                   meta={"expansion": float(expansion), "asphericity": s, "scale": f})
+    return PoreSet(
+        cell=box * f,
+        box=box.copy(),
+        centres=np.mod(centres * f, box * f),
+        semi_axes=semi * f,
+        rotations=R,
+        texture_amplitude=amp,
+        texture_correlation=corr,
+        texture_seed=int(seed),
+        texture_shift=shift,
+        phase=phase,
+        meta={"expansion": float(expansion), "asphericity": s, "scale": f},
+    )

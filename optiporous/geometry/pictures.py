@@ -1,4 +1,5 @@
 """Pictures of a geometry: three orthogonal mid-plane slices (pore / material)."""
+
 from __future__ import annotations
 
 import io
@@ -30,8 +31,15 @@ def slice_images(pores: PoreSet, pixels: int = 400):
         pts[:, u] = U.ravel()
         pts[:, v] = V.ravel()
         img = idx.inside(pts).reshape(nu, nv)
-        out.append((f"{name} = {0.5 * b[k] * 1e3:.3g} mm", img, "xyz"[u], "xyz"[v],
-                    (0, b[u] * 1e3, 0, b[v] * 1e3)))
+        out.append(
+            (
+                f"{name} = {0.5 * b[k] * 1e3:.3g} mm",
+                img,
+                "xyz"[u],
+                "xyz"[v],
+                (0, b[u] * 1e3, 0, b[v] * 1e3),
+            )
+        )
     return out
 
 
@@ -46,8 +54,15 @@ def plot_slices(pores: PoreSet, path: str | Path, title: str = "") -> None:
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.6), constrained_layout=True)
     for ax, (name, img, lu, lv, ext) in zip(axes, slice_images(pores)):
         material = ~img if pores.phase == "void" else img
-        ax.imshow(material.T, origin="lower", extent=ext, cmap="gray_r", vmin=0, vmax=1,
-                  interpolation="nearest")
+        ax.imshow(
+            material.T,
+            origin="lower",
+            extent=ext,
+            cmap="gray_r",
+            vmin=0,
+            vmax=1,
+            interpolation="nearest",
+        )
         ax.set_xlabel(f"{lu} / mm")
         ax.set_ylabel(f"{lv} / mm")
         ax.set_title(f"{name}: pore fraction {img.mean():.3f}")

@@ -1,4 +1,5 @@
 """PoreSet: the pores of a model geometry (centres, semi-axes, rotations, texture)."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -62,7 +63,8 @@ class PoreSet:
         if not 0.0 <= self.texture_amplitude < 1.0 / 3.0:
             raise OptiporousError(
                 "texture.amplitude must satisfy 0 <= amplitude < 1/3 (the field n is clipped "
-                f"to +-3, so the radius stays positive), but got {self.texture_amplitude}")
+                f"to +-3, so the radius stays positive), but got {self.texture_amplitude}"
+            )
         if self.phase not in ("void", "solid"):
             raise OptiporousError(f"PoreSet: phase must be 'void' or 'solid', got {self.phase!r}")
         if self.texture_shift is None:

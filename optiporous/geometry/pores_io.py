@@ -4,6 +4,7 @@ Columns ``x_m, y_m, z_m, a_m, b_m, c_m`` (centre in the box, semi-axes along the
 x, y, z axes) and optionally ``qw, qx, qy, qz``: the unit quaternion (scalar first) of the
 local-to-global rotation; without them the pores are axis-aligned.
 """
+
 from __future__ import annotations
 
 import csv
@@ -31,16 +32,20 @@ def read_pores_file(path, box, *, phase="void") -> PoreSet:
         raise OptiporousError(f"{path}: cannot read the pores file ({e})") from None
     rows = list(csv.reader(io.StringIO(text)))
     if not rows:
-        raise OptiporousError(f"{path}:1: the pores file is empty; expected a header "
-                              f"{','.join(REQUIRED)}[,{','.join(QUAT)}]")
+        raise OptiporousError(
+            f"{path}:1: the pores file is empty; expected a header "
+            f"{','.join(REQUIRED)}[,{','.join(QUAT)}]"
+        )
     header = [h.strip() for h in rows[0]]
     missing = [c for c in REQUIRED if c not in header]
     unknown = [c for c in header if c not in REQUIRED + QUAT]
     has_q = any(c in header for c in QUAT)
     problems = []
     if missing:
-        problems.append(f"{path}:1: header: missing column(s) {', '.join(missing)} "
-                        f"(required: {', '.join(REQUIRED)}), but got {header}")
+        problems.append(
+            f"{path}:1: header: missing column(s) {', '.join(missing)} "
+            f"(required: {', '.join(REQUIRED)}), but got {header}"
+        )
     if unknown:
         problems.append(f"{path}:1: header: unknown column(s) {', '.join(unknown)}")
     if has_q and not all(c in header for c in QUAT):
@@ -72,16 +77,18 @@ def read_pores_file(path, box, *, phase="void") -> PoreSet:
                 problems.append(f"{path}:{ln}: {c}: semi-axis must be > 0, but got {v}")
         for k, (c, v) in enumerate(zip(cols[:3], vals[:3])):
             if not (0.0 <= v <= box[k]):
-                problems.append(f"{path}:{ln}: {c}: centre must lie in the box [0, {box[k]:g}] m, "
-                                f"but got {v}")
+                problems.append(
+                    f"{path}:{ln}: {c}: centre must lie in the box [0, {box[k]:g}] m, but got {v}"
+                )
         if has_q and np.isfinite(vals[6:]).all() and np.linalg.norm(vals[6:]) == 0:
             problems.append(f"{path}:{ln}: qw..qz: quaternion must be non-zero")
         data.append(vals)
         if len(problems) > 50:
             break
     if problems:
-        raise OptiporousError(f"{len(problems)} problem(s) in the pores file:\n  "
-                              + "\n  ".join(problems))
+        raise OptiporousError(
+            f"{len(problems)} problem(s) in the pores file:\n  " + "\n  ".join(problems)
+        )
     if not data:
         raise OptiporousError(f"{path}: the pores file has a header but no pores")
     a = np.array(data)
@@ -90,9 +97,15 @@ def read_pores_file(path, box, *, phase="void") -> PoreSet:
         R = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()  # scipy: scalar last
     else:
         R = np.repeat(np.eye(3)[None], a.shape[0], axis=0)
-    return PoreSet(cell=box.copy(), box=box.copy(), centres=np.mod(a[:, :3], box),
-                   semi_axes=a[:, 3:6].copy(), rotations=R, phase=phase,
-                   meta={"source": str(path)})
+    return PoreSet(
+        cell=box.copy(),
+        box=box.copy(),
+        centres=np.mod(a[:, :3], box),
+        semi_axes=a[:, 3:6].copy(),
+        rotations=R,
+        phase=phase,
+        meta={"source": str(path)},
+    )
 
 
 def pores_csv(p: PoreSet) -> str:

@@ -14,13 +14,13 @@ the tolerance. The number of spheres is fixed within a run, so the pore sizes ma
 distribution only at the fraction that fixed it; further runs with ``N = round(phi* V / E[v])``
 at the fraction ``phi*`` found follow until N is within 1.5 % of that (usually one more run).
 """
+
 from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -100,8 +100,9 @@ class CalibratedGeometry:
     iterations: list
 
 
-def generate_pores(geometry, heat_axis: str = "z",
-                   progress: Callable[[str], None] | None = None) -> CalibratedGeometry:
+def generate_pores(
+    geometry, heat_axis: str = "z", progress: Callable[[str], None] | None = None
+) -> CalibratedGeometry:
     """Pack, modify and calibrate: the PoreSet of a ``GeometryConfig`` at its porosity.
 
     Parameters
@@ -125,16 +126,22 @@ def generate_pores(geometry, heat_axis: str = "z",
     """
     cal = _Calibration(geometry, heat_axis, progress or (lambda msg: None))
     pc = geometry.pores
-    if pc.expansion == 1.0 and pc.asphericity == 1.0 and pc.texture is None \
-            and geometry.scale == 1.0:
+    if (
+        pc.expansion == 1.0
+        and pc.asphericity == 1.0
+        and pc.texture is None
+        and geometry.scale == 1.0
+    ):
         return cal.exact()  # the pores are the packed spheres: pack straight to the target
     phi_expect = model_packing_fraction(cal.target, cal.e)
     for _ in range(4):
         n = geometry.packing.n_spheres or max(2, int(round(phi_expect * cal.V / cal.m3)))
         seen = cal.one_pass(n, phi_expect)
         phi_star = cal.check_pass(seen)
-        size_ok = geometry.packing.n_spheres is not None \
+        size_ok = (
+            geometry.packing.n_spheres is not None
             or abs(n * cal.m3 / cal.V / phi_star - 1.0) < 0.015
+        )
         if abs(seen[-1][1] - cal.target) <= TOLERANCE and size_ok:
             break
         phi_expect = phi_star
@@ -156,8 +163,11 @@ class _Calibration:
         # pores must fill `porosity` of the sample (void) or `1 - porosity` (solid)
         self.solid = pc.phase == "solid"
         self.target = 1.0 - float(pc.porosity) if self.solid else float(pc.porosity)
-        self.what = (f"{pc.porosity} (pores filling {self.target:.4g} of the sample)"
-                     if self.solid else f"{self.target}")
+        self.what = (
+            f"{pc.porosity} (pores filling {self.target:.4g} of the sample)"
+            if self.solid
+            else f"{self.target}"
+        )
         self.e = float(pc.expansion)
         self.psd = _ScaledPSD(psd_from_config(pc.size_distribution), self.e)
         self.seed = int(geometry.seed)
@@ -176,10 +186,19 @@ class _Calibration:
 
     def modify(self, p: Packing) -> PoreSet:
         pc, g = self.pores, self.geometry
-        return make_poreset(p.centres, p.radii, p.box, expansion=self.e,
-                            asphericity=pc.asphericity, orientation=pc.orientation,
-                            heat_axis=self.heat_axis, texture=pc.texture, scale=g.scale,
-                            phase=pc.phase, seed=self.seed)
+        return make_poreset(
+            p.centres,
+            p.radii,
+            p.box,
+            expansion=self.e,
+            asphericity=pc.asphericity,
+            orientation=pc.orientation,
+            heat_axis=self.heat_axis,
+            texture=pc.texture,
+            scale=g.scale,
+            phase=pc.phase,
+            seed=self.seed,
+        )
 
     def exact(self) -> CalibratedGeometry:
         """Pack straight to the target (the packing fraction is the porosity)."""
@@ -191,10 +210,12 @@ class _Calibration:
                 f"geometry.pores.porosity: {self.what} is above the jamming density of "
                 f"non-overlapping pores of this size distribution (the packing jammed at "
                 f"{err.reached:.4f}); set geometry.pores.expansion > 1 so that pores overlap "
-                "(open cells), or lower the porosity") from None
+                "(open cells), or lower the porosity"
+            ) from None
         phi = p.packing_fraction
-        return CalibratedGeometry(self.modify(p), p, 1.0 - phi if self.solid else phi, 0.0,
-                                  phi, [(phi, phi)])
+        return CalibratedGeometry(
+            self.modify(p), p, 1.0 - phi if self.solid else phi, 0.0, phi, [(phi, phi)]
+        )
 
     def evaluate(self, phi_k: float, pk: Packing, n_spheres: int) -> float:
         """The pore-union fraction of the modified packing ``pk`` (at ``phi_k``), recorded."""
@@ -202,8 +223,10 @@ class _Calibration:
         por, err, _ = union_porosity(ps, target_error=1e-3, rng=self.seed)
         self.hist.append((phi_k, por))
         self.best.append((abs(por - self.target), pk, ps, por, err, phi_k, n_spheres))
-        self.say(f"calibration: packing fraction {phi_k:.5f} -> pores fill {por:.4f} "
-                 f"(target {self.target:.4f}, {n_spheres:,} spheres)")
+        self.say(
+            f"calibration: packing fraction {phi_k:.5f} -> pores fill {por:.4f} "
+            f"(target {self.target:.4f}, {n_spheres:,} spheres)"
+        )
         return por
 
     def next_fraction(self, phi_k: float, por: float) -> float | None:
@@ -234,19 +257,23 @@ class _Calibration:
         porosity measured so far; returns the (phi, P) of this pass."""
         first = max(0.02, phi_expect - 0.05)
         settings = PackingSettings.from_config(
-            self.geometry.packing, n_spheres=n_spheres,
-            phi_equilibration=min(PHI_EQUILIBRATION, first))
+            self.geometry.packing,
+            n_spheres=n_spheres,
+            phi_equilibration=min(PHI_EQUILIBRATION, first),
+        )
         seen: list[tuple[float, float]] = []
         try:
-            comp = Compression(self.geometry.box, self.psd, PHI_CAP, seed=self.seed,
-                               settings=settings)
+            comp = Compression(
+                self.geometry.box, self.psd, PHI_CAP, seed=self.seed, settings=settings
+            )
             for phi_k, pk in comp.stops(self.fractions(first, seen)):
                 seen.append((phi_k, self.evaluate(phi_k, pk, n_spheres)))
         except JammingError as err:
             raise OptiporousError(
                 f"geometry.pores.porosity: {self.what} is not reachable with expansion "
                 f"{self.e:g}: the packing jammed at {err.reached:.4f} before the pores filled "
-                "it; raise geometry.pores.expansion or lower the porosity") from None
+                "it; raise geometry.pores.expansion or lower the porosity"
+            ) from None
         return seen
 
     def check_pass(self, seen: list[tuple[float, float]]) -> float:
@@ -258,12 +285,14 @@ class _Calibration:
             raise OptiporousError(
                 f"geometry.pores.porosity: {what} is not reachable with expansion {e:g}: at "
                 f"the densest packing tried (packing fraction {phi_k:.3f}) the pores fill only "
-                f"{por:.4f} of the sample; raise geometry.pores.expansion or lower the porosity")
+                f"{por:.4f} of the sample; raise geometry.pores.expansion or lower the porosity"
+            )
         if len(seen) == 1 and por > target + TOLERANCE and phi_k <= 0.0201:
             raise OptiporousError(
                 f"geometry.pores.porosity: {what} is not reachable with expansion {e:g}: even "
                 f"at packing fraction {phi_k:.4f} the pores fill {por:.4f}; lower "
-                "geometry.pores.expansion")
+                "geometry.pores.expansion"
+            )
         if len(seen) >= 2 and por > target:
             (p0, q0), (p1, q1) = seen[-2], seen[-1]
             return p0 + (target - q0) * (p1 - p0) / max(q1 - q0, 1e-12)
@@ -277,5 +306,6 @@ class _Calibration:
             raise OptiporousError(
                 f"geometry.pores.porosity: calibration did not reach {self.what} within 0.005 "
                 f"(closest {por:.4f} at packing fraction {phi:.4f}); tried {len(self.hist)} "
-                "packings")
+                "packings"
+            )
         return CalibratedGeometry(ps, p, 1.0 - por if self.solid else por, err, phi, self.hist)

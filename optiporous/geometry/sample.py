@@ -21,6 +21,7 @@ the lattice holds the geometry's own pore fraction (the union fraction of the po
 sample, by stratified Monte Carlo to +-5e-4, :data:`PORE_FRACTION_ERROR`).  The accuracy on a
 sphere array with and without matching is in ``benchmarks/README.md`` ("Solver").
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -55,7 +56,7 @@ class RadiationSurface:
     faces: np.ndarray
 
     @classmethod
-    def from_mesh(cls, mesh, box) -> "RadiationSurface":
+    def from_mesh(cls, mesh, box) -> RadiationSurface:
         """The pore surfaces of a sample mesh (a trimesh of the box, e.g. ``build_mesh``)."""
         v = np.asarray(mesh.vertices, dtype=np.float64)
         f = np.asarray(mesh.faces)
@@ -105,8 +106,9 @@ class LatticeSample:
         """Union fraction of the pores in the box, by stratified Monte Carlo to
         :data:`PORE_FRACTION_ERROR` (computed once)."""
         if not self._fraction:
-            self._fraction.append(union_porosity(self.pores, target_error=PORE_FRACTION_ERROR,
-                                                 rng=self.seed)[0])
+            self._fraction.append(
+                union_porosity(self.pores, target_error=PORE_FRACTION_ERROR, rng=self.seed)[0]
+            )
         return self._fraction[0]
 
     def matched_inside(self, shape, dx: float):
@@ -115,7 +117,7 @@ class LatticeSample:
         return matched_phase_grid(self.pores, shape, dx, self.pore_fraction())
 
 
-_TIE = 1e-9   # relative difference of factors that counts as equal (one shell)
+_TIE = 1e-9  # relative difference of factors that counts as equal (one shell)
 
 
 def matched_phase_grid(pores, shape, dx: float, target: float, max_offset: float = 0.25):
@@ -154,14 +156,16 @@ def matched_phase_grid(pores, shape, dx: float, target: float, max_offset: float
     n = f.size
     want = target * n
     m = min(max(int(round(want)), 1), n)
-    v = float(np.partition(f, m - 1)[m - 1])       # the m-th smallest factor
+    v = float(np.partition(f, m - 1)[m - 1])  # the m-th smallest factor
     # particles at the same factor (to round-off: symmetric lattices) move together: the
     # shell at v is either left out or taken in, whichever lands closer to the target; the
     # unscaled pores (cut 1) where they are as close
     lower, upper = f[f < v * (1 - _TIE)], f[f > v * (1 + _TIE)]
-    cuts = [0.5 * (float(lower.max()) + v) if lower.size else 1.0 - max_offset,
-            0.5 * (v + float(upper.min())) if upper.size and np.isfinite(upper.min()) else fmax,
-            1.0]
+    cuts = [
+        0.5 * (float(lower.max()) + v) if lower.size else 1.0 - max_offset,
+        0.5 * (v + float(upper.min())) if upper.size and np.isfinite(upper.min()) else fmax,
+        1.0,
+    ]
     cuts = [min(max(c, 1.0 - max_offset), fmax) for c in cuts]
     miss = [abs(np.count_nonzero(f < c) - want) for c in cuts]
     # the unscaled pores only where no shell lies on their surface (it would be split)

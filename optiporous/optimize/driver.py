@@ -14,25 +14,42 @@ outputs are written).
 References: S. G. Johnson, *The NLopt nonlinear-optimization package*; Powell (2009) BOBYQA;
 Powell (1994) COBYLA; Gablonsky & Kelley (2001) DIRECT-L; Kaelo & Ali (2006) CRS2-LM.
 """
+
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
 
 import numpy as np
 
 #: Algorithms offered by name (nlopt constants are looked up lazily).
-ALGORITHMS = ("LN_BOBYQA", "LN_COBYLA", "LN_NELDERMEAD", "LN_SBPLX", "GN_DIRECT_L",
-              "GN_CRS2_LM", "GN_ISRES")
+ALGORITHMS = (
+    "LN_BOBYQA",
+    "LN_COBYLA",
+    "LN_NELDERMEAD",
+    "LN_SBPLX",
+    "GN_DIRECT_L",
+    "GN_CRS2_LM",
+    "GN_ISRES",
+)
 #: Initial step of the local algorithms, as a fraction of each variable's range.
 INITIAL_STEP = 0.2
 
-RESULT_NAMES = {1: "SUCCESS", 2: "STOPVAL_REACHED", 3: "FTOL_REACHED", 4: "XTOL_REACHED",
-                5: "MAXEVAL_REACHED", 6: "MAXTIME_REACHED", -1: "FAILURE",
-                -2: "INVALID_ARGS", -3: "OUT_OF_MEMORY", -4: "ROUNDOFF_LIMITED",
-                -5: "FORCED_STOP"}
+RESULT_NAMES = {
+    1: "SUCCESS",
+    2: "STOPVAL_REACHED",
+    3: "FTOL_REACHED",
+    4: "XTOL_REACHED",
+    5: "MAXEVAL_REACHED",
+    6: "MAXTIME_REACHED",
+    -1: "FAILURE",
+    -2: "INVALID_ARGS",
+    -3: "OUT_OF_MEMORY",
+    -4: "ROUNDOFF_LIMITED",
+    -5: "FORCED_STOP",
+}
 
 
 @dataclass
@@ -69,11 +86,19 @@ class _Stop(Exception):
     """Internal: carries an objective's exception through nlopt."""
 
 
-def minimize(objective: Callable[[np.ndarray], tuple[float, float, dict]],
-             lower: Sequence[float], upper: Sequence[float], *, algorithm: str = "LN_BOBYQA",
-             max_evals: int = 40, xtol_rel: float = 1e-3, ftol_rel: float = 1e-4,
-             x0: Sequence[float] | None = None, seed: int = 0,
-             on_evaluation: Callable[[Evaluation], None] | None = None) -> Outcome:
+def minimize(
+    objective: Callable[[np.ndarray], tuple[float, float, dict]],
+    lower: Sequence[float],
+    upper: Sequence[float],
+    *,
+    algorithm: str = "LN_BOBYQA",
+    max_evals: int = 40,
+    xtol_rel: float = 1e-3,
+    ftol_rel: float = 1e-4,
+    x0: Sequence[float] | None = None,
+    seed: int = 0,
+    on_evaluation: Callable[[Evaluation], None] | None = None,
+) -> Outcome:
     """Minimise ``objective(x) -> (mean, std, info)`` over the box ``[lower, upper]``.
 
     Parameters
@@ -101,32 +126,36 @@ def minimize(objective: Callable[[np.ndarray], tuple[float, float, dict]],
 
     lo, hi = _box(lower, upper, algorithm, max_evals)
     span = hi - lo
-    u0 = np.full(lo.size, 0.5) if x0 is None else np.clip((np.asarray(x0, float) - lo) / span,
-                                                           0, 1)
+    u0 = np.full(lo.size, 0.5) if x0 is None else np.clip((np.asarray(x0, float) - lo) / span, 0, 1)
     f = _UnitObjective(objective, lo, span, max_evals, on_evaluation)
     opt = _nlopt_problem(f, algorithm, lo.size, max_evals, xtol_rel, ftol_rel, seed)
     code = _optimize(opt, u0, f)
-    best = min((e for e in f.evals if math.isfinite(e.value)), key=lambda e: e.value,
-               default=None)
-    return Outcome(x=best.x if best else None, value=best.value if best else float("nan"),
-                   std=best.std if best else float("nan"), result_code=code,
-                   result=RESULT_NAMES.get(code, str(code)), evaluations=f.evals,
-                   error=f.failure[0] if f.failure else None)
+    best = min((e for e in f.evals if math.isfinite(e.value)), key=lambda e: e.value, default=None)
+    return Outcome(
+        x=best.x if best else None,
+        value=best.value if best else float("nan"),
+        std=best.std if best else float("nan"),
+        result_code=code,
+        result=RESULT_NAMES.get(code, str(code)),
+        evaluations=f.evals,
+        error=f.failure[0] if f.failure else None,
+    )
 
 
-def _box(lower: Sequence[float], upper: Sequence[float], algorithm: str, max_evals: int
-         ) -> tuple[np.ndarray, np.ndarray]:
+def _box(
+    lower: Sequence[float], upper: Sequence[float], algorithm: str, max_evals: int
+) -> tuple[np.ndarray, np.ndarray]:
     """The bounds as arrays, after checking the arguments of :func:`minimize`."""
     lo = np.asarray(lower, dtype=np.float64)
     hi = np.asarray(upper, dtype=np.float64)
     if lo.shape != hi.shape or lo.ndim != 1 or lo.size < 1:
         raise ValueError(f"lower and upper must be 1-D of equal length, got {lo} and {hi}")
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
-        raise ValueError(f"lower < upper must hold (finite), but got lower={lo.tolist()}, "
-                         f"upper={hi.tolist()}")
+        raise ValueError(
+            f"lower < upper must hold (finite), but got lower={lo.tolist()}, upper={hi.tolist()}"
+        )
     if algorithm not in ALGORITHMS:
-        raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)}, but got "
-                         f"{algorithm!r}")
+        raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)}, but got {algorithm!r}")
     if not (isinstance(max_evals, int) and max_evals >= 1):
         raise ValueError(f"max_evals >= 1 must hold, but got {max_evals!r}")
     return lo, hi
@@ -137,9 +166,14 @@ class _UnitObjective:
     :class:`Evaluation`, and stops nlopt (``ForcedStop``) at the budget or on an exception
     of the objective (kept in :attr:`failure`)."""
 
-    def __init__(self, objective: Callable[[np.ndarray], tuple[float, float, dict]],
-                 lo: np.ndarray, span: np.ndarray, max_evals: int,
-                 on_evaluation: Callable[[Evaluation], None] | None):
+    def __init__(
+        self,
+        objective: Callable[[np.ndarray], tuple[float, float, dict]],
+        lo: np.ndarray,
+        span: np.ndarray,
+        max_evals: int,
+        on_evaluation: Callable[[Evaluation], None] | None,
+    ):
         self.objective, self.lo, self.span = objective, lo, span
         self.max_evals, self.on_evaluation = max_evals, on_evaluation
         self.evals: list[Evaluation] = []
@@ -149,26 +183,39 @@ class _UnitObjective:
     def __call__(self, u: np.ndarray, grad: np.ndarray) -> float:
         import nlopt
 
-        if len(self.evals) >= self.max_evals:   # nlopt's population methods may overshoot
+        if len(self.evals) >= self.max_evals:  # nlopt's population methods may overshoot
             self.over_budget = True
             raise nlopt.ForcedStop("max_evals reached")
         x = self.lo + np.clip(u, 0.0, 1.0) * self.span
         t0 = time.perf_counter()
         try:
             value, std, info = self.objective(x)
-        except BaseException as e:           # incl. KeyboardInterrupt: stop nlopt cleanly
+        except BaseException as e:  # incl. KeyboardInterrupt: stop nlopt cleanly
             self.failure.append(e)
             raise nlopt.ForcedStop(str(e)) from e
-        ev = Evaluation(len(self.evals), tuple(float(a) for a in x), float(value), float(std),
-                        time.perf_counter() - t0, dict(info))
+        ev = Evaluation(
+            len(self.evals),
+            tuple(float(a) for a in x),
+            float(value),
+            float(std),
+            time.perf_counter() - t0,
+            dict(info),
+        )
         self.evals.append(ev)
         if self.on_evaluation is not None:
             self.on_evaluation(ev)
         return float(value) if math.isfinite(value) else float("inf")
 
 
-def _nlopt_problem(f: _UnitObjective, algorithm: str, n: int, max_evals: int,
-                   xtol_rel: float, ftol_rel: float, seed: int):
+def _nlopt_problem(
+    f: _UnitObjective,
+    algorithm: str,
+    n: int,
+    max_evals: int,
+    xtol_rel: float,
+    ftol_rel: float,
+    seed: int,
+):
     """The ``nlopt.opt`` of ``algorithm`` on the unit cube, with the budget and tolerances."""
     import nlopt
 

@@ -31,6 +31,7 @@ best design's geometry (replicate 0): pores.csv, metrics.json, slices.png, mesh 
 mesh.png.  A failed evaluation stops the run with its error; nlopt's RoundoffLimited /
 ForcedStop and Ctrl-C stop it too — every stop writes what it has.
 """
+
 from __future__ import annotations
 
 import copy
@@ -45,9 +46,9 @@ from optiporous.config.job import job_config_to_dict, parse_job
 from optiporous.config.load import Context
 from optiporous.errors import OptiporousError
 from optiporous.io import atomic_write_json, atomic_write_text
-from optiporous.study.fingerprint import is_current
 from optiporous.optimize.driver import Evaluation, minimize
 from optiporous.optimize.spec import OptimizeSpec, parse_optimize
+from optiporous.study.fingerprint import is_current
 
 
 class EvaluationFailed(OptiporousError):
@@ -68,7 +69,7 @@ class _Jobs:
         self.store = JobStore(study.output)
         self.replayed = 0
         self.ran = 0
-        self.stale = 0                 # stored jobs of other code, recomputed
+        self.stale = 0  # stored jobs of other code, recomputed
 
     def configs(self, x) -> list[dict]:
         """Canonical config dicts of the replicates at ``x``."""
@@ -83,8 +84,10 @@ class _Jobs:
             ctx = Context(str(self.study.source), [], {}, Path(self.study.source).parent)
             cfg = parse_job(ctx, (), copy.deepcopy(d))
             if ctx.problems:
-                raise EvaluationFailed(f"the point {dict(zip(self.spec.keys, x))} gives an "
-                                       f"invalid job: {ctx.problems[0]}")
+                raise EvaluationFailed(
+                    f"the point {dict(zip(self.spec.keys, x))} gives an "
+                    f"invalid job: {ctx.problems[0]}"
+                )
             out.append(job_config_to_dict(cfg))
         return out
 
@@ -95,11 +98,15 @@ class _Jobs:
         configs = self.configs(x)
         ids = [config_id(c) for c in configs]
         records = {i: self.store.load(i) for i in ids}
-        todo = [r for r, i in enumerate(ids) if records[i] is None
-                or records[i].get("status") != "ok" or not is_current(records[i])]
+        todo = [
+            r
+            for r, i in enumerate(ids)
+            if records[i] is None or records[i].get("status") != "ok" or not is_current(records[i])
+        ]
         self.replayed += len(ids) - len(todo)
-        self.stale += sum(records[ids[r]] is not None and not is_current(records[ids[r]])
-                          for r in todo)
+        self.stale += sum(
+            records[ids[r]] is not None and not is_current(records[ids[r]]) for r in todo
+        )
         design = dict(zip(self.spec.keys, map(float, x)))
 
         def record(pos: int, res: dict) -> dict:
@@ -112,9 +119,11 @@ class _Jobs:
             self.ran += 1
         bad = [i for i in ids if records[i].get("status") != "ok"]
         if bad:
-            raise EvaluationFailed(f"job {bad[0]} of the evaluation at {design} failed: "
-                                   f"{records[bad[0]].get('error')} (log: "
-                                   f"{self.store.folder(bad[0]) / 'log.txt'})")
+            raise EvaluationFailed(
+                f"job {bad[0]} of the evaluation at {design} failed: "
+                f"{records[bad[0]].get('error')} (log: "
+                f"{self.store.folder(bad[0]) / 'log.txt'})"
+            )
         vals = np.array([float(records[i][self.spec.objective]) for i in ids])
         std = float(vals.std(ddof=1)) if len(vals) > 1 else 0.0
         return float(vals.mean()), std, {"job_ids": ids, "n": len(vals)}
@@ -123,12 +132,27 @@ class _Jobs:
 def _evaluations_csv(spec: OptimizeSpec, evals: list[Evaluation]) -> str:
     import pandas as pd
 
-    rows = [{"evaluation": e.index, **dict(zip(spec.keys, e.x)),
-             f"{spec.objective}_mean": e.value, f"{spec.objective}_std": e.std,
-             "n": e.info.get("n"), "seconds": e.seconds,
-             "job_ids": " ".join(e.info.get("job_ids", []))} for e in evals]
-    cols = ["evaluation", *spec.keys, f"{spec.objective}_mean", f"{spec.objective}_std", "n",
-            "seconds", "job_ids"]
+    rows = [
+        {
+            "evaluation": e.index,
+            **dict(zip(spec.keys, e.x)),
+            f"{spec.objective}_mean": e.value,
+            f"{spec.objective}_std": e.std,
+            "n": e.info.get("n"),
+            "seconds": e.seconds,
+            "job_ids": " ".join(e.info.get("job_ids", [])),
+        }
+        for e in evals
+    ]
+    cols = [
+        "evaluation",
+        *spec.keys,
+        f"{spec.objective}_mean",
+        f"{spec.objective}_std",
+        "n",
+        "seconds",
+        "job_ids",
+    ]
     return pd.DataFrame(rows, columns=cols).to_csv(index=False)
 
 
@@ -151,8 +175,7 @@ def plot_convergence(spec: OptimizeSpec, evals: list[Evaluation], path: Path) ->
     ax.errorbar(i, scale * v, yerr=scale * s, fmt="o", ms=4, capsize=2, label="evaluation")
     ax.step(i, scale * np.minimum.accumulate(v), where="post", label="best so far")
     ax.set_xlabel("evaluation")
-    ax.set_ylabel(spec.objective.replace("_W_mK", " (mW/m/K)") if scale != 1 else
-                  spec.objective)
+    ax.set_ylabel(spec.objective.replace("_W_mK", " (mW/m/K)") if scale != 1 else spec.objective)
     ax.legend(fontsize=8)
     fig.tight_layout()
     buf = io.BytesIO()
@@ -166,26 +189,40 @@ def _best_record(study, spec: OptimizeSpec, outcome, jobs: _Jobs, wall_s: float)
     jobs run and replayed."""
     best = outcome.best
     return {
-        "study": study.name, "objective": spec.objective, "algorithm": spec.algorithm,
-        "result_code": outcome.result_code, "result": outcome.result,
+        "study": study.name,
+        "objective": spec.objective,
+        "algorithm": spec.algorithm,
+        "result_code": outcome.result_code,
+        "result": outcome.result,
         "design": dict(zip(spec.keys, best.x)) if best else None,
         "objective_mean": best.value if best else None,
         "objective_std": best.std if best else None,
         "best_evaluation": best.index if best else None,
-        "evaluations": len(outcome.evaluations), "replicates": study.replicates,
-        "jobs_run": jobs.ran, "jobs_replayed": jobs.replayed, "jobs_stale": jobs.stale,
-        "start": dict(zip(spec.keys, outcome.evaluations[0].x)) if outcome.evaluations
-        else None,
+        "evaluations": len(outcome.evaluations),
+        "replicates": study.replicates,
+        "jobs_run": jobs.ran,
+        "jobs_replayed": jobs.replayed,
+        "jobs_stale": jobs.stale,
+        "start": dict(zip(spec.keys, outcome.evaluations[0].x)) if outcome.evaluations else None,
         "start_objective_mean": outcome.evaluations[0].value if outcome.evaluations else None,
         "start_objective_std": outcome.evaluations[0].std if outcome.evaluations else None,
-        "error": None if outcome.error is None else
-        f"{type(outcome.error).__name__}: {outcome.error}",
-        "wall_s": wall_s, "best_job_ids": best.info["job_ids"] if best
-        else None}
+        "error": None
+        if outcome.error is None
+        else f"{type(outcome.error).__name__}: {outcome.error}",
+        "wall_s": wall_s,
+        "best_job_ids": best.info["job_ids"] if best else None,
+    }
 
 
-def optimize_study(path: str | Path, *, executor: str | None = None, workers: int | None = None,
-                   scheduler: str | None = None, stream=None, best_geometry: bool = True) -> int:
+def optimize_study(
+    path: str | Path,
+    *,
+    executor: str | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    stream=None,
+    best_geometry: bool = True,
+) -> int:
     """Run the optimization of a study file; returns the exit code (0, or 1 after a failed
     evaluation; 130 after Ctrl-C)."""
     from optiporous.study.executors import make_executor
@@ -199,8 +236,14 @@ def optimize_study(path: str | Path, *, executor: str | None = None, workers: in
     if executor is not None or workers is not None or scheduler is not None:
         from dataclasses import replace
 
-        ex_spec = replace(ex_spec, **{k: v for k, v in (("kind", executor), ("workers", workers),
-                                                        ("scheduler", scheduler)) if v is not None})
+        ex_spec = replace(
+            ex_spec,
+            **{
+                k: v
+                for k, v in (("kind", executor), ("workers", workers), ("scheduler", scheduler))
+                if v is not None
+            },
+        )
     t0 = time.perf_counter()
     evals: list[Evaluation] = []
 
@@ -208,20 +251,35 @@ def optimize_study(path: str | Path, *, executor: str | None = None, workers: in
         evals.append(ev)
         atomic_write_text(out / "evaluations.csv", _evaluations_csv(spec, evals))
         best = min(e.value for e in evals)
-        print(f"[optimize] {ev.index + 1}/{spec.max_evals} "
-              + " ".join(f"{k.split('.')[-1]}={v:.4g}" for k, v in zip(spec.keys, ev.x))
-              + f" {spec.objective}={ev.value:.6g} ± {ev.std:.2g} (best {best:.6g}, "
-                f"{ev.seconds:.1f} s)", file=stream, flush=True)
+        print(
+            f"[optimize] {ev.index + 1}/{spec.max_evals} "
+            + " ".join(f"{k.split('.')[-1]}={v:.4g}" for k, v in zip(spec.keys, ev.x))
+            + f" {spec.objective}={ev.value:.6g} ± {ev.std:.2g} (best {best:.6g}, "
+            f"{ev.seconds:.1f} s)",
+            file=stream,
+            flush=True,
+        )
 
     with make_executor(ex_spec, study.replicates) as ex:
         jobs = _Jobs(study, spec, ex, stream)
-        print(f"[optimize] {study.name}: {spec.algorithm}, {len(spec.keys)} variables, "
-              f"{study.replicates} replicates per evaluation, {ex.describe()}", file=stream,
-              flush=True)
-        outcome = minimize(jobs, spec.lower, spec.upper, algorithm=spec.algorithm,
-                           max_evals=spec.max_evals, xtol_rel=spec.xtol_rel,
-                           ftol_rel=spec.ftol_rel, x0=spec.initial, seed=spec.seed,
-                           on_evaluation=record)
+        print(
+            f"[optimize] {study.name}: {spec.algorithm}, {len(spec.keys)} variables, "
+            f"{study.replicates} replicates per evaluation, {ex.describe()}",
+            file=stream,
+            flush=True,
+        )
+        outcome = minimize(
+            jobs,
+            spec.lower,
+            spec.upper,
+            algorithm=spec.algorithm,
+            max_evals=spec.max_evals,
+            xtol_rel=spec.xtol_rel,
+            ftol_rel=spec.ftol_rel,
+            x0=spec.initial,
+            seed=spec.seed,
+            on_evaluation=record,
+        )
     best = outcome.best
     result = _best_record(study, spec, outcome, jobs, time.perf_counter() - t0)
     atomic_write_json(out / "best.json", result)
@@ -230,13 +288,17 @@ def optimize_study(path: str | Path, *, executor: str | None = None, workers: in
     interrupted = isinstance(outcome.error, KeyboardInterrupt)
     if best is not None and best_geometry and not interrupted:
         _best_geometry(study, best, out / "best", stream)
-    msg = (f"[optimize] {outcome.result} after {len(outcome.evaluations)} evaluations "
-           f"({jobs.ran} jobs run, {jobs.replayed} replayed"
-           + (f", {jobs.stale} stored by other code recomputed" if jobs.stale else "")
-           + "): ")
+    msg = (
+        f"[optimize] {outcome.result} after {len(outcome.evaluations)} evaluations "
+        f"({jobs.ran} jobs run, {jobs.replayed} replayed"
+        + (f", {jobs.stale} stored by other code recomputed" if jobs.stale else "")
+        + "): "
+    )
     if best is not None:
-        msg += ", ".join(f"{k}={v:.4g}" for k, v in zip(spec.keys, best.x)) + \
-            f" -> {spec.objective} = {best.value:.6g} ± {best.std:.2g}"
+        msg += (
+            ", ".join(f"{k}={v:.4g}" for k, v in zip(spec.keys, best.x))
+            + f" -> {spec.objective} = {best.value:.6g} ± {best.std:.2g}"
+        )
     print(msg + f" -> {out / 'best.json'}", file=stream, flush=True)
     if interrupted:
         return 130
@@ -255,8 +317,9 @@ def _best_geometry(study, best: Evaluation, folder: Path, stream) -> None:
     from optiporous.study.space import set_dotted
     from optiporous.study.store import JobStore
 
-    cfg_dict = json.loads((JobStore(study.output).folder(best.info["job_ids"][0])
-                           / "config.json").read_text())
+    cfg_dict = json.loads(
+        (JobStore(study.output).folder(best.info["job_ids"][0]) / "config.json").read_text()
+    )
     set_dotted(cfg_dict, "mesh.export", "pores.stl")
     cfg = job_config_from_dict(cfg_dict, source="best design")
     write_geometry(cfg, folder)

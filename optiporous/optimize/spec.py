@@ -8,6 +8,7 @@ The bounds and the initial point are job values as written (``[0 deg, 90 deg]``)
 schema makes SI numbers of them, with the study's ``base`` around them, so the field parsers
 of ``variables`` and ``initial`` close over the base (:func:`optimize_section`).
 """
+
 from __future__ import annotations
 
 import copy
@@ -18,8 +19,7 @@ from typing import Any
 
 from optiporous.config.fields import choice
 from optiporous.config.job import job_config_to_dict, parse_job
-from optiporous.config.load import (FAILED, Check, Context, Field, Invalid, KeyPath, Parser,
-                                    Section)
+from optiporous.config.load import FAILED, Check, Context, Field, Invalid, KeyPath, Parser, Section
 from optiporous.optimize.driver import ALGORITHMS
 from optiporous.study.space import get_dotted, set_dotted
 from optiporous.study.tables import OUTPUTS
@@ -50,6 +50,7 @@ def _job_value(base: dict | None, key: str, key_depth: int = 1) -> Parser:
 
     A key that is not a job key is reported at the key, ``key_depth`` levels above the value
     (1 for a bound ``key[0]``, 0 for an initial value)."""
+
     def parse(ctx: Context, path: KeyPath, raw: Any) -> Any:
         if base is None:
             return FAILED
@@ -61,22 +62,29 @@ def _job_value(base: dict | None, key: str, key_depth: int = 1) -> Parser:
             rule = sub.problems[0].split(": ", 2)[-1]
             if "unknown key" not in rule:
                 raise Invalid(f"is not a valid value of the job key {key} ({rule})")
-            ctx.problem(path[:len(path) - key_depth], f"is not a key of the job config "
-                        f"({rule.split(', but got')[0]})", key, key=True)
+            ctx.problem(
+                path[: len(path) - key_depth],
+                f"is not a key of the job config ({rule.split(', but got')[0]})",
+                key,
+                key=True,
+            )
             return FAILED
         try:
             v = get_dotted(job_config_to_dict(cfg), key)
         except KeyError:
-            raise Invalid(f"{key} is not a key of the job config (the job keys: "
-                          "optiporous/config/job.py)") from None
+            raise Invalid(
+                f"{key} is not a key of the job config (the job keys: optiporous/config/job.py)"
+            ) from None
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise Invalid(f"{key} must be a continuous number to be optimized")
         return float(v)
+
     return parse
 
 
 def _bounds(base: dict | None) -> Parser:
     """``[low, high]`` of one variable (the key is the last of the path), in SI."""
+
     def parse(ctx: Context, path: KeyPath, bounds: Any) -> Any:
         if not (isinstance(bounds, list) and len(bounds) == 2):
             raise Invalid("expected bounds [low, high]")
@@ -86,33 +94,42 @@ def _bounds(base: dict | None) -> Parser:
         if hi is FAILED:
             return FAILED
         if not lo < hi:
-            raise Invalid(f"low < high must hold, but got low={lo:g}, high={hi:g} (SI); "
-                          f"swap the bounds")
+            raise Invalid(
+                f"low < high must hold, but got low={lo:g}, high={hi:g} (SI); swap the bounds"
+            )
         return lo, hi
+
     return parse
 
 
 def _variables(base: dict | None) -> Parser:
     """``{dotted.job.key: [low, high]}`` -> ``{key: (low, high)}`` in SI (every variable is
     checked; FAILED if one has a problem)."""
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> Any:
         if not isinstance(value, dict) or not value:
-            raise Invalid("expected a mapping {dotted.job.key: [low, high]} with at least one "
-                          "variable")
+            raise Invalid(
+                "expected a mapping {dotted.job.key: [low, high]} with at least one variable"
+            )
         out = {str(k): ctx.run(_bounds(base), (*path, k), b) for k, b in value.items()}
         return FAILED if any(v is FAILED for v in out.values()) else out
+
     return parse
 
 
 def _initial(base: dict | None) -> Parser:
     """``{variable: value}`` -> ``{key: value}`` in SI (checked against the variables by
     :func:`_within_bounds`)."""
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> Any:
         if not isinstance(value, dict):
             raise Invalid("expected a mapping {variable: value}")
-        out = {k: ctx.run(_job_value(base, str(k), key_depth=0), (*path, k), raw)
-               for k, raw in value.items()}
+        out = {
+            k: ctx.run(_job_value(base, str(k), key_depth=0), (*path, k), raw)
+            for k, raw in value.items()
+        }
         return FAILED if any(v is FAILED for v in out.values()) else out
+
     return parse
 
 
@@ -131,10 +148,10 @@ def _positive(*, whole: bool = False) -> Parser:
     lo = 0 if whole else 0.0
 
     def parse(ctx: Context, path: KeyPath, v: Any) -> Any:
-        if isinstance(v, bool) or not isinstance(v, int if whole else (int, float)) \
-                or not v > lo:
+        if isinstance(v, bool) or not isinstance(v, int if whole else (int, float)) or not v > lo:
             raise Invalid(f"must be {'an integer' if whole else 'a number'} > {lo}")
         return int(v) if whole else float(v)
+
     return parse
 
 
@@ -150,38 +167,64 @@ def _seed(ctx: Context, path: KeyPath, value: Any) -> int:
     return value
 
 
-def _spec(study_seed: int, *, variables: dict[str, tuple[float, float]],
-          objective: str = "k_eff_W_mK", initial: dict[str, float] | None = None,
-          algorithm: str = "LN_BOBYQA", max_evals: int = 40, xtol_rel: float = 1e-3,
-          ftol_rel: float = 1e-4, seed: int | None = None) -> OptimizeSpec:
+def _spec(
+    study_seed: int,
+    *,
+    variables: dict[str, tuple[float, float]],
+    objective: str = "k_eff_W_mK",
+    initial: dict[str, float] | None = None,
+    algorithm: str = "LN_BOBYQA",
+    max_evals: int = 40,
+    xtol_rel: float = 1e-3,
+    ftol_rel: float = 1e-4,
+    seed: int | None = None,
+) -> OptimizeSpec:
     """The :class:`OptimizeSpec` of the parsed keys (the defaults of the block; the initial
     point defaults to the centre of the box, the seed to the study's)."""
     keys = tuple(variables)
     lower = tuple(lo for lo, _ in variables.values())
     upper = tuple(hi for _, hi in variables.values())
-    x0 = None if initial is None else tuple(
-        initial.get(k, 0.5 * (lo + hi)) for k, lo, hi in zip(keys, lower, upper))
-    return OptimizeSpec(objective, keys, lower, upper, x0, algorithm, max_evals, xtol_rel,
-                        ftol_rel, study_seed if seed is None else seed)
+    x0 = (
+        None
+        if initial is None
+        else tuple(initial.get(k, 0.5 * (lo + hi)) for k, lo, hi in zip(keys, lower, upper))
+    )
+    return OptimizeSpec(
+        objective,
+        keys,
+        lower,
+        upper,
+        x0,
+        algorithm,
+        max_evals,
+        xtol_rel,
+        ftol_rel,
+        study_seed if seed is None else seed,
+    )
 
 
 def optimize_section(base: dict | None, study_seed: int) -> Section:
     """The spec of the ``optimize`` block of a study whose ``base`` (as written; None where
     it has problems: the bounds are then not checked) and seed are given."""
-    return Section(functools.partial(_spec, study_seed), (
-        Field("objective", _objective),
-        Field("variables", _variables(base), required=True),
-        Field("initial", _initial(base), nullable=True),
-        Field("algorithm", choice(*ALGORITHMS)),
-        Field("max_evals", _positive(whole=True)),
-        Field("xtol_rel", _positive()),
-        Field("ftol_rel", _positive()),
-        Field("seed", _seed)),
-        checks=(Check(("variables", "initial"), _within_bounds),))
+    return Section(
+        functools.partial(_spec, study_seed),
+        (
+            Field("objective", _objective),
+            Field("variables", _variables(base), required=True),
+            Field("initial", _initial(base), nullable=True),
+            Field("algorithm", choice(*ALGORITHMS)),
+            Field("max_evals", _positive(whole=True)),
+            Field("xtol_rel", _positive()),
+            Field("ftol_rel", _positive()),
+            Field("seed", _seed),
+        ),
+        checks=(Check(("variables", "initial"), _within_bounds),),
+    )
 
 
-def parse_optimize(ctx: Context, path: KeyPath, value: Any, base: dict | None,
-                   study_seed: int) -> Any:
+def parse_optimize(
+    ctx: Context, path: KeyPath, value: Any, base: dict | None, study_seed: int
+) -> Any:
     """Parse a study's ``optimize`` block into ``ctx`` (an :class:`OptimizeSpec` or FAILED);
     the ``optimize`` argument of :func:`optiporous.study.schema.load_study`."""
     return ctx.section(path, value, optimize_section(base, study_seed))

@@ -38,6 +38,7 @@ final diameter)
   binary heap; a collision event is valid only if the partner has not collided since it was
   predicted (collision counters).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -55,12 +56,36 @@ NF = 16  # 128-byte rows
 PARTNER, PCNT, CNT, NBS, NBL, NBC, CELL, SLOT, LEV = range(9)
 NI = 9
 # scalar float state S
-(S_NOW, S_SIGB, S_TB, S_GAMMA, S_TSTOP, S_VIR, S_WT0, S_WK0, S_Z, S_SKIN, S_KAPPA, S_PHIT, S_ZMAX,
- S_BCAP) = range(14)
+(
+    S_NOW,
+    S_SIGB,
+    S_TB,
+    S_GAMMA,
+    S_TSTOP,
+    S_VIR,
+    S_WT0,
+    S_WK0,
+    S_Z,
+    S_SKIN,
+    S_KAPPA,
+    S_PHIT,
+    S_ZMAX,
+    S_BCAP,
+) = range(14)
 NS = 14
 # scalar int state C
-(C_COLL, C_EVENTS, C_REBUILD, C_INVALID, C_POOLTOP, C_NEXTTH, C_COLLTARGET, C_NLEV, C_MAXCOLL,
- C_WIN) = range(10)
+(
+    C_COLL,
+    C_EVENTS,
+    C_REBUILD,
+    C_INVALID,
+    C_POOLTOP,
+    C_NEXTTH,
+    C_COLLTARGET,
+    C_NLEV,
+    C_MAXCOLL,
+    C_WIN,
+) = range(10)
 NC = 10
 
 # return codes of run()
@@ -649,9 +674,27 @@ def compact_pool(I, pool, epoch, new_size):
 
 
 @njit(cache=True, _nrt=False)
-def run(F, I, S, C, pool, epoch, gcnt, grid, lvcount, evt, heap, hpos, L, cs, ncell, width, offs,
-        scratch,
-        max_events):
+def run(
+    F,
+    I,
+    S,
+    C,
+    pool,
+    epoch,
+    gcnt,
+    grid,
+    lvcount,
+    evt,
+    heap,
+    hpos,
+    L,
+    cs,
+    ncell,
+    width,
+    offs,
+    scratch,
+    max_events,
+):
     """Process events until the stop time, the collision target, jamming, a full pool, or
     ``max_events`` events; returns one of the RC_* codes."""
     n = F.shape[0]
@@ -668,8 +711,9 @@ def run(F, I, S, C, pool, epoch, gcnt, grid, lvcount, evt, heap, hpos, L, cs, nc
         done += 1
         j = I[i, PARTNER]
         if j < 0:  # bounding-sphere exit
-            r = _rebuild(F, I, S, C, pool, epoch, gcnt, grid, lvcount, i, L, cs, ncell, width, offs,
-                         scratch)
+            r = _rebuild(
+                F, I, S, C, pool, epoch, gcnt, grid, lvcount, i, L, cs, ncell, width, offs, scratch
+            )
             if r != 0:  # nothing done: the event is retried after the caller grows the arrays
                 C[C_EVENTS] -= 1
                 return RC_POOL if r == 1 else RC_CELL

@@ -6,10 +6,11 @@ heap, hierarchical grid) and runs one phase at a time (:meth:`Engine.set_phase`,
 :meth:`Engine.run`); :func:`lattice` gives the lattice start.  The stages of a packing are
 built from them in :mod:`optiporous.packing.pack`.
 """
+
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -29,8 +30,10 @@ def lattice(n: int, L: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray
         k = int(np.argmax(L / nk))
         nk[k] += 1
     w = L / nk
-    grid = np.stack(np.meshgrid(*[(np.arange(m) + 0.5) * w[k] for k, m in enumerate(nk)],
-                                indexing="ij"), axis=-1).reshape(-1, 3)
+    grid = np.stack(
+        np.meshgrid(*[(np.arange(m) + 0.5) * w[k] for k, m in enumerate(nk)], indexing="ij"),
+        axis=-1,
+    ).reshape(-1, 3)
     pick = np.sort(rng.permutation(grid.shape[0])[:n])
     return grid[pick], float(w.min())
 
@@ -43,11 +46,11 @@ class Engine:
         self.n = n
         self.L = L
         self.F = np.zeros((n, K.NF))
-        self.F[:, K.PX:K.PZ + 1] = pos
+        self.F[:, K.PX : K.PZ + 1] = pos
         v = rng.standard_normal((n, 3))
         v -= v.mean(axis=0)
         v *= math.sqrt(1.5 * n / (0.5 * float(np.sum(v * v))))
-        self.F[:, K.VX:K.VZ + 1] = v
+        self.F[:, K.VX : K.VZ + 1] = v
         self.F[:, K.AR] = a
         self.I = np.zeros((n, K.NI), np.int64)
         self.I[:, K.PARTNER] = -1
@@ -79,9 +82,23 @@ class Engine:
 
     def _build(self):
         while True:
-            r = K.build_all(self.F, self.I, self.S, self.C, self.pool, self.epoch, self.gcnt,
-                            self.grid, self.lvcount, self.L, self.cs, self.ncell, self.width,
-                            self.offs, self.scratch)
+            r = K.build_all(
+                self.F,
+                self.I,
+                self.S,
+                self.C,
+                self.pool,
+                self.epoch,
+                self.gcnt,
+                self.grid,
+                self.lvcount,
+                self.L,
+                self.cs,
+                self.ncell,
+                self.width,
+                self.offs,
+                self.scratch,
+            )
             if r == 0:
                 return
             if r == 1:
@@ -98,7 +115,7 @@ class Engine:
         spatial neighbours sit close in memory, then rebuild the lists (a full rebuild, so it
         is done once per stage, not per event); ``self.order`` maps new to original indices."""
         K.advance_all(self.F, self.S, self.L)
-        c = np.floor(self.F[:, K.PX:K.PZ + 1] / self.width[0]).astype(np.int64)
+        c = np.floor(self.F[:, K.PX : K.PZ + 1] / self.width[0]).astype(np.int64)
         key = np.zeros(self.n, np.int64)
         for b in range(20):
             for k in range(3):
@@ -139,8 +156,13 @@ class Engine:
         S = self.S
         return float(S[K.S_SIGB] + S[K.S_GAMMA] * (S[K.S_NOW] - S[K.S_TB]))
 
-    def set_phase(self, gamma: float, t_stop: float = np.inf, coll_target: int | None = None,
-                  max_coll: int | None = None) -> None:
+    def set_phase(
+        self,
+        gamma: float,
+        t_stop: float = np.inf,
+        coll_target: int | None = None,
+        max_coll: int | None = None,
+    ) -> None:
         S, C = self.S, self.C
         S[K.S_SIGB] = self.sigma()
         S[K.S_TB] = S[K.S_NOW]
@@ -154,17 +176,38 @@ class Engine:
         S[K.S_VIR] = 0.0
         S[K.S_WT0] = S[K.S_NOW]
         S[K.S_WK0] = K.kinetic_energy(self.F)
-        K.predict_all(self.F, self.I, S, self.pool, self.epoch, self.evt, self.heap, self.hpos, self.L)
+        K.predict_all(
+            self.F, self.I, S, self.pool, self.epoch, self.evt, self.heap, self.hpos, self.L
+        )
 
     def run(self, chunk: int, tick: Callable[[], None]) -> int:
         while True:
-            rc = K.run(self.F, self.I, self.S, self.C, self.pool, self.epoch, self.gcnt, self.grid,
-                       self.lvcount, self.evt,
-                       self.heap, self.hpos, self.L, self.cs, self.ncell, self.width, self.offs,
-                       self.scratch, chunk)
+            rc = K.run(
+                self.F,
+                self.I,
+                self.S,
+                self.C,
+                self.pool,
+                self.epoch,
+                self.gcnt,
+                self.grid,
+                self.lvcount,
+                self.evt,
+                self.heap,
+                self.hpos,
+                self.L,
+                self.cs,
+                self.ncell,
+                self.width,
+                self.offs,
+                self.scratch,
+                chunk,
+            )
             if rc == K.RC_POOL:
                 used = int(np.sum(self.I[:, K.NBC]))
-                self.pool, top = K.compact_pool(self.I, self.pool, self.epoch, max(2 * used, self.pool.shape[0]))
+                self.pool, top = K.compact_pool(
+                    self.I, self.pool, self.epoch, max(2 * used, self.pool.shape[0])
+                )
                 self.C[K.C_POOLTOP] = top
                 self.n_pool_grow += 1
                 continue
@@ -172,8 +215,17 @@ class Engine:
                 self._grow_cells()
                 self.I[:, K.PARTNER] = -1
                 self._build()
-                K.predict_all(self.F, self.I, self.S, self.pool, self.epoch, self.evt, self.heap,
-                              self.hpos, self.L)
+                K.predict_all(
+                    self.F,
+                    self.I,
+                    self.S,
+                    self.pool,
+                    self.epoch,
+                    self.evt,
+                    self.heap,
+                    self.hpos,
+                    self.L,
+                )
                 continue
             if rc == K.RC_CHUNK:
                 tick()
@@ -218,13 +270,13 @@ class Engine:
     def centres(self, unit: float, box: np.ndarray) -> np.ndarray:
         """Sphere centres in m, shape (N, 3), wrapped into ``[0, box)`` (``unit``: m per
         reduced length)."""
-        c = np.mod(self.F[:, K.PX:K.PZ + 1] * unit, box)
+        c = np.mod(self.F[:, K.PX : K.PZ + 1] * unit, box)
         return np.where(c >= box, 0.0, c)
 
     def momentum_relative(self) -> float:
         """Largest component of the total momentum over the sum of the absolute velocities
         (equal masses; 0 up to round-off)."""
-        v = self.F[:, K.VX:K.VZ + 1]
+        v = self.F[:, K.VX : K.VZ + 1]
         return float(np.abs(v.sum(axis=0)).max() / np.abs(v).sum())
 
     def min_gap(self, sigma: float) -> float:

@@ -1,4 +1,5 @@
 """Files of the ``pack`` command: ``packing.csv`` and ``packing.json``."""
+
 from __future__ import annotations
 
 import io

@@ -32,14 +32,15 @@ for broad ones) no packing without overlap exists. The reduced pressure
 packing approaches jamming; when ``Z`` exceeds ``z_max`` (or the collision budget per sphere is
 spent) ``pack`` raises :class:`~optiporous.errors.JammingError` with the fraction reached.
 """
+
 from __future__ import annotations
 
 import dataclasses
 import functools
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -152,18 +153,28 @@ def _check_box(box: Any) -> np.ndarray:
     return box
 
 
-def _diameters(psd: Any, diameters: np.ndarray | None, box: np.ndarray, phi: float,
-               n_spheres: int | None, rng: np.random.Generator) -> np.ndarray:
+def _diameters(
+    psd: Any,
+    diameters: np.ndarray | None,
+    box: np.ndarray,
+    phi: float,
+    n_spheres: int | None,
+    rng: np.random.Generator,
+) -> np.ndarray:
     """The relative sphere diameters, shape (N,): ``diameters``, or N drawn from ``psd``."""
     if diameters is None:
         if psd is None:
             raise OptiporousError("pack() needs a size distribution (psd) or diameters")
-        n = n_spheres if n_spheres is not None else number_of_spheres(
-            box, float(psd.mean_volume_number()), phi)
+        n = (
+            n_spheres
+            if n_spheres is not None
+            else number_of_spheres(box, float(psd.mean_volume_number()), phi)
+        )
         if n > MAX_SPHERES:
             raise OptiporousError(
                 f"the box holds about {n} spheres of this size distribution; more than "
-                f"{MAX_SPHERES:,} does not fit this machine: use a smaller box or larger pores")
+                f"{MAX_SPHERES:,} does not fit this machine: use a smaller box or larger pores"
+            )
         d = np.asarray(psd.sample(int(n), rng), dtype=float)
     else:
         d = np.asarray(diameters, dtype=float).ravel()
@@ -203,17 +214,23 @@ class Compression:
         Invalid arguments or a box too small for the largest sphere.
     """
 
-    def __init__(self, box: Any, psd: Any = None, packing_fraction: float = 0.5, *,
-                 seed: int = 0, diameters: np.ndarray | None = None,
-                 settings: PackingSettings | None = None,
-                 progress: Callable[[dict], None] | None = None):
+    def __init__(
+        self,
+        box: Any,
+        psd: Any = None,
+        packing_fraction: float = 0.5,
+        *,
+        seed: int = 0,
+        diameters: np.ndarray | None = None,
+        settings: PackingSettings | None = None,
+        progress: Callable[[dict], None] | None = None,
+    ):
         self._t_start = time.perf_counter()
         self.settings = settings if settings is not None else PackingSettings()
         self.box = _check_box(box)
         self.phi = float(packing_fraction)
         if not 0.0 < self.phi < 1.0:
-            raise OptiporousError(
-                f"packing fraction must satisfy 0 < phi < 1, but got {self.phi}")
+            raise OptiporousError(f"packing fraction must satisfy 0 < phi < 1, but got {self.phi}")
         self.seed = int(seed)
         self._progress = progress
         rng = np.random.default_rng(seed)
@@ -241,7 +258,8 @@ class Compression:
                 f"the box is too small for the largest sphere: its smallest edge "
                 f"{float(box.min()):.4g} m must exceed {need:.4g} m (a little more than twice "
                 f"the largest final diameter, {2 * float(R.max()):.4g} m); enlarge geometry.box "
-                "or lower max_diameter")
+                "or lower max_diameter"
+            )
         self.n = n = d.shape[0]
         pos, wmin = lattice(n, L, rng)
         order = rng.permutation(n)
@@ -250,8 +268,10 @@ class Compression:
         phi_eq = self.settings.phi_equilibration
         phi_eq = min(PHI_EQUILIBRATION, 0.5 * phi) if phi_eq is None else float(phi_eq)
         if not 0.0 < phi_eq < phi:
-            raise OptiporousError(f"phi_equilibration must satisfy 0 < phi_equilibration < "
-                                  f"target {phi}, but got {phi_eq}")
+            raise OptiporousError(
+                f"phi_equilibration must satisfy 0 < phi_equilibration < "
+                f"target {phi}, but got {phi_eq}"
+            )
         self._sigma_eq = (phi_eq / phi) ** (1.0 / 3.0)
         self._sigma0 = min(self._sigma_eq, 0.98 * wmin / (2.0 * float(a_run.max())))
         s = self.settings
@@ -259,8 +279,12 @@ class Compression:
 
     def _equilibrate(self) -> None:
         """Grow a too dilute lattice start up to ``phi_eq``, then equilibrate there."""
-        eng, gr, sigma0, sigma_eq = self.engine, self.settings.growth_rate, self._sigma0, \
-            self._sigma_eq
+        eng, gr, sigma0, sigma_eq = (
+            self.engine,
+            self.settings.growth_rate,
+            self._sigma0,
+            self._sigma_eq,
+        )
         t0 = time.perf_counter()
         eng.sort_spatially()
         if sigma0 < sigma_eq:
@@ -285,10 +309,16 @@ class Compression:
     def _report(self, stage: str) -> None:
         if self._progress is not None:
             eng = self.engine
-            self._progress({"stage": stage, "phi": self.phi * eng.sigma() ** 3,
-                            "collisions": eng.collisions, "events": eng.events,
-                            "wall_s": time.perf_counter() - self._t_start,
-                            "reduced_pressure": eng.reduced_pressure})
+            self._progress(
+                {
+                    "stage": stage,
+                    "phi": self.phi * eng.sigma() ** 3,
+                    "collisions": eng.collisions,
+                    "events": eng.events,
+                    "wall_s": time.perf_counter() - self._t_start,
+                    "reduced_pressure": eng.reduced_pressure,
+                }
+            )
 
     def _compress_to(self, sig: float, sig_stop: float) -> None:
         """Grow from scale ``sig`` (the current one) to exactly ``sig_stop``."""
@@ -303,23 +333,31 @@ class Compression:
     def _jammed(self, rc: int) -> JammingError:
         s, phi = self.settings, self.phi
         reached = phi * self.engine.sigma() ** 3
-        why = (f"reduced pressure PV/NkT = {self.engine.reduced_pressure:.3g} exceeded "
-               f"{s.z_max:.3g}" if rc == RC_JAMMED else
-               f"{s.max_collisions_per_sphere} collisions per sphere did not reach it")
+        why = (
+            f"reduced pressure PV/NkT = {self.engine.reduced_pressure:.3g} exceeded {s.z_max:.3g}"
+            if rc == RC_JAMMED
+            else f"{s.max_collisions_per_sphere} collisions per sphere did not reach it"
+        )
         return JammingError(
             f"target packing fraction {phi:.6g} is not reachable without overlap for this size "
             f"distribution: the packing jammed at {reached:.4f} ({why}). A closed-cell packing "
             "cannot exceed its jamming density (about 0.64 for equal spheres, more for broad "
             "size distributions); for a higher porosity let the pores overlap with "
-            "geometry.pores.expansion > 1, or pack to a lower fraction.", reached=reached,
-            target=phi)
+            "geometry.pores.expansion > 1, or pack to a lower fraction.",
+            reached=reached,
+            target=phi,
+        )
 
     def _snapshot(self, sig: float) -> Packing:
         """The packing at the current stop (all spheres advanced), radii R * sigma."""
         eng = self.engine
-        return Packing(box=self.box.copy(), centres=eng.centres(self.unit, self.box),
-                       radii=self._R[eng.order] * sig, seed=self.seed,
-                       stats={"collisions": eng.collisions, "events": eng.events})
+        return Packing(
+            box=self.box.copy(),
+            centres=eng.centres(self.unit, self.box),
+            radii=self._R[eng.order] * sig,
+            seed=self.seed,
+            stats={"collisions": eng.collisions, "events": eng.events},
+        )
 
     def stops(self, fractions: Iterable[float]) -> Iterator[tuple[float, Packing]]:
         """Compress on, stopping exactly at each packing fraction of ``fractions`` in turn.
@@ -355,7 +393,8 @@ class Compression:
             if not target < phi:
                 raise OptiporousError(
                     f"stop packing fractions must increase and stay below the target {phi}, "
-                    f"but got {target} at {phi * sig**3:.6g}")
+                    f"but got {target} at {phi * sig**3:.6g}"
+                )
             sig_stop = (target / phi) ** (1.0 / 3.0)
             self._compress_to(sig, sig_stop)
             yield target, self._snapshot(sig_stop)
@@ -400,13 +439,26 @@ class Compression:
             "wall_s": wall_s,
             **self._wall,
         }
-        return Packing(box=self.box.copy(), centres=eng.centres(self.unit, self.box),
-                       radii=self._R[eng.order], seed=self.seed, stats=stats)
+        return Packing(
+            box=self.box.copy(),
+            centres=eng.centres(self.unit, self.box),
+            radii=self._R[eng.order],
+            seed=self.seed,
+            stats=stats,
+        )
 
 
-def pack(box: Any, psd: Any = None, packing_fraction: float = 0.5, *, seed: int = 0,
-         diameters: np.ndarray | None = None, settings: PackingSettings | None = None,
-         progress: Callable[[dict], None] | None = None, **overrides: Any) -> Packing:
+def pack(
+    box: Any,
+    psd: Any = None,
+    packing_fraction: float = 0.5,
+    *,
+    seed: int = 0,
+    diameters: np.ndarray | None = None,
+    settings: PackingSettings | None = None,
+    progress: Callable[[dict], None] | None = None,
+    **overrides: Any,
+) -> Packing:
     """Pack spheres without overlap in a periodic box up to a target packing fraction.
 
     Parameters
@@ -444,5 +496,12 @@ def pack(box: Any, psd: Any = None, packing_fraction: float = 0.5, *, seed: int 
     settings = settings if settings is not None else PackingSettings()
     if overrides:
         settings = dataclasses.replace(settings, **overrides)
-    return Compression(box, psd, packing_fraction, seed=seed, diameters=diameters,
-                       settings=settings, progress=progress).finish()
+    return Compression(
+        box,
+        psd,
+        packing_fraction,
+        seed=seed,
+        diameters=diameters,
+        settings=settings,
+        progress=progress,
+    ).finish()

@@ -1,4 +1,5 @@
 """Picture of a packing: a mid-plane slice and the pore volume per diameter."""
+
 from __future__ import annotations
 
 import io
@@ -45,8 +46,9 @@ def plot_packing(p: Packing, path: str | Path, psd=None) -> None:
 
     h = volume_per_diameter(2.0 * p.radii)
     e = np.asarray(h["bin_edges_m"]) * 1e6
-    ax1.stairs(np.asarray(h["volume_density_per_m"]) * 1e-6, e, fill=True, alpha=0.5,
-               label="packing")
+    ax1.stairs(
+        np.asarray(h["volume_density_per_m"]) * 1e-6, e, fill=True, alpha=0.5, label="packing"
+    )
     if psd is not None and len(e) > 2:
         scale = np.mean(2.0 * p.radii) / psd.mean_diameter_number()
         d = np.linspace(e[0], e[-1], 400) / scale * 1e-6

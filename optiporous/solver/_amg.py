@@ -5,6 +5,7 @@ The aggregates of a full lattice without a coordinate array, and the smoothed pr
 from ``A``'s CSR arrays (int32 indices where they fit), so that neither ``T`` nor ``A T`` is
 ever formed.
 """
+
 from __future__ import annotations
 
 import numpy as np

@@ -2,6 +2,7 @@
 
 Private: no checks; :class:`optiporous.solver.conduction._LinkedOperator` calls it.
 """
+
 from __future__ import annotations
 
 from numba import njit

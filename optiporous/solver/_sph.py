@@ -17,6 +17,7 @@ particle layers; mirror ghosts make a homogeneous sample exact):
 The matrix is symmetric positive semi-definite (a Laplacian plus the ghost terms
 ``1/2 sum g (theta_i + theta_j)^2``), definite where every particle connects to a plate.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -76,15 +77,35 @@ def _row(k, kd, nrm, aniso, i0, i1, i2, offs, unit, w, dx, cols, vals):
             j2, s2 = _mirror(i2 + offs[m, 2], n2)
             if k[j0, j1, j2] <= 0.0:
                 continue
-            g = w[m] * dx * pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, s0, s1, s2,
-                                   unit[m, 0], unit[m, 1], unit[m, 2])
+            g = (
+                w[m]
+                * dx
+                * pair_g(
+                    k,
+                    kd,
+                    nrm,
+                    aniso,
+                    i0,
+                    i1,
+                    i2,
+                    j0,
+                    j1,
+                    j2,
+                    s0,
+                    s1,
+                    s2,
+                    unit[m, 0],
+                    unit[m, 1],
+                    unit[m, 2],
+                )
+            )
             if g <= 0.0:
                 continue
             diag += g
             if s0 == 0:
                 a = -g
             else:
-                a = g                        # antisymmetric plate ghost
+                a = g  # antisymmetric plate ghost
                 if s0 < 0:
                     hot += g
                 else:
@@ -137,8 +158,7 @@ def row_counts(k, kd, nrm, aniso, offs, unit, w, dx):
     for i0 in range(n0):
         for i1 in range(n1):
             for i2 in range(n2):
-                cnt, _, _ = _row(k, kd, nrm, aniso, i0, i1, i2, offs, unit, w, dx, cols,
-                                 vals)
+                cnt, _, _ = _row(k, kd, nrm, aniso, i0, i1, i2, offs, unit, w, dx, cols, vals)
                 counts[r] = cnt
                 r += 1
     return counts
@@ -154,8 +174,7 @@ def fill(k, kd, nrm, aniso, offs, unit, w, dx, indptr, indices, data, hot, cold)
     for i0 in range(n0):
         for i1 in range(n1):
             for i2 in range(n2):
-                cnt, h, c = _row(k, kd, nrm, aniso, i0, i1, i2, offs, unit, w, dx, cols,
-                                 vals)
+                cnt, h, c = _row(k, kd, nrm, aniso, i0, i1, i2, offs, unit, w, dx, cols, vals)
                 s = indptr[r]
                 for q in range(cnt):
                     indices[s + q] = cols[q]
@@ -194,8 +213,28 @@ def plate_heat(k, kd, nrm, aniso, offs, unit, w, dx, theta, theta_plate, side):
                     j2, s2 = _mirror(i2 + offs[m, 2], n2)
                     if k[j0, j1, j2] <= 0.0:
                         continue
-                    g = w[m] * dx * pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, s0,
-                                           s1, s2, unit[m, 0], unit[m, 1], unit[m, 2])
+                    g = (
+                        w[m]
+                        * dx
+                        * pair_g(
+                            k,
+                            kd,
+                            nrm,
+                            aniso,
+                            i0,
+                            i1,
+                            i2,
+                            j0,
+                            j1,
+                            j2,
+                            s0,
+                            s1,
+                            s2,
+                            unit[m, 0],
+                            unit[m, 1],
+                            unit[m, 2],
+                        )
+                    )
                     q += g * (2.0 * theta_plate - theta[(j0 * n1 + j1) * n2 + j2] - ti)
     return q
 

@@ -11,6 +11,7 @@ right-hand side; a side face's symmetric ghost adds nothing.  That is the matrix
 
     (A x)_i = sum_faces g (x_i - x_j) + 2 (hot_i + cold_i) x_i.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,11 +35,21 @@ def faces(k, kd, nrm, aniso, w, dx, g, hot, cold, diag):
                 cold[r] = 0.0
                 if k[i0, i1, i2] > 0.0:
                     if i0 == 0:
-                        hot[r] = w * dx * pair_g(k, kd, nrm, aniso, i0, i1, i2, i0, i1, i2,
-                                                 -1, 0, 0, -1.0, 0.0, 0.0)
+                        hot[r] = (
+                            w
+                            * dx
+                            * pair_g(
+                                k, kd, nrm, aniso, i0, i1, i2, i0, i1, i2, -1, 0, 0, -1.0, 0.0, 0.0
+                            )
+                        )
                     if i0 == n0 - 1:
-                        cold[r] = w * dx * pair_g(k, kd, nrm, aniso, i0, i1, i2, i0, i1, i2,
-                                                  1, 0, 0, 1.0, 0.0, 0.0)
+                        cold[r] = (
+                            w
+                            * dx
+                            * pair_g(
+                                k, kd, nrm, aniso, i0, i1, i2, i0, i1, i2, 1, 0, 0, 1.0, 0.0, 0.0
+                            )
+                        )
                     d += 2.0 * (hot[r] + cold[r])
                 for a in range(3):
                     e0 = 1.0 if a == 0 else 0.0
@@ -48,10 +59,18 @@ def faces(k, kd, nrm, aniso, w, dx, g, hot, cold, diag):
                     j1 = i1 + int(e1)
                     j2 = i2 + int(e2)
                     ga = 0.0
-                    if j0 < n0 and j1 < n1 and j2 < n2 and k[i0, i1, i2] > 0.0 \
-                            and k[j0, j1, j2] > 0.0:
-                        ga = w * dx * pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, 0, 0,
-                                             0, e0, e1, e2)
+                    if (
+                        j0 < n0
+                        and j1 < n1
+                        and j2 < n2
+                        and k[i0, i1, i2] > 0.0
+                        and k[j0, j1, j2] > 0.0
+                    ):
+                        ga = (
+                            w
+                            * dx
+                            * pair_g(k, kd, nrm, aniso, i0, i1, i2, j0, j1, j2, 0, 0, 0, e0, e1, e2)
+                        )
                     g[a, i0, i1, i2] = ga
                     d += ga
                 diag[r] += d
@@ -221,7 +240,7 @@ def _p_row(g, diag, agg, omega, i0, i1, i2, r, n0, n1, n2, cols, vals):
             vals[m] = 0.0
             m += 1
         vals[q] += scale * ge
-    for a in range(1, m):                     # insertion sort, at most 7 entries
+    for a in range(1, m):  # insertion sort, at most 7 entries
         c = cols[a]
         v = vals[a]
         b = a - 1

@@ -31,6 +31,7 @@ Rules (``solver.particles``):
 * ``centre``: the phase of the particle centre, no sub-particle geometry (the old particles;
   converges slowly from below).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -57,22 +58,30 @@ class Conductivity:
     def anisotropic(self) -> bool:
         return self.drop is not None
 
-    def along(self, axis: int) -> "Conductivity":
+    def along(self, axis: int) -> Conductivity:
         """The same particles with ``axis`` moved to array axis 0 (the heat-flow axis), the
         other two in their order; the normals' components follow."""
+
         def move(a: np.ndarray) -> np.ndarray:
             return np.ascontiguousarray(np.moveaxis(a, axis, 0))
 
         if not self.anisotropic:
             return Conductivity(move(self.k))
         order = [axis] + [b for b in range(3) if b != axis]
-        return Conductivity(move(self.k), move(self.drop),
-                            np.ascontiguousarray(np.moveaxis(self.normal, axis, 0)[..., order]))
+        return Conductivity(
+            move(self.k),
+            move(self.drop),
+            np.ascontiguousarray(np.moveaxis(self.normal, axis, 0)[..., order]),
+        )
 
 
-def composite_conductivity(solid_fraction: np.ndarray, normal: np.ndarray | None,
-                           k_solid: float, k_gas: float, rule: str = "arithmetic"
-                           ) -> Conductivity:
+def composite_conductivity(
+    solid_fraction: np.ndarray,
+    normal: np.ndarray | None,
+    k_solid: float,
+    k_gas: float,
+    rule: str = "arithmetic",
+) -> Conductivity:
     """Particle conductivities from solid fractions and surface normals.
 
     Parameters
@@ -98,7 +107,8 @@ def composite_conductivity(solid_fraction: np.ndarray, normal: np.ndarray | None
     if rule == "arithmetic":
         return Conductivity(k_par)
     with np.errstate(divide="ignore", invalid="ignore"):
-        k_perp = np.where((phi > 0.0) & (phi < 1.0),
-                          1.0 / (phi / ks + (1.0 - phi) / kg) if kg > 0 else 0.0, k_par)
+        k_perp = np.where(
+            (phi > 0.0) & (phi < 1.0), 1.0 / (phi / ks + (1.0 - phi) / kg) if kg > 0 else 0.0, k_par
+        )
     drop = k_par - k_perp
     return Conductivity(k_par, drop, np.ascontiguousarray(normal, dtype=np.float32))

@@ -35,6 +35,7 @@ Effective conductivity
 (closed pores when ``k_gas = 0``) carry no heat and are taken out of the system
 (``theta = nan``).
 """
+
 from __future__ import annotations
 
 import time
@@ -82,7 +83,7 @@ class HeatFlow:
     heat_balance_error: float
     residual: float
     iterations: int
-    theta: np.ndarray                      # (n0, n1, n2), nan where no heat flows
+    theta: np.ndarray  # (n0, n1, n2), nan where no heat flows
     n_particles: int
     n_unknowns: int
     method: str
@@ -110,9 +111,9 @@ class System:
     offsets: np.ndarray
     weights: np.ndarray
     assembly_s: float
-    ops: tuple = ()                             # the kernels' particle arguments
-    stencil: tuple | None = None                # (faces g, diagonal) of the 6-point operator
-    cache: dict = field(default_factory=dict)   # the AMG hierarchy of the conduction solve
+    ops: tuple = ()  # the kernels' particle arguments
+    stencil: tuple | None = None  # (faces g, diagonal) of the 6-point operator
+    cache: dict = field(default_factory=dict)  # the AMG hierarchy of the conduction solve
 
     @property
     def A(self) -> sp.csr_matrix:
@@ -154,8 +155,7 @@ def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
     if k.ndim != 3 or min(k.shape) < 1:
         raise ValueError(f"k must be a 3-D array, but got shape {k.shape}")
     if not np.all(np.isfinite(k)) or k.min() < 0:
-        raise ValueError("k must be finite and >= 0 everywhere, "
-                         f"but got min {np.nanmin(k)!r}")
+        raise ValueError(f"k must be finite and >= 0 everywhere, but got min {np.nanmin(k)!r}")
     if not dx > 0:
         raise ValueError(f"dx > 0 must hold, but got dx={dx!r}")
     if cond.anisotropic:
@@ -168,35 +168,54 @@ def assemble(k, dx: float, h_ratio: float = H_RATIO) -> System:
     offs, w = stencil(h_ratio)
     unit = offs / np.sqrt((offs.astype(np.float64) ** 2).sum(1))[:, None]
     reach = int(np.abs(offs).max())
-    if min(k.shape) < reach:          # a mirror ghost must be the image of a sample particle
-        raise ValueError(f"need at least {reach} particles along every axis for "
-                         f"h/dx = {h_ratio:g}, got {k.shape}")
+    if min(k.shape) < reach:  # a mirror ghost must be the image of a sample particle
+        raise ValueError(
+            f"need at least {reach} particles along every axis for "
+            f"h/dx = {h_ratio:g}, got {k.shape}"
+        )
     t0 = time.perf_counter()
     ops = (k, kd, nrm, cond.anisotropic, offs, unit, w, dx)
-    if len(offs) == 6 and k.min() > 0.0:   # six face neighbours, every particle conducts
+    if len(offs) == 6 and k.min() > 0.0:  # six face neighbours, every particle conducts
         n = k.size
         g = np.empty((3,) + k.shape)
         hot, cold, diag = np.empty(n), np.empty(n), np.zeros(n)
-        _stencil.faces(k, kd, nrm, cond.anisotropic, float(w[0]), float(dx), g, hot, cold,
-                       diag)
+        _stencil.faces(k, kd, nrm, cond.anisotropic, float(w[0]), float(dx), g, hot, cold, diag)
         _stencil.add_lower_faces(g, diag)
-        return System(csr=None, hot=hot, cold=cold, k=k, dx=float(dx), offsets=offs,
-                      weights=w, assembly_s=time.perf_counter() - t0, ops=ops,
-                      stencil=(g, diag))
+        return System(
+            csr=None,
+            hot=hot,
+            cold=cold,
+            k=k,
+            dx=float(dx),
+            offsets=offs,
+            weights=w,
+            assembly_s=time.perf_counter() - t0,
+            ops=ops,
+            stencil=(g, diag),
+        )
     counts = _sph.row_counts(*ops)
     n = counts.size
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=indptr[1:])
     idx_t = np.int32 if indptr[-1] < 2**31 and n < 2**31 else np.int64
-    indices = np.empty(indptr[-1], dtype=idx_t)          # written in place: no int64 copy
+    indices = np.empty(indptr[-1], dtype=idx_t)  # written in place: no int64 copy
     data = np.empty(indptr[-1], dtype=np.float64)
     hot = np.empty(n)
     cold = np.empty(n)
     _sph.fill(*ops, indptr, indices, data, hot, cold)
     A = sp.csr_matrix((data, indices, indptr.astype(idx_t)), shape=(n, n))
     A.has_sorted_indices = True
-    return System(csr=A, hot=hot, cold=cold, k=k, dx=float(dx), offsets=offs, weights=w,
-                  assembly_s=time.perf_counter() - t0, ops=ops)
+    return System(
+        csr=A,
+        hot=hot,
+        cold=cold,
+        k=k,
+        dx=float(dx),
+        offsets=offs,
+        weights=w,
+        assembly_s=time.perf_counter() - t0,
+        ops=ops,
+    )
 
 
 class _LinkedOperator(spla.LinearOperator):
@@ -214,7 +233,7 @@ class _LinkedOperator(spla.LinearOperator):
         _links.links_matvec(x, self.p, self.q, self.g, self.d, y)
         return y
 
-    def _rmatvec(self, x):                          # symmetric
+    def _rmatvec(self, x):  # symmetric
         return self._matvec(x)
 
 
@@ -225,7 +244,7 @@ def _with_links(system: System, links: Links | None, operator: bool = False):
     A = system.operator if operator else system.A
     hot, cold = system.hot, system.cold
     if links is None:
-        return A, hot, cold, 0.0, 0.0            # no links: no plate conductances (scalars)
+        return A, hot, cold, 0.0, 0.0  # no links: no plate conductances (scalars)
     n = A.shape[0]
     p, q, g = (np.asarray(a) for a in (links.p, links.q, links.g))
     keep = (p != q) & (g > 0)
@@ -233,12 +252,23 @@ def _with_links(system: System, links: Links | None, operator: bool = False):
     rh = np.zeros(n) if links.hot is None else np.asarray(links.hot, dtype=np.float64)
     rc = np.zeros(n) if links.cold is None else np.asarray(links.cold, dtype=np.float64)
     if operator:
-        return (_LinkedOperator(A, p.astype(np.int64), q.astype(np.int64),
-                                g.astype(np.float64), rh + rc), hot, cold, rh, rc)
+        return (
+            _LinkedOperator(
+                A, p.astype(np.int64), q.astype(np.int64), g.astype(np.float64), rh + rc
+            ),
+            hot,
+            cold,
+            rh,
+            rc,
+        )
     # the formed matrix (only where particles are empty: connectivity and sub-matrix)
-    L = sp.coo_matrix((np.concatenate([g, g, -g, -g]),
-                       (np.concatenate([p, q, p, q]), np.concatenate([p, q, q, p]))),
-                      shape=(n, n)).tocsr()
+    L = sp.coo_matrix(
+        (
+            np.concatenate([g, g, -g, -g]),
+            (np.concatenate([p, q, p, q]), np.concatenate([p, q, q, p])),
+        ),
+        shape=(n, n),
+    ).tocsr()
     A = (A + L + sp.diags(rh + rc)).tocsr()
     A.sort_indices()
     return A, hot, cold, rh, rc
@@ -281,9 +311,16 @@ class _Explicit:
         return x
 
 
-def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
-          method: str = "amg", maxiter: int | None = None,
-          heat_balance: float = 1e-6, x0: np.ndarray | None = None) -> HeatFlow:
+def solve(
+    system: System,
+    links: Links | None = None,
+    *,
+    tol: float = 1e-7,
+    method: str = "amg",
+    maxiter: int | None = None,
+    heat_balance: float = 1e-6,
+    x0: np.ndarray | None = None,
+) -> HeatFlow:
     """Steady-state temperatures, heat flows and the effective conductivity.
 
     Parameters
@@ -321,14 +358,12 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
     # a particle may carry no heat (k = 0, or a laminate across k_gas = 0 with zero
     # conductance to every neighbour): then connectivity and a sub-system, on the matrix
     cut_off = k.min() <= 0.0 or float(system.diagonal().min()) <= 0.0
-    A, hot, cold, rh, rc = _with_links(system, links,
-                                       operator=method == "amg" and not cut_off)
+    A, hot, cold, rh, rc = _with_links(system, links, operator=method == "amg" and not cut_off)
     b_full = 2.0 * hot + rh
     anchor = (hot > 0) | (cold > 0) | (rh > 0) | (rc > 0)
     if not anchor.any():
         raise ConvergenceError("no heat path: no particle with k > 0 touches a plate")
-    free, Ar, br, xr = _reduced(A, b_full, _start_profile(k.shape, x0),
-                                anchor if cut_off else None)
+    free, Ar, br, xr = _reduced(A, b_full, _start_profile(k.shape, x0), anchor if cut_off else None)
     if maxiter is None:
         maxiter = 500 if method == "amg" else 10**7
     run = _amg_run(system, links, Ar, free) if method == "amg" else _Explicit(Ar)
@@ -348,10 +383,20 @@ def solve(system: System, links: Links | None = None, *, tol: float = 1e-7,
         t *= 0.01
     length, area = n0 * system.dx, n1 * n2 * system.dx**2
     return HeatFlow(
-        k_eff=q * length / area, q_hot=q_hot, q_cold=q_cold,
-        heat_balance_error=balance, residual=residual, iterations=int(run.iterations), theta=theta.reshape(k.shape),
-        n_particles=int(k.size), n_unknowns=int(Ar.shape[0]), method=method,
-        assembly_s=system.assembly_s, setup_s=run.setup_s, solve_s=run.solve_s)
+        k_eff=q * length / area,
+        q_hot=q_hot,
+        q_cold=q_cold,
+        heat_balance_error=balance,
+        residual=residual,
+        iterations=int(run.iterations),
+        theta=theta.reshape(k.shape),
+        n_particles=int(k.size),
+        n_unknowns=int(Ar.shape[0]),
+        method=method,
+        assembly_s=system.assembly_s,
+        setup_s=run.setup_s,
+        solve_s=run.solve_s,
+    )
 
 
 def _reduced(A, b: np.ndarray, x: np.ndarray, anchor: np.ndarray | None):
@@ -364,15 +409,17 @@ def _reduced(A, b: np.ndarray, x: np.ndarray, anchor: np.ndarray | None):
     return None, A, b, x
 
 
-def _checked_residual(A, b: np.ndarray, x: np.ndarray, nb: float, tol: float, run,
-                      method: str) -> float:
+def _checked_residual(
+    A, b: np.ndarray, x: np.ndarray, nb: float, tol: float, run, method: str
+) -> float:
     """The relative residual ``||b - A x|| / nb``; ConvergenceError where it misses ``tol``."""
     residual = float(np.linalg.norm(b - A @ x)) / nb
     if not residual <= tol * 1.0001:
         raise ConvergenceError(
             f"the {method} solve did not converge: relative residual {residual:.3g} > "
             f"tol {tol:g} after {run.iterations} iterations; raise maxiter or check the "
-            f"conductivities")
+            f"conductivities"
+        )
     return residual
 
 
@@ -380,8 +427,7 @@ def _start_profile(shape: tuple[int, int, int], x0: np.ndarray | None) -> np.nda
     """The start temperatures (N,): ``x0`` where finite, else the linear profile from
     ``theta = 1`` at the hot plate to 0 at the cold one."""
     n0 = shape[0]
-    x_lin = np.broadcast_to((1.0 - (np.arange(n0) + 0.5) / n0)[:, None, None],
-                            shape).ravel().copy()
+    x_lin = np.broadcast_to((1.0 - (np.arange(n0) + 0.5) / n0)[:, None, None], shape).ravel().copy()
     if x0 is not None:
         given = np.asarray(x0, dtype=np.float64).ravel()
         x_lin = np.where(np.isfinite(given), given, x_lin)
@@ -408,8 +454,9 @@ def _amg_run(system: System, links: Links | None, Ar, free: np.ndarray | None) -
     return run
 
 
-def _plate_flows(system: System, links: Links | None, theta: np.ndarray, hot: np.ndarray,
-                rh, rc) -> tuple[float, float, float, float]:
+def _plate_flows(
+    system: System, links: Links | None, theta: np.ndarray, hot: np.ndarray, rh, rc
+) -> tuple[float, float, float, float]:
     """Heat per kelvin into the hot plate's side and out of the cold plate's side (ghost
     pairs plus the links' plate conductances ``rh``, ``rc``), their mean and the heat
     balance error of the temperatures ``theta`` (N,; nan where no heat flows)."""
@@ -421,6 +468,6 @@ def _plate_flows(system: System, links: Links | None, theta: np.ndarray, hot: np
         q_cold += float((rc * th0).sum())
     q = 0.5 * (q_hot + q_cold)
     plates = 2.0 * hot.sum() + np.sum(rh) + np.sum(rc)
-    scale = max(abs(q), float(plates) * 1e-12)                        # q at rounding level
+    scale = max(abs(q), float(plates) * 1e-12)  # q at rounding level
     balance = abs(q_hot - q_cold) / scale if scale > 0 else 0.0
     return q_hot, q_cold, q, balance

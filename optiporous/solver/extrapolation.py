@@ -25,6 +25,7 @@ lattices the coarsest level (4 dx = 100 um, about one particle per mean pore dia
 outside the asymptotic range (p_obs 1.2 there, 2.2 one level finer), and an order taken from
 it would move the value away from the continuum.
 """
+
 from __future__ import annotations
 
 import math
@@ -35,7 +36,7 @@ ORDERS = {"arithmetic": 2.0, "laminate": 1.0, "centre": 1.0}
 
 def richardson(k_fine: float, k_coarse: float, order: float) -> tuple[float, float]:
     """Extrapolated value and its error bar from levels ``dx`` and ``2 dx``."""
-    step = (k_fine - k_coarse) / (2.0 ** order - 1.0)
+    step = (k_fine - k_coarse) / (2.0**order - 1.0)
     return k_fine + step, abs(step)
 
 

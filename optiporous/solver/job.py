@@ -26,21 +26,23 @@ geometry.  For each heat-flow axis of ``solver.direction``:
    coarse lattice would not be cubic); with an odd number the result says ``extrapolation:
    none (odd lattice)`` and the error is not known (``None``).
 """
+
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from optiporous.errors import OptiporousError
 from optiporous.solver import lattice as lat
-from optiporous.solver.rays.pool import BackgroundMap
 from optiporous.solver.composite import Conductivity, composite_conductivity
 from optiporous.solver.conduction import assemble, solve
 from optiporous.solver.extrapolation import ORDERS, observed_order, richardson
 from optiporous.solver.kernel import stencil
+from optiporous.solver.rays.pool import BackgroundMap
 
 AXES = "xyz"
 
@@ -121,15 +123,14 @@ class _Traces:
     """
 
     def __init__(self, surface, dx: float, box: np.ndarray, solver, seed: int):
-        from optiporous.solver.rays import pool
         from optiporous.solver import radiation as rad
+        from optiporous.solver.rays import pool
 
         self.rad, self.dx, self.box, self.solver, self.seed = rad, dx, box, solver, seed
-        self.on = bool(solver.radiation.enabled and surface is not None
-                       and len(surface.faces))
+        self.on = bool(solver.radiation.enabled and surface is not None and len(surface.faces))
         self.helpers = 1 if pool.usable_threads() > 1 else 0
         self.starters: dict = {}
-        self.rays: Any = None                 # rays per triangle, set by the first trace
+        self.rays: Any = None  # rays per triangle, set by the first trace
         self.area: Any = None
         if self.on:
             self.v, self.f = surface.vertices, surface.faces
@@ -138,10 +139,17 @@ class _Traces:
         """Element rays (first call) and the started trace of direction ``i``."""
         if self.rays is None:
             self.rays, self.area = self.rad.element_rays(
-                self.v, self.f, self.dx, self.solver.radiation.rays_per_element, self.seed)
-        return self.rad.start_trace(self.v, self.f, self.box,
-                                    AXES.index(self.solver.direction[i]),
-                                    self.solver.radiation, self.seed, rays=self.rays)
+                self.v, self.f, self.dx, self.solver.radiation.rays_per_element, self.seed
+            )
+        return self.rad.start_trace(
+            self.v,
+            self.f,
+            self.box,
+            AXES.index(self.solver.direction[i]),
+            self.solver.radiation,
+            self.seed,
+            rays=self.rays,
+        )
 
     def start(self, i: int) -> None:
         if self.on and i < len(self.solver.direction) and i not in self.starters:
@@ -158,13 +166,12 @@ class _Traces:
             starter.cancel()
             try:
                 pending = starter.result()[0]
-            except BaseException:                   # dropped before it began, or failed
+            except BaseException:  # dropped before it began, or failed
                 continue
-            pending.cancel()                        # the trace it had already started
+            pending.cancel()  # the trace it had already started
 
 
-def particle_rule(particles: str, phase: str, k_solid: float, k_gas: float
-                  ) -> tuple[str, float]:
+def particle_rule(particles: str, phase: str, k_solid: float, k_gas: float) -> tuple[str, float]:
     """The particle rule that ``solver.particles`` names for pores of ``phase``, and the
     lattice order of its error there (the Richardson order).
 
@@ -179,15 +186,24 @@ def particle_rule(particles: str, phase: str, k_solid: float, k_gas: float
     k_pores = k_gas if phase == "void" else k_solid
     k_matrix = k_solid if phase == "void" else k_gas
     insulating_pores = k_pores < k_matrix
-    rule = particles if particles != "auto" else \
-        ("arithmetic" if insulating_pores else "centre")
+    rule = particles if particles != "auto" else ("arithmetic" if insulating_pores else "centre")
     order = ORDERS[rule] if rule != "arithmetic" or insulating_pores else 1.0
     return rule, order
 
 
-def solve_phases(solid_of, shape, dx: float, solver, *, surface=None, seed: int = 0,
-                 progress: Callable[[str], None] | None = None, rule: str = "centre",
-                 order: float | None = None, coarsest: float = np.inf) -> Solution:
+def solve_phases(
+    solid_of,
+    shape,
+    dx: float,
+    solver,
+    *,
+    surface=None,
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+    rule: str = "centre",
+    order: float | None = None,
+    coarsest: float = np.inf,
+) -> Solution:
     """Solve every direction of ``solver`` for a sample given by a phase function.
 
     Parameters
@@ -226,29 +242,46 @@ def solve_phases(solid_of, shape, dx: float, solver, *, surface=None, seed: int 
     traces = _Traces(surface, dx, np.asarray(shape, dtype=np.float64) * dx, solver, seed)
     try:
         traces.start(0)
-        return _solve_directions(solid_of, shape, dx, solver, traces, progress, rule, order,
-                                 coarsest)
+        return _solve_directions(
+            solid_of, shape, dx, solver, traces, progress, rule, order, coarsest
+        )
     finally:
         traces.cancel()
 
 
-def _solve_directions(solid_of, shape, dx: float, solver, traces: _Traces, progress,
-                      rule: str, order: float | None, coarsest: float) -> Solution:
+def _solve_directions(
+    solid_of,
+    shape,
+    dx: float,
+    solver,
+    traces: _Traces,
+    progress,
+    rule: str,
+    order: float | None,
+    coarsest: float,
+) -> Solution:
     """The body of :func:`solve_phases`: the phases of every level, each direction, the
     summary."""
     say = progress or (lambda m: None)
-    factors = _coarse_levels(shape, dx, solver, coarsest) \
-        if solver.extrapolation == "richardson" else []
+    factors = (
+        _coarse_levels(shape, dx, solver, coarsest) if solver.extrapolation == "richardson" else []
+    )
     solid, cond, coarse, phase_s = _levels(solid_of, shape, dx, solver, factors)
-    p = ORDERS[rule] if order is None else order       # used where there are coarse levels
-    out: dict = {"n_particles": int(np.prod(shape)), "lattice": list(map(int, shape)),
-                 "resolution_m": float(dx), "solid_fraction": float(solid.mean()),
-                 "phase_s": phase_s, "particles": rule,
-                 "extrapolation": _extrapolation_label(solver, shape, bool(coarse))}
+    p = ORDERS[rule] if order is None else order  # used where there are coarse levels
+    out: dict = {
+        "n_particles": int(np.prod(shape)),
+        "lattice": list(map(int, shape)),
+        "resolution_m": float(dx),
+        "solid_fraction": float(solid.mean()),
+        "phase_s": phase_s,
+        "particles": rule,
+        "extrapolation": _extrapolation_label(solver, shape, bool(coarse)),
+    }
     fields, per_axis = {}, {}
     for i, name in enumerate(solver.direction):
-        per_axis[name], fields[name] = _direction(i, name, solid, cond, zip(factors, coarse),
-                                                  dx, solver, traces, p, say)
+        per_axis[name], fields[name] = _direction(
+            i, name, solid, cond, zip(factors, coarse), dx, solver, traces, p, say
+        )
     out.update(_summary(per_axis, solver.direction))
     return Solution(out, fields)
 
@@ -258,20 +291,32 @@ def _levels(solid_of, shape, dx: float, solver, factors: list[int]):
     ``factors`` and the seconds all of it took."""
     t0 = time.perf_counter()
     solid, cond = _particles(solid_of(shape, dx), solver)
-    coarse = [_particles(solid_of(tuple(n // f for n in shape), f * dx), solver)[1]
-              for f in factors]
+    coarse = [
+        _particles(solid_of(tuple(n // f for n in shape), f * dx), solver)[1] for f in factors
+    ]
     return solid, cond, coarse, time.perf_counter() - t0
 
 
 def _extrapolation_label(solver, shape, extrapolated: bool) -> str:
     if extrapolated or solver.extrapolation == "none":
         return solver.extrapolation
-    return "none (odd lattice)" if any(n % 2 for n in shape) else \
-        "none (lattice too coarse for 2 dx)"
+    return (
+        "none (odd lattice)" if any(n % 2 for n in shape) else "none (lattice too coarse for 2 dx)"
+    )
 
 
-def _direction(i: int, name: str, solid, cond: Conductivity, coarse, dx: float, solver,
-               traces: _Traces, order: float, say) -> tuple[dict, np.ndarray]:
+def _direction(
+    i: int,
+    name: str,
+    solid,
+    cond: Conductivity,
+    coarse,
+    dx: float,
+    solver,
+    traces: _Traces,
+    order: float,
+    say,
+) -> tuple[dict, np.ndarray]:
     """One heat-flow axis: conduction, radiation, the coarse levels, Richardson; its values
     and its temperature field (K, axes x, y, z)."""
     a = AXES.index(name)
@@ -279,10 +324,16 @@ def _direction(i: int, name: str, solid, cond: Conductivity, coarse, dx: float, 
     traces.start(i)
     say(f"solve {name}: {np.prod(shape):,} particles, conduction")
     system, hc = _conduct(cond, dx, a, solver)
-    r = {"k_conduction_raw_W_mK": hc.k_eff, "assembly_s": hc.assembly_s,
-         "setup_s": hc.setup_s, "solve_s": hc.solve_s, "iterations": hc.iterations,
-         "residual": hc.residual, "heat_balance_error": hc.heat_balance_error,
-         "rays_s": 0.0}
+    r = {
+        "k_conduction_raw_W_mK": hc.k_eff,
+        "assembly_s": hc.assembly_s,
+        "setup_s": hc.setup_s,
+        "solve_s": hc.solve_s,
+        "iterations": hc.iterations,
+        "residual": hc.residual,
+        "heat_balance_error": hc.heat_balance_error,
+        "rays_s": 0.0,
+    }
     theta, k_rad = hc.theta, 0.0
     if traces.on:
         theta, k_rad = _radiation(i, name, system, hc, solid, dx, solver, traces, r, say)
@@ -309,38 +360,58 @@ def _direction(i: int, name: str, solid, cond: Conductivity, coarse, dx: float, 
     return r, np.moveaxis(solver.T_cold + dt * theta, 0, a)
 
 
-def _radiation(i: int, name: str, system, hc, solid, dx: float, solver, traces: _Traces,
-               r: dict, say):
+def _radiation(
+    i: int, name: str, system, hc, solid, dx: float, solver, traces: _Traces, r: dict, say
+):
     """The radiative solve of direction ``i`` from its conduction solution ``hc`` (``r``
     gets its figures); its temperature (reduced) and its conductivity increment."""
     from optiporous.solver import radiation as rad
 
-    say(f"solve {name}: radiation, {len(traces.f):,} triangles, "
-        f"{solver.radiation.rays_per_element} rays per surface element")
+    say(
+        f"solve {name}: radiation, {len(traces.f):,} triangles, "
+        f"{solver.radiation.rays_per_element} rays per surface element"
+    )
     ex, wait_s = traces.result(i)
-    traces.start(i + 1)                # traced during this direction's radiative CG
+    traces.start(i + 1)  # traced during this direction's radiative CG
     pid = rad.triangle_particles(traces.v, traces.f, ex.normals, solid, dx)
-    links, info = rad.radiative_links(ex, pid, solid.shape, AXES.index(name),
-                                      solver.radiation.emissivity,
-                                      0.5 * (solver.T_hot + solver.T_cold), area=traces.area)
+    links, info = rad.radiative_links(
+        ex,
+        pid,
+        solid.shape,
+        AXES.index(name),
+        solver.radiation.emissivity,
+        0.5 * (solver.T_hot + solver.T_cold),
+        area=traces.area,
+    )
     info["n_elements"] = int(round(traces.rays.sum() / solver.radiation.rays_per_element))
     info["rays_wait_s"] = wait_s
     he = solve(system, links, tol=solver.tolerance, method=solver.method, x0=hc.theta)
     info["solve_s"] = he.setup_s + he.solve_s
     info["iterations"] = he.iterations
-    r.update(radiation=info, rays_s=info["rays_s"],
-             solve_s=r["solve_s"] + he.setup_s + he.solve_s,
-             iterations=r["iterations"] + he.iterations,
-             residual=max(hc.residual, he.residual),
-             heat_balance_error=max(hc.heat_balance_error, he.heat_balance_error))
+    r.update(
+        radiation=info,
+        rays_s=info["rays_s"],
+        solve_s=r["solve_s"] + he.setup_s + he.solve_s,
+        iterations=r["iterations"] + he.iterations,
+        residual=max(hc.residual, he.residual),
+        heat_balance_error=max(hc.heat_balance_error, he.heat_balance_error),
+    )
     return he.theta, he.k_eff - hc.k_eff
 
 
 def _summary(per_axis: dict[str, dict], direction) -> dict:
     """The job's values from its directions' (the first direction's k, sums and maxima)."""
     first = per_axis[direction[0]]
-    out = {k: first[k] for k in ("k_eff_W_mK", "k_conduction_W_mK", "k_radiation_W_mK",
-                                 "k_conduction_raw_W_mK", "k_eff_error_W_mK")}
+    out = {
+        k: first[k]
+        for k in (
+            "k_eff_W_mK",
+            "k_conduction_W_mK",
+            "k_radiation_W_mK",
+            "k_conduction_raw_W_mK",
+            "k_eff_error_W_mK",
+        )
+    }
     for key in ("heat_balance_error", "residual"):
         out[key] = max(r[key] for r in per_axis.values())
     out["iterations"] = sum(r["iterations"] for r in per_axis.values())
@@ -357,8 +428,9 @@ def _summary(per_axis: dict[str, dict], direction) -> dict:
     return out
 
 
-def solve_pores(sample, solver, *, surface=None, seed: int = 0,
-                progress: Callable[[str], None] | None = None) -> Solution:
+def solve_pores(
+    sample, solver, *, surface=None, seed: int = 0, progress: Callable[[str], None] | None = None
+) -> Solution:
     """Effective conductivity of a sample of pores (gas pores in a solid, or solid pores).
 
     Parameters
@@ -381,39 +453,50 @@ def solve_pores(sample, solver, *, surface=None, seed: int = 0,
     if solver.radiation.enabled and surface is None:
         raise ValueError("solver.radiation is enabled: pass the radiation surface")
     solid_pores = sample.pores_are_solid
-    rule, order = particle_rule(solver.particles, "solid" if solid_pores else "void",
-                                solver.k_solid, solver.k_gas)
-    fractions: dict = {}               # pore fraction of each lattice (composite particles)
-    offsets: dict = {}                 # surface offset of each lattice (centre particles)
+    rule, order = particle_rule(
+        solver.particles, "solid" if solid_pores else "void", solver.k_solid, solver.k_gas
+    )
+    fractions: dict = {}  # pore fraction of each lattice (composite particles)
+    offsets: dict = {}  # surface offset of each lattice (centre particles)
 
     def composite(sh, h):
         frac, normal = sample.cell_fractions(sh, h, solver.subsamples, rule == "laminate")
         fractions[tuple(sh)] = float(frac.mean())
         phi = frac if solid_pores else 1.0 - frac
-        return phi >= 0.5, composite_conductivity(phi, normal, solver.k_solid, solver.k_gas,
-                                                  rule)
+        return phi >= 0.5, composite_conductivity(phi, normal, solver.k_solid, solver.k_gas, rule)
 
     def centre(sh, h):
         inside, offsets[tuple(sh)] = sample.matched_inside(sh, h)
         return inside if solid_pores else ~inside
 
     phases = centre if rule == "centre" else composite
-    res = solve_phases(phases, shape, dx, solver, surface=surface, seed=seed, progress=progress,
-                       rule=rule, order=order,
-                       coarsest=np.inf if rule == "centre" else sample.max_spacing())
+    res = solve_phases(
+        phases,
+        shape,
+        dx,
+        solver,
+        surface=surface,
+        seed=seed,
+        progress=progress,
+        rule=rule,
+        order=order,
+        coarsest=np.inf if rule == "centre" else sample.max_spacing(),
+    )
     values = dict(res.values)
     if offsets:
         values["pore_fraction"] = float(sample.pore_fraction())
         values["surface_offset"] = {"x".join(map(str, k)): v for k, v in offsets.items()}
-    else:                              # the lattice's own fractions (sub-sampled)
+    else:  # the lattice's own fractions (sub-sampled)
         values["pore_fraction"] = fractions[tuple(shape)]
-        values["solid_fraction"] = fractions[tuple(shape)] if solid_pores else \
-            1.0 - fractions[tuple(shape)]
+        values["solid_fraction"] = (
+            fractions[tuple(shape)] if solid_pores else 1.0 - fractions[tuple(shape)]
+        )
     return Solution(values, res.fields)
 
 
-def solve_image(solid: np.ndarray, voxel_size: float, solver, *,
-                progress: Callable[[str], None] | None = None) -> Solution:
+def solve_image(
+    solid: np.ndarray, voxel_size: float, solver, *, progress: Callable[[str], None] | None = None
+) -> Solution:
     """Effective conductivity of a boolean solid image (axes x, y, z; one particle per voxel).
 
     Radiation needs a surface mesh and is not computed for images (``k_radiation = 0``).

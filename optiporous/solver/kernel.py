@@ -47,6 +47,7 @@ offset ``n_x > 0`` crosses a plane ``n_x`` times per column), so a homogeneous s
 antisymmetric mirror plates reproduces ``k`` to rounding.  By cubic symmetry the same holds for
 y and z.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -85,8 +86,9 @@ def stencil(h_ratio: float = H_RATIO) -> tuple[np.ndarray, np.ndarray]:
         ``k_ij c(n) dx``).
     """
     if not h_ratio > 0.5:
-        raise ValueError(f"h/dx > 0.5 must hold so that the face neighbours interact, "
-                         f"but got h/dx={h_ratio!r}")
+        raise ValueError(
+            f"h/dx > 0.5 must hold so that the face neighbours interact, but got h/dx={h_ratio!r}"
+        )
     reach = int(math.ceil(SUPPORT * h_ratio))
     offs = []
     for n in itertools.product(range(-reach, reach + 1), repeat=3):

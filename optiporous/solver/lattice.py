@@ -6,12 +6,14 @@ centre (the implicit pore test of :mod:`optiporous.geometry.implicit`, or a voxe
 Volume-matched phases at the particle centres are the geometry's
 (:func:`optiporous.geometry.sample.matched_phase_grid`).
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from optiporous.config.lattice import lattice_rule
 from optiporous.errors import OptiporousError
+
 
 def lattice_shape(box, resolution: float) -> tuple[int, int, int]:
     """Particles per axis of a cubic lattice of spacing ``resolution`` filling ``box``.
@@ -27,8 +29,7 @@ def lattice_shape(box, resolution: float) -> tuple[int, int, int]:
     res = float(resolution)
     problem = lattice_rule(box.tolist(), res)
     if problem is not None:
-        raise OptiporousError(f"solver.resolution = {res:.6g} m {problem} "
-                              f"(box {box.tolist()} m)")
+        raise OptiporousError(f"solver.resolution = {res:.6g} m {problem} (box {box.tolist()} m)")
     n = np.rint(box / res).astype(np.int64)
     return int(n[0]), int(n[1]), int(n[2])
 
@@ -66,7 +67,8 @@ def check_memory(shape, resolution: float) -> None:
             f"solver.resolution {resolution:.4g} m gives {n:,} particles, about "
             f"{n * BYTES_PER_PARTICLE / 2**30:.0f} GiB (~{BYTES_PER_PARTICLE} B per particle), "
             f"more than this machine's {memory / 2**30:.0f} GiB; choose a solver.resolution of "
-            f"at least {finest:.3g} m that divides the box, or a smaller box")
+            f"at least {finest:.3g} m that divides the box, or a smaller box"
+        )
 
 
 def check_conductivities(k_solid: float, k_gas: float) -> None:
@@ -106,9 +108,11 @@ def coarsen_solid(solid: np.ndarray, n: int) -> np.ndarray:
         return solid
     sx, sy, sz = (d // n for d in solid.shape)
     if min(sx, sy, sz) < 1:
-        raise OptiporousError(f"the image ({solid.shape}) is smaller than one {n}^3 block of "
-                              "the solver resolution; choose a finer solver.resolution")
-    s = np.ascontiguousarray(solid[:sx * n, :sy * n, :sz * n], dtype=np.float32)
+        raise OptiporousError(
+            f"the image ({solid.shape}) is smaller than one {n}^3 block of "
+            "the solver resolution; choose a finer solver.resolution"
+        )
+    s = np.ascontiguousarray(solid[: sx * n, : sy * n, : sz * n], dtype=np.float32)
     # output i averages input [i - 1, i + n]: origin 1 - (n + 2) // 2 (scipy's convention)
     m = ndimage.uniform_filter(s, size=n + 2, mode="nearest", origin=1 - (n + 2) // 2)
     score = m[::n, ::n, ::n][:sx, :sy, :sz].ravel()
@@ -129,7 +133,9 @@ def block_fraction(solid: np.ndarray, n: int) -> np.ndarray:
     """
     sx, sy, sz = (d // n for d in solid.shape)
     if min(sx, sy, sz) < 1:
-        raise OptiporousError(f"the image ({solid.shape}) is smaller than one {n}^3 block of "
-                              "the solver resolution; choose a finer solver.resolution")
-    s = np.asarray(solid[:sx * n, :sy * n, :sz * n], dtype=np.float64)
+        raise OptiporousError(
+            f"the image ({solid.shape}) is smaller than one {n}^3 block of "
+            "the solver resolution; choose a finer solver.resolution"
+        )
+    s = np.asarray(solid[: sx * n, : sy * n, : sz * n], dtype=np.float64)
     return s.reshape(sx, n, sy, n, sz, n).mean(axis=(1, 3, 5))

@@ -10,6 +10,7 @@ prolongation, restriction and sweeps are matrix-free: :class:`Transfer`), with t
 products by slabs (:func:`galerkin`).  :class:`AMG` is the preconditioned CG run that reuses
 one hierarchy for every solve of a system.
 """
+
 from __future__ import annotations
 
 import time
@@ -20,8 +21,15 @@ import scipy.sparse.linalg as spla
 
 from optiporous.solver import _stencil
 
-__all__ = ["AMG", "StencilOperator", "Transfer", "galerkin", "lattice_blocks",
-           "lattice_hierarchy", "stencil_rows"]
+__all__ = [
+    "AMG",
+    "StencilOperator",
+    "Transfer",
+    "galerkin",
+    "lattice_blocks",
+    "lattice_hierarchy",
+    "stencil_rows",
+]
 
 
 class StencilOperator(spla.LinearOperator):
@@ -37,7 +45,7 @@ class StencilOperator(spla.LinearOperator):
         _stencil.matvec(self.g, self.diag, x, y)
         return y
 
-    def _rmatvec(self, x):                          # symmetric
+    def _rmatvec(self, x):  # symmetric
         return self._matvec(x)
 
     def diagonal(self):
@@ -57,15 +65,21 @@ def stencil_rows(g, diag, lo: int, hi: int) -> sp.csr_matrix:
     indices = np.empty(7 * (hi - lo), dtype=idx_t)
     data = np.empty(7 * (hi - lo))
     m = _stencil.csr_rows(g, diag, lo, hi, indptr, indices, data)
-    A = sp.csr_matrix((data[:m].copy(), indices[:m].copy(), indptr.astype(idx_t)),
-                      shape=(hi - lo, n))
+    A = sp.csr_matrix(
+        (data[:m].copy(), indices[:m].copy(), indptr.astype(idx_t)), shape=(hi - lo, n)
+    )
     A.has_sorted_indices = True
     return A
 
 
-def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray | None = None,
-                      shape: tuple[int, int, int] | None = None, max_coarse: int = 1000,
-                      omega: float = 0.8, smoothed_levels: int = 1):
+def lattice_hierarchy(
+    A: sp.csr_matrix,
+    coords: np.ndarray | None = None,
+    shape: tuple[int, int, int] | None = None,
+    max_coarse: int = 1000,
+    omega: float = 0.8,
+    smoothed_levels: int = 1,
+):
     """Aggregation multigrid with the lattice's own 2x2x2 blocks as aggregates.
 
     Vanek, Mandel & Brezina (1996) with geometric aggregates: the tentative prolongator
@@ -106,7 +120,7 @@ def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray | None = None,
     if isinstance(A, StencilOperator) and shape is None:
         raise ValueError("a matrix-free operator needs the lattice shape (shape=...)")
     if isinstance(A, StencilOperator):
-        if A.shape[0] <= max_coarse:               # too small for a hierarchy: the matrix
+        if A.shape[0] <= max_coarse:  # too small for a hierarchy: the matrix
             A = stencil_rows(A.g, A.diag, 0, A.shape[0])
         else:
             level, A, shape = _stencil_level(A, shape, omega)
@@ -124,8 +138,9 @@ def lattice_hierarchy(A: sp.csr_matrix, coords: np.ndarray | None = None,
     return _solver(levels, A)
 
 
-def _aggregation_level(A: sp.csr_matrix, coords: np.ndarray | None, shape, omega: float,
-                       smooth: bool):
+def _aggregation_level(
+    A: sp.csr_matrix, coords: np.ndarray | None, shape, omega: float, smooth: bool
+):
     """One level of :func:`lattice_hierarchy` on a CSR matrix ``A``: the level (``A``, the
     prolongator ``P`` from :func:`._amg.prolongator`, smoothed where ``smooth``, and ``R``
     its transposed view), the coarse matrix ``P^T A P`` and the coarse lattice (the block
@@ -166,18 +181,18 @@ def _solver(levels: list, coarsest: sp.csr_matrix):
     level.A = coarsest
     levels.append(level)
     ml = MultilevelSolver(levels, coarse_solver="splu")
-    change_smoothers(ml, ("gauss_seidel", {"sweep": "forward"}),
-                     ("gauss_seidel", {"sweep": "backward"}))
+    change_smoothers(
+        ml, ("gauss_seidel", {"sweep": "forward"}), ("gauss_seidel", {"sweep": "backward"})
+    )
     top = ml.levels[0].A
-    if isinstance(top, StencilOperator):          # the same sweeps, matrix-free
+    if isinstance(top, StencilOperator):  # the same sweeps, matrix-free
         g, diag = top.g, top.diag
         ml.levels[0].presmoother = lambda A, x, b: _stencil.gauss_seidel(g, diag, x, b, True)
-        ml.levels[0].postsmoother = lambda A, x, b: _stencil.gauss_seidel(g, diag, x, b,
-                                                                           False)
+        ml.levels[0].postsmoother = lambda A, x, b: _stencil.gauss_seidel(g, diag, x, b, False)
     return ml
 
 
-def _stencil_level(op: "StencilOperator", shape, omega: float, chunks: int = 16):
+def _stencil_level(op: StencilOperator, shape, omega: float, chunks: int = 16):
     """The first level of :func:`lattice_hierarchy` from the matrix-free operator: the
     smoothed prolongator from the face conductances (:func:`._stencil.prolongator`) and the
     Galerkin product by slabs of coarse planes, each from the CSR rows of its fine slab
@@ -190,8 +205,9 @@ def _stencil_level(op: "StencilOperator", shape, omega: float, chunks: int = 16)
     agg, *cshape = _amg.lattice_aggregates(*shape)
     nc = int(np.prod(cshape))
     indptr = np.empty(n + 1, dtype=np.int64)
-    _stencil.prolongator(op.g, op.diag, agg, omega, indptr, np.empty(0, np.int32),
-                         np.empty(0), False)
+    _stencil.prolongator(
+        op.g, op.diag, agg, omega, indptr, np.empty(0, np.int32), np.empty(0), False
+    )
     nnz = int(indptr[-1])
     cols = np.empty(nnz, dtype=np.int32 if max(nnz, nc) < 2**31 else np.int64)
     vals = np.empty(nnz)
@@ -204,12 +220,13 @@ def _stencil_level(op: "StencilOperator", shape, omega: float, chunks: int = 16)
     def part(a, b):
         lo, hi = max(0, 2 * a - 1) * plane, min(shape[0], 2 * b + 1) * plane
         rows = stencil_rows(op.g, op.diag, lo, hi)
-        return (P[lo:hi, a * cplane:b * cplane].T.tocsr() @ rows) @ P
+        return (P[lo:hi, a * cplane : b * cplane].T.tocsr() @ rows) @ P
 
     slabs = _slabs(cshape[0], chunks)
-    Ac = _stack_slabs([part(a, b) for a, b in slabs],
-                      [(a * cplane, b * cplane) for a, b in slabs], nc, sort=True)
-    P = None                          # freed: the solve applies P and P^T from the stencil
+    Ac = _stack_slabs(
+        [part(a, b) for a, b in slabs], [(a * cplane, b * cplane) for a, b in slabs], nc, sort=True
+    )
+    P = None  # freed: the solve applies P and P^T from the stencil
     level = MultilevelSolver.Level()
     level.A = op
     level.P = Transfer(op, omega, cshape, restrict=False)
@@ -221,7 +238,7 @@ class Transfer(spla.LinearOperator):
     """The first level's prolongation ``P`` (or restriction ``P^T``) applied from the
     stencil (:func:`._stencil.transfer`), so ``P`` is not held in CSR."""
 
-    def __init__(self, op: "StencilOperator", omega: float, cshape, restrict: bool):
+    def __init__(self, op: StencilOperator, omega: float, cshape, restrict: bool):
         n, nc = op.shape[0], int(np.prod(cshape))
         super().__init__(dtype=np.float64, shape=(nc, n) if restrict else (n, nc))
         self.op, self.omega, self.m = op, float(omega), (int(cshape[1]), int(cshape[2]))
@@ -257,8 +274,8 @@ def _stack_slabs(parts: list, rows: list, n: int, sort: bool) -> sp.csr_matrix:
         if sort:
             c.sort_indices()
         m = c.nnz
-        np.add(c.indptr[1:], at, out=indptr[lo + 1:hi + 1], dtype=idx_t)
-        indices[at:at + m], data[at:at + m] = c.indices, c.data
+        np.add(c.indptr[1:], at, out=indptr[lo + 1 : hi + 1], dtype=idx_t)
+        indices[at : at + m], data[at : at + m] = c.indices, c.data
         at += m
         del c
     out = sp.csr_matrix((data, indices, indptr), shape=(n, n))
@@ -270,8 +287,9 @@ def galerkin(A: sp.csr_matrix, P: sp.csr_matrix, chunks: int = 16) -> sp.csr_mat
     """``P^T A P`` by slabs of coarse rows, ``(P[:, a:b]^T A) P`` each: scipy's products
     without the whole ``A P`` (10 entries per fine row) or ``P^T`` as a second matrix."""
     slabs = _slabs(P.shape[1], chunks)
-    return _stack_slabs([(P[:, a:b].T.tocsr() @ A) @ P for a, b in slabs], slabs,
-                        P.shape[1], sort=False)
+    return _stack_slabs(
+        [(P[:, a:b].T.tocsr() @ A) @ P for a, b in slabs], slabs, P.shape[1], sort=False
+    )
 
 
 def lattice_blocks(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -320,11 +338,19 @@ class AMG:
         res: list[float] = []
         with threadpool_limits(1):
             if A is self.A:
-                x = self.ml.solve(b, x0=x0, tol=tol, accel="cg", maxiter=maxiter,
-                                  cycle=self.cycle, residuals=res)
+                x = self.ml.solve(
+                    b, x0=x0, tol=tol, accel="cg", maxiter=maxiter, cycle=self.cycle, residuals=res
+                )
             else:
-                x, _ = cg(A, b, x0=x0, tol=tol, maxiter=maxiter, residuals=res,
-                          M=self.ml.aspreconditioner(cycle=self.cycle))
+                x, _ = cg(
+                    A,
+                    b,
+                    x0=x0,
+                    tol=tol,
+                    maxiter=maxiter,
+                    residuals=res,
+                    M=self.ml.aspreconditioner(cycle=self.cycle),
+                )
         self.iterations += max(len(res) - 1, 0)
         self.solve_s += time.perf_counter() - t0
         return x

@@ -1,4 +1,5 @@
 """Pictures of a solve: the temperature field on the mid slice along the heat flow."""
+
 from __future__ import annotations
 
 import io
@@ -20,13 +21,14 @@ def plot_temperature(field: np.ndarray, axis: str, path: Path, title: str = "") 
 
     a = "xyz".index(axis)
     other = [b for b in range(3) if b != a]
-    cut = other[0]                              # slice normal to the first side axis
-    sl = np.take(field, field.shape[cut] // 2, axis=cut)   # axes: the two remaining, in order
+    cut = other[0]  # slice normal to the first side axis
+    sl = np.take(field, field.shape[cut] // 2, axis=cut)  # axes: the two remaining, in order
     rem = [b for b in range(3) if b != cut]
-    img = sl if rem[0] == a else sl.T            # rows = heat-flow axis
+    img = sl if rem[0] == a else sl.T  # rows = heat-flow axis
     fig, ax = plt.subplots(figsize=(5.2, 4.4))
-    im = ax.imshow(img - 273.15, origin="lower", cmap="inferno", aspect="equal",
-                   interpolation="nearest")
+    im = ax.imshow(
+        img - 273.15, origin="lower", cmap="inferno", aspect="equal", interpolation="nearest"
+    )
     side = "xyz"[rem[1] if rem[0] == a else rem[0]]
     ax.set_xlabel(f"{side} (particles)")
     ax.set_ylabel(f"{axis} (particles): hot plate at 0")

@@ -36,13 +36,14 @@ a spacing behind its centroid (or, if that particle is gas, the nearest solid pa
 References: Modest, *Radiative Heat Transfer* (3rd ed., 2013), ch. 8 (Monte Carlo);
 Gebhart, *Heat Transfer* (1961).
 """
+
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-from optiporous.solver.rays import Exchange, PendingExchange, start_exchange_factors
 from optiporous.solver.conduction import Links
+from optiporous.solver.rays import Exchange, PendingExchange, start_exchange_factors
 
 #: Stefan-Boltzmann constant, W/m^2/K^4 (CODATA 2018, exact).
 SIGMA = 5.670374419e-8
@@ -70,20 +71,20 @@ def element_rays(vertices, faces, dx: float, rays_per_element: int, seed: int):
     key = np.floor(v[f].mean(axis=1) / (ELEMENT_CELLS * dx)).astype(np.int64)
     key -= key.min(axis=0) if len(key) else 0
     ext = key.max(axis=0) + 1 if len(key) else np.ones(3, np.int64)
-    flat = (key[:, 0] * ext[1] + key[:, 1]) * ext[2] + key[:, 2]   # element id, same order
-    order = np.argsort(flat, kind="stable")                         # as np.unique on rows
+    flat = (key[:, 0] * ext[1] + key[:, 1]) * ext[2] + key[:, 2]  # element id, same order
+    order = np.argsort(flat, kind="stable")  # as np.unique on rows
     e, ar = flat[order], a[order]
     start = np.r_[0, np.flatnonzero(np.diff(e)) + 1]
     size = np.diff(np.r_[start, len(e)])
     total = np.add.reduceat(ar, start)
     cum = np.cumsum(ar)
     frac = (cum - np.repeat(cum[start] - ar[start], size)) / np.repeat(total, size)
-    frac[start + size - 1] = 1.0                           # exact end of every element
+    frac[start + size - 1] = 1.0  # exact end of every element
     R = int(rays_per_element)
     u = np.repeat(np.random.default_rng(seed).random(len(start)), size)
     hi = np.floor(R * frac + u)
     lo = np.r_[0.0, hi[:-1]]
-    lo[start] = 0.0                                         # floor(u) = 0
+    lo[start] = 0.0  # floor(u) = 0
     counts = np.empty(len(f), dtype=np.int64)
     counts[order] = (hi - lo).astype(np.int64)
     area = np.empty(len(f))
@@ -99,13 +100,15 @@ def triangle_particles(vertices, faces, normals, solid: np.ndarray, dx: float) -
     """
     shape = np.asarray(solid.shape, dtype=np.int64)
     c = np.ascontiguousarray(vertices[faces].mean(axis=1) - 0.5 * dx * normals)
-    return _nearest_solid(c, np.ascontiguousarray(solid, dtype=np.bool_).ravel(), shape,
-                          float(dx), _OFFSETS)
+    return _nearest_solid(
+        c, np.ascontiguousarray(solid, dtype=np.bool_).ravel(), shape, float(dx), _OFFSETS
+    )
 
 
 #: the 27 neighbour offsets, (0, 0, 0) first: the common case wins ties
-_OFFSETS = np.array([(a, b, d) for a in (0, -1, 1) for b in (0, -1, 1) for d in (0, -1, 1)],
-                    dtype=np.int64)
+_OFFSETS = np.array(
+    [(a, b, d) for a in (0, -1, 1) for b in (0, -1, 1) for d in (0, -1, 1)], dtype=np.int64
+)
 
 
 @njit(cache=True)
@@ -137,9 +140,15 @@ def _nearest_solid(c, solid, shape, dx, offs):
     return best
 
 
-def radiative_links(ex: Exchange, particle_xyz: np.ndarray, shape_xyz, axis: int,
-                    emissivity: float, t_mean: float,
-                    area: np.ndarray | None = None) -> tuple[Links, dict]:
+def radiative_links(
+    ex: Exchange,
+    particle_xyz: np.ndarray,
+    shape_xyz,
+    axis: int,
+    emissivity: float,
+    t_mean: float,
+    area: np.ndarray | None = None,
+) -> tuple[Links, dict]:
     """Links (W/K) in the flow frame of :func:`optiporous.solver.conduction.solve`.
 
     Parameters
@@ -165,7 +174,7 @@ def radiative_links(ex: Exchange, particle_xyz: np.ndarray, shape_xyz, axis: int
     p_ff = np.ravel_multi_index(tuple(ijk[a] for a in order), ff_shape)
     p_ff = np.where(ok, p_ff, -1)
     area = ex.areas if area is None else np.asarray(area, dtype=np.float64)
-    coef = 4.0 * SIGMA * t_mean**3 * emissivity * area              # W/K per unit fraction
+    coef = 4.0 * SIGMA * t_mean**3 * emissivity * area  # W/K per unit fraction
     ps, pd = p_ff[ex.src], p_ff[ex.dst]
     use = (ps >= 0) & (pd >= 0) & (ps != pd)
     g = 0.5 * coef[ex.src[use]] * ex.fraction[use]
@@ -174,22 +183,34 @@ def radiative_links(ex: Exchange, particle_xyz: np.ndarray, shape_xyz, axis: int
     cold = np.zeros(n)
     np.add.at(hot, p_ff[ok], (coef * ex.to_hot)[ok])
     np.add.at(cold, p_ff[ok], (coef * ex.to_cold)[ok])
-    info = {"n_triangles": int(len(ex.areas)), "n_rays": int(ex.n_rays),
-            "rays_per_s": float(ex.rays_per_s), "n_backface": int(ex.n_backface),
-            "n_lost": int(ex.n_lost), "n_unmapped": int((~ok).sum()),
-            "rays_s": float(ex.trace_s)}
+    info = {
+        "n_triangles": int(len(ex.areas)),
+        "n_rays": int(ex.n_rays),
+        "rays_per_s": float(ex.rays_per_s),
+        "n_backface": int(ex.n_backface),
+        "n_lost": int(ex.n_lost),
+        "n_unmapped": int((~ok).sum()),
+        "rays_s": float(ex.trace_s),
+    }
     return Links(p=ps[use], q=pd[use], g=g, hot=hot, cold=cold), info
 
 
-def start_trace(vertices, faces, box, axis: int, radiation, seed: int,
-                rays=None) -> PendingExchange:
+def start_trace(
+    vertices, faces, box, axis: int, radiation, seed: int, rays=None
+) -> PendingExchange:
     """Exchange factors of ``faces`` for a ``RadiationConfig`` (``rays``: per triangle), traced
     on background threads; ``.result()`` gives the :class:`Exchange` (see
     :func:`optiporous.solver.rays.start_exchange_factors`)."""
-    return start_exchange_factors(vertices, faces, box, axis, emissivity=radiation.emissivity,
-                                  model=radiation.model, seed=seed,
-                                  rays_per_element=radiation.rays_per_element if rays is None
-                                  else rays)
+    return start_exchange_factors(
+        vertices,
+        faces,
+        box,
+        axis,
+        emissivity=radiation.emissivity,
+        model=radiation.model,
+        seed=seed,
+        rays_per_element=radiation.rays_per_element if rays is None else rays,
+    )
 
 
 def trace(vertices, faces, box, axis: int, radiation, seed: int, rays=None) -> Exchange:

@@ -18,6 +18,7 @@ Three shortcuts, each exact where it applies and falling back to the general way
 ``resolve_jobs(..., fast=False)`` is the plain implementation these must agree with
 (``tests/study/test_jobs.py`` checks both on several studies).
 """
+
 from __future__ import annotations
 
 import json
@@ -63,7 +64,7 @@ def _value_key(v: Any) -> str:
 
 def _is_prefix(short: KeyPath, key: str) -> bool:
     parts = tuple(key.split("."))
-    return len(short) <= len(parts) and parts[:len(short)] == short
+    return len(short) <= len(parts) and parts[: len(short)] == short
 
 
 def _with_values(doc: dict, pairs) -> dict:
@@ -140,7 +141,7 @@ class MemoContext(Context):
             n = len(self.found)
             values, failed = self.parse_fields(path, value, spec)
             if not failed and len(self.found) == n:
-                self._last[slot] = (value, values)   # held: the ids of its values stay valid
+                self._last[slot] = (value, values)  # held: the ids of its values stay valid
         return self.complete_section(path, value, spec, values, failed)
 
 
@@ -185,39 +186,56 @@ class _AxisProblems:
             if rule.startswith("unknown key") and _is_prefix(path, a.key):
                 if not self.unknown_done:
                     self.unknown_done = True
-                    self.ctx.problem(a.at, f"not a key of the job config: "
-                                     f"{format_path(path)}: {rule}", path[-1], key=True)
+                    self.ctx.problem(
+                        a.at,
+                        f"not a key of the job config: {format_path(path)}: {rule}",
+                        path[-1],
+                        key=True,
+                    )
                 continue
             if self.unknown_done:
                 continue
             self.reported += 1
             if self.reported <= MAX_REPORTED:
-                which = "value" if a.ends is None else (
-                    "bound" if a.paths[0][1] == "sampler" else "end value")
-                self.ctx.problem(a.paths[i], f"the {which} {a.key} = {v!r} gives an "
-                                 f"invalid job: {format_path(path)}: {rule}", value)
+                which = (
+                    "value"
+                    if a.ends is None
+                    else ("bound" if a.paths[0][1] == "sampler" else "end value")
+                )
+                self.ctx.problem(
+                    a.paths[i],
+                    f"the {which} {a.key} = {v!r} gives an "
+                    f"invalid job: {format_path(path)}: {rule}",
+                    value,
+                )
 
     def finish(self) -> None:
         """Say how many problems were not shown."""
         if self.reported > MAX_REPORTED:
-            self.ctx.problem(self.axis.at, f"{self.reported - MAX_REPORTED} more values of this "
-                             "design key give invalid jobs", self.axis.key, key=True)
+            self.ctx.problem(
+                self.axis.at,
+                f"{self.reported - MAX_REPORTED} more values of this design key give invalid jobs",
+                self.axis.key,
+                key=True,
+            )
 
 
-def _canonical_leaf(cfg, key: str, coupled: list, canon_base: dict,
-                    base_sub: Any) -> tuple[Any, bool]:
+def _canonical_leaf(
+    cfg, key: str, coupled: list, canon_base: dict, base_sub: Any
+) -> tuple[Any, bool]:
     """The canonical value at ``key`` of a parsed job, and whether the job's canonical config
     is the base's but for the values at ``key`` and the ``coupled`` partner keys."""
     canon = job_config_to_dict(cfg)
     sub = get_dotted(canon, key, ABSENT)
     back = with_dotted(canon, key, base_sub)
-    for k, _ in coupled:          # the partners' keys back to the base too
+    for k, _ in coupled:  # the partners' keys back to the base too
         back = with_dotted(back, k, get_dotted(canon_base, k, ABSENT))
     return sub, not (sub is ABSENT or base_sub is ABSENT or back != canon_base)
 
 
-def check_axis(ctx: Context, cap: MemoContext, base: dict, canon_base: dict,
-               a: Axis) -> AxisValues | None:
+def check_axis(
+    ctx: Context, cap: MemoContext, base: dict, canon_base: dict, a: Axis
+) -> AxisValues | None:
     """Validate each distinct value of a listed axis (with its zip partners' values of the
     same index), or the two ends of a generated one, as the base with that value; problems go
     to ``ctx`` (file:line of the value). None where a value gives an invalid job.
@@ -249,7 +267,7 @@ def check_axis(ctx: Context, cap: MemoContext, base: dict, canon_base: dict,
             continue
         leaf = leaf_attr(cfg, a.key)
         if numeric_checked and isinstance(leaf, (int, float)):
-            sub = leaf   # a number is its own canonical form; its kind was checked below
+            sub = leaf  # a number is its own canonical form; its kind was checked below
         else:
             sub, same = _canonical_leaf(cfg, a.key, coupled, canon_base, base_sub)
             local = local and same
@@ -259,8 +277,7 @@ def check_axis(ctx: Context, cap: MemoContext, base: dict, canon_base: dict,
     problems.finish()
     if problems.any:
         return None
-    return AxisValues(idx if a.ends is None else list(range(len(a.values))), canon, shown,
-                      local)
+    return AxisValues(idx if a.ends is None else list(range(len(a.values))), canon, shown, local)
 
 
 class PointBuilder:
@@ -274,14 +291,27 @@ class PointBuilder:
     generated value needs its SI value, or an axis is not local.
     """
 
-    def __init__(self, cap: MemoContext, base: dict, canon_base: dict, space: DesignSpace,
-                 axes: list[AxisValues], check_points: bool):
+    def __init__(
+        self,
+        cap: MemoContext,
+        base: dict,
+        canon_base: dict,
+        space: DesignSpace,
+        axes: list[AxisValues],
+        check_points: bool,
+    ):
         self.cap, self.base, self.canon_base, self.space, self.axes = (
-            cap, base, canon_base, space, axes)
+            cap,
+            base,
+            canon_base,
+            space,
+            axes,
+        )
         self.all_local = all(x.local for x in axes)
         self.generated = [j for j, a in enumerate(space.axes) if a.ends is not None]
-        self.parse_points = ((check_points and len(space.keys) > 1) or bool(self.generated)
-                             or not self.all_local)
+        self.parse_points = (
+            (check_points and len(space.keys) > 1) or bool(self.generated) or not self.all_local
+        )
         self.si_of: dict[int, list] = {}
         if self.all_local:
             for j in self.generated:
@@ -299,20 +329,26 @@ class PointBuilder:
         d = self.canon_base if self.all_local else self.base
         for j, (i, s) in enumerate(zip(point, slots)):
             a = self.space.axes[j]
-            d = with_dotted(d, a.key, self.si_of[j][s] if j in self.si_of else (
-                self.axes[j].canon[s] if self.all_local and a.ends is None else a.values[i]))
+            d = with_dotted(
+                d,
+                a.key,
+                self.si_of[j][s]
+                if j in self.si_of
+                else (self.axes[j].canon[s] if self.all_local and a.ends is None else a.values[i]),
+            )
         if not self.parse_points:
             return d, []
         cap = self.cap
         cap.reset()
         cfg = parse_job(cap, (), d)
         found = cap.found
-        if found and self.si_of:           # say it with the values as written
+        if found and self.si_of:  # say it with the values as written
             raw = self.canon_base
             for j, s in enumerate(slots):
                 a = self.space.axes[j]
-                raw = with_dotted(raw, a.key, self.axes[j].canon[s] if a.ends is None
-                                  else a.values[s])
+                raw = with_dotted(
+                    raw, a.key, self.axes[j].canon[s] if a.ends is None else a.values[s]
+                )
             cap.reset()
             parse_job(cap, (), raw)
             found = cap.found or found
@@ -320,21 +356,24 @@ class PointBuilder:
             return self.canon_base, found
         if not self.all_local:
             return job_config_to_dict(cfg), found
-        for j in self.generated:   # the SI value of a generated value
+        for j in self.generated:  # the SI value of a generated value
             if j in self.si_of:
                 continue
             v = leaf_attr(cfg, self.space.keys[j])
             if not isinstance(v, (int, float)):
-                return job_config_to_dict(cfg), found   # not a plain number: the general way
+                return job_config_to_dict(cfg), found  # not a plain number: the general way
             d = with_dotted(d, self.space.keys[j], v)
         return d, found
 
     def shown(self, d: dict, slots: list[int]) -> tuple:
         """The display value of each design key at the point of config ``d``."""
         space = self.space
-        return tuple(self.axes[j].shown[s] if space.axes[j].ends is None
-                     else display(get_dotted(d, space.keys[j], None), space.axes[j].values[s])
-                     for j, s in enumerate(slots))
+        return tuple(
+            self.axes[j].shown[s]
+            if space.axes[j].ends is None
+            else display(get_dotted(d, space.keys[j], None), space.axes[j].values[s])
+            for j, s in enumerate(slots)
+        )
 
 
 def _scalar_json(v: Any) -> str | None:
@@ -368,10 +407,9 @@ class IdTemplate:
         try:
             for key, mark in zip([*keys, "geometry.seed"], marks):
                 d = with_dotted(d, key, mark)
-        except (TypeError, KeyError, AttributeError):   # e.g. a key below another one
+        except (TypeError, KeyError, AttributeError):  # e.g. a key below another one
             return
-        text = json.dumps({"schema": schema, "job": d}, sort_keys=True,
-                          separators=(",", ":"))
+        text = json.dumps({"schema": schema, "job": d}, sort_keys=True, separators=(",", ":"))
         tokens = [json.dumps(m) for m in marks]
         found = [(text.find(t), i) for i, t in enumerate(tokens)]
         self.ok = all(pos >= 0 and text.count(tokens[i]) == 1 for pos, i in found)

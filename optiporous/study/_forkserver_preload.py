@@ -7,6 +7,7 @@ compiled once here instead of once per worker). The tiny job uses no radiation, 
 OpenMP thread pool exists in the server when it forks. Failures are ignored: the workers then
 load the kernels themselves. ``OPTIPOROUS_NO_WARMUP=1`` skips the warm-up.
 """
+
 from __future__ import annotations
 
 import os

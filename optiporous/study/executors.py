@@ -21,14 +21,16 @@ died, a lost Dask worker) becomes ``crashed(item, exc)``'s result. A dead worker
 process pool and every job in it: those jobs are rerun one at a time in fresh pools, so only
 the job that kills its worker again fails (Dask retries lost tasks itself).
 """
+
 from __future__ import annotations
 
 import logging
 import multiprocessing as mp
 import os
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any
 
 from optiporous.errors import OptiporousError
 from optiporous.study.schema import ExecutorSpec
@@ -37,9 +39,11 @@ __all__ = ["DaskExecutor", "Executor", "ProcessExecutor", "SerialExecutor", "mak
 
 Crashed = Callable[[Any, BaseException], Any]
 
-_DASK_MISSING = ("the dask executor needs dask.distributed, which is not installed here; "
-                 "install it with  pip install 'optiporous[dask]'  (or  pip install "
-                 "'dask[distributed]'), or run with --executor process")
+_DASK_MISSING = (
+    "the dask executor needs dask.distributed, which is not installed here; "
+    "install it with  pip install 'optiporous[dask]'  (or  pip install "
+    "'dask[distributed]'), or run with --executor process"
+)
 
 
 class Executor:
@@ -63,8 +67,9 @@ class Executor:
         """Start no further jobs; the ones already started still finish and are yielded."""
         self._stopped = True
 
-    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any],
-                      crashed: Crashed) -> Iterator[tuple[int, Any]]:
+    def map_unordered(
+        self, fn: Callable[[Any], Any], items: Sequence[Any], crashed: Crashed
+    ) -> Iterator[tuple[int, Any]]:
         """Yield ``(position in items, fn(item))`` for every item, as each finishes."""
         raise NotImplementedError
 
@@ -98,8 +103,9 @@ def _mp_context():
     method = os.environ.get("OPTIPOROUS_START_METHOD", "").strip()
     methods = mp.get_all_start_methods()
     if method and method not in methods:
-        raise OptiporousError(f"OPTIPOROUS_START_METHOD must be one of {', '.join(methods)}, "
-                              f"but got {method!r}")
+        raise OptiporousError(
+            f"OPTIPOROUS_START_METHOD must be one of {', '.join(methods)}, but got {method!r}"
+        )
     method = method or ("forkserver" if "forkserver" in methods else "spawn")
     ctx = mp.get_context(method)
     if method == "forkserver":
@@ -131,7 +137,7 @@ class ProcessExecutor(Executor):
             while not self._stopped and nxt < len(items) and len(pending) < window:
                 try:
                     pending[self._pool.submit(fn, items[nxt])] = nxt
-                except BrokenProcessPool:   # a worker died: its futures tell which jobs
+                except BrokenProcessPool:  # a worker died: its futures tell which jobs
                     if not pending:
                         self._renew()
                     break
@@ -173,9 +179,13 @@ class ProcessExecutor(Executor):
                 try:
                     res = self._pool.submit(fn, items[i]).result()
                 except BrokenProcessPool:
-                    res = crashed(items[i], BrokenProcessPool(
-                        "the worker process running this job died (killed, out of memory, "
-                        "or a crash in compiled code); it died again when run alone"))
+                    res = crashed(
+                        items[i],
+                        BrokenProcessPool(
+                            "the worker process running this job died (killed, out of memory, "
+                            "or a crash in compiled code); it died again when run alone"
+                        ),
+                    )
                 except Exception as exc:  # noqa: BLE001
                     res = crashed(items[i], exc)
                 yield i, res
@@ -223,7 +233,8 @@ class DaskExecutor(Executor):
                 raise OptiporousError(
                     f"cannot connect to the Dask scheduler at {scheduler} ({exc}); start one "
                     "(dask scheduler; dask worker <address>) or leave out --scheduler for a "
-                    "local cluster") from None
+                    "local cluster"
+                ) from None
             n = len(self._client.scheduler_info().get("workers", {}))
             self.workers = max(n, 1)
         else:
@@ -238,15 +249,23 @@ class DaskExecutor(Executor):
             # (every 1 ms) take the GIL from the job's Python code: off for long CPU jobs; the
             # event-loop tick (20 ms), memory monitor (100 ms) and system monitor (500 ms) of
             # every process slowed down (an idle 2-worker cluster used 8 % of a core, now 1.5 %)
-            with dask.config.set({"distributed.nanny.pre-spawn-environ": env,
-                                  "distributed.worker.profile.enabled": False,
-                                  "distributed.admin.system-monitor.gil.enabled": False,
-                                  "distributed.admin.tick.interval": "1s",
-                                  "distributed.worker.memory.monitor-interval": "1s",
-                                  "distributed.admin.system-monitor.interval": "5s"}):
-                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                             processes=True, dashboard_address=None,
-                                             silence_logs=logging.ERROR)
+            with dask.config.set(
+                {
+                    "distributed.nanny.pre-spawn-environ": env,
+                    "distributed.worker.profile.enabled": False,
+                    "distributed.admin.system-monitor.gil.enabled": False,
+                    "distributed.admin.tick.interval": "1s",
+                    "distributed.worker.memory.monitor-interval": "1s",
+                    "distributed.admin.system-monitor.interval": "5s",
+                }
+            ):
+                self._cluster = LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
             self._client = Client(self._cluster)
 
     def describe(self) -> str:

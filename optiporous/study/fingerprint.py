@@ -12,6 +12,7 @@ source (:func:`ast.unparse`), so comments, docstrings and formatting do not chan
 change of code does.  The platform is recorded, not compared: bitwise reproducibility across
 machines is a property of the kernels, not of the store.
 """
+
 from __future__ import annotations
 
 import ast
@@ -37,8 +38,12 @@ def _strip_docstrings(tree: ast.AST) -> ast.AST:
     for node in ast.walk(tree):
         if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
             body = node.body
-            if body and isinstance(body[0], ast.Expr) and \
-                    isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
+            if (
+                body
+                and isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)
+            ):
                 node.body = body[1:] or [ast.Pass()]
     return tree
 
@@ -80,11 +85,17 @@ def _version(name: str) -> str | None:
 
 def code_record() -> dict[str, Any]:
     """What a stored job records of the code and the machine that made it."""
-    return {"version": __version__, "fingerprint": code_fingerprint(),
-            "platform": {"machine": platform.machine(), "system": platform.system(),
-                         "processor": platform.processor() or None,
-                         "python": sys.version.split()[0],
-                         **{lib: _version(lib) for lib in _LIBRARIES}}}
+    return {
+        "version": __version__,
+        "fingerprint": code_fingerprint(),
+        "platform": {
+            "machine": platform.machine(),
+            "system": platform.system(),
+            "processor": platform.processor() or None,
+            "python": sys.version.split()[0],
+            **{lib: _version(lib) for lib in _LIBRARIES},
+        },
+    }
 
 
 def is_current(record: dict[str, Any]) -> bool:

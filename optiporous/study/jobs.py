@@ -20,6 +20,7 @@ the box. A key whose value changes the config elsewhere than at the key (a size 
 :mod:`optiporous.study._fastjobs`; ``resolve_jobs(..., fast=False)`` is the plain
 implementation (every job parsed, canonicalised and hashed whole) that they must agree with.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -32,12 +33,26 @@ import numpy as np
 
 from optiporous.config.job import job_config_from_dict, job_config_to_dict, parse_job
 from optiporous.config.load import Context, KeyPath, format_path
-from optiporous.study._fastjobs import (ABSENT, MAX_REPORTED, IdTemplate, MemoContext,
-                                        PointBuilder, check_axis, display)
+from optiporous.study._fastjobs import (
+    ABSENT,
+    MAX_REPORTED,
+    IdTemplate,
+    MemoContext,
+    PointBuilder,
+    check_axis,
+    display,
+)
 from optiporous.study.space import DesignSpace, get_dotted, with_dotted
 
-__all__ = ["RESULT_SCHEMA", "Job", "JobSet", "config_id", "job_id", "replicate_seeds",
-           "resolve_jobs"]
+__all__ = [
+    "RESULT_SCHEMA",
+    "Job",
+    "JobSet",
+    "config_id",
+    "job_id",
+    "replicate_seeds",
+    "resolve_jobs",
+]
 
 #: Version of the result a job produces; part of every job id (bump it when a job's
 #: results change meaning, so that stored results are recomputed).
@@ -46,8 +61,9 @@ RESULT_SCHEMA = "job-3"
 
 def config_id(config: dict[str, Any]) -> str:
     """Job id of a canonical job config dict (see the module docstring)."""
-    return _digest(json.dumps({"schema": RESULT_SCHEMA, "job": config},
-                              sort_keys=True, separators=(",", ":")))
+    return _digest(
+        json.dumps({"schema": RESULT_SCHEMA, "job": config}, sort_keys=True, separators=(",", ":"))
+    )
 
 
 def _digest(text: str) -> str:
@@ -62,8 +78,10 @@ def job_id(cfg) -> str:
 
 def replicate_seeds(root_seed: int, replicates: int) -> list[int]:
     """Seed of each replicate, derived from the root seed with ``numpy.random.SeedSequence``."""
-    return [int(s) % (2**31) for s in
-            np.random.SeedSequence(root_seed).generate_state(replicates).tolist()]
+    return [
+        int(s) % (2**31)
+        for s in np.random.SeedSequence(root_seed).generate_state(replicates).tolist()
+    ]
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,8 +125,7 @@ class JobSet:
         The jobs, in study order.
     """
 
-    def __init__(self, keys: list[str], design: list[tuple], configs: list[dict],
-                 jobs: list[Job]):
+    def __init__(self, keys: list[str], design: list[tuple], configs: list[dict], jobs: list[Job]):
         self.keys = keys
         self._design = design
         self._configs = configs
@@ -153,9 +170,17 @@ class _Recorder(Context):
         self.found.append((tuple(path), rule, value))
 
 
-def resolve_jobs(ctx: Context, base: dict, base_cfg, space: DesignSpace, replicates: int,
-                 root_seed: int, *, check_points: bool = True, fast: bool = True
-                 ) -> JobSet | None:
+def resolve_jobs(
+    ctx: Context,
+    base: dict,
+    base_cfg,
+    space: DesignSpace,
+    replicates: int,
+    root_seed: int,
+    *,
+    check_points: bool = True,
+    fast: bool = True,
+) -> JobSet | None:
     """Resolve and validate every job of a study; problems go to ``ctx``.
 
     Parameters
@@ -206,10 +231,13 @@ def resolve_jobs(ctx: Context, base: dict, base_cfg, space: DesignSpace, replica
         _report_points(ctx, space, failed)
         return None
     seeds = replicate_seeds(root_seed, replicates)
-    template = (IdTemplate(canon_base, list(space.keys), RESULT_SCHEMA) if build.all_local
-                else None)
-    return JobSet(list(space.keys), design, configs,
-                  _number_jobs(configs, seeds, space.keys, canon_base, template))
+    template = IdTemplate(canon_base, list(space.keys), RESULT_SCHEMA) if build.all_local else None
+    return JobSet(
+        list(space.keys),
+        design,
+        configs,
+        _number_jobs(configs, seeds, space.keys, canon_base, template),
+    )
 
 
 def _report_points(ctx: Context, space: DesignSpace, failed: list[tuple[int, list]]) -> None:
@@ -222,17 +250,30 @@ def _report_points(ctx: Context, space: DesignSpace, failed: list[tuple[int, lis
         at = ", ".join(f"{k} = {v!r}" for k, v in zip(space.keys, space.values(p)))
         for path, rule, value in found:
             reported += 1
-            ctx.problem(("design",), f"the design point {at} gives an invalid job: "
-                        f"{format_path(path)}: {rule}", value, key=True)
+            ctx.problem(
+                ("design",),
+                f"the design point {at} gives an invalid job: {format_path(path)}: {rule}",
+                value,
+                key=True,
+            )
     if len(failed) > reported:
-        ctx.problem(("design",), f"{len(failed)} of {len(space.points)} design points give "
-                    "invalid jobs (the first ones are listed); change the design so that "
-                    "every combination is a valid job, or use zip for coupled keys",
-                    len(failed), key=True)
+        ctx.problem(
+            ("design",),
+            f"{len(failed)} of {len(space.points)} design points give "
+            "invalid jobs (the first ones are listed); change the design so that "
+            "every combination is a valid job, or use zip for coupled keys",
+            len(failed),
+            key=True,
+        )
 
 
-def _number_jobs(configs: list[dict], seeds: list[int], keys: list[str], canon_base: dict,
-                 template: IdTemplate | None) -> list[Job]:
+def _number_jobs(
+    configs: list[dict],
+    seeds: list[int],
+    keys: list[str],
+    canon_base: dict,
+    template: IdTemplate | None,
+) -> list[Job]:
     """The jobs of every design point and replicate, with their ids.
 
     Where a point differs from the base only in its design values (``template`` given), its
@@ -242,8 +283,11 @@ def _number_jobs(configs: list[dict], seeds: list[int], keys: list[str], canon_b
     jobs: list[Job] = []
     for p, d in enumerate(configs):
         geo = d["geometry"]
-        leaves = ([get_dotted(d, k, ABSENT) for k in keys]
-                  if template is not None and d is not canon_base else None)
+        leaves = (
+            [get_dotted(d, k, ABSENT) for k in keys]
+            if template is not None and d is not canon_base
+            else None
+        )
         for r, seed in enumerate(seeds):
             text = template.text(leaves + [seed]) if leaves is not None else None
             if text is None:
@@ -254,8 +298,9 @@ def _number_jobs(configs: list[dict], seeds: list[int], keys: list[str], canon_b
     return jobs
 
 
-def _resolve_plain(ctx: Context, base: dict, space: DesignSpace, replicates: int,
-                   root_seed: int) -> JobSet | None:
+def _resolve_plain(
+    ctx: Context, base: dict, space: DesignSpace, replicates: int, root_seed: int
+) -> JobSet | None:
     """:func:`resolve_jobs` the plain way: each design point is the raw base with its raw
     values set, parsed, canonicalised and hashed with each replicate's seed."""
     configs: list[dict] = []
@@ -272,16 +317,24 @@ def _resolve_plain(ctx: Context, base: dict, space: DesignSpace, replicates: int
             ok = False
             at = ", ".join(f"{k} = {v!r}" for k, v in zip(space.keys, values))
             for path, rule, value in rec.found:
-                ctx.problem(("design",), f"the design point {at} gives an invalid job: "
-                            f"{format_path(path)}: {rule}", value, key=True)
+                ctx.problem(
+                    ("design",),
+                    f"the design point {at} gives an invalid job: {format_path(path)}: {rule}",
+                    value,
+                    key=True,
+                )
             continue
         canon = job_config_to_dict(cfg)
         configs.append(canon)
-        design.append(tuple(display(get_dotted(canon, k, None), v)
-                            for k, v in zip(space.keys, values)))
+        design.append(
+            tuple(display(get_dotted(canon, k, None), v) for k, v in zip(space.keys, values))
+        )
     if not ok:
         return None
     seeds = replicate_seeds(root_seed, replicates)
-    jobs = [Job(p * len(seeds) + r, config_id(with_dotted(d, "geometry.seed", seed)), p, r,
-                seed) for p, d in enumerate(configs) for r, seed in enumerate(seeds)]
+    jobs = [
+        Job(p * len(seeds) + r, config_id(with_dotted(d, "geometry.seed", seed)), p, r, seed)
+        for p, d in enumerate(configs)
+        for r, seed in enumerate(seeds)
+    ]
     return JobSet(list(space.keys), design, configs, jobs)

@@ -8,13 +8,14 @@ the open-cell fraction. Other design keys: one curve per combination of their va
 there are at most six, else the mean over them at each value of the key; a space-filling
 sample (each value of the key at one design point) is drawn as points, not curves.
 """
+
 from __future__ import annotations
 
 import io
 import json
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -43,8 +44,15 @@ def _xvalues(col) -> tuple[np.ndarray, list[str] | None]:
     return np.array([pos[str(v)] for v in col], dtype=float), labels
 
 
-def _plot_key(df, key: str, others: list[str], path: Path, title: str,
-              k_gas: float | None, k_solid: float | None) -> None:
+def _plot_key(
+    df,
+    key: str,
+    others: list[str],
+    path: Path,
+    title: str,
+    k_gas: float | None,
+    k_solid: float | None,
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -58,12 +66,22 @@ def _plot_key(df, key: str, others: list[str], path: Path, title: str,
     n_combo = combos.ngroups if combos is not None else 1
     # sampled jointly with the other keys (each value of x at one design point): points with
     # replicate error bars, not curves through unrelated design points
-    scatter = bool(others) and len(np.unique(x)) > 12 and \
-        int(d.groupby("_x")[others].nunique(dropna=False).max().max()) <= 1
+    scatter = (
+        bool(others)
+        and len(np.unique(x)) > 12
+        and int(d.groupby("_x")[others].nunique(dropna=False).max().max()) <= 1
+    )
     if combos is not None and n_combo <= _MAX_CURVES and not scatter:
-        series = [(", ".join(f"{k.split('.')[-1]}={v}" for k, v in
-                             zip(others, g if isinstance(g, tuple) else (g,))), sub)
-                  for g, sub in combos]
+        series = [
+            (
+                ", ".join(
+                    f"{k.split('.')[-1]}={v}"
+                    for k, v in zip(others, g if isinstance(g, tuple) else (g,))
+                ),
+                sub,
+            )
+            for g, sub in combos
+        ]
     else:
         series = [("", d)]
     fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
@@ -74,10 +92,11 @@ def _plot_key(df, key: str, others: list[str], path: Path, title: str,
         c2 = colors[1] if len(series) == 1 else c
         suffix = f" ({label})" if label else ""
         for ax, col, scale, ls, mk, cc, name in (
-                (axes[0], "k_eff_W_mK", 1e3, "-", "o", c, "k_eff (conduction + radiation)"),
-                (axes[0], "k_conduction_W_mK", 1e3, "--", "s", c2, "k_conduction"),
-                (axes[1], "porosity", 1.0, "-", "o", c, None),
-                (axes[2], "open_cell_fraction", 1.0, "-", "o", c, None)):
+            (axes[0], "k_eff_W_mK", 1e3, "-", "o", c, "k_eff (conduction + radiation)"),
+            (axes[0], "k_conduction_W_mK", 1e3, "--", "s", c2, "k_conduction"),
+            (axes[1], "porosity", 1.0, "-", "o", c, None),
+            (axes[2], "open_cell_fraction", 1.0, "-", "o", c, None),
+        ):
             y = scale * sub[col].astype(float)
             lab = f"{name}{suffix}" if name else (label or None)
             g = y.groupby(sub["_x"])
@@ -87,18 +106,39 @@ def _plot_key(df, key: str, others: list[str], path: Path, title: str,
                 import pandas as pd
 
                 # replicate spread and the lattice's discretisation error, in quadrature
-                disc = (scale * pd.to_numeric(sub["k_eff_error_W_mK"], errors="coerce")
-                        ).groupby(sub["_x"]).mean().fillna(0).loc[xs]
-                yerr = np.sqrt(yerr ** 2 + disc ** 2)
-            ax.errorbar(xs, g.mean().loc[xs], yerr=yerr, marker=mk,
-                        ms=4, capsize=3, ls="none" if scatter else ls, color=cc, label=lab,
-                        mfc="none" if mk == "s" else cc)
+                disc = (
+                    (scale * pd.to_numeric(sub["k_eff_error_W_mK"], errors="coerce"))
+                    .groupby(sub["_x"])
+                    .mean()
+                    .fillna(0)
+                    .loc[xs]
+                )
+                yerr = np.sqrt(yerr**2 + disc**2)
+            ax.errorbar(
+                xs,
+                g.mean().loc[xs],
+                yerr=yerr,
+                marker=mk,
+                ms=4,
+                capsize=3,
+                ls="none" if scatter else ls,
+                color=cc,
+                label=lab,
+                mfc="none" if mk == "s" else cc,
+            )
     ax = axes[0]
     for k, name in ((k_gas, "k_gas"), (k_solid, "k_solid")):
         if k is not None:
             ax.axhline(1e3 * k, color="grey", ls="--", lw=1)
-            ax.annotate(name, (0.01, 1e3 * k), xycoords=("axes fraction", "data"),
-                        fontsize=8, color="grey", xytext=(2, 2), textcoords="offset points")
+            ax.annotate(
+                name,
+                (0.01, 1e3 * k),
+                xycoords=("axes fraction", "data"),
+                fontsize=8,
+                color="grey",
+                xytext=(2, 2),
+                textcoords="offset points",
+            )
     ax.set_ylabel("thermal conductivity (mW/m/K)")
     ax.legend(fontsize=7)
     axes[1].set_ylabel("porosity")
@@ -116,8 +156,14 @@ def _plot_key(df, key: str, others: list[str], path: Path, title: str,
     atomic_write_bytes(path, buf.getvalue())
 
 
-def plot_results(rows, keys: Sequence[str], out_dir: str | os.PathLike, title: str = "",
-                 k_gas: float | None = None, k_solid: float | None = None) -> list[Path]:
+def plot_results(
+    rows,
+    keys: Sequence[str],
+    out_dir: str | os.PathLike,
+    title: str = "",
+    k_gas: float | None = None,
+    k_solid: float | None = None,
+) -> list[Path]:
     """Write one PNG per design key from results rows (dicts) or a DataFrame.
 
     Parameters
@@ -172,8 +218,9 @@ def _reference_lines(folder: Path, df) -> tuple[str, float | None, float | None]
     return folder.name, None, None
 
 
-def plot_results_file(path: str | os.PathLike, out_dir: str | os.PathLike | None = None
-                      ) -> list[Path]:
+def plot_results_file(
+    path: str | os.PathLike, out_dir: str | os.PathLike | None = None
+) -> list[Path]:
     """The plots of a results.csv (``optiporous plot``).
 
     Parameters
@@ -194,19 +241,24 @@ def plot_results_file(path: str | os.PathLike, out_dir: str | os.PathLike | None
     try:
         df = pd.read_csv(path)
     except (OSError, ValueError) as exc:
-        raise OptiporousError(f"{path}: cannot read the results table ({exc}); give the "
-                              "results.csv that `optiporous run` wrote") from None
+        raise OptiporousError(
+            f"{path}: cannot read the results table ({exc}); give the "
+            "results.csv that `optiporous run` wrote"
+        ) from None
     need = {"replicate", "status", "k_eff_W_mK", "k_conduction_W_mK"}
     if not need <= set(df.columns):
-        raise OptiporousError(f"{path}: not a study's results table (missing columns "
-                              f"{', '.join(sorted(need - set(df.columns)))}); give the "
-                              "results.csv that `optiporous run` wrote")
-    keys = list(df.columns[:list(df.columns).index("replicate")])
+        raise OptiporousError(
+            f"{path}: not a study's results table (missing columns "
+            f"{', '.join(sorted(need - set(df.columns)))}); give the "
+            "results.csv that `optiporous run` wrote"
+        )
+    keys = list(df.columns[: list(df.columns).index("replicate")])
     if not keys:
-        raise OptiporousError(f"{path}: the table has no design variables (columns before "
-                              "'replicate'), so there is nothing to plot against")
+        raise OptiporousError(
+            f"{path}: the table has no design variables (columns before "
+            "'replicate'), so there is nothing to plot against"
+        )
     if not df["status"].isin(RESULTS).any():
         raise OptiporousError(f"{path}: no job with status ok, nothing to plot")
     title, k_gas, k_solid = _reference_lines(path.parent, df)
-    return plot_results(df, keys, Path(out_dir) if out_dir else path.parent, title,
-                        k_gas, k_solid)
+    return plot_results(df, keys, Path(out_dir) if out_dir else path.parent, title, k_gas, k_solid)

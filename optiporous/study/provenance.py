@@ -1,4 +1,5 @@
 """Provenance of a study run (``study.json``): what ran, with which software, from which seeds."""
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -14,8 +15,21 @@ from optiporous import __version__
 __all__ = ["DEPENDENCIES", "dependency_versions", "git_commit", "provenance"]
 
 #: Distributions whose versions are recorded (None where not installed).
-DEPENDENCIES = ("numpy", "numba", "scipy", "nlopt", "trimesh", "manifold3d", "embreex",
-                "pandas", "PyYAML", "pyamg", "matplotlib", "dask", "distributed")
+DEPENDENCIES = (
+    "numpy",
+    "numba",
+    "scipy",
+    "nlopt",
+    "trimesh",
+    "manifold3d",
+    "embreex",
+    "pandas",
+    "PyYAML",
+    "pyamg",
+    "matplotlib",
+    "dask",
+    "distributed",
+)
 
 
 def dependency_versions() -> dict[str, str | None]:
@@ -34,16 +48,24 @@ def git_commit(folder: str | Path | None = None) -> dict[str, Any] | None:
     the optiporous package), or None where there is none (an installed wheel, no git)."""
     folder = Path(folder) if folder is not None else Path(__file__).resolve().parents[1]
     try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=folder, capture_output=True,
-                              text=True, timeout=5)
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=folder, capture_output=True, text=True, timeout=5
+        )
         if head.returncode != 0:
             return None
-        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                                cwd=folder, capture_output=True, text=True, timeout=5)
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=folder,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
     except (OSError, subprocess.SubprocessError):
         return None
-    return {"commit": head.stdout.strip(),
-            "dirty": bool(status.stdout.strip()) if status.returncode == 0 else None}
+    return {
+        "commit": head.stdout.strip(),
+        "dirty": bool(status.stdout.strip()) if status.returncode == 0 else None,
+    }
 
 
 def provenance(study, *, command: list[str], executor: str) -> dict[str, Any]:
@@ -84,5 +106,5 @@ def provenance(study, *, command: list[str], executor: str) -> dict[str, Any]:
         "result_schema": RESULT_SCHEMA,
         "k_gas_W_mK": None if "solver.k_gas" in keys else solver.k_gas,
         "k_solid_W_mK": None if "solver.k_solid" in keys else solver.k_solid,
-        "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "started": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
     }

@@ -22,21 +22,23 @@ per design key.
 A job is the whole pipeline (packing, modifications, porosity calibration, mesh, conduction
 + radiation solve), run and stored by :mod:`optiporous.study.worker`.
 """
+
 from __future__ import annotations
 
 import contextlib
 import os
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence, TextIO
+from typing import Any, TextIO
 
 from optiporous import __version__
 from optiporous.io import atomic_write_json
+from optiporous.study.fingerprint import is_current
 from optiporous.study.jobs import Job, JobSet
 from optiporous.study.schema import Study, load_study
-from optiporous.study.fingerprint import is_current
 from optiporous.study.store import JobStore, json_ready
 from optiporous.study.tables import OUTPUTS, TIMES, write_results, write_summary
 from optiporous.study.worker import compute_jobs, job_record, now
@@ -106,11 +108,17 @@ def _fmt(v: Any) -> str:
 def _row(jobs: JobSet, job: Job, rec: dict[str, Any]) -> dict[str, Any]:
     status = rec.get("status")
     if status == "ok" and not is_current(rec):
-        status = "stale"                   # kept with --accept-stale: made by other code
-    return {**jobs.design(job), "replicate": job.replicate,
-            **{k: rec.get(k) for k in (*OUTPUTS, *TIMES)},
-            "job_id": job.id, "seed": job.seed, "status": status,
-            "error": rec.get("error") or "", "version": rec.get("version", __version__)}
+        status = "stale"  # kept with --accept-stale: made by other code
+    return {
+        **jobs.design(job),
+        "replicate": job.replicate,
+        **{k: rec.get(k) for k in (*OUTPUTS, *TIMES)},
+        "job_id": job.id,
+        "seed": job.seed,
+        "status": status,
+        "error": rec.get("error") or "",
+        "version": rec.get("version", __version__),
+    }
 
 
 class _Progress:
@@ -148,9 +156,13 @@ class _Progress:
         else:
             k = rec.get("k_eff_W_mK")
             value = f"k_eff={1e3 * k:.2f} mW/m/K" if isinstance(k, (int, float)) else "k_eff=nan"
-        print(f"[run] {self.i}/{self.n} {job.id} {what} {design} {value} "
-              f"(done {self.done}, cached {self.cached}, failed {self.failed}, "
-              f"remaining {rem}, {eta})", file=self.stream, flush=True)
+        print(
+            f"[run] {self.i}/{self.n} {job.id} {what} {design} {value} "
+            f"(done {self.done}, cached {self.cached}, failed {self.failed}, "
+            f"remaining {rem}, {eta})",
+            file=self.stream,
+            flush=True,
+        )
 
 
 class _Table:
@@ -177,7 +189,7 @@ class _Table:
         self.cost = self.t_last - now
 
 
-_HISTORY = 50   # runs kept in study.json
+_HISTORY = 50  # runs kept in study.json
 
 
 def _raise_on_sigterm():
@@ -219,8 +231,17 @@ def _history(path: Path, study_hash: str) -> list[dict[str, Any]]:
     return runs if isinstance(runs, list) else []
 
 
-def _compute(ex, jobs: JobSet, todo: list[Job], store: JobStore, table: _Table,
-             prog: _Progress, report: RunReport, on_error: str, stream: TextIO) -> None:
+def _compute(
+    ex,
+    jobs: JobSet,
+    todo: list[Job],
+    store: JobStore,
+    table: _Table,
+    prog: _Progress,
+    report: RunReport,
+    on_error: str,
+    stream: TextIO,
+) -> None:
     """Run the jobs on the executor; store, tabulate and report each as it finishes."""
     prog.start_compute()
 
@@ -237,15 +258,27 @@ def _compute(ex, jobs: JobSet, todo: list[Job], store: JobStore, table: _Table,
         if res["status"] == "failed" and on_error == "stop" and not report.stopped:
             report.stopped = True
             ex.stop()
-            print(f"[run] a job failed and on_error is stop: starting no further jobs "
-                  f"({job.id}: {res['error']})", file=stream, flush=True)
+            print(
+                f"[run] a job failed and on_error is stop: starting no further jobs "
+                f"({job.id}: {res['error']})",
+                file=stream,
+                flush=True,
+            )
 
 
-def run_study(path: str | os.PathLike, *, executor: str | None = None,
-              workers: int | None = None, scheduler: str | None = None, force: bool = False,
-              rerun_failed: bool = False, stream: TextIO | None = None,
-              command: list[str] | None = None, plots: bool = True,
-              accept_stale: bool = False) -> RunReport:
+def run_study(
+    path: str | os.PathLike,
+    *,
+    executor: str | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    force: bool = False,
+    rerun_failed: bool = False,
+    stream: TextIO | None = None,
+    command: list[str] | None = None,
+    plots: bool = True,
+    accept_stale: bool = False,
+) -> RunReport:
     """Run every job of a study that is not stored yet; write the tables and plots.
 
     Parameters
@@ -289,15 +322,19 @@ def run_study(path: str | os.PathLike, *, executor: str | None = None,
     store = JobStore(out)
     stored = {} if force else store.records(j.id for j in jobs)
     todo, cached = _split(jobs, stored, rerun_failed, accept_stale)
-    report = RunReport(n_jobs=len(jobs), output=out,
-                       stale=sum(not is_current(r) for r in stored.values()))
+    report = RunReport(
+        n_jobs=len(jobs), output=out, stale=sum(not is_current(r) for r in stored.values())
+    )
     table = _Table(out / "results.csv", list(study.keys), len(jobs))
     prog = _Progress(len(jobs), stream)
 
     ex = make_executor(spec, n_jobs=len(todo)) if todo else None
     with ex if ex is not None else contextlib.nullcontext():
-        info = provenance(study, command=command or list(sys.argv),
-                          executor=ex.describe() if ex else "none (every job stored)")
+        info = provenance(
+            study,
+            command=command or list(sys.argv),
+            executor=ex.describe() if ex else "none (every job stored)",
+        )
         history = _history(out / "study.json", info["study_hash"])
         record_run = ex is not None or not (out / "study.json").exists()
         if record_run:
@@ -317,42 +354,63 @@ def run_study(path: str | os.PathLike, *, executor: str | None = None,
             raise
         finally:
             _restore_sigterm(old_term)
-            rows = _finish(study, table, prog, report, info, history, status, t_start,
-                           record_run)
+            rows = _finish(study, table, prog, report, info, history, status, t_start, record_run)
     _conclude(study, rows, report, info, plots, stream)
     return report
 
 
-def _header(study: Study, n_stored: int, n_stale: int, accept_stale: bool, n_todo: int, ex,
-            stream: TextIO) -> None:
+def _header(
+    study: Study, n_stored: int, n_stale: int, accept_stale: bool, n_todo: int, ex, stream: TextIO
+) -> None:
     """The first line of a run: the jobs, how many are stored (and stale), where they run."""
-    stale = (f" ({n_stale} made by other code: "
-             + ("kept, --accept-stale" if accept_stale else "recomputed") + ")"
-             if n_stale else "")
-    print(f"[run] {study.name}: {len(study.jobs)} jobs ({study.jobs.n_points} design points x "
-          f"{study.replicates} replicates), {n_stored} stored{stale}, {n_todo} to run"
-          + (f" on {ex.describe()}" if ex else "") + f" -> {study.output}", file=stream,
-          flush=True)
+    stale = (
+        f" ({n_stale} made by other code: "
+        + ("kept, --accept-stale" if accept_stale else "recomputed")
+        + ")"
+        if n_stale
+        else ""
+    )
+    print(
+        f"[run] {study.name}: {len(study.jobs)} jobs ({study.jobs.n_points} design points x "
+        f"{study.replicates} replicates), {n_stored} stored{stale}, {n_todo} to run"
+        + (f" on {ex.describe()}" if ex else "")
+        + f" -> {study.output}",
+        file=stream,
+        flush=True,
+    )
 
 
-def _split(jobs: JobSet, stored: dict[str, dict[str, Any]], rerun_failed: bool,
-           accept_stale: bool) -> tuple[list[Job], list[tuple[Job, dict[str, Any]]]]:
+def _split(
+    jobs: JobSet, stored: dict[str, dict[str, Any]], rerun_failed: bool, accept_stale: bool
+) -> tuple[list[Job], list[tuple[Job, dict[str, Any]]]]:
     """The jobs to run and the stored ones kept, with their records: a job runs where it is
     not stored, where its record is stale (another code) unless ``accept_stale``, and where
     it failed with ``rerun_failed``."""
+
     def runs(j: Job) -> bool:
         rec = stored.get(j.id)
-        return rec is None or (not accept_stale and not is_current(rec)) or \
-            (rerun_failed and rec["status"] == "failed")
+        return (
+            rec is None
+            or (not accept_stale and not is_current(rec))
+            or (rerun_failed and rec["status"] == "failed")
+        )
 
     todo = [j for j in jobs if runs(j)]
     todo_ids = {j.id for j in todo}
     return todo, [(j, stored[j.id]) for j in jobs if j.id not in todo_ids]
 
 
-def _finish(study: Study, table: _Table, prog: _Progress, report: RunReport,
-            info: dict[str, Any], history: list[dict[str, Any]], status: str,
-            t_start: float, record_run: bool) -> list[dict[str, Any]]:
+def _finish(
+    study: Study,
+    table: _Table,
+    prog: _Progress,
+    report: RunReport,
+    info: dict[str, Any],
+    history: list[dict[str, Any]],
+    status: str,
+    t_start: float,
+    record_run: bool,
+) -> list[dict[str, Any]]:
     """The tables and, where the run computed jobs (``record_run``), study.json at the end
     of a run (also after a stop or Ctrl-C); the report's counts; the rows.  A run that
     computed nothing leaves every file as it was (tables with the same bytes are not
@@ -367,38 +425,78 @@ def _finish(study: Study, table: _Table, prog: _Progress, report: RunReport,
     if status == "finished" and report.stopped:
         status = "stopped"
     report.status = status
-    counts = {"jobs": n, "finished": len(rows), "done": report.done, "cached": report.cached,
-              "failed": report.failed, "not_run": report.not_run}
-    this = {"command": info["command"], "executor": info["executor"],
-            "started": info["started"], "finished": now(), "status": status,
-            "counts": counts}
+    counts = {
+        "jobs": n,
+        "finished": len(rows),
+        "done": report.done,
+        "cached": report.cached,
+        "failed": report.failed,
+        "not_run": report.not_run,
+    }
+    this = {
+        "command": info["command"],
+        "executor": info["executor"],
+        "started": info["started"],
+        "finished": now(),
+        "status": status,
+        "counts": counts,
+    }
     if record_run:
-        atomic_write_json(out / "study.json", json_ready({
-            **info, "status": status, "finished": this["finished"], "wall_s": report.wall_s,
-            "counts": counts, "runs": (history + [this])[-_HISTORY:]}))
+        atomic_write_json(
+            out / "study.json",
+            json_ready(
+                {
+                    **info,
+                    "status": status,
+                    "finished": this["finished"],
+                    "wall_s": report.wall_s,
+                    "counts": counts,
+                    "runs": (history + [this])[-_HISTORY:],
+                }
+            ),
+        )
     return rows
 
 
-def _conclude(study: Study, rows: list[dict[str, Any]], report: RunReport,
-              info: dict[str, Any], plots: bool, stream: TextIO) -> None:
+def _conclude(
+    study: Study,
+    rows: list[dict[str, Any]],
+    report: RunReport,
+    info: dict[str, Any],
+    plots: bool,
+    stream: TextIO,
+) -> None:
     """The plots and the closing lines of a run that was not interrupted."""
     out = study.output
     pictures: list[Path] = []
     if plots and study.keys:
         from optiporous.study.plots import plot_results
 
-        pictures = plot_results(rows, study.keys, out, title=study.name,
-                                k_gas=info["k_gas_W_mK"], k_solid=info["k_solid_W_mK"])
-    print(f"[run] {report.status}: {len(rows)} of {report.n_jobs} jobs in {report.wall_s:.1f} s"
-          f" (done {report.done}, cached {report.cached}, failed {report.failed}"
-          + (f", not run {report.not_run}" if report.not_run else "")
-          + f") -> {out / 'results.csv'}"
-          + (f", {', '.join(p.name for p in pictures)}" if pictures else ""),
-          file=stream, flush=True)
+        pictures = plot_results(
+            rows,
+            study.keys,
+            out,
+            title=study.name,
+            k_gas=info["k_gas_W_mK"],
+            k_solid=info["k_solid_W_mK"],
+        )
+    print(
+        f"[run] {report.status}: {len(rows)} of {report.n_jobs} jobs in {report.wall_s:.1f} s"
+        f" (done {report.done}, cached {report.cached}, failed {report.failed}"
+        + (f", not run {report.not_run}" if report.not_run else "")
+        + f") -> {out / 'results.csv'}"
+        + (f", {', '.join(p.name for p in pictures)}" if pictures else ""),
+        file=stream,
+        flush=True,
+    )
     if report.failed:
-        print(f"[run] {report.failed} job{'s' if report.failed != 1 else ''} failed: see the "
-              f"error column of results.csv and {out / 'jobs'}/<id>/log.txt; fix the cause and "
-              "rerun them with --rerun-failed", file=stream, flush=True)
+        print(
+            f"[run] {report.failed} job{'s' if report.failed != 1 else ''} failed: see the "
+            f"error column of results.csv and {out / 'jobs'}/<id>/log.txt; fix the cause and "
+            "rerun them with --rerun-failed",
+            file=stream,
+            flush=True,
+        )
 
 
 def plan_study(path: str | os.PathLike, stream: TextIO | None = None) -> Study:
@@ -426,16 +524,27 @@ def plan_study(path: str | os.PathLike, stream: TextIO | None = None) -> Study:
     lines = [f"{'#':>{w}}  {'job_id':16}  replicate  {'seed':>10}  cached  design"]
     for j in jobs:
         design = " ".join(f"{k}={_fmt(v)}" for k, v in jobs.design(j).items())
-        lines.append(f"{j.index:>{w}}  {j.id}  {j.replicate:>9}  {j.seed:>10}  "
-                     f"{shown.get(stored.get(j.id, ''), 'no'):>6}  {design}")
+        lines.append(
+            f"{j.index:>{w}}  {j.id}  {j.replicate:>9}  {j.seed:>10}  "
+            f"{shown.get(stored.get(j.id, ''), 'no'):>6}  {design}"
+        )
     n = {k: sum(v == k for v in stored.values()) for k in ("ok", "failed", "stale")}
-    failed = (f", {n['failed']} failed (stored; `run --rerun-failed` recomputes them)"
-              if n["failed"] else "")
-    stale = (f", {n['stale']} stale (made by other code: `run` recomputes them, "
-             "`run --accept-stale` keeps them)" if n["stale"] else "")
-    lines.append(f"plan: {len(jobs)} jobs ({jobs.n_points} design points x {study.replicates} "
-                 f"replicates): {n['ok']} cached{failed}{stale}, {len(jobs) - len(stored)} "
-                 f"to run -> {study.output}")
+    failed = (
+        f", {n['failed']} failed (stored; `run --rerun-failed` recomputes them)"
+        if n["failed"]
+        else ""
+    )
+    stale = (
+        f", {n['stale']} stale (made by other code: `run` recomputes them, "
+        "`run --accept-stale` keeps them)"
+        if n["stale"]
+        else ""
+    )
+    lines.append(
+        f"plan: {len(jobs)} jobs ({jobs.n_points} design points x {study.replicates} "
+        f"replicates): {n['ok']} cached{failed}{stale}, {len(jobs) - len(stored)} "
+        f"to run -> {study.output}"
+    )
     stream.write("\n".join(lines) + "\n")
     stream.flush()
     return study

@@ -23,6 +23,7 @@ The top level is a declarative section (:func:`study_spec`; the ``executor`` blo
 (:func:`optiporous.study.space.design`).  The jobs, and for ``optiporous optimize`` the
 ``optimize`` block, are then resolved against the parsed base in the same pass.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -36,17 +37,43 @@ from typing import Any
 
 from optiporous.config.fields import choice
 from optiporous.config.job import parse_job
-from optiporous.config.load import (FAILED, Check, Context, Field, Invalid, KeyPath, Parser,
-                                    Section, read_yaml)
+from optiporous.config.load import (
+    FAILED,
+    Check,
+    Context,
+    Field,
+    Invalid,
+    KeyPath,
+    Parser,
+    Section,
+    read_yaml,
+)
 from optiporous.errors import OptiporousError
 from optiporous.study.jobs import JobSet, resolve_jobs
 from optiporous.study.space import DesignSpace, design
 
-__all__ = ["EXECUTOR", "EXECUTORS", "ON_ERROR", "TOP_KEYS", "ExecutorSpec", "Study",
-           "load_study", "study_spec"]
+__all__ = [
+    "EXECUTOR",
+    "EXECUTORS",
+    "ON_ERROR",
+    "TOP_KEYS",
+    "ExecutorSpec",
+    "Study",
+    "load_study",
+    "study_spec",
+]
 
-TOP_KEYS = ("study", "base", "design", "replicates", "seed", "executor", "on_error", "output",
-            "optimize")
+TOP_KEYS = (
+    "study",
+    "base",
+    "design",
+    "replicates",
+    "seed",
+    "executor",
+    "on_error",
+    "output",
+    "optimize",
+)
 EXECUTORS = ("serial", "process", "dask")
 ON_ERROR = ("continue", "stop")
 
@@ -70,8 +97,9 @@ class ExecutorSpec:
     workers: int | None = None
     scheduler: str | None = None
 
-    def override(self, kind: str | None = None, workers: int | None = None,
-                 scheduler: str | None = None) -> ExecutorSpec:
+    def override(
+        self, kind: str | None = None, workers: int | None = None, scheduler: str | None = None
+    ) -> ExecutorSpec:
         """This spec with the command line's choices applied (``None`` keeps the file's).
 
         Raises
@@ -83,16 +111,21 @@ class ExecutorSpec:
         if scheduler is not None and kind is None:
             kind = "dask"
         if kind is not None and kind != spec.kind:
-            spec = ExecutorSpec(kind=kind, workers=spec.workers,
-                                scheduler=spec.scheduler if kind == "dask" else None)
+            spec = ExecutorSpec(
+                kind=kind,
+                workers=spec.workers,
+                scheduler=spec.scheduler if kind == "dask" else None,
+            )
         if workers is not None:
             if workers < 1:
                 raise OptiporousError(f"--workers must be >= 1, but got {workers}")
             spec = replace(spec, workers=workers)
         if scheduler is not None:
             if spec.kind != "dask":
-                raise OptiporousError(f"--scheduler needs --executor dask, but got --executor "
-                                      f"{spec.kind}; drop --scheduler or use --executor dask")
+                raise OptiporousError(
+                    f"--scheduler needs --executor dask, but got --executor "
+                    f"{spec.kind}; drop --scheduler or use --executor dask"
+                )
             spec = replace(spec, scheduler=scheduler)
         return spec
 
@@ -159,60 +192,79 @@ class Study:
         """SHA-256 of the canonical resolved study: name, design keys and job ids in order
         (so: of the base, design values, replicates and seeds as resolved; not of comments,
         key order, number formatting, output folder or executor)."""
-        text = json.dumps({"study": self.name, "keys": self.keys,
-                           "jobs": [j.id for j in self.jobs]}, separators=(",", ":"))
+        text = json.dumps(
+            {"study": self.name, "keys": self.keys, "jobs": [j.id for j in self.jobs]},
+            separators=(",", ":"),
+        )
         return hashlib.sha256(text.encode()).hexdigest()
 
 
 # ---------------------------------------------------------------- field parsers
 def _whole(ge: int, rule: str, default: int | None) -> Parser:
     """A whole number >= ``ge`` (no bools); ``null`` gives ``default``."""
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> int | None:
         if value is None:
             return default
         if isinstance(value, bool) or not isinstance(value, int) or value < ge:
             raise Invalid(rule)
         return value
+
     return parse
 
 
 def _text(rule: str) -> Parser:
     """A non-empty string."""
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> str:
         if not isinstance(value, str) or not value.strip():
             raise Invalid(rule)
         return value
+
     return parse
 
 
 def _on_error(ctx: Context, path: KeyPath, value: Any) -> str:
     if not isinstance(value, str) or value not in ON_ERROR:
-        raise Invalid("must be continue (record the failure, run the other jobs) or stop "
-                      "(cancel the pending jobs)")
+        raise Invalid(
+            "must be continue (record the failure, run the other jobs) or stop "
+            "(cancel the pending jobs)"
+        )
     return value
 
 
-def _scheduler_needs_dask(v: dict[str, Any], given: Mapping[str, Any]
-                          ) -> Iterator[tuple[str, str]]:
+def _scheduler_needs_dask(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
     if v["scheduler"] is not None and v["kind"] != "dask":
         yield "scheduler", f"a scheduler address needs kind: dask (kind is {v['kind']})"
 
 
-EXECUTOR = Section(ExecutorSpec, (
-    Field("kind", choice(*EXECUTORS)),
-    Field("workers", _whole(1, "the number of worker processes must be an integer >= 1", None),
-          nullable=True),
-    Field("scheduler", _text("expected a scheduler address such as tcp://10.0.0.5:8786"),
-          nullable=True)),
-    checks=(Check(("kind", "scheduler"), _scheduler_needs_dask),))
+EXECUTOR = Section(
+    ExecutorSpec,
+    (
+        Field("kind", choice(*EXECUTORS)),
+        Field(
+            "workers",
+            _whole(1, "the number of worker processes must be an integer >= 1", None),
+            nullable=True,
+        ),
+        Field(
+            "scheduler",
+            _text("expected a scheduler address such as tcp://10.0.0.5:8786"),
+            nullable=True,
+        ),
+    ),
+    checks=(Check(("kind", "scheduler"), _scheduler_needs_dask),),
+)
 
 
 def _executor(ctx: Context, path: KeyPath, value: Any) -> Any:
     if value is None:
         return ExecutorSpec()
     if not isinstance(value, dict):
-        raise Invalid("expected a mapping such as {kind: process, workers: 2} "
-                      f"(kind: {', '.join(EXECUTORS)})")
+        raise Invalid(
+            "expected a mapping such as {kind: process, workers: 2} "
+            f"(kind: {', '.join(EXECUTORS)})"
+        )
     return ctx.section(path, value, EXECUTOR)
 
 
@@ -245,16 +297,22 @@ _SEED = _whole(0, "must be an integer >= 0", 0)
 def study_spec(root_seed: int = 0) -> Section:
     """The spec of a study file's top level (``root_seed``: the default seed of a sampler in
     ``design``, the study's ``seed``)."""
-    return Section(_StudyFile, (
-        Field("study", _text("expected a non-empty name such as porosity_sweep"), required=True),
-        Field("base", parse_job, required=True),
-        Field("design", design(root_seed)),
-        Field("replicates", _whole(1, "must be an integer >= 1", 1)),
-        Field("seed", _SEED),
-        Field("executor", _executor),
-        Field("on_error", _on_error),
-        Field("output", _text("expected a folder path such as results/porosity_sweep")),
-        Field("optimize", _optimize_block, nullable=True)))
+    return Section(
+        _StudyFile,
+        (
+            Field(
+                "study", _text("expected a non-empty name such as porosity_sweep"), required=True
+            ),
+            Field("base", parse_job, required=True),
+            Field("design", design(root_seed)),
+            Field("replicates", _whole(1, "must be an integer >= 1", 1)),
+            Field("seed", _SEED),
+            Field("executor", _executor),
+            Field("on_error", _on_error),
+            Field("output", _text("expected a folder path such as results/porosity_sweep")),
+            Field("optimize", _optimize_block, nullable=True),
+        ),
+    )
 
 
 def _root_seed(data: dict) -> int:
@@ -271,8 +329,9 @@ def _root_seed(data: dict) -> int:
 OptimizeParser = Callable[[Context, KeyPath, Any, dict[str, Any] | None, int], Any]
 
 
-def load_study(path: str | os.PathLike, *, check_points: bool = True,
-               optimize: OptimizeParser | None = None) -> Study:
+def load_study(
+    path: str | os.PathLike, *, check_points: bool = True, optimize: OptimizeParser | None = None
+) -> Study:
     """Read and validate a study file and resolve its jobs.
 
     Parameters
@@ -310,18 +369,40 @@ def load_study(path: str | os.PathLike, *, check_points: bool = True,
     ok = {**spec.defaults(), **{k: v for k, v in values.items() if v is not FAILED}}
     base, base_cfg = data.get("base"), values["base"]
     jobs = opt_spec = None
-    if base_cfg is not FAILED:   # design values are checked even when other keys have problems
+    if base_cfg is not FAILED:  # design values are checked even when other keys have problems
         clean = not ctx.problems
-        jobs = resolve_jobs(ctx, base, base_cfg, ok["design"], ok["replicates"], ok["seed"],
-                            check_points=check_points and clean)
+        jobs = resolve_jobs(
+            ctx,
+            base,
+            base_cfg,
+            ok["design"],
+            ok["replicates"],
+            ok["seed"],
+            check_points=check_points and clean,
+        )
     if optimize is not None and values.get("optimize") is not FAILED:
-        opt_spec = optimize(ctx, ("optimize",), data.get("optimize"),
-                            None if base_cfg is FAILED else base, ok["seed"])
+        opt_spec = optimize(
+            ctx,
+            ("optimize",),
+            data.get("optimize"),
+            None if base_cfg is FAILED else base,
+            ok["seed"],
+        )
     parsed = ctx.complete_section((), data, spec, values, failed)
     ctx.raise_if_problems()
     assert jobs is not None and parsed is not FAILED
-    return Study(name=parsed.study, source=Path(path),
-                 output=Path(parsed.output or f"results/{parsed.study}"), base=base,
-                 base_config=base_cfg, space=parsed.design, replicates=parsed.replicates,
-                 seed=parsed.seed, executor=parsed.executor, on_error=parsed.on_error,
-                 optimize=parsed.optimize, jobs=jobs, optimize_spec=opt_spec)
+    return Study(
+        name=parsed.study,
+        source=Path(path),
+        output=Path(parsed.output or f"results/{parsed.study}"),
+        base=base,
+        base_config=base_cfg,
+        space=parsed.design,
+        replicates=parsed.replicates,
+        seed=parsed.seed,
+        executor=parsed.executor,
+        on_error=parsed.on_error,
+        optimize=parsed.optimize,
+        jobs=jobs,
+        optimize_spec=opt_spec,
+    )

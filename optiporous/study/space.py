@@ -26,6 +26,7 @@ integer samples (uniform over ``lo..hi``).
 Only the grammar lives here: the values are checked against the job schema by
 :mod:`optiporous.study.jobs`.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -38,8 +39,18 @@ import numpy as np
 
 from optiporous.config.load import Context, KeyPath, Parser, unknown_key_rule
 
-__all__ = ["AXIS_KINDS", "BLOCKS", "Axis", "DesignSpace", "design", "expand_product",
-           "get_dotted", "parse_design", "set_dotted", "with_dotted"]
+__all__ = [
+    "AXIS_KINDS",
+    "BLOCKS",
+    "Axis",
+    "DesignSpace",
+    "design",
+    "expand_product",
+    "get_dotted",
+    "parse_design",
+    "set_dotted",
+    "with_dotted",
+]
 
 AXIS_KINDS = ("values", "linspace", "logspace", "range")
 BLOCKS = ("product", "zip", "sampler")
@@ -77,7 +88,7 @@ class Axis:
     paths: list[KeyPath]
     at: KeyPath = ()
     ends: tuple[Any, Any] | None = None
-    partners: tuple["Axis", ...] = ()
+    partners: tuple[Axis, ...] = ()
 
 
 @dataclass
@@ -118,12 +129,14 @@ def _number_unit(x: Any) -> tuple[float, str | None] | None:
     return None
 
 
-def _bounds(ctx: Context, path: KeyPath, items: list[Any], what: str) -> tuple[list[float],
-                                                                               str | None] | None:
+def _bounds(
+    ctx: Context, path: KeyPath, items: list[Any], what: str
+) -> tuple[list[float], str | None] | None:
     parsed = [_number_unit(x) for x in items]
     if any(p is None for p in parsed):
-        ctx.problem(path, f"expected {what} (numbers, or quantities with one unit such as "
-                    "'20 um')", items)
+        ctx.problem(
+            path, f"expected {what} (numbers, or quantities with one unit such as '20 um')", items
+        )
         return None
     units = {u for _, u in parsed}
     if len(units) > 1:
@@ -145,8 +158,12 @@ def _tidy(x: float) -> float:
 # ---------------------------------------------------------------- axes
 def _axis(ctx: Context, path: KeyPath, key: str, spec: Any) -> Axis | None:
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in AXIS_KINDS:
-        ctx.problem(path, f"expected one of {{{', '.join(AXIS_KINDS)}: ...}} (e.g. "
-                    "{values: [0.5, 0.6]} or {linspace: [0.3, 0.8, 6]})", spec)
+        ctx.problem(
+            path,
+            f"expected one of {{{', '.join(AXIS_KINDS)}: ...}} (e.g. "
+            "{values: [0.5, 0.6]} or {linspace: [0.3, 0.8, 6]})",
+            spec,
+        )
         return None
     kind, arg = next(iter(spec.items()))
     p = (*path, kind)
@@ -170,8 +187,12 @@ def _axis(ctx: Context, path: KeyPath, key: str, spec: Any) -> Axis | None:
             return None
         if kind == "logspace":
             if not (a > 0 and z > 0):
-                ctx.problem(p, "logspace bounds must be > 0 (a geometric sequence; use "
-                            "linspace to include 0 or negative values)", arg)
+                ctx.problem(
+                    p,
+                    "logspace bounds must be > 0 (a geometric sequence; use "
+                    "linspace to include 0 or negative values)",
+                    arg,
+                )
                 return None
             xs = np.geomspace(a, z, c)
         else:
@@ -180,8 +201,12 @@ def _axis(ctx: Context, path: KeyPath, key: str, spec: Any) -> Axis | None:
         return Axis(key, vals, [p] * len(vals), path, (vals[0], vals[-1]))
     s = _number_unit(c)
     if s is None or s[1] not in (None, unit) or not s[0] > 0 or not z >= a:
-        ctx.problem(p, "range needs [start, stop, step] with start <= stop and step > 0 "
-                    "(in the unit of start and stop)", arg)
+        ctx.problem(
+            p,
+            "range needs [start, stop, step] with start <= stop and step > 0 "
+            "(in the unit of start and stop)",
+            arg,
+        )
         return None
     step = s[0]
     n = int(math.floor((z - a) / step + 1e-9)) + 1
@@ -189,7 +214,7 @@ def _axis(ctx: Context, path: KeyPath, key: str, spec: Any) -> Axis | None:
         ctx.problem(p, f"range gives {n:,} values (at most 1,000,000); use a larger step", arg)
         return None
     if all(isinstance(x, int) and not isinstance(x, bool) for x in arg):
-        vals: list[Any] = [arg[0] + k * arg[2] for k in range(n)]      # integers stay integers
+        vals: list[Any] = [arg[0] + k * arg[2] for k in range(n)]  # integers stay integers
     else:
         vals = [_with_unit(_tidy(a + k * step), unit) for k in range(n)]
     return Axis(key, vals, [p] * len(vals), path, (vals[0], vals[-1]))
@@ -197,8 +222,7 @@ def _axis(ctx: Context, path: KeyPath, key: str, spec: Any) -> Axis | None:
 
 def _axes(ctx: Context, path: KeyPath, block: Any, what: str) -> list[Axis] | None:
     if not isinstance(block, dict) or not block:
-        ctx.problem(path, f"expected a mapping of dotted job keys to value specs ({what})",
-                    block)
+        ctx.problem(path, f"expected a mapping of dotted job keys to value specs ({what})", block)
         return None
     out = []
     for k, spec in block.items():
@@ -212,13 +236,21 @@ def _axes(ctx: Context, path: KeyPath, block: Any, what: str) -> list[Axis] | No
 
 def _check_key(ctx: Context, path: KeyPath, key: Any) -> bool:
     if not isinstance(key, str) or not key or any(not p for p in key.split(".")):
-        ctx.problem(path, "a design key must be a dotted job key such as "
-                    "geometry.pores.porosity", key, key=True)
+        ctx.problem(
+            path,
+            "a design key must be a dotted job key such as geometry.pores.porosity",
+            key,
+            key=True,
+        )
         return False
     if key == "geometry.seed":
-        ctx.problem(path, "the job seed is derived from the study's `seed` for each replicate; "
-                    "set `seed` and `replicates` instead of sweeping geometry.seed", key,
-                    key=True)
+        ctx.problem(
+            path,
+            "the job seed is derived from the study's `seed` for each replicate; "
+            "set `seed` and `replicates` instead of sweeping geometry.seed",
+            key,
+            key=True,
+        )
         return False
     return True
 
@@ -231,8 +263,11 @@ def _zip(ctx: Context, path: KeyPath, block: Any) -> tuple[list[Axis], list[tupl
     n = {len(a.values) for a in axes}
     if len(n) > 1:
         lengths = ", ".join(f"{a.key}: {len(a.values)}" for a in axes)
-        ctx.problem(path, f"zip needs axes of equal length ({lengths}); use product for "
-                    "every combination", {a.key: len(a.values) for a in axes})
+        ctx.problem(
+            path,
+            f"zip needs axes of equal length ({lengths}); use product for every combination",
+            {a.key: len(a.values) for a in axes},
+        )
         return None
     m = n.pop()
     listed = [a for a in axes if a.ends is None]
@@ -241,11 +276,16 @@ def _zip(ctx: Context, path: KeyPath, block: Any) -> tuple[list[Axis], list[tupl
     return axes, [(i,) * len(axes) for i in range(m)]
 
 
-def _sampler(ctx: Context, path: KeyPath, spec: Any, root_seed: int
-             ) -> tuple[list[Axis], list[tuple]] | None:
+def _sampler(
+    ctx: Context, path: KeyPath, spec: Any, root_seed: int
+) -> tuple[list[Axis], list[tuple]] | None:
     if not isinstance(spec, dict):
-        ctx.problem(path, "expected {kind: lhs | sobol, n: <samples>, seed: <int>, bounds: "
-                    "{dotted.key: [lo, hi], ...}}", spec)
+        ctx.problem(
+            path,
+            "expected {kind: lhs | sobol, n: <samples>, seed: <int>, bounds: "
+            "{dotted.key: [lo, hi], ...}}",
+            spec,
+        )
         return None
     ok = True
     for k in spec:
@@ -262,8 +302,11 @@ def _sampler(ctx: Context, path: KeyPath, spec: Any, root_seed: int
         ok = False
     elif kind == "sobol" and n & (n - 1):
         lo = 1 << (n.bit_length() - 1)
-        ctx.problem((*path, "n"), f"a Sobol sample needs a power of two (e.g. {lo} or "
-                    f"{2 * lo}) to stay balanced", n)
+        ctx.problem(
+            (*path, "n"),
+            f"a Sobol sample needs a power of two (e.g. {lo} or {2 * lo}) to stay balanced",
+            n,
+        )
         ok = False
     seed = spec.get("seed", root_seed)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -271,8 +314,9 @@ def _sampler(ctx: Context, path: KeyPath, spec: Any, root_seed: int
         ok = False
     bounds = spec.get("bounds")
     if not isinstance(bounds, dict) or not bounds:
-        ctx.problem((*path, "bounds"), "expected a mapping {dotted.key: [lo, hi] or "
-                    "[lo, hi, log]}", bounds)
+        ctx.problem(
+            (*path, "bounds"), "expected a mapping {dotted.key: [lo, hi] or [lo, hi, log]}", bounds
+        )
         return None
     dims = []
     for key, b in bounds.items():
@@ -298,8 +342,7 @@ def _sampler(ctx: Context, path: KeyPath, spec: Any, root_seed: int
             ctx.problem(p, "log bounds must be > 0", b)
             ok = False
             continue
-        ints = unit is None and all(isinstance(x, int) and not isinstance(x, bool)
-                                    for x in b[:2])
+        ints = unit is None and all(isinstance(x, int) and not isinstance(x, bool) for x in b[:2])
         dims.append((key, lo, hi, unit, log, ints, p))
     if not ok or not dims:
         return None
@@ -341,7 +384,7 @@ def sample_unit_cube(kind: str, d: int, n: int, seed: int) -> np.ndarray:
     """
     rng = np.random.default_rng(seed)
     if kind == "sobol":
-        from scipy.stats import qmc   # slow to import: only where a Sobol sample is asked for
+        from scipy.stats import qmc  # slow to import: only where a Sobol sample is asked for
 
         return qmc.Sobol(d, scramble=True, rng=rng).random_base2(int(n).bit_length() - 1)
     # Latin hypercube (McKay, Beckman & Conover 1979): in each dimension the n strata
@@ -398,11 +441,15 @@ def parse_design(ctx: Context, path: KeyPath, design: Any, root_seed: int = 0) -
     for axes, _ in blocks:
         for a in axes:
             for other, where in seen.items():
-                if a.key == other or a.key.startswith(other + ".") or \
-                        other.startswith(a.key + "."):
-                    ctx.problem(a.at, f"overlaps the design key {other} (line "
-                                f"{ctx.line_of(where, key=True)}; each job key may be set by "
-                                "one axis only)", a.key, key=True)
+                if a.key == other or a.key.startswith(other + ".") or other.startswith(a.key + "."):
+                    ctx.problem(
+                        a.at,
+                        f"overlaps the design key {other} (line "
+                        f"{ctx.line_of(where, key=True)}; each job key may be set by "
+                        "one axis only)",
+                        a.key,
+                        key=True,
+                    )
             seen[a.key] = a.at
             space.keys.append(a.key)
             space.axes.append(a)
@@ -410,8 +457,10 @@ def parse_design(ctx: Context, path: KeyPath, design: Any, root_seed: int = 0) -
     if n > 5_000_000:
         ctx.problem(path, f"the design has {n:,} points (at most 5,000,000)", n)
         return DesignSpace()
-    space.points = [tuple(itertools.chain.from_iterable(combo))
-                    for combo in itertools.product(*(pts for _, pts in blocks))]
+    space.points = [
+        tuple(itertools.chain.from_iterable(combo))
+        for combo in itertools.product(*(pts for _, pts in blocks))
+    ]
     return space
 
 
@@ -429,8 +478,10 @@ def design(root_seed: int = 0) -> Parser:
         Gives the :class:`DesignSpace` (empty where the design has problems; the problems go
         to the context, so the study's other keys are still checked against it).
     """
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> DesignSpace:
         return parse_design(ctx, path, value, root_seed=root_seed)
+
     return parse
 
 

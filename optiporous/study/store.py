@@ -10,13 +10,15 @@ killed mid-job leaves at most a folder without ``result.json``, which the next r
 Failed jobs are stored too (status ``failed``): a rerun shows them without recomputing them,
 ``--rerun-failed`` recomputes them.
 """
+
 from __future__ import annotations
 
 import json
 import math
 import os
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from optiporous.io import atomic_write_json, atomic_write_text
 
@@ -29,7 +31,7 @@ def json_ready(obj: Any) -> Any:
         return {str(k): json_ready(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [json_ready(v) for v in obj]
-    if hasattr(obj, "tolist") and not isinstance(obj, (str, bytes)):   # numpy scalar/array
+    if hasattr(obj, "tolist") and not isinstance(obj, (str, bytes)):  # numpy scalar/array
         return json_ready(obj.tolist())
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
@@ -86,8 +88,7 @@ class JobStore:
         """``{id: "ok" | "failed"}`` of the given jobs that are stored."""
         return {i: rec["status"] for i, rec in self.records(ids).items()}
 
-    def save(self, job_id: str, config: dict[str, Any], record: dict[str, Any],
-             log: str) -> None:
+    def save(self, job_id: str, config: dict[str, Any], record: dict[str, Any], log: str) -> None:
         """Store a finished job: config, log, then the result (the marker of a finished job)."""
         d = self.root / job_id
         atomic_write_json(d / "config.json", json_ready(config))

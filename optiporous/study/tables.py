@@ -11,21 +11,37 @@ finished jobs have a row.
 variables, then ``<output>_mean`` of every output, ``<output>_std`` of every output (sample
 standard deviation over the replicates; empty for one replicate) and ``n`` (ok replicates).
 """
+
 from __future__ import annotations
 
 import csv
 import io
 import os
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from optiporous.io import atomic_write_text
 
 __all__ = ["META", "OUTPUTS", "RESULTS", "TIMES", "columns", "write_results", "write_summary"]
 
 #: Outputs of a job (results.csv columns after the design variables and ``replicate``).
-OUTPUTS = ("k_eff_W_mK", "k_eff_error_W_mK", "k_conduction_W_mK", "k_radiation_W_mK",
-           "k_conduction_raw_W_mK", "observed_order", "porosity", "porosity_error",
-           "packing_fraction", "n_pores", "open_cell_fraction", "mean_overlap", "mean_pore_diameter_m", "n_particles", "heat_balance_error")
+OUTPUTS = (
+    "k_eff_W_mK",
+    "k_eff_error_W_mK",
+    "k_conduction_W_mK",
+    "k_radiation_W_mK",
+    "k_conduction_raw_W_mK",
+    "observed_order",
+    "porosity",
+    "porosity_error",
+    "packing_fraction",
+    "n_pores",
+    "open_cell_fraction",
+    "mean_overlap",
+    "mean_pore_diameter_m",
+    "n_particles",
+    "heat_balance_error",
+)
 #: Wall times per stage (s), after the outputs.
 TIMES = ("geometry_s", "mesh_s", "assembly_s", "rays_s", "solve_s", "job_s")
 #: The statuses of rows with a result (summary and plots use them).
@@ -49,8 +65,9 @@ def _cell(v: Any) -> Any:
     return v
 
 
-def write_results(path: str | os.PathLike, keys: Sequence[str],
-                  rows: Sequence[dict[str, Any]]) -> None:
+def write_results(
+    path: str | os.PathLike, keys: Sequence[str], rows: Sequence[dict[str, Any]]
+) -> None:
     """Write results.csv atomically (a reader never sees a partial table)."""
     cols = columns(keys)
     buf = io.StringIO()
@@ -61,8 +78,9 @@ def write_results(path: str | os.PathLike, keys: Sequence[str],
     atomic_write_text(path, buf.getvalue())
 
 
-def write_summary(path: str | os.PathLike, keys: Sequence[str],
-                  rows: Sequence[dict[str, Any]]) -> bool:
+def write_summary(
+    path: str | os.PathLike, keys: Sequence[str], rows: Sequence[dict[str, Any]]
+) -> bool:
     """Write summary.csv atomically; False (and no file) when no job succeeded."""
     import pandas as pd
 

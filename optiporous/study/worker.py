@@ -10,6 +10,7 @@ one record shape of :func:`job_record`; the study runner and the optimizer both 
 Tests replace :func:`evaluate` (a module-level function, looked up at call time) to run
 studies of cheap jobs with the serial executor.
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -53,8 +54,9 @@ def evaluate(cfg, progress: Callable[[str], None] | None = None) -> dict[str, An
     job = run_job(cfg, progress=progress)
     res, m = job.solution.values, job.geometry.metrics
     out = {k: res[k] if k in res else m.get(k) for k in OUTPUTS}
-    out.update({k: res.get(k) for k in TIMES}, geometry_s=m["generate_s"],
-               job_s=time.perf_counter() - t0)
+    out.update(
+        {k: res.get(k) for k in TIMES}, geometry_s=m["generate_s"], job_s=time.perf_counter() - t0
+    )
     return out
 
 
@@ -65,7 +67,7 @@ def _one_line(exc: BaseException) -> str:
 
 def now() -> str:
     """The UTC time, ISO 8601 to the second."""
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
 def run_job(payload: dict[str, Any]) -> dict[str, Any]:
@@ -84,8 +86,10 @@ def run_job(payload: dict[str, Any]) -> dict[str, Any]:
         ``code`` (:func:`~optiporous.study.fingerprint.code_record`).
     """
     started, t0 = now(), time.perf_counter()
-    lines: list[str] = [f"job {payload['id']} on {platform.node()} (pid {os.getpid()}), "
-                        f"optiporous {__version__}, started {started}"]
+    lines: list[str] = [
+        f"job {payload['id']} on {platform.node()} (pid {os.getpid()}), "
+        f"optiporous {__version__}, started {started}"
+    ]
 
     def say(msg: str) -> None:
         lines.append(f"{time.perf_counter() - t0:8.2f} s  {msg}")
@@ -103,25 +107,47 @@ def run_job(payload: dict[str, Any]) -> dict[str, Any]:
     wall = time.perf_counter() - t0
     result.setdefault("job_s", wall)
     lines.append(f"{wall:8.2f} s  {status}" + (f": {error}" if error else ""))
-    return {"id": payload["id"], "status": status, "error": error, "result": result,
-            "log": lines, "traceback": tb, "started": started, "wall_s": wall,
-            "host": platform.node(), "pid": os.getpid(), "code": code_record()}
+    return {
+        "id": payload["id"],
+        "status": status,
+        "error": error,
+        "result": result,
+        "log": lines,
+        "traceback": tb,
+        "started": started,
+        "wall_s": wall,
+        "host": platform.node(),
+        "pid": os.getpid(),
+        "code": code_record(),
+    }
 
 
 def _crashed(payload: dict[str, Any], exc: BaseException) -> dict[str, Any]:
     tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
     err = f"the executor lost this job: {_one_line(exc)}"
-    return {"id": payload["id"], "status": "failed", "error": err, "result": {},
-            "log": [f"job {payload['id']}: {err}"], "traceback": tb, "started": now(),
-            "wall_s": 0.0, "host": None, "pid": None}
+    return {
+        "id": payload["id"],
+        "status": "failed",
+        "error": err,
+        "result": {},
+        "log": [f"job {payload['id']}: {err}"],
+        "traceback": tb,
+        "started": now(),
+        "wall_s": 0.0,
+        "host": None,
+        "pid": None,
+    }
 
 
 WARM_UP_JOB = {
-    "geometry": {"box": [3e-4] * 3, "seed": 1,
-                 "pores": {"size_distribution": {"kind": "monodisperse", "diameter": 1e-4},
-                           "porosity": 0.3},
-                 "packing": {"equilibration_collisions": 10, "growth_rate": 0.05}},
-    "solver": {"resolution": 3e-5, "radiation": {"enabled": False}}}
+    "geometry": {
+        "box": [3e-4] * 3,
+        "seed": 1,
+        "pores": {"size_distribution": {"kind": "monodisperse", "diameter": 1e-4}, "porosity": 0.3},
+        "packing": {"equilibration_collisions": 10, "growth_rate": 0.05},
+    },
+    "solver": {"resolution": 3e-5, "radiation": {"enabled": False}},
+}
 
 
 def warm_up() -> float:
@@ -132,8 +158,9 @@ def warm_up() -> float:
     return time.perf_counter() - t0
 
 
-def job_record(out: dict[str, Any], *, design: dict[str, Any], replicate: int,
-               seed: int) -> dict[str, Any]:
+def job_record(
+    out: dict[str, Any], *, design: dict[str, Any], replicate: int, seed: int
+) -> dict[str, Any]:
     """The stored record of a finished job (``result.json``, one shape for studies and the
     optimizer): the outputs at the top level, then the status, the error, the design, the
     replicate, the seed, the code's version and schema, the code that made it (``code``:
@@ -148,16 +175,30 @@ def job_record(out: dict[str, Any], *, design: dict[str, Any], replicate: int,
         The job's design values by dotted key.
     """
     res = out.get("result") or {}
-    return {**res, "job_id": out["id"], "status": out["status"], "error": out["error"],
-            "design": design, "replicate": replicate, "seed": seed,
-            "version": __version__, "result_schema": RESULT_SCHEMA, "code": out.get("code"),
-            "started": out.get("started"), "wall_s": out.get("wall_s"),
-            "host": out.get("host"), "pid": out.get("pid")}
+    return {
+        **res,
+        "job_id": out["id"],
+        "status": out["status"],
+        "error": out["error"],
+        "design": design,
+        "replicate": replicate,
+        "seed": seed,
+        "version": __version__,
+        "result_schema": RESULT_SCHEMA,
+        "code": out.get("code"),
+        "started": out.get("started"),
+        "wall_s": out.get("wall_s"),
+        "host": out.get("host"),
+        "pid": out.get("pid"),
+    }
 
 
-def compute_jobs(ex, payloads: Sequence[dict[str, Any]], store: JobStore,
-                 record_of: Callable[[int, dict[str, Any]], dict[str, Any]]
-                 ) -> Iterator[tuple[int, dict[str, Any], dict[str, Any]]]:
+def compute_jobs(
+    ex,
+    payloads: Sequence[dict[str, Any]],
+    store: JobStore,
+    record_of: Callable[[int, dict[str, Any]], dict[str, Any]],
+) -> Iterator[tuple[int, dict[str, Any], dict[str, Any]]]:
     """Run job payloads on an executor and store each as it finishes.
 
     Each payload runs through :func:`run_job` (a job the executor loses becomes a failed
@@ -166,7 +207,6 @@ def compute_jobs(ex, payloads: Sequence[dict[str, Any]], store: JobStore,
     """
     for pos, res in ex.map_unordered(run_job, payloads, _crashed):
         rec = record_of(pos, res)
-        log = "\n".join(res["log"]) + ("\n\n" + res["traceback"] if res.get("traceback")
-                                       else "")
+        log = "\n".join(res["log"]) + ("\n\n" + res["traceback"] if res.get("traceback") else "")
         store.save(res["id"], payloads[pos]["config"], rec, log)
         yield pos, res, rec

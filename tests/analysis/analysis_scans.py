@@ -2,6 +2,7 @@
 
 Imported by the tests of this folder (``from analysis_scans import ...``).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -17,12 +18,16 @@ PORE_GREY, SOLID_GREY = 60.0, 180.0
 def paint(shape, centres, radii) -> np.ndarray:
     """Boolean (nx, ny, nz) union of balls; centres and radii in voxel units, voxel i spans
     [i, i + 1) (its centre at i + 1/2)."""
-    return paint_balls(np.asarray(shape, np.int64), np.asarray(centres, np.float64).reshape(-1, 3),
-                       np.asarray(radii, np.float64).reshape(-1))
+    return paint_balls(
+        np.asarray(shape, np.int64),
+        np.asarray(centres, np.float64).reshape(-1, 3),
+        np.asarray(radii, np.float64).reshape(-1),
+    )
 
 
-def grey_scan(pore_xyz: np.ndarray, seed: int = 0, blur: float = 1.0, noise: float = 8.0
-              ) -> np.ndarray:
+def grey_scan(
+    pore_xyz: np.ndarray, seed: int = 0, blur: float = 1.0, noise: float = 8.0
+) -> np.ndarray:
     """uint8 grey image in file order [z, y, x]: pore dark (60), solid bright (180), Gaussian
     blur of ``blur`` voxels and Gaussian noise of ``noise`` grey values."""
     g = np.where(pore_xyz, PORE_GREY, SOLID_GREY)

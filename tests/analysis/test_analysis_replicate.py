@@ -1,5 +1,6 @@
 """Replication of a synthetic scan of a known foam: the paper's tolerances (±3 % porosity,
 ±5 % overlap) and the expansion it was made with."""
+
 from __future__ import annotations
 
 import csv
@@ -22,11 +23,25 @@ def scan(tmp_path_factory):
     from optiporous.geometry.implicit import voxelize
     from optiporous.geometry.porosity import generate_pores
 
-    g = job_config_from_dict({"geometry": {"box": ["0.48 mm"] * 3, "seed": 5, "pores": {
-        "size_distribution": {"kind": "exponential", "mean_diameter": "60 um",
-                              "min_diameter": "36 um", "max_diameter": "150 um"},
-        "porosity": 0.6, "expansion": TRUE_EXPANSION},
-        "packing": {"equilibration_collisions": 20, "growth_rate": 0.05}}}).geometry
+    g = job_config_from_dict(
+        {
+            "geometry": {
+                "box": ["0.48 mm"] * 3,
+                "seed": 5,
+                "pores": {
+                    "size_distribution": {
+                        "kind": "exponential",
+                        "mean_diameter": "60 um",
+                        "min_diameter": "36 um",
+                        "max_diameter": "150 um",
+                    },
+                    "porosity": 0.6,
+                    "expansion": TRUE_EXPANSION,
+                },
+                "packing": {"equilibration_collisions": 20, "growth_rate": 0.05},
+            }
+        }
+    ).geometry
     pores = generate_pores(g).pores
     folder = tmp_path_factory.mktemp("scan")
     np.save(folder / "scan.npy", grey_scan(voxelize(pores, 4e-6), seed=0))
@@ -40,9 +55,13 @@ def _rows(out):
 
 @pytest.mark.slow
 def test_replicate_reaches_the_papers_tolerances(scan, capsys):
-    cfg = write_config(scan, "image:\n  path: scan.npy\n  voxel_size: 4 um\n  pore: dark\n"
-                             "  threshold: otsu\nreplicate:\n  size_distribution: table\n"
-                             "  seed: 3\n", name="rep.yaml")
+    cfg = write_config(
+        scan,
+        "image:\n  path: scan.npy\n  voxel_size: 4 um\n  pore: dark\n"
+        "  threshold: otsu\nreplicate:\n  size_distribution: table\n"
+        "  seed: 3\n",
+        name="rep.yaml",
+    )
     out = scan / "out"
     assert run_cli(["replicate", str(cfg), "--out", str(out), "--quiet"]) == 0
     printed = capsys.readouterr().out
@@ -53,7 +72,7 @@ def test_replicate_reaches_the_papers_tolerances(scan, capsys):
     assert abs(float(rows["volume_mean_diameter_m"]["relative_difference"])) <= 0.10
     m = json.loads((out / "metrics.json").read_text())
     rep = m["replica"]
-    assert rep["expansion"] == pytest.approx(TRUE_EXPANSION, abs=0.1)   # recovered
+    assert rep["expansion"] == pytest.approx(TRUE_EXPANSION, abs=0.1)  # recovered
     assert rep["size_distribution"]["kind"] == "table"
     assert 1 <= len(rep["search"]) <= 6
     for f in ("pores.csv", "replica_pores.csv", "slices.png", "psd.png", "comparison.csv"):
@@ -62,11 +81,15 @@ def test_replicate_reaches_the_papers_tolerances(scan, capsys):
 
 
 def test_replicate_with_a_fit_fixed_expansion_and_conductivity(scan, capsys):
-    cfg = write_config(scan, "image:\n  path: scan.npy\n  voxel_size: 4 um\n  pore: dark\n"
-                             "  threshold: otsu\nsolver:\n  resolution: 24 um\n"
-                             "  radiation: {enabled: false}\nreplicate:\n"
-                             "  size_distribution: exponential\n  expansion: 1.3\n"
-                             "  measure: pores\n", name="fixed.yaml")
+    cfg = write_config(
+        scan,
+        "image:\n  path: scan.npy\n  voxel_size: 4 um\n  pore: dark\n"
+        "  threshold: otsu\nsolver:\n  resolution: 24 um\n"
+        "  radiation: {enabled: false}\nreplicate:\n"
+        "  size_distribution: exponential\n  expansion: 1.3\n"
+        "  measure: pores\n",
+        name="fixed.yaml",
+    )
     out = scan / "fixed"
     assert commands.replicate(cfg, out, quiet=True) == 0
     rows = _rows(out)
@@ -75,7 +98,8 @@ def test_replicate_with_a_fit_fixed_expansion_and_conductivity(scan, capsys):
     assert rep["expansion"] == 1.3 and len(rep["search"]) == 1
     assert rep["size_distribution"]["kind"] == "exponential"
     assert rep["size_distribution"]["mean_diameter"] == pytest.approx(
-        m["fits"]["exponential"]["mean_diameter_m"])
+        m["fits"]["exponential"]["mean_diameter_m"]
+    )
     assert abs(float(rows["porosity"]["relative_difference"])) <= 0.03
     # the image (coarsened 6 x 6 x 6 to the 24 um lattice) and the replica, both conduction
     assert m["conductivity"]["coarsening"] == 6
@@ -86,7 +110,10 @@ def test_replicate_with_a_fit_fixed_expansion_and_conductivity(scan, capsys):
 
 
 def test_replicate_box_too_small_for_the_pores(scan):
-    cfg = write_config(scan, "image:\n  path: scan.npy\n  voxel_size: 4 um\n  pore: dark\n"
-                             "  threshold: otsu\nreplicate:\n  box: [0.1 mm, 0.1 mm, 0.1 mm]\n",
-                       name="small.yaml")
+    cfg = write_config(
+        scan,
+        "image:\n  path: scan.npy\n  voxel_size: 4 um\n  pore: dark\n"
+        "  threshold: otsu\nreplicate:\n  box: [0.1 mm, 0.1 mm, 0.1 mm]\n",
+        name="small.yaml",
+    )
     assert run_cli(["replicate", str(cfg), "--out", str(scan / "small"), "--quiet"]) == 2

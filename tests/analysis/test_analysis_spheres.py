@@ -1,4 +1,5 @@
 """Sphere fit: exact distance transform, recovery of known spheres from blurred noisy scans."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -12,16 +13,19 @@ from optiporous.errors import OptiporousError
 VS = 2e-6  # voxel size, m
 
 
-@pytest.mark.parametrize("shape, p_solid", [((23, 17, 31), 0.02), ((40, 9, 12), 0.001),
-                                            ((5, 30, 7), 0.3)])
+@pytest.mark.parametrize(
+    "shape, p_solid", [((23, 17, 31), 0.02), ((40, 9, 12), 0.001), ((5, 30, 7), 0.3)]
+)
 def test_squared_edt_equals_scipy(shape, p_solid):
     rng = np.random.default_rng(sum(shape))
     pore = rng.random(shape) > p_solid
     pore[0, 0, 0] = False
-    np.testing.assert_array_equal(squared_edt(pore),
-                                  np.rint(ndimage.distance_transform_edt(pore) ** 2))  # exact
-    np.testing.assert_allclose(edt(pore, 2.0), 2.0 * ndimage.distance_transform_edt(pore),
-                               rtol=1e-6)
+    np.testing.assert_array_equal(
+        squared_edt(pore), np.rint(ndimage.distance_transform_edt(pore) ** 2)
+    )  # exact
+    np.testing.assert_allclose(
+        edt(pore, 2.0), 2.0 * ndimage.distance_transform_edt(pore), rtol=1e-6
+    )
 
 
 def _binarise(zyx):
@@ -44,8 +48,8 @@ def test_well_separated_spheres_recovered_within_a_voxel():
     fit = fit_spheres(pore, VS, coverage=1.0)
     assert fit.n == len(rs)
     j, dc, dr = _match(fit, cs, rs)
-    assert sorted(j) == list(range(len(rs)))            # one fitted sphere per true sphere
-    assert dc.max() < 1.0 and np.abs(dr).max() < 1.0    # voxel units
+    assert sorted(j) == list(range(len(rs)))  # one fitted sphere per true sphere
+    assert dc.max() < 1.0 and np.abs(dr).max() < 1.0  # voxel units
     # blur (sigma^2 / r) and noise (a misclassified voxel near the surface limits the distance
     # transform) shrink the binarised spheres by ~0.4 voxel on average here
     assert -0.6 < dr.mean() < 0.1
@@ -56,21 +60,21 @@ def test_default_coverage_stops_before_the_smallest_pores():
     n = 72
     cs, rs = separated_spheres(n, 14, 3.5, 10.0, gap=4.0, seed=11)
     pore = paint((n, n, n), cs, rs)
-    fit = fit_spheres(pore, VS)                          # coverage 0.95
+    fit = fit_spheres(pore, VS)  # coverage 0.95
     j, dc, dr = _match(fit, cs, rs)
     assert dc.max() < 1.0 and np.abs(dr).max() < 1.0
     assert fit.stop == "coverage reached" and fit.coverage >= 0.95
     missing = np.setdiff1d(np.arange(len(rs)), j)
-    if missing.size:                                     # only the smallest are left out ...
+    if missing.size:  # only the smallest are left out ...
         assert rs[missing].max() <= np.sort(rs[j]).min() + 1e-9
         # ... and together they hold less than 5 % of the pore volume
-        assert np.sum(rs[missing] ** 3) < 0.06 * np.sum(rs ** 3)
+        assert np.sum(rs[missing] ** 3) < 0.06 * np.sum(rs**3)
 
 
 def test_overlapping_pair_is_two_spheres_with_their_overlap():
     n = 60
     cs = np.array([[22.0, 30.0, 30.0], [38.0, 30.5, 29.5]])
-    rs = np.array([10.0, 8.0])                           # d = 16: overlap (18 - 16) / 16
+    rs = np.array([10.0, 8.0])  # d = 16: overlap (18 - 16) / 16
     pore = _binarise(grey_scan(paint((n, n, n), cs, rs), seed=4))
     fit = fit_spheres(pore, VS, coverage=1.0)
     assert fit.n == 2

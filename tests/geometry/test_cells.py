@@ -1,4 +1,5 @@
 """Cell fractions and normals against a brute-force sub-sampling, volumes and the union porosity."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,14 +16,24 @@ def _pores(n, seed, amplitude=0.0, aspect=1.0):
     q = rng.standard_normal((n, 4))
     q /= np.linalg.norm(q, axis=1)[:, None]
     w, x, y, z = q.T
-    rot = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-                    np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-                    np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)],
-                   axis=1)
+    rot = np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=1,
+    )
     r = rng.uniform(0.06, 0.14, n)[:, None] * np.array([aspect, 1 / aspect, 1.0]) * 1e-3
-    return PoreSet(cell=np.full(3, 1e-3), box=np.full(3, 1e-3), centres=rng.random((n, 3)) * 1e-3,
-                   semi_axes=r, rotations=rot, texture_amplitude=amplitude,
-                   texture_shift=rng.random((n, 3)) if amplitude else None)
+    return PoreSet(
+        cell=np.full(3, 1e-3),
+        box=np.full(3, 1e-3),
+        centres=rng.random((n, 3)) * 1e-3,
+        semi_axes=r,
+        rotations=rot,
+        texture_amplitude=amplitude,
+        texture_shift=rng.random((n, 3)) if amplitude else None,
+    )
 
 
 @pytest.mark.parametrize("normals", [True, False])
@@ -39,7 +50,7 @@ def test_fractions_equal_the_implicit_test_on_every_sub_point(amplitude, aspect,
     X, Y, Z = np.meshgrid(s, s, s, indexing="ij")
     inside = PoreIndex(pores).inside(np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1))
     brute = inside.reshape(n, sub, n, sub, n, sub).mean(axis=(1, 3, 5))
-    assert np.abs(frac - brute).max() <= 1.0 / sub**3 + 1e-12   # a sub-point on a surface
+    assert np.abs(frac - brute).max() <= 1.0 / sub**3 + 1e-12  # a sub-point on a surface
     assert np.mean(np.abs(frac - brute) > 1e-12) < 0.01
     assert 0 < n_cut < n**3
     if normals:
@@ -49,8 +60,13 @@ def test_fractions_equal_the_implicit_test_on_every_sub_point(amplitude, aspect,
 
 def test_a_sphere_volume_and_its_radial_normals():
     r, c = 0.3e-3, np.array([0.5e-3, 0.45e-3, 0.52e-3])
-    pores = PoreSet(cell=np.full(3, 1e-3), box=np.full(3, 1e-3), centres=c[None],
-                    semi_axes=np.full((1, 3), r), rotations=np.eye(3)[None])
+    pores = PoreSet(
+        cell=np.full(3, 1e-3),
+        box=np.full(3, 1e-3),
+        centres=c[None],
+        semi_axes=np.full((1, 3), r),
+        rotations=np.eye(3)[None],
+    )
     n = 20
     dx = 1e-3 / n
     frac, normal, _ = cell_fractions(pores, (n, n, n), dx, 8)
@@ -82,8 +98,13 @@ def test_a_spacing_too_coarse_for_the_largest_pore_is_refused():
     cell that the nearest image misses: such spacings are refused, finer ones accepted."""
     from optiporous.geometry.cells import max_spacing
 
-    pores = PoreSet(cell=np.full(3, 1e-3), box=np.full(3, 1e-3), centres=np.full((1, 3), 5e-4),
-                    semi_axes=np.full((1, 3), 0.45e-3), rotations=np.eye(3)[None])
+    pores = PoreSet(
+        cell=np.full(3, 1e-3),
+        box=np.full(3, 1e-3),
+        centres=np.full((1, 3), 5e-4),
+        semi_axes=np.full((1, 3), 0.45e-3),
+        rotations=np.eye(3)[None],
+    )
     limit = max_spacing(pores)
     assert limit == pytest.approx(2 * 0.05e-3 / np.sqrt(3), rel=1e-6)
     with pytest.raises(OptiporousError, match="lattice spacing must be at most"):

@@ -1,4 +1,5 @@
 """Implicit representation of a PoreSet: each test against an independent reference."""
+
 import itertools
 
 import numpy as np
@@ -6,8 +7,7 @@ import pytest
 
 from optiporous.errors import OptiporousError
 from optiporous.geometry._texture import texture_modes, texture_values
-from optiporous.geometry.implicit import (PoreIndex, sum_volume_fraction, union_porosity,
-                                          voxelize)
+from optiporous.geometry.implicit import PoreIndex, sum_volume_fraction, union_porosity, voxelize
 from optiporous.geometry.pores import PoreSet
 
 L = 1e-3  # 1 mm cell
@@ -30,8 +30,9 @@ def make(centres, semi, rot=None, cell=(L, L, L), box=None, **kw):
         rot = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
     cell = np.asarray(cell, float)
     box = cell.copy() if box is None else np.asarray(box, float)
-    return PoreSet(cell=cell, box=box, centres=centres, semi_axes=semi,
-                   rotations=np.asarray(rot, float), **kw)
+    return PoreSet(
+        cell=cell, box=box, centres=centres, semi_axes=semi, rotations=np.asarray(rot, float), **kw
+    )
 
 
 def assert_close_mc(est, exact):
@@ -75,9 +76,12 @@ def brute_force_label(pores: PoreSet, points):
 
 
 def lens_volume(r1, r2, d):
-    return (np.pi * (r1 + r2 - d) ** 2
-            * (d * d + 2 * d * r2 - 3 * r2 * r2 + 2 * d * r1 + 6 * r1 * r2 - 3 * r1 * r1)
-            / (12 * d))
+    return (
+        np.pi
+        * (r1 + r2 - d) ** 2
+        * (d * d + 2 * d * r2 - 3 * r2 * r2 + 2 * d * r1 + 6 * r1 * r2 - 3 * r1 * r1)
+        / (12 * d)
+    )
 
 
 def test_single_sphere_porosity():
@@ -90,8 +94,12 @@ def test_single_sphere_porosity():
 def test_single_rotated_ellipsoid_porosity():
     rng = np.random.default_rng(2)
     abc = np.array([0.4, 0.2, 0.12]) * L
-    ps = make([[0.5 * L, 0.5 * L, 0.5 * L]], [abc], rot=random_rotations(rng, 1),
-              cell=(1.0 * L, 0.9 * L, 1.1 * L))
+    ps = make(
+        [[0.5 * L, 0.5 * L, 0.5 * L]],
+        [abc],
+        rot=random_rotations(rng, 1),
+        cell=(1.0 * L, 0.9 * L, 1.1 * L),
+    )
     exact = 4 / 3 * np.pi * abc.prod() / ps.box.prod()
     assert_close_mc(union_porosity(ps, rng=3), exact)
     # the long axis is the rotated local x: a point 0.95 a along it is inside, 1.05 a is not
@@ -114,14 +122,16 @@ def test_pore_crossing_periodic_face():
     r = 0.2 * L
     ps = make([[0.05 * L, 0.5 * L, 0.5 * L]], [[r]])
     index = PoreIndex(ps)
-    pts = np.array([
-        [0.98 * L, 0.5 * L, 0.5 * L],      # near the opposite face: inside the image
-        [0.90 * L, 0.5 * L, 0.5 * L],      # 0.15 L from the image centre: inside
-        [0.80 * L, 0.5 * L, 0.5 * L],      # 0.25 L: outside
-        [-0.02 * L, 0.5 * L, 0.5 * L],     # outside the cell, wrapped: inside
-        [2.03 * L, 0.5 * L, -0.9 * L],     # wrapped to (0.03, 0.5, 0.1) L: outside
-        [2.03 * L, 0.55 * L, -1.5 * L],    # wrapped to (0.03, 0.55, 0.5) L: inside
-    ])
+    pts = np.array(
+        [
+            [0.98 * L, 0.5 * L, 0.5 * L],  # near the opposite face: inside the image
+            [0.90 * L, 0.5 * L, 0.5 * L],  # 0.15 L from the image centre: inside
+            [0.80 * L, 0.5 * L, 0.5 * L],  # 0.25 L: outside
+            [-0.02 * L, 0.5 * L, 0.5 * L],  # outside the cell, wrapped: inside
+            [2.03 * L, 0.5 * L, -0.9 * L],  # wrapped to (0.03, 0.5, 0.1) L: outside
+            [2.03 * L, 0.55 * L, -1.5 * L],  # wrapped to (0.03, 0.55, 0.5) L: inside
+        ]
+    )
     assert index.label(pts).tolist() == [0, 0, -1, 0, -1, 0]
     assert index.inside(pts).tolist() == [True, True, False, True, False, True]
     assert_close_mc(union_porosity(index, rng=5), 4 / 3 * np.pi * r**3 / L**3)
@@ -137,8 +147,15 @@ def textured_random_pores(rng, n, amplitude, texture_seed):
     """random_pores in a (1, 1.2, 0.9) L cell with a texture of correlation 0.5 (the shifts
     are drawn first, as the keyword argument of the call was)."""
     shift = rng.standard_normal((n, 3))
-    return random_pores(rng, n, np.array([1.0, 1.2, 0.9]) * L, texture_amplitude=amplitude,
-                        texture_correlation=0.5, texture_seed=texture_seed, texture_shift=shift)
+    return random_pores(
+        rng,
+        n,
+        np.array([1.0, 1.2, 0.9]) * L,
+        texture_amplitude=amplitude,
+        texture_correlation=0.5,
+        texture_seed=texture_seed,
+        texture_shift=shift,
+    )
 
 
 def sample_points(rng, ps, n_uniform=4000, n_near=4000):
@@ -180,10 +197,16 @@ def test_crop_counts_only_the_sample_box():
     box = np.array([1.0, 1.0, 0.8]) * L
     cell = 2 * box
     r1, r2, r3 = 0.25 * L, 0.2 * L, 0.3 * L
-    ps = make([[0.5 * L, 0.5 * L, 0.4 * L],          # inside the box
-               [1.0 * L, 0.5 * L, 0.4 * L],          # cut in half by the face x = box_x
-               [1.5 * L, 1.5 * L, 1.2 * L]],         # in the cell, outside the sample
-              [[r1], [r2], [r3]], cell=cell, box=box)
+    ps = make(
+        [
+            [0.5 * L, 0.5 * L, 0.4 * L],  # inside the box
+            [1.0 * L, 0.5 * L, 0.4 * L],  # cut in half by the face x = box_x
+            [1.5 * L, 1.5 * L, 1.2 * L],
+        ],  # in the cell, outside the sample
+        [[r1], [r2], [r3]],
+        cell=cell,
+        box=box,
+    )
     exact = 4 / 3 * np.pi * (r1**3 + r2**3 / 2) / box.prod()
     assert_close_mc(union_porosity(ps, rng=7), exact)
 

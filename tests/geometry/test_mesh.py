@@ -1,4 +1,5 @@
 """Mesh of a PoreSet: watertightness, volumes, periodic images, orientation, export, errors."""
+
 from __future__ import annotations
 
 import io
@@ -15,8 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from optiporous.errors import OptiporousError
 from optiporous.geometry._texture import texture_modes, texture_values
-from optiporous.geometry.mesh import (build_mesh, export_mesh, frequency_for, mesh_metrics,
-                                      pore_mesh)
+from optiporous.geometry.mesh import build_mesh, export_mesh, frequency_for, mesh_metrics, pore_mesh
 from optiporous.geometry.pores import PoreSet
 
 UM = 1e-6
@@ -31,9 +31,15 @@ VOL_REL = {"boolean": 1e-6, "contour": 0.05}
 def single(centre, semi_axes, cell, box=None, rotation=None, phase="solid", **tex):
     r = np.eye(3) if rotation is None else np.asarray(rotation, float)
     cell = np.asarray(cell, float)
-    return PoreSet(cell=cell, box=cell.copy() if box is None else np.asarray(box, float),
-                   centres=np.array([centre], float), semi_axes=np.array([semi_axes], float),
-                   rotations=r[None], phase=phase, **tex)
+    return PoreSet(
+        cell=cell,
+        box=cell.copy() if box is None else np.asarray(box, float),
+        centres=np.array([centre], float),
+        semi_axes=np.array([semi_axes], float),
+        rotations=r[None],
+        phase=phase,
+        **tex,
+    )
 
 
 def lattice(nside=3, radius=65 * UM, spacing=111 * UM, jitter=0.1, seed=0, phase="void"):
@@ -43,9 +49,14 @@ def lattice(nside=3, radius=65 * UM, spacing=111 * UM, jitter=0.1, seed=0, phase
     g = g + rng.uniform(-jitter, jitter, g.shape)
     cell = np.full(3, nside * spacing)
     n = len(g)
-    return PoreSet(cell=cell, box=cell.copy(), centres=(g * spacing) % cell,
-                   semi_axes=np.full((n, 3), radius), rotations=np.tile(np.eye(3), (n, 1, 1)),
-                   phase=phase)
+    return PoreSet(
+        cell=cell,
+        box=cell.copy(),
+        centres=(g * spacing) % cell,
+        semi_axes=np.full((n, 3), radius),
+        rotations=np.tile(np.eye(3), (n, 1, 1)),
+        phase=phase,
+    )
 
 
 def mc_union_fraction(p: PoreSet, n=400_000, seed=3):
@@ -74,7 +85,7 @@ def test_pore_mesh_volume_edge_and_placement():
     m = trimesh.Trimesh(v, f, process=False)
     assert_closed(m)
     # the polyhedron is scaled to the exact ellipsoid volume
-    assert m.volume == pytest.approx(4 / 3 * math.pi * 80 * 40 * 50 * UM ** 3, rel=1e-9)
+    assert m.volume == pytest.approx(4 / 3 * math.pi * 80 * 40 * 50 * UM**3, rel=1e-9)
     np.testing.assert_allclose(v.mean(axis=0), p.centres[0], atol=1e-7)
     # edges about the target on the long axis, never much longer
     e = np.linalg.norm(v[m.edges_unique[:, 0]] - v[m.edges_unique[:, 1]], axis=1)
@@ -88,8 +99,8 @@ def test_pore_mesh_volume_edge_and_placement():
 
 def test_tessellation_adapts_to_size():
     assert frequency_for(65 * UM, 25 * UM) == 3
-    assert frequency_for(1 * UM, 25 * UM) == 2          # min: 80 triangles
-    assert frequency_for(1.0, 1 * UM) == 64              # cap: 81,920 triangles
+    assert frequency_for(1 * UM, 25 * UM) == 2  # min: 80 triangles
+    assert frequency_for(1.0, 1 * UM) == 64  # cap: 81,920 triangles
     small = len(pore_mesh(single([5e-4] * 3, [20 * UM] * 3, [1e-3] * 3), 0, 10 * UM)[1])
     big = len(pore_mesh(single([5e-4] * 3, [80 * UM] * 3, [1e-3] * 3), 0, 10 * UM)[1])
     assert big > 8 * small
@@ -118,7 +129,7 @@ def test_sample_mesh_watertight_and_matches_union_porosity(phase, engine):
 def test_void_and_solid_are_complementary(engine):
     pv, ps = lattice(phase="void"), lattice(phase="solid")
     mv, ms = build_mesh(pv, 25 * UM, engine=engine), build_mesh(ps, 25 * UM, engine=engine)
-    exact = engine == "boolean"      # contour: each phase calibrated to within 5e-4 of the box
+    exact = engine == "boolean"  # contour: each phase calibrated to within 5e-4 of the box
     assert mv.volume + ms.volume == pytest.approx(np.prod(pv.box), rel=1e-9 if exact else 1e-3)
     # the same pore surface: equal interface areas
     av, as_ = mesh_metrics(mv, pv)["surface_area_m2"], mesh_metrics(ms, ps)["surface_area_m2"]
@@ -133,11 +144,12 @@ def test_single_pore_volume(semi, engine):
     m = build_mesh(p, 15 * UM, engine=engine)
     assert_closed(m)
     rel = VOL_REL[engine]
-    assert m.volume == pytest.approx(4 / 3 * math.pi * np.prod(semi) * UM ** 3, rel=rel)
+    assert m.volume == pytest.approx(4 / 3 * math.pi * np.prod(semi) * UM**3, rel=rel)
     pv = single([5e-4] * 3, np.array(semi) * UM, [1e-3] * 3, rotation=rot, phase="void")
     mv = build_mesh(pv, 15 * UM, engine=engine)
     assert mesh_metrics(mv, pv)["pore_fraction"] == pytest.approx(
-        4 / 3 * math.pi * np.prod(semi) * UM ** 3 / 1e-9, rel=rel)
+        4 / 3 * math.pi * np.prod(semi) * UM**3 / 1e-9, rel=rel
+    )
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -149,7 +161,7 @@ def test_asphericity_preserves_volume(engine):
         m = build_mesh(p, 20 * UM if engine == "boolean" else 8 * UM, engine=engine)
         assert_closed(m)
         vols.append(m.volume)
-    np.testing.assert_allclose(vols, 4 / 3 * math.pi * a ** 3, rtol=VOL_REL[engine])
+    np.testing.assert_allclose(vols, 4 / 3 * math.pi * a**3, rtol=VOL_REL[engine])
 
 
 def _inside_textured(x, p: PoreSet, i=0):
@@ -167,9 +179,16 @@ def _inside_textured(x, p: PoreSet, i=0):
 def test_textured_pore_volume_vs_implicit_monte_carlo(engine):
     rot = Rotation.from_euler("xyz", [0.1, 0.8, -0.3]).as_matrix()
     semi = np.array([60, 45, 50]) * UM
-    p = single([5e-4] * 3, semi, [1e-3] * 3, rotation=rot, texture_amplitude=0.15,
-               texture_correlation=0.5, texture_seed=7,
-               texture_shift=np.array([[0.3, -0.2, 0.5]]))
+    p = single(
+        [5e-4] * 3,
+        semi,
+        [1e-3] * 3,
+        rotation=rot,
+        texture_amplitude=0.15,
+        texture_correlation=0.5,
+        texture_seed=7,
+        texture_shift=np.array([[0.3, -0.2, 0.5]]),
+    )
     m = build_mesh(p, 4 * UM, engine=engine)
     assert_closed(m)
     # the texture changes the volume, so this is not the smooth ellipsoid
@@ -210,10 +229,10 @@ def test_pore_crossing_a_face_appears_on_the_opposite_face(engine):
     m = build_mesh(p, 20 * UM, engine=engine)
     assert_closed(m)
     # the two pieces (x near 0 and x near L) make up the whole pore
-    assert m.volume == pytest.approx(4 / 3 * math.pi * r ** 3, rel=VOL_REL[engine])
+    assert m.volume == pytest.approx(4 / 3 * math.pi * r**3, rel=VOL_REL[engine])
     assert m.vertices[:, 0].max() == pytest.approx(L)
     a0, a1 = _face_area(m, 0, 0.0), _face_area(m, 0, L)
-    disc = math.pi * (r ** 2 - (0.05 * L) ** 2)
+    disc = math.pi * (r**2 - (0.05 * L) ** 2)
     assert a0 == pytest.approx(a1, rel=1e-9)
     assert a0 == pytest.approx(disc, rel=0.02)
     assert len(m.split(only_watertight=True)) == 2
@@ -226,13 +245,13 @@ def test_pore_at_a_corner_and_a_sample_smaller_than_the_cell(engine):
     p = single([0.02 * L, 0.98 * L, 0.03 * L], [r] * 3, [L] * 3)
     m = build_mesh(p, 20 * UM, engine=engine)
     assert_closed(m)
-    assert m.volume == pytest.approx(4 / 3 * math.pi * r ** 3, rel=VOL_REL[engine])
+    assert m.volume == pytest.approx(4 / 3 * math.pi * r**3, rel=VOL_REL[engine])
     assert len(m.split(only_watertight=True)) == 8
     # sample box smaller than the cell: the pore at the far end of the cell wraps into x < r
     p = single([0.97 * L, 0.3 * L, 0.3 * L], [r] * 3, [L] * 3, box=[0.6 * L] * 3)
     m = build_mesh(p, 20 * UM, engine=engine)
     assert_closed(m)
-    assert 0 < m.volume < 0.5 * 4 / 3 * math.pi * r ** 3
+    assert 0 < m.volume < 0.5 * 4 / 3 * math.pi * r**3
     # (contour: the calibrated level moves the surface by < 1 % of r)
     assert m.vertices[:, 0].max() <= 0.09 * L + (1e-12 if engine == "boolean" else 0.01 * r)
 
@@ -246,7 +265,7 @@ def test_orientation_recovered_from_inertia_axes(engine):
     p = single([5e-4] * 3, [100 * UM, 40 * UM, 63 * UM], [1e-3] * 3, rotation=rot)
     m = build_mesh(p, 10 * UM, engine=engine)
     comp = m.principal_inertia_components
-    vec = m.principal_inertia_vectors[np.argsort(comp)]     # ascending moment
+    vec = m.principal_inertia_vectors[np.argsort(comp)]  # ascending moment
     # smallest moment <-> longest axis (local x), largest moment <-> shortest axis (local y)
     assert abs(vec[0] @ rot[:, 0]) > 0.999
     assert abs(vec[1] @ rot[:, 2]) > 0.999
@@ -264,11 +283,12 @@ def test_metrics_of_a_pore_crossing_a_face():
     v, f = pore_mesh(p, 0, 20 * UM)
     pore_area = trimesh.Trimesh(v, f, process=False).area
     assert mm["surface_area_m2"] == pytest.approx(pore_area, rel=1e-6)
-    assert mm["specific_surface_area_1_per_m"] == pytest.approx(pore_area / L ** 3, rel=1e-6)
+    assert mm["specific_surface_area_1_per_m"] == pytest.approx(pore_area / L**3, rel=1e-6)
     # the box faces less the pore's two cross-sections (x = 0 and x = L)
-    assert mm["box_face_area_m2"] == pytest.approx(6 * L ** 2 - 2 * math.pi * (
-        r ** 2 - (0.05 * L) ** 2), rel=0.01)
-    assert mm["porosity"] == pytest.approx(4 / 3 * math.pi * r ** 3 / L ** 3, rel=1e-6)
+    assert mm["box_face_area_m2"] == pytest.approx(
+        6 * L**2 - 2 * math.pi * (r**2 - (0.05 * L) ** 2), rel=0.01
+    )
+    assert mm["porosity"] == pytest.approx(4 / 3 * math.pi * r**3 / L**3, rel=1e-6)
     assert mm["n_triangles"] == len(m.faces)
 
 
@@ -280,7 +300,7 @@ def _load(path):
         try:
             import lxml  # noqa: F401
             import networkx  # noqa: F401
-        except ImportError:                      # trimesh's 3MF reader needs both: parse here
+        except ImportError:  # trimesh's 3MF reader needs both: parse here
             with zipfile.ZipFile(path) as z:
                 assert "[Content_Types].xml" in z.namelist()
                 assert "_rels/.rels" in z.namelist()
@@ -288,9 +308,11 @@ def _load(path):
             ns = {"m": "http://schemas.microsoft.com/3dmanufacturing/core/2015/02"}
             assert root.get("unit") == "millimeter"
             v = [[float(e.get(c)) for c in "xyz"] for e in root.iterfind(".//m:vertex", ns)]
-            f = [[int(e.get(c)) for c in ("v1", "v2", "v3")]
-                 for e in root.iterfind(".//m:triangle", ns)]
-            return trimesh.Trimesh(np.array(v), np.array(f))   # process=True merges as trimesh
+            f = [
+                [int(e.get(c)) for c in ("v1", "v2", "v3")]
+                for e in root.iterfind(".//m:triangle", ns)
+            ]
+            return trimesh.Trimesh(np.array(v), np.array(f))  # process=True merges as trimesh
     return trimesh.load(path, force="mesh")
 
 
@@ -305,18 +327,19 @@ def test_export_round_trip(tmp_path, sample_mesh, ext):
     path = tmp_path / "sub" / f"sample{ext}"
     export_mesh(sample_mesh, path)
     assert path.is_file()
-    assert [q.name for q in path.parent.iterdir()] == [path.name]   # no temporary left
+    assert [q.name for q in path.parent.iterdir()] == [path.name]  # no temporary left
     r = _load(str(path))
     assert r.is_watertight and r.is_winding_consistent
     assert r.volume == pytest.approx(sample_mesh.volume * 1e9, rel=1e-6)  # files are in mm
     if ext == ".stl":
-        with open(path, "rb") as fh:                                    # binary STL
+        with open(path, "rb") as fh:  # binary STL
             head = fh.read(84)
         assert int.from_bytes(head[80:84], "little") == len(r.faces)
         assert os.path.getsize(path) == 84 + 50 * len(r.faces)
-        rec = np.frombuffer(path.read_bytes()[84:], dtype=[("n", "<f4", (3,)),
-                                                           ("v", "<f4", (3, 3)), ("a", "<u2")])
-        np.testing.assert_allclose(rec["n"], r.face_normals, atol=1e-5)   # outward unit normals
+        rec = np.frombuffer(
+            path.read_bytes()[84:], dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")]
+        )
+        np.testing.assert_allclose(rec["n"], r.face_normals, atol=1e-5)  # outward unit normals
 
 
 def test_plain_float32_export_would_break():
@@ -383,7 +406,7 @@ def test_default_edge_length_progress_and_info(engine):
     assert info["engine"] == engine and info["n_pores"] == 8
     if engine == "boolean":
         assert info["n_images"] >= 8
-    else:                                        # nodes edge_length apart (at most)
+    else:  # nodes edge_length apart (at most)
         assert max(info["grid_spacing_m"]) <= info["edge_length_m"]
     assert info["n_triangles"] == len(m.faces)
     assert info["volume_m3"] == pytest.approx(m.volume, rel=1e-12)
@@ -396,8 +419,9 @@ def test_unknown_engine():
         build_mesh(lattice(nside=2), 25 * UM, engine="voxel")
 
 
-@pytest.mark.parametrize("engine, fix", [("contour", "pip install scikit-image"),
-                                         ("boolean", "pip install manifold3d")])
+@pytest.mark.parametrize(
+    "engine, fix", [("contour", "pip install scikit-image"), ("boolean", "pip install manifold3d")]
+)
 def test_an_engine_without_its_package_fails_when_used_with_the_fix(monkeypatch, engine, fix):
     import dataclasses
 
@@ -405,8 +429,11 @@ def test_an_engine_without_its_package_fails_when_used_with_the_fix(monkeypatch,
 
     missing = dataclasses.replace(mesh.ENGINES[engine], needs=("optiporous_missing_backend",))
     monkeypatch.setitem(mesh.ENGINES, engine, missing)
-    with pytest.raises(OptiporousError, match=rf"mesh.engine: {engine} needs "
-                       rf"optiporous_missing_backend .*{fix}"):
+    with pytest.raises(
+        OptiporousError,
+        match=rf"mesh.engine: {engine} needs "
+        rf"optiporous_missing_backend .*{fix}",
+    ):
         build_mesh(lattice(nside=2), 25 * UM, engine=engine)
 
 
@@ -448,8 +475,7 @@ def test_contour_converges_with_the_spacing():
     for e in (20 * UM, 5 * UM):
         m = build_mesh(p, e, engine="contour")
         assert_closed(m)
-        errs.append((m.volume / (4 / 3 * math.pi * r ** 3) - 1,
-                     m.area / (4 * math.pi * r ** 2) - 1))
+        errs.append((m.volume / (4 / 3 * math.pi * r**3) - 1, m.area / (4 * math.pi * r**2) - 1))
     assert abs(errs[0][0]) < 0.05 and abs(errs[1][0]) < 0.015
     assert abs(errs[1][1]) < 0.02 and abs(errs[1][1]) < abs(errs[0][1]) + 0.005
 
@@ -461,15 +487,20 @@ def test_contour_material_only_between_nodes(phase):
     towards the target (flagged if the calibration stops short)."""
     r = 300 * UM
     c = np.array([[50, 50, (24 - 300) % 1000], [50, 50, 27 + 300]]) * UM
-    p = PoreSet(cell=np.full(3, 1e-3), box=np.full(3, 1e-4), centres=c,
-                semi_axes=np.full((2, 3), r), rotations=np.tile(np.eye(3), (2, 1, 1)),
-                phase=phase)
+    p = PoreSet(
+        cell=np.full(3, 1e-3),
+        box=np.full(3, 1e-4),
+        centres=c,
+        semi_axes=np.full((2, 3), r),
+        rotations=np.tile(np.eye(3), (2, 1, 1)),
+        phase=phase,
+    )
     m = build_mesh(p, 50 * UM, engine="contour")
     assert_closed(m)
     info = m.metadata["optiporous"]
     whole, target = 1e-12, info["target_volume_m3"]
     assert 0 < target < whole
-    assert abs(m.volume - target) < 0.05 * whole          # not the whole box, not empty
+    assert abs(m.volume - target) < 0.05 * whole  # not the whole box, not empty
     assert isinstance(info["calibrated"], bool)
 
 

@@ -1,4 +1,5 @@
 """Pore modifications, pores_file I/O and overlap metrics."""
+
 from __future__ import annotations
 
 from types import SimpleNamespace
@@ -28,8 +29,14 @@ def test_asphericity_preserves_volume_and_expansion_scales_it(s):
 @pytest.mark.parametrize("axis", ["x", "y", "z"])
 @pytest.mark.parametrize("polar, azimuth", [(0.0, 0.0), (np.pi / 2, 0.0), (np.pi / 3, 1.0)])
 def test_fixed_orientation_long_axis_angle_to_heat_flow(axis, polar, azimuth):
-    p = make_poreset(C, R, BOX, asphericity=1.5, heat_axis=axis,
-                     orientation=SimpleNamespace(polar=polar, azimuth=azimuth))
+    p = make_poreset(
+        C,
+        R,
+        BOX,
+        asphericity=1.5,
+        heat_axis=axis,
+        orientation=SimpleNamespace(polar=polar, azimuth=azimuth),
+    )
     h = np.eye(3)["xyz".index(axis)]
     long_axes = p.rotations[:, :, 0]
     np.testing.assert_allclose(long_axes @ h, np.cos(polar), atol=1e-12)
@@ -65,14 +72,29 @@ def test_pores_csv_round_trip(tmp_path):
     np.testing.assert_allclose(q.rotations, p.rotations, atol=1e-12)
 
 
-@pytest.mark.parametrize("text, match", [
-    ("", r"empty"),
-    ("x_m,y_m,z_m,a_m,b_m\n0,0,0,1,1\n", r"missing column.*c_m"),
-    ("x_m,y_m,z_m,a_m,b_m,c_m\n1e-4,1e-4,1e-4,-1e-5,1e-5,1e-5\n", r":2: a_m: semi-axis must be > 0"),
-    ("x_m,y_m,z_m,a_m,b_m,c_m\n5e-3,1e-4,1e-4,1e-5,1e-5,1e-5\n", r":2: x_m: centre must lie in the box"),
-    ("x_m,y_m,z_m,a_m,b_m,c_m\n1e-4,abc,1e-4,1e-5,1e-5,1e-5\n", r":2: y_m: must be a finite number"),
-    ("x_m,y_m,z_m,a_m,b_m,c_m,qw\n1e-4,1e-4,1e-4,1e-5,1e-5,1e-5,1\n", r"qw, qx, qy, qz or none"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("", r"empty"),
+        ("x_m,y_m,z_m,a_m,b_m\n0,0,0,1,1\n", r"missing column.*c_m"),
+        (
+            "x_m,y_m,z_m,a_m,b_m,c_m\n1e-4,1e-4,1e-4,-1e-5,1e-5,1e-5\n",
+            r":2: a_m: semi-axis must be > 0",
+        ),
+        (
+            "x_m,y_m,z_m,a_m,b_m,c_m\n5e-3,1e-4,1e-4,1e-5,1e-5,1e-5\n",
+            r":2: x_m: centre must lie in the box",
+        ),
+        (
+            "x_m,y_m,z_m,a_m,b_m,c_m\n1e-4,abc,1e-4,1e-5,1e-5,1e-5\n",
+            r":2: y_m: must be a finite number",
+        ),
+        (
+            "x_m,y_m,z_m,a_m,b_m,c_m,qw\n1e-4,1e-4,1e-4,1e-5,1e-5,1e-5,1\n",
+            r"qw, qx, qy, qz or none",
+        ),
+    ],
+)
 def test_bad_pores_file(tmp_path, text, match):
     f = tmp_path / "pores.csv"
     f.write_text(text)

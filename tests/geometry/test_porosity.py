@@ -1,4 +1,5 @@
 """Fixed-porosity calibration and the generate command."""
+
 from __future__ import annotations
 
 import json
@@ -12,16 +13,33 @@ from optiporous.errors import OptiporousError
 from optiporous.geometry.porosity import generate_pores
 
 
-def _geometry(porosity, expansion=1.0, asphericity=1.0, orientation="random", texture=None,
-              box="0.6 mm", scale=1.0):
-    pores = {"size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
-             "porosity": porosity, "expansion": expansion, "asphericity": asphericity,
-             "orientation": orientation}
+def _geometry(
+    porosity,
+    expansion=1.0,
+    asphericity=1.0,
+    orientation="random",
+    texture=None,
+    box="0.6 mm",
+    scale=1.0,
+):
+    pores = {
+        "size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
+        "porosity": porosity,
+        "expansion": expansion,
+        "asphericity": asphericity,
+        "orientation": orientation,
+    }
     if texture:
         pores["texture"] = texture
-    d = {"geometry": {"box": [box, box, box], "seed": 3, "pores": pores,
-                      "packing": {"equilibration_collisions": 10, "growth_rate": 0.05},
-                      "scale": scale}}
+    d = {
+        "geometry": {
+            "box": [box, box, box],
+            "seed": 3,
+            "pores": pores,
+            "packing": {"equilibration_collisions": 10, "growth_rate": 0.05},
+            "scale": scale,
+        }
+    }
     return job_config_from_dict(d).geometry
 
 
@@ -31,9 +49,17 @@ def test_closed_cells_porosity_equals_packing_fraction():
     assert cg.porosity_error == 0.0
 
 
-@pytest.mark.parametrize("target, expansion, asphericity", [
-    (0.75, 1.3, 1.0), (0.75, 2.0, 1.0), (0.5, 1.0, 2.0), (0.75, 1.5, 1.5), (0.75, 3.0, 2.5),
-    (0.9, 3.0, 1.0)])
+@pytest.mark.parametrize(
+    "target, expansion, asphericity",
+    [
+        (0.75, 1.3, 1.0),
+        (0.75, 2.0, 1.0),
+        (0.5, 1.0, 2.0),
+        (0.75, 1.5, 1.5),
+        (0.75, 3.0, 2.5),
+        (0.9, 3.0, 1.0),
+    ],
+)
 def test_calibrated_porosity_on_target(target, expansion, asphericity):
     from optiporous.geometry.implicit import union_porosity
 
@@ -45,8 +71,9 @@ def test_calibrated_porosity_on_target(target, expansion, asphericity):
 
 
 def test_calibration_with_texture_and_orientation():
-    cg = generate_pores(_geometry(0.7, 1.4, 1.5, {"polar": "90 deg"},
-                                  {"amplitude": 0.1, "correlation": 0.4}))
+    cg = generate_pores(
+        _geometry(0.7, 1.4, 1.5, {"polar": "90 deg"}, {"amplitude": 0.1, "correlation": 0.4})
+    )
     assert abs(cg.porosity - 0.7) <= 0.005
 
 
@@ -108,20 +135,25 @@ mesh: {export: foam.ply, edge_length: 15 um}
     assert (tmp_path / "out" / "mesh.png").read_bytes()[:4] == b"\x89PNG"
 
 
-@pytest.mark.parametrize("key, value, match", [
-    ("asphericity", 0.5, r"geometry\.pores\.asphericity"),
-    ("expansion", 0.9, r"geometry\.pores\.expansion"),
-    ("porosity", 0, r"geometry\.pores\.porosity"),
-    ("porosity", 1, r"geometry\.pores\.porosity"),
-])
+@pytest.mark.parametrize(
+    "key, value, match",
+    [
+        ("asphericity", 0.5, r"geometry\.pores\.asphericity"),
+        ("expansion", 0.9, r"geometry\.pores\.expansion"),
+        ("porosity", 0, r"geometry\.pores\.porosity"),
+        ("porosity", 1, r"geometry\.pores\.porosity"),
+    ],
+)
 def test_generate_bad_input_exit_2(tmp_path, capsys, key, value, match):
     import re
 
     pores = {"porosity": 0.7, "expansion": 1.3, key: value}
     lines = "".join(f"    {k}: {v}\n" for k, v in pores.items())
     cfg = tmp_path / "job.yaml"
-    cfg.write_text("geometry:\n  box: [0.5 mm, 0.5 mm, 0.5 mm]\n  pores:\n"
-                   "    size_distribution: {kind: monodisperse, diameter: 100 um}\n" + lines)
+    cfg.write_text(
+        "geometry:\n  box: [0.5 mm, 0.5 mm, 0.5 mm]\n  pores:\n"
+        "    size_distribution: {kind: monodisperse, diameter: 100 um}\n" + lines
+    )
     rc = main(["generate", str(cfg), "--out", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and re.search(match, err), err
@@ -144,8 +176,15 @@ def test_scale_keeps_porosity():
 
     n = 3000
     L = (n * np.pi / 6 * (1e-4) ** 3 / 0.4) ** (1 / 3)
-    p = pack([L] * 3, MonodispersePSD(1e-4), 0.4, seed=2, n_spheres=n, growth_rate=0.05,
-             equilibration_collisions=5)
+    p = pack(
+        [L] * 3,
+        MonodispersePSD(1e-4),
+        0.4,
+        seed=2,
+        n_spheres=n,
+        growth_rate=0.05,
+        equilibration_collisions=5,
+    )
     base = make_poreset(p.centres, p.radii, p.box, expansion=1.3)
     p1, e1, _ = union_porosity(base, target_error=1e-3, rng=1)
     vals = []
@@ -173,19 +212,38 @@ def test_packed_bed_porosity_is_the_void_between_the_spheres(tmp_path):
     """phase: solid (packed bed): the spheres are the material, porosity = 1 - their union."""
     from optiporous.geometry.implicit import union_porosity
 
-    g = job_config_from_dict({"geometry": {
-        "box": ["0.6 mm"] * 3, "seed": 3,
-        "pores": {"size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
-                  "porosity": 0.45, "phase": "solid"},
-        "packing": {"equilibration_collisions": 10, "growth_rate": 0.05}}}).geometry
+    g = job_config_from_dict(
+        {
+            "geometry": {
+                "box": ["0.6 mm"] * 3,
+                "seed": 3,
+                "pores": {
+                    "size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
+                    "porosity": 0.45,
+                    "phase": "solid",
+                },
+                "packing": {"equilibration_collisions": 10, "growth_rate": 0.05},
+            }
+        }
+    ).geometry
     cg = generate_pores(g)
     assert cg.porosity == pytest.approx(0.45, abs=1e-9)
     assert cg.packing_fraction == pytest.approx(0.55, abs=1e-9)  # spheres fill 55 %
-    g2 = job_config_from_dict({"geometry": {
-        "box": ["0.6 mm"] * 3, "seed": 3,
-        "pores": {"size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
-                  "porosity": 0.45, "phase": "solid", "expansion": 1.1},
-        "packing": {"equilibration_collisions": 10, "growth_rate": 0.05}}}).geometry
+    g2 = job_config_from_dict(
+        {
+            "geometry": {
+                "box": ["0.6 mm"] * 3,
+                "seed": 3,
+                "pores": {
+                    "size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
+                    "porosity": 0.45,
+                    "phase": "solid",
+                    "expansion": 1.1,
+                },
+                "packing": {"equilibration_collisions": 10, "growth_rate": 0.05},
+            }
+        }
+    ).geometry
     cg2 = generate_pores(g2)
     assert abs(cg2.porosity - 0.45) <= 0.005
     union, err, _ = union_porosity(cg2.pores, target_error=1e-3, rng=9)

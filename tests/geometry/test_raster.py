@@ -1,4 +1,5 @@
 """The z-buffer rasteriser of the rendered mesh view."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -20,6 +21,12 @@ def test_triangle_covers_half_the_square_and_nearest_wins():
     assert not np.isnan(img).any()
     # the nearer triangle hides the farther one where both cover a pixel
     uv2 = np.array([[0, 0], [20, 0], [0, 20], [0, 0], [20, 0], [0, 20.0]])
-    img2 = rasterize(uv2, np.array([2.0, 2, 2, 1, 1, 1]), np.array([[0, 1, 2], [3, 4, 5]]),
-                     np.array([0.1, 0.9]), 20, 20)
+    img2 = rasterize(
+        uv2,
+        np.array([2.0, 2, 2, 1, 1, 1]),
+        np.array([[0, 1, 2], [3, 4, 5]]),
+        np.array([0.1, 0.9]),
+        20,
+        20,
+    )
     assert np.nanmax(img2) == 0.9 and np.nanmin(img2) == 0.9

@@ -1,4 +1,5 @@
 """nlopt driver: known minima of analytic objectives, bounds, stops that keep the best."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,8 +18,16 @@ def bowl(x):
 @pytest.mark.parametrize("algorithm", REQUIRED)
 def test_finds_the_minimum_of_a_bowl(algorithm):
     seen = []
-    o = minimize(bowl, LO, HI, algorithm=algorithm, max_evals=400, xtol_rel=1e-7,
-                 ftol_rel=1e-12, on_evaluation=seen.append)
+    o = minimize(
+        bowl,
+        LO,
+        HI,
+        algorithm=algorithm,
+        max_evals=400,
+        xtol_rel=1e-7,
+        ftol_rel=1e-12,
+        on_evaluation=seen.append,
+    )
     assert o.x == pytest.approx((1.7, 0.4), abs=0.02)
     assert o.value == pytest.approx(0.5, abs=1e-3)
     assert len(seen) == len(o.evaluations) <= 400
@@ -28,8 +37,9 @@ def test_finds_the_minimum_of_a_bowl(algorithm):
 
 
 def test_minimum_on_the_bound_is_respected():
-    o = minimize(lambda x: (float(x[0]), 0.0, {}), [2.0], [3.0], algorithm="LN_BOBYQA",
-                 max_evals=50)
+    o = minimize(
+        lambda x: (float(x[0]), 0.0, {}), [2.0], [3.0], algorithm="LN_BOBYQA", max_evals=50
+    )
     assert o.x[0] == pytest.approx(2.0, abs=1e-6)
     assert min(e.x[0] for e in o.evaluations) >= 2.0
 
@@ -66,11 +76,14 @@ def test_deterministic_for_a_seed():
     assert [e.x for e in a.evaluations] == [e.x for e in b.evaluations]
 
 
-@pytest.mark.parametrize("kw, match", [
-    (dict(lower=[2.0], upper=[1.0]), r"lower < upper must hold"),
-    (dict(algorithm="LN_MAGIC"), r"algorithm must be one of"),
-    (dict(max_evals=0), r"max_evals >= 1"),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(lower=[2.0], upper=[1.0]), r"lower < upper must hold"),
+        (dict(algorithm="LN_MAGIC"), r"algorithm must be one of"),
+        (dict(max_evals=0), r"max_evals >= 1"),
+    ],
+)
 def test_bad_arguments(kw, match):
     args = dict(lower=[0.0], upper=[1.0])
     args.update(kw)

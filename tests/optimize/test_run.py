@@ -1,5 +1,6 @@
 """`optiporous optimize` through the study job machinery (cheap analytic jobs), resume,
 failures and bad optimize blocks."""
+
 from __future__ import annotations
 
 import json
@@ -44,8 +45,11 @@ def analytic(cfg, progress=None):
     p = cfg.geometry.pores
     a, polar = p.asphericity, p.orientation.polar
     noise = 1e-4 * ((cfg.geometry.seed % 7) - 3)
-    return {"k_eff_W_mK": 0.05 + 0.01 * ((a - 1.7) ** 2 + (polar - 0.4) ** 2) + noise,
-            "k_conduction_W_mK": 0.05, "porosity": 0.3}
+    return {
+        "k_eff_W_mK": 0.05 + 0.01 * ((a - 1.7) ** 2 + (polar - 0.4) ** 2) + noise,
+        "k_conduction_W_mK": 0.05,
+        "porosity": 0.3,
+    }
 
 
 @pytest.fixture
@@ -57,14 +61,24 @@ def cheap_jobs(monkeypatch):
 
 def _study(tmp_path: Path, algo="LN_BOBYQA", evals=120, text=BASE) -> Path:
     p = tmp_path / "opt.yaml"
-    p.write_text(text.replace("OUT", str(tmp_path / "out")).replace("ALGO", algo)
-                 .replace("EVALS", str(evals)))
+    p.write_text(
+        text.replace("OUT", str(tmp_path / "out"))
+        .replace("ALGO", algo)
+        .replace("EVALS", str(evals))
+    )
     return p
 
 
-@pytest.mark.parametrize("algo, evals", [("LN_BOBYQA", 80), ("LN_COBYLA", 120),
-                                         ("LN_NELDERMEAD", 150), ("GN_DIRECT_L", 150),
-                                         ("GN_CRS2_LM", 250)])
+@pytest.mark.parametrize(
+    "algo, evals",
+    [
+        ("LN_BOBYQA", 80),
+        ("LN_COBYLA", 120),
+        ("LN_NELDERMEAD", 150),
+        ("GN_DIRECT_L", 150),
+        ("GN_CRS2_LM", 250),
+    ],
+)
 def test_finds_the_known_minimum(tmp_path, cheap_jobs, algo, evals):
     code = optimize_study(_study(tmp_path, algo, evals), best_geometry=False)
     assert code == 0
@@ -112,15 +126,22 @@ def test_failed_evaluation_stops_and_keeps_the_best(tmp_path, monkeypatch, capsy
     assert "solver blew up" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("edit, match", [
-    (("geometry.pores.asphericity: [1.0, 2.5]", "geometry.pores.asphericty: [1.0, 2.5]"),
-     r"opt.yaml:\d+: optimize.variables.geometry.pores.asphericty: is not a key of the job "
-     r"config \(unknown key, did you mean 'asphericity'"),
-    (("geometry.pores.asphericity: [1.0, 2.5]", "geometry.pores.asphericity: [2.5, 1.0]"),
-     r"opt.yaml:\d+: optimize.variables.geometry.pores.asphericity: low < high must hold"),
-    (("algorithm: ALGO", "algorithm: LN_MAGIC"), r"optimize.algorithm: must be one of"),
-    (("max_evals: EVALS", "max_evals: 0"), r"optimize.max_evals: must be an integer > 0"),
-])
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (
+            ("geometry.pores.asphericity: [1.0, 2.5]", "geometry.pores.asphericty: [1.0, 2.5]"),
+            r"opt.yaml:\d+: optimize.variables.geometry.pores.asphericty: is not a key of the job "
+            r"config \(unknown key, did you mean 'asphericity'",
+        ),
+        (
+            ("geometry.pores.asphericity: [1.0, 2.5]", "geometry.pores.asphericity: [2.5, 1.0]"),
+            r"opt.yaml:\d+: optimize.variables.geometry.pores.asphericity: low < high must hold",
+        ),
+        (("algorithm: ALGO", "algorithm: LN_MAGIC"), r"optimize.algorithm: must be one of"),
+        (("max_evals: EVALS", "max_evals: 0"), r"optimize.max_evals: must be an integer > 0"),
+    ],
+)
 def test_bad_optimize_block_exits_2(tmp_path, capsys, edit, match):
     from optiporous.cli import main
 
@@ -136,7 +157,8 @@ def test_bad_optimize_block_exits_2(tmp_path, capsys, edit, match):
 @pytest.mark.slow
 def test_tiny_real_optimization_end_to_end(tmp_path):
     text = BASE.replace("replicates: 2", "replicates: 1").replace(
-        "    geometry.pores.orientation.polar: [0 deg, 90 deg]\n", "")
+        "    geometry.pores.orientation.polar: [0 deg, 90 deg]\n", ""
+    )
     assert optimize_study(_study(tmp_path, "LN_BOBYQA", 2, text)) == 0
     best = json.loads((tmp_path / "out" / "best.json").read_text())
     assert best["evaluations"] == 2 and 0 < best["objective_mean"] < 0.3952
@@ -149,13 +171,24 @@ def test_the_spec_comes_from_the_study_pass_with_its_defaults(tmp_path):
     from optiporous.optimize.spec import OptimizeSpec, parse_optimize
     from optiporous.study.schema import load_study
 
-    text = BASE.replace("  xtol_rel: 1.0e-6\n  ftol_rel: 1.0e-10\n", "") + \
-        "  initial: {geometry.pores.orientation.polar: 30 deg}\n"
+    text = (
+        BASE.replace("  xtol_rel: 1.0e-6\n  ftol_rel: 1.0e-10\n", "")
+        + "  initial: {geometry.pores.orientation.polar: 30 deg}\n"
+    )
     st = load_study(_study(tmp_path, text=text), optimize=parse_optimize)
     assert st.optimize_spec == OptimizeSpec(
-        "k_eff_W_mK", ("geometry.pores.asphericity", "geometry.pores.orientation.polar"),
-        (1.0, 0.0), (2.5, math.pi / 2), (1.75, math.pi / 6), "LN_BOBYQA", 120, 1e-3, 1e-4, 3)
-    assert load_study(_study(tmp_path, text=text)).optimize_spec is None   # plan and run
+        "k_eff_W_mK",
+        ("geometry.pores.asphericity", "geometry.pores.orientation.polar"),
+        (1.0, 0.0),
+        (2.5, math.pi / 2),
+        (1.75, math.pi / 6),
+        "LN_BOBYQA",
+        120,
+        1e-3,
+        1e-4,
+        3,
+    )
+    assert load_study(_study(tmp_path, text=text)).optimize_spec is None  # plan and run
 
 
 def test_study_and_optimize_problems_are_reported_together(tmp_path):
@@ -163,16 +196,20 @@ def test_study_and_optimize_problems_are_reported_together(tmp_path):
     from optiporous.optimize.spec import parse_optimize
     from optiporous.study.schema import load_study
 
-    text = (BASE.replace("replicates: 2", "replicates: 0").replace("ALGO", "LN_MAGIC")
-            + "  initial: {geometry.pores.asphericity: 3.0}\n")
+    text = (
+        BASE.replace("replicates: 2", "replicates: 0").replace("ALGO", "LN_MAGIC")
+        + "  initial: {geometry.pores.asphericity: 3.0}\n"
+    )
     with pytest.raises(ConfigError) as ei:
         load_study(_study(tmp_path, text=text), optimize=parse_optimize)
     msg = str(ei.value)
     assert "3 problems" in msg, msg
-    for part in (r"opt.yaml:10: replicates: must be an integer >= 1",
-                 r"opt.yaml:18: optimize.algorithm: must be one of",
-                 r"opt.yaml:22: optimize.initial.geometry.pores.asphericity: must lie within "
-                 r"the bounds \[1, 2.5\], but got 3.0"):
+    for part in (
+        r"opt.yaml:10: replicates: must be an integer >= 1",
+        r"opt.yaml:18: optimize.algorithm: must be one of",
+        r"opt.yaml:22: optimize.initial.geometry.pores.asphericity: must lie within "
+        r"the bounds \[1, 2.5\], but got 3.0",
+    ):
         assert re.search(part, msg), msg
 
 
@@ -183,5 +220,8 @@ def test_run_ignores_a_bad_optimize_block_and_optimize_needs_one(tmp_path, capsy
     assert main(["plan", str(p)]) == 0
     q = _study(tmp_path, text=BASE.split("optimize:")[0])
     assert main(["optimize", str(q)]) == 2
-    assert re.search(r"opt.yaml:1: optimize: expected a mapping with keys algorithm, .*, but got "
-                     r"None", capsys.readouterr().err)
+    assert re.search(
+        r"opt.yaml:1: optimize: expected a mapping with keys algorithm, .*, but got "
+        r"None",
+        capsys.readouterr().err,
+    )

@@ -1,4 +1,5 @@
 """Event prediction of the EDMD kernels against numerical root finding."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -12,9 +13,9 @@ L = np.array([50.0, 50.0, 50.0])
 
 def _state(rng, gamma_scale=0.0):
     F = np.zeros((2, K.NF))
-    F[0, K.PX:K.PZ + 1] = 25.0
-    F[1, K.PX:K.PZ + 1] = 25.0 + rng.uniform(-1.5, 1.5, 3)
-    F[:, K.VX:K.VZ + 1] = rng.standard_normal((2, 3))
+    F[0, K.PX : K.PZ + 1] = 25.0
+    F[1, K.PX : K.PZ + 1] = 25.0 + rng.uniform(-1.5, 1.5, 3)
+    F[:, K.VX : K.VZ + 1] = rng.standard_normal((2, 3))
     F[:, K.AR] = rng.uniform(0.2, 0.8, 2)
     return F
 
@@ -65,9 +66,9 @@ def test_exit_time_touches_bounding_sphere(gamma):
     rng = np.random.default_rng(2)
     for _ in range(100):
         F = np.zeros((1, K.NF))
-        F[0, K.PX:K.PZ + 1] = 25.0 + rng.uniform(-0.1, 0.1, 3)
-        F[0, K.XX:K.XZ + 1] = 25.0
-        F[0, K.VX:K.VZ + 1] = rng.standard_normal(3)
+        F[0, K.PX : K.PZ + 1] = 25.0 + rng.uniform(-0.1, 0.1, 3)
+        F[0, K.XX : K.XZ + 1] = 25.0
+        F[0, K.VX : K.VZ + 1] = rng.standard_normal(3)
         F[0, K.AR] = 0.5
         F[0, K.BR] = 0.9
         sig0 = 1.0

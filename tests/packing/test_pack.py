@@ -1,4 +1,5 @@
 """Invariants of the event-driven LS packing, checked independently of the engine."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -6,8 +7,16 @@ import pytest
 from scipy.spatial import cKDTree
 
 from optiporous.errors import JammingError, OptiporousError
-from optiporous.packing import (Compression, ExponentialPSD, LognormalPSD, MonodispersePSD,
-                                NormalPSD, PackingSettings, TablePSD, pack)
+from optiporous.packing import (
+    Compression,
+    ExponentialPSD,
+    LognormalPSD,
+    MonodispersePSD,
+    NormalPSD,
+    PackingSettings,
+    TablePSD,
+    pack,
+)
 
 
 def _box_for(psd, n, phi):
@@ -104,8 +113,9 @@ def test_equilibrium_pressure_matches_carnahan_starling():
 def test_collision_counts_reported():
     n = 300
     L = (n * np.pi / 6 / 0.5) ** (1 / 3)
-    p = pack([L] * 3, diameters=np.ones(n), packing_fraction=0.5, seed=1,
-             equilibration_collisions=20)
+    p = pack(
+        [L] * 3, diameters=np.ones(n), packing_fraction=0.5, seed=1, equilibration_collisions=20
+    )
     s = p.stats
     assert s["collisions_equilibration"] == 20 * n
     # every processed event is a collision, a bounding-sphere rebuild or a stale prediction
@@ -123,14 +133,17 @@ def test_jamming_fails_with_reached_fraction_and_advice():
     assert ei.value.target == 0.7
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(packing_fraction=1.2), r"0 < phi < 1"),
-    (dict(packing_fraction=0.0), r"0 < phi < 1"),
-    (dict(growth_rate=0.0), r"growth_rate"),
-    (dict(equilibration_collisions=-1), r"equilibration_collisions"),
-    (dict(box=[1e-3, -1e-3, 1e-3]), r"three positive lengths"),
-    (dict(box=[1.5e-4, 1e-3, 1e-3]), r"box is too small"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(packing_fraction=1.2), r"0 < phi < 1"),
+        (dict(packing_fraction=0.0), r"0 < phi < 1"),
+        (dict(growth_rate=0.0), r"growth_rate"),
+        (dict(equilibration_collisions=-1), r"equilibration_collisions"),
+        (dict(box=[1e-3, -1e-3, 1e-3]), r"three positive lengths"),
+        (dict(box=[1.5e-4, 1e-3, 1e-3]), r"box is too small"),
+    ],
+)
 def test_bad_arguments(kwargs, match):
     args = dict(box=[1e-3] * 3, psd=MonodispersePSD(1e-4), packing_fraction=0.3, seed=0)
     args.update(kwargs)

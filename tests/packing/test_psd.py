@@ -3,6 +3,7 @@
 Reference values come from the *specified* densities integrated independently with
 scipy.integrate.quad (or scipy.stats closed forms), never from the module's own grid.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -17,11 +18,11 @@ from scipy import integrate, stats
 
 from optiporous.errors import OptiporousError
 from optiporous.packing.psd import (
+    PSD_CLASSES,
     ExponentialPSD,
     LognormalPSD,
     MonodispersePSD,
     NormalPSD,
-    PSD_CLASSES,
     PSDError,
     TablePSD,
     psd_from_config,
@@ -277,8 +278,12 @@ def test_table_normalises_and_validates():
     p = TablePSD((1e-5, 2e-5), (2.0, 2.0))
     assert np.allclose(p.volume_fractions, [0.5, 0.5])
     assert np.allclose(p.number_fractions, [8 / 9, 1 / 9])
-    for bad in [((1e-5, 1e-5), (0.5, 0.5)), ((1e-5,), (0.5, 0.5)), ((-1e-5,), (1.0,)),
-                ((1e-5,), (0.0,))]:
+    for bad in [
+        ((1e-5, 1e-5), (0.5, 0.5)),
+        ((1e-5,), (0.5, 0.5)),
+        ((-1e-5,), (1.0,)),
+        ((1e-5,), (0.0,)),
+    ]:
         with pytest.raises(PSDError):
             TablePSD(*bad)
 
@@ -317,8 +322,11 @@ def test_describe_is_json(name):
         assert k in desc
     if isinstance(p, ExponentialPSD):
         assert desc["beta_m"] == pytest.approx(p.beta)
-    for q in (MonodispersePSD(1e-5), TablePSD((1e-5, 2e-5), (0.5, 0.5)),
-              ExponentialPSD(210 * UM, 20 * UM, 400 * UM)):
+    for q in (
+        MonodispersePSD(1e-5),
+        TablePSD((1e-5, 2e-5), (0.5, 0.5)),
+        ExponentialPSD(210 * UM, 20 * UM, 400 * UM),
+    ):
         json.dumps(q.describe(), allow_nan=False)
 
 
@@ -336,13 +344,22 @@ def test_psd_from_config():
     assert isinstance(p, ExponentialPSD) and p.basis == "volume"
     p = psd_from_config({"kind": "lognormal", "median_diameter": 5e-5, "sigma": 0.3})
     assert isinstance(p, LognormalPSD) and p.basis == "number" and p.max_diameter is None
-    p = psd_from_config(SimpleNamespace(kind="normal", mean_diameter=5e-5, std_diameter=1e-5,
-                                        min_diameter=1e-5, max_diameter=None, basis="volume"))
+    p = psd_from_config(
+        SimpleNamespace(
+            kind="normal",
+            mean_diameter=5e-5,
+            std_diameter=1e-5,
+            min_diameter=1e-5,
+            max_diameter=None,
+            basis="volume",
+        )
+    )
     assert isinstance(p, NormalPSD) and p.basis == "volume" and p.d_min == 1e-5
     p = psd_from_config(SimpleNamespace(kind="monodisperse", diameter=3e-5))
     assert isinstance(p, MonodispersePSD)
-    p = psd_from_config({"kind": "table", "diameters": (1e-5, 2e-5),
-                         "volume_fractions": (0.25, 0.75)})
+    p = psd_from_config(
+        {"kind": "table", "diameters": (1e-5, 2e-5), "volume_fractions": (0.25, 0.75)}
+    )
     assert isinstance(p, TablePSD) and np.allclose(p.volume_fractions, [0.25, 0.75])
     assert psd_from_config(p) is p
     with pytest.raises(PSDError, match="max_diameter"):
@@ -360,17 +377,20 @@ def test_every_config_kind_has_a_distribution_class():
     assert all(cls.kind == kind for kind, cls in PSD_CLASSES.items())
 
 
-@pytest.mark.parametrize("args", [
-    (ExponentialPSD, (20e-6, 20e-6, 400e-6, "number")),
-    (ExponentialPSD, (500e-6, 20e-6, 400e-6, "number")),
-    (ExponentialPSD, (75e-6, 0.0, 400e-6, "volume")),
-    (ExponentialPSD, (75e-6, 20e-6, 400e-6, "mass")),
-    (LognormalPSD, (50e-6, 0.0)),
-    (LognormalPSD, (50e-6, 0.5, 100e-6, 50e-6)),
-    (NormalPSD, (50e-6, 10e-6, None, None, "volume")),
-    (NormalPSD, (50e-6, -1e-6)),
-    (MonodispersePSD, (0.0,)),
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        (ExponentialPSD, (20e-6, 20e-6, 400e-6, "number")),
+        (ExponentialPSD, (500e-6, 20e-6, 400e-6, "number")),
+        (ExponentialPSD, (75e-6, 0.0, 400e-6, "volume")),
+        (ExponentialPSD, (75e-6, 20e-6, 400e-6, "mass")),
+        (LognormalPSD, (50e-6, 0.0)),
+        (LognormalPSD, (50e-6, 0.5, 100e-6, 50e-6)),
+        (NormalPSD, (50e-6, 10e-6, None, None, "volume")),
+        (NormalPSD, (50e-6, -1e-6)),
+        (MonodispersePSD, (0.0,)),
+    ],
+)
 def test_invalid_parameters(args):
     cls, a = args
     with pytest.raises(PSDError) as err:
@@ -391,8 +411,9 @@ def test_volume_per_diameter_hand_computed():
     r = volume_per_diameter(d, bins=np.array([0.5, 1.5, 3.0, 5.0]) * UM)
     json.dumps(r, allow_nan=False)
     assert np.allclose(r["volume_fraction"], [1 / 81, 16 / 81, 64 / 81])
-    assert np.allclose(r["volume_density_per_m"],
-                       np.array([1 / 81 / 1.0, 16 / 81 / 1.5, 64 / 81 / 2.0]) / UM)
+    assert np.allclose(
+        r["volume_density_per_m"], np.array([1 / 81 / 1.0, 16 / 81 / 1.5, 64 / 81 / 2.0]) / UM
+    )
     assert r["count"] == [1, 2, 1] and r["n"] == 4
     assert r["d10_m"] == pytest.approx(2 * UM)  # cumulative 1/81, 9/81, 17/81, 1
     assert r["d50_m"] == pytest.approx(4 * UM) and r["d90_m"] == pytest.approx(4 * UM)
@@ -411,8 +432,9 @@ def test_volume_per_diameter_default_bins():
     assert math.isclose(sum(r["volume_fraction"]), 1.0, rel_tol=1e-12)
     assert sum(r["count"]) == x.size
     widths = np.diff(r["bin_edges_m"])
-    assert math.isclose(float(np.sum(np.array(r["volume_density_per_m"]) * widths)), 1.0,
-                        rel_tol=1e-12)
+    assert math.isclose(
+        float(np.sum(np.array(r["volume_density_per_m"]) * widths)), 1.0, rel_tol=1e-12
+    )
     assert np.allclose(np.diff(np.log(r["bin_edges_m"])), np.log(x.max() / x.min()) / 20)
     assert r["d10_m"] <= r["d50_m"] <= r["d90_m"]
 

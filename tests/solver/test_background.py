@@ -1,5 +1,6 @@
 """Background work: results in item order whatever thread did the work, errors re-raised,
 cancelled work never returned as if complete."""
+
 import threading
 import time
 
@@ -16,7 +17,7 @@ def test_results_in_item_order_and_the_caller_helps():
     def work(i, delay):
         if threading.get_ident() == caller:
             caller_working.set()
-        else:                                        # the helper waits until the caller helps
+        else:  # the helper waits until the caller helps
             caller_working.wait(10)
         time.sleep(delay)
         seen.append(threading.get_ident())
@@ -25,21 +26,21 @@ def test_results_in_item_order_and_the_caller_helps():
     items = [(i, 0.01 * (i % 3)) for i in range(12)]
     out = BackgroundMap(work, items, helpers=1).result()
     assert out == [i * i for i in range(12)]
-    assert caller in seen and len(set(seen)) == 2   # the caller and the helper both worked
+    assert caller in seen and len(set(seen)) == 2  # the caller and the helper both worked
 
 
 def test_cancel_after_all_items_started_keeps_the_results():
     pool = BackgroundMap(lambda i: i + 1, [(1,)], helpers=1)
     while pool.last_end is None:
         time.sleep(0.001)
-    pool.cancel()                                    # nothing was dropped
+    pool.cancel()  # nothing was dropped
     assert pool.result() == [2]
 
 
 def test_no_helpers_runs_everything_in_the_caller():
     ids = []
     pool = BackgroundMap(lambda i: ids.append(threading.get_ident()) or i, [(1,), (2,)], 0)
-    assert ids == []                                 # nothing ran before result()
+    assert ids == []  # nothing ran before result()
     assert pool.result() == [1, 2] and set(ids) == {threading.get_ident()}
 
 
@@ -58,4 +59,3 @@ def test_cancelled_work_is_not_returned_as_complete():
     pool.cancel()
     with pytest.raises(RuntimeError, match="cancelled"):
         pool.result()
-

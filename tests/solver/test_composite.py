@@ -3,15 +3,16 @@
 References: series and parallel means of plane layers (exact), whatever the layer's thickness
 against the spacing and its tilt about the flow axis; a finer lattice of the same foam.
 """
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 from optiporous.config.schema import RadiationConfig, SolverConfig
+from optiporous.job import conductivity
 from optiporous.solver.composite import Conductivity, composite_conductivity
 from optiporous.solver.conduction import assemble, solve
-from optiporous.job import conductivity
 from optiporous.solver.job import particle_rule
 
 KS, KG = 0.3952, 0.0262
@@ -25,10 +26,17 @@ def _layer_fraction(shape, normal, centre, thickness, sub=10):
     for a in s:
         for b in s:
             for c in s:
-                X, Y, Z = np.meshgrid(np.arange(shape[0]) + a, np.arange(shape[1]) + b,
-                                      np.arange(shape[2]) + c, indexing="ij")
-                d = ((X - centre[0]) * normal[0] + (Y - centre[1]) * normal[1]
-                     + (Z - centre[2]) * normal[2])
+                X, Y, Z = np.meshgrid(
+                    np.arange(shape[0]) + a,
+                    np.arange(shape[1]) + b,
+                    np.arange(shape[2]) + c,
+                    indexing="ij",
+                )
+                d = (
+                    (X - centre[0]) * normal[0]
+                    + (Y - centre[1]) * normal[1]
+                    + (Z - centre[2]) * normal[2]
+                )
                 frac += np.abs(d) < thickness / 2
     return frac / sub**3
 
@@ -60,9 +68,10 @@ def test_a_layer_across_the_flow_gives_the_series_mean_with_the_laminate(thickne
     gas_1d = np.clip(np.minimum(cells + 1, hi) - np.maximum(cells, lo), 0, 1)  # exact overlap
     phi = np.broadcast_to(1.0 - gas_1d[:, None, None], n)
     normal = np.broadcast_to(np.array([1.0, 0, 0]), n + (3,))
-    k = solve(assemble(composite_conductivity(phi, normal, KS, KG, "laminate"), 1.0),
-              tol=1e-11).k_eff
-    gas = (1 - phi).sum(axis=0).mean()           # gas thickness in spacings
+    k = solve(
+        assemble(composite_conductivity(phi, normal, KS, KG, "laminate"), 1.0), tol=1e-11
+    ).k_eff
+    gas = (1 - phi).sum(axis=0).mean()  # gas thickness in spacings
     assert k == pytest.approx(n[0] / (gas / KG + (n[0] - gas) / KS), rel=1e-3)
 
 
@@ -95,18 +104,30 @@ def test_laminate_needs_the_six_neighbour_stencil():
     from optiporous.config import job_config_from_dict
     from optiporous.errors import ConfigError
 
-    base = {"geometry": {"box": ["1 mm"] * 3, "pores": {
-        "size_distribution": {"kind": "monodisperse", "diameter": "100 um"}, "porosity": 0.5}}}
+    base = {
+        "geometry": {
+            "box": ["1 mm"] * 3,
+            "pores": {
+                "size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
+                "porosity": 0.5,
+            },
+        }
+    }
     job_config_from_dict({**base, "solver": {"particles": "laminate"}})
     with pytest.raises(ConfigError, match="solver.particles.*6-neighbour stencil"):
-        job_config_from_dict({**base, "solver": {"particles": "laminate",
-                                                 "smoothing_length": 0.85}})
+        job_config_from_dict(
+            {**base, "solver": {"particles": "laminate", "smoothing_length": 0.85}}
+        )
 
 
-@pytest.mark.parametrize("shape, h, want, levels", [
-    ((16, 8, 8), 0.6, "richardson", 3),        # 2 dx and 4 dx
-    ((12, 8, 8), 2.0, "richardson", 2),        # 4 dx would be thinner than the reach (3)
-    ((8, 4, 4), 2.0, "none (lattice too coarse for 2 dx)", 1)])
+@pytest.mark.parametrize(
+    "shape, h, want, levels",
+    [
+        ((16, 8, 8), 0.6, "richardson", 3),  # 2 dx and 4 dx
+        ((12, 8, 8), 2.0, "richardson", 2),  # 4 dx would be thinner than the reach (3)
+        ((8, 4, 4), 2.0, "none (lattice too coarse for 2 dx)", 1),
+    ],
+)
 def test_tiny_lattices_skip_the_levels_the_stencil_cannot_hold(shape, h, want, levels):
     """Extrapolation levels thinner than the stencil's reach are skipped (their mirror ghosts
     would not be images of sample particles: out-of-bounds reads before)."""
@@ -124,10 +145,20 @@ def small_foam():
     from optiporous.config import job_config_from_dict
     from optiporous.geometry.porosity import generate_pores
 
-    g = job_config_from_dict({"geometry": {"box": ["0.4 mm"] * 3, "seed": 4, "pores": {
-        "size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
-        "porosity": 0.75, "expansion": 1.3},
-        "packing": {"equilibration_collisions": 10, "growth_rate": 0.05}}}).geometry
+    g = job_config_from_dict(
+        {
+            "geometry": {
+                "box": ["0.4 mm"] * 3,
+                "seed": 4,
+                "pores": {
+                    "size_distribution": {"kind": "monodisperse", "diameter": "100 um"},
+                    "porosity": 0.75,
+                    "expansion": 1.3,
+                },
+                "packing": {"equilibration_collisions": 10, "growth_rate": 0.05},
+            }
+        }
+    ).geometry
     return generate_pores(g).pores
 
 
@@ -142,8 +173,10 @@ def test_the_error_bar_brackets_the_continuum_of_a_finer_ladder(small_foam):
     res = conductivity(small_foam, _cfg(20))
     k, err = res["k_conduction_W_mK"], res["k_eff_error_W_mK"]
     assert res["particles"] == "arithmetic" and err > 0
-    fine = [conductivity(small_foam, _cfg(um, extrapolation="none"))["k_conduction_W_mK"]
-            for um in (10, 5)]
+    fine = [
+        conductivity(small_foam, _cfg(um, extrapolation="none"))["k_conduction_W_mK"]
+        for um in (10, 5)
+    ]
     ref, unc = fine[1], abs(fine[1] - fine[0])
     assert abs(k - ref) <= err + unc
     assert abs(k - ref) < 0.02 * ref

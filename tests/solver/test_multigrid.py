@@ -1,4 +1,5 @@
 """The lattice multigrid's set-up against the same operators formed with scipy."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -19,7 +20,7 @@ def _foam_matrix(shape, seed=0):
 def _scipy_prolongator(A, agg, nc, omega, smooth):
     n = A.shape[0]
     T = sp.csr_matrix((np.ones(n), (np.arange(n), agg)), shape=(n, nc))
-    return ((T - sp.diags(omega / A.diagonal()) @ (A @ T)).tocsr() if smooth else T)
+    return (T - sp.diags(omega / A.diagonal()) @ (A @ T)).tocsr() if smooth else T
 
 
 @pytest.mark.parametrize("shape", [(6, 7, 5), (8, 8, 8)])
@@ -82,15 +83,16 @@ def test_the_matrix_free_stencil_is_the_assembled_matrix(laminate):
     phi = np.clip(rng.random(shape) * 1.4 - 0.2, 0, 1)
     normal = rng.standard_normal(shape + (3,))
     normal /= np.linalg.norm(normal, axis=-1)[..., None]
-    c = composite_conductivity(phi, normal, 0.3952, 0.0262,
-                               "laminate" if laminate else "arithmetic")
+    c = composite_conductivity(
+        phi, normal, 0.3952, 0.0262, "laminate" if laminate else "arithmetic"
+    )
     s = assemble(c, 1e-5)
     assert s.stencil is not None and s.csr is None
     ref, hot, cold = _reference_csr(s)
     assert abs(s.A - ref).max() <= 1e-15 * abs(ref).max()
     assert np.array_equal(s.hot, hot) and np.array_equal(s.cold, cold)
     x, b = rng.random(ref.shape[0]), rng.random(ref.shape[0])
-    scale = abs(ref).max()                          # products cancel: compare absolutely
+    scale = abs(ref).max()  # products cancel: compare absolutely
     assert np.allclose(s.operator @ x, ref @ x, rtol=0, atol=1e-13 * scale)
     for forward in (True, False):
         mine, theirs = x.copy(), x.copy()
@@ -133,8 +135,13 @@ def test_a_particle_cut_off_by_laminates_is_taken_out_not_nan():
     k, drop = np.full(shape, 1.0), np.zeros(shape)
     nrm = np.zeros(shape + (3,), np.float32)
     nrm[..., 2] = 1
-    for i, n in (((1, 5, 7), (1, 0, 0)), ((1, 4, 7), (0, 1, 0)), ((1, 6, 7), (0, 1, 0)),
-                 ((1, 5, 6), (0, 0, 1)), ((1, 5, 8), (0, 0, 1))):
+    for i, n in (
+        ((1, 5, 7), (1, 0, 0)),
+        ((1, 4, 7), (0, 1, 0)),
+        ((1, 6, 7), (0, 1, 0)),
+        ((1, 5, 6), (0, 0, 1)),
+        ((1, 5, 8), (0, 0, 1)),
+    ):
         drop[i], nrm[i] = 1.0, n
     s = assemble(Conductivity(k, drop, nrm), 1e-5)
     assert s.diagonal().min() == 0.0

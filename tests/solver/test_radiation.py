@@ -4,6 +4,7 @@ With ``k_gas = 0`` the gap conducts only by radiation; the side faces are mirror
 facing surfaces are infinite parallel plates: ``4 eps sigma T^3`` per unit area (model paper:
 emission eps sigma T^4, absorbed at the first hit) and ``4 sigma T^3 / (2/eps - 1)`` (gray).
 """
+
 from __future__ import annotations
 
 from types import SimpleNamespace
@@ -11,10 +12,15 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from optiporous.solver.conduction import assemble, solve
 from optiporous.geometry.sample import RadiationSurface
-from optiporous.solver.radiation import (SIGMA, element_rays, radiative_links, trace,
-                                         triangle_particles)
+from optiporous.solver.conduction import assemble, solve
+from optiporous.solver.radiation import (
+    SIGMA,
+    element_rays,
+    radiative_links,
+    trace,
+    triangle_particles,
+)
 
 NF, NS, DX, M, GAP, KS = 20, 6, 1e-4, 8, 4, 1e3
 TH, TC = 288.15, 278.15
@@ -30,16 +36,16 @@ def _gap_h(model: str, eps: float, axis: int = 0, elements: bool = False):
     """Measured gap conductance per unit area (W/m^2/K) and the heat balance error."""
     box_ff = np.array([NF * DX, NS * DX, NS * DX])
     k = np.full((NF, NS, NS), KS)
-    k[M:M + GAP] = 0.0
+    k[M : M + GAP] = 0.0
     v1, f1 = _plane(M * DX, NS * DX, NS * DX, False)
     v2, f2 = _plane((M + GAP) * DX, NS * DX, NS * DX, True)
     V, F = np.vstack([v1, v2]), np.vstack([f1, f2 + 4])
     order = np.argsort([axis] + [a for a in range(3) if a != axis])
-    V, box = V[:, order], box_ff[order]                       # flow along `axis`
+    V, box = V[:, order], box_ff[order]  # flow along `axis`
     kxyz = np.moveaxis(k, 0, axis)
-    if np.linalg.det(np.eye(3)[order]) < 0:                   # keep normals into the gap
+    if np.linalg.det(np.eye(3)[order]) < 0:  # keep normals into the gap
         F = F[:, ::-1]
-    if elements:                   # refine: many triangles, grouped into 2x2x2-cell elements
+    if elements:  # refine: many triangles, grouped into 2x2x2-cell elements
         import trimesh
 
         V, F = trimesh.remesh.subdivide_to_size(V, F, DX / 1.5)
@@ -47,8 +53,15 @@ def _gap_h(model: str, eps: float, axis: int = 0, elements: bool = False):
         assert area.sum() == pytest.approx(2 * (NS * DX) ** 2, rel=1e-12)
     else:
         rays, area = None, None
-    ex = trace(V, F, box, axis, SimpleNamespace(emissivity=eps, model=model,
-                                                rays_per_element=20000), seed=1, rays=rays)
+    ex = trace(
+        V,
+        F,
+        box,
+        axis,
+        SimpleNamespace(emissivity=eps, model=model, rays_per_element=20000),
+        seed=1,
+        rays=rays,
+    )
     pid = triangle_particles(V, F, ex.normals, kxyz > 0, DX)
     links, _ = radiative_links(ex, pid, kxyz.shape, axis, eps, 0.5 * (TH + TC), area=area)
     r = solve(assemble(k, DX), links)

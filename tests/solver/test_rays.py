@@ -1,4 +1,5 @@
 """Monte-Carlo exchange factors (optiporous.solver.rays) against analytic references."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -19,8 +20,10 @@ def plate(axis, c, facing, n=2, box=BOX):
     v = np.zeros(((n + 1) ** 2, 3))
     v[:, a], v[:, b], v[:, axis] = uu.ravel(), vv.ravel(), c
     idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
-    q = np.stack([idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(),
-                  idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()], axis=1)
+    q = np.stack(
+        [idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()],
+        axis=1,
+    )
     f = np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
     nz = np.cross(v[f[0, 1]] - v[f[0, 0]], v[f[0, 2]] - v[f[0, 0]])[axis]
     if np.sign(nz) != facing:
@@ -74,7 +77,7 @@ def test_parallel_plates_paper_reach_each_other_exactly(axis):
     np.testing.assert_allclose(to_other, 1.0, rtol=0, atol=1e-12)
     assert np.all(ex.to_hot == 0) and np.all(ex.to_cold == 0) and np.all(ex.lost == 0)
     assert ex.n_backface == 0 and ex.n_lost == 0
-    assert ex.n_rays >= len(f) * 500          # plus the segments after mirrors
+    assert ex.n_rays >= len(f) * 500  # plus the segments after mirrors
 
 
 def test_parallel_gray_plates_follow_the_two_plate_series():
@@ -83,9 +86,9 @@ def test_parallel_gray_plates_follow_the_two_plate_series():
     n1 = len(f) // 2
     ex = exchange_factors(v, f, BOX, 2, model="gray", emissivity=eps, rays_per_element=2500)
     group = (np.arange(len(f)) >= n1).astype(int)
-    m = group_matrix(ex, group, 2) / (ex.areas[:n1].sum())   # per unit emission of plate 1
+    m = group_matrix(ex, group, 2) / (ex.areas[:n1].sum())  # per unit emission of plate 1
     den = 1.0 - (1.0 - eps) ** 2
-    assert m[0, 1] == pytest.approx(eps / den, rel=0.03)            # 2/3
+    assert m[0, 1] == pytest.approx(eps / den, rel=0.03)  # 2/3
     assert m[0, 0] == pytest.approx((1.0 - eps) * eps / den, rel=0.03)  # 1/3
     assert m[1, 0] == pytest.approx(eps / den, rel=0.03)
     np.testing.assert_allclose(per_source(ex, len(f)), 1.0, atol=1e-12)
@@ -94,10 +97,11 @@ def test_parallel_gray_plates_follow_the_two_plate_series():
 
 def test_gray_without_bounces_is_the_paper_model():
     v, f = combine(plate(2, 0.3, +1), plate(2, 0.7, -1))
-    ex = exchange_factors(v, f, BOX, 2, model="gray", emissivity=0.3, max_bounces=0,
-                          rays_per_element=200)
+    ex = exchange_factors(
+        v, f, BOX, 2, model="gray", emissivity=0.3, max_bounces=0, rays_per_element=200
+    )
     n1 = len(f) // 2
-    assert np.all((ex.src < n1) != (ex.dst < n1))       # never reflected back to itself
+    assert np.all((ex.src < n1) != (ex.dst < n1))  # never reflected back to itself
     np.testing.assert_allclose(per_source(ex, len(f)), 1.0, atol=1e-12)
 
 
@@ -106,8 +110,9 @@ def test_gray_plates_stop_reflecting_after_max_bounces():
     eps, r = 0.2, 2500
     v, f = combine(plate(2, 0.3, +1), plate(2, 0.7, -1))
     n1 = len(f) // 2
-    ex = exchange_factors(v, f, BOX, 2, model="gray", emissivity=eps, max_bounces=1,
-                          rays_per_element=r)
+    ex = exchange_factors(
+        v, f, BOX, 2, model="gray", emissivity=eps, max_bounces=1, rays_per_element=r
+    )
     to_2 = np.bincount(ex.src, ex.fraction * (ex.dst >= n1), len(f))[:n1].mean()
     to_1 = np.bincount(ex.src, ex.fraction * (ex.dst < n1), len(f))[:n1].mean()
     assert to_2 == pytest.approx(eps, abs=5 * np.sqrt(eps * (1 - eps) / (n1 * r)))
@@ -119,13 +124,15 @@ def test_origins_are_uniform_on_the_triangle():
     # emitted there: 1/4 of them for origins uniform on the big triangle
     r = 40000
     big = (np.array([[0.0, 0, 0.2], [1, 0, 0.2], [0, 1, 0.2]]), np.array([[0, 1, 2]]))
-    cover = (np.array([[0.0, 0, 0.201], [0.5, 0, 0.201], [0, 0.5, 0.201]]),
-             np.array([[0, 2, 1]]))                      # faces -z, towards the big one
+    cover = (
+        np.array([[0.0, 0, 0.201], [0.5, 0, 0.201], [0, 0.5, 0.201]]),
+        np.array([[0, 2, 1]]),
+    )  # faces -z, towards the big one
     v, f = combine(big, cover)
     ex = exchange_factors(v, f, BOX, 2, rays_per_element=r)
     np.testing.assert_allclose(ex.normals, [[0, 0, 1.0], [0, 0, -1.0]], atol=1e-12)
     to_cover = ex.fraction[(ex.src == 0) & (ex.dst == 1)].sum()
-    assert to_cover == pytest.approx(0.25, abs=0.01)      # sigma 0.002, rim leak ~0.001
+    assert to_cover == pytest.approx(0.25, abs=0.01)  # sigma 0.002, rim leak ~0.001
     assert ex.fraction[(ex.src == 1) & (ex.dst == 0)].sum() > 0.99
 
 
@@ -138,7 +145,7 @@ def test_back_side_hits_are_counted_and_absorbed():
     assert ex.n_backface == n1 * r
     np.testing.assert_allclose(np.bincount(ex.src, ex.fraction, len(f))[:n1], 1.0)
     assert np.all(ex.dst[ex.src < n1] >= n1)
-    np.testing.assert_allclose(ex.to_cold[n1:], 1.0)     # the upper plate emits upwards
+    np.testing.assert_allclose(ex.to_cold[n1:], 1.0)  # the upper plate emits upwards
 
 
 # 2. closed sphere ------------------------------------------------------------------------
@@ -155,8 +162,7 @@ def test_inside_a_sphere_absorption_is_proportional_to_area(model):
     frac = np.zeros((8, 8))
     np.add.at(frac, (octant[ex.src], octant[ex.dst]), ex.fraction)
     frac /= n_g[:, None]
-    np.testing.assert_allclose(frac, np.broadcast_to(area_g / area_g.sum(), (8, 8)),
-                               rtol=0.06)
+    np.testing.assert_allclose(frac, np.broadcast_to(area_g / area_g.sum(), (8, 8)), rtol=0.06)
     # single sources too, in the aggregate: upper vs lower hemisphere
     upper = c[:, 2] > 0
     to_upper = np.bincount(ex.src, ex.fraction * upper[ex.dst], len(f))
@@ -168,7 +174,7 @@ def test_inside_a_sphere_absorption_is_proportional_to_area(model):
 def test_conservation_and_reciprocity_in_a_random_geometry(model):
     rng = np.random.default_rng(7)
     centers, radii = [], []
-    while len(centers) < 5:        # non-overlapping spheres, some cut by the box faces
+    while len(centers) < 5:  # non-overlapping spheres, some cut by the box faces
         c, r = rng.uniform(0.1, 0.9, 3), rng.uniform(0.12, 0.2)
         if all(np.linalg.norm(c - c2) > r + r2 + 0.02 for c2, r2 in zip(centers, radii)):
             centers.append(c)
@@ -183,15 +189,14 @@ def test_conservation_and_reciprocity_in_a_random_geometry(model):
     keep = ~on_box & (area2 > 1e-12)
     group = np.repeat(np.arange(5), 320)[keep]
     f = f[keep]
-    ex = exchange_factors(v, f, BOX, 1, model=model, emissivity=0.5, rays_per_element=300,
-                          seed=3)
+    ex = exchange_factors(v, f, BOX, 1, model=model, emissivity=0.5, rays_per_element=300, seed=3)
     total = per_source(ex, len(f))
     np.testing.assert_allclose(total, 1.0, rtol=0, atol=1e-12)
     assert ex.n_lost == 0 and ex.n_backface == 0
-    assert np.all(np.diff(ex.src * len(f) + ex.dst) > 0)        # unique, sorted pairs
-    m = group_matrix(ex, group, 5)                     # A_g F_gh (epsilon cancels)
+    assert np.all(np.diff(ex.src * len(f) + ex.dst) > 0)  # unique, sorted pairs
+    m = group_matrix(ex, group, 5)  # A_g F_gh (epsilon cancels)
     emitted = np.bincount(group, ex.areas, 5)
-    big = m / emitted[:, None] > 0.03                 # F_gh > 0.03 both ways: noise < 3 %
+    big = m / emitted[:, None] > 0.03  # F_gh > 0.03 both ways: noise < 3 %
     big &= big.T
     np.fill_diagonal(big, False)
     assert big.sum() >= 6
@@ -204,7 +209,7 @@ def small_triangle(normal, size=0.01, center=(0.5, 0.5, 0.5)):
     normal = np.asarray(normal, float)
     a = np.cross(normal, [1.0, 0, 0] if abs(normal[0]) < 0.9 else [0, 1.0, 0])
     a /= np.linalg.norm(a)
-    b = np.cross(normal, a)             # (a, b, normal) right-handed
+    b = np.cross(normal, a)  # (a, b, normal) right-handed
     v = np.asarray(center) + size * np.array([-a - b, a - b, b])
     return v, np.array([[0, 1, 2]])
 
@@ -230,8 +235,8 @@ def test_triangle_facing_a_side_face_mirrors_half_to_each_plate():
     sigma = np.sqrt(0.25 / r)
     assert ex.to_hot[0] == pytest.approx(0.5, abs=5 * sigma)
     assert ex.to_cold[0] == pytest.approx(0.5, abs=5 * sigma)
-    assert ex.to_hot[0] + ex.to_cold[0] > 0.99      # few come back to it or get lost
-    assert ex.n_rays > 1.5 * r                      # mirror segments are traced
+    assert ex.to_hot[0] + ex.to_cold[0] > 0.99  # few come back to it or get lost
+    assert ex.n_rays > 1.5 * r  # mirror segments are traced
     assert ex.lost[0] < 0.005 and ex.n_lost == round(ex.lost[0] * r)
     assert per_source(ex, 1)[0] == pytest.approx(1.0, abs=1e-12)
     # without mirrors every ray that reaches a side face is lost
@@ -266,8 +271,10 @@ def test_tracing_started_ahead_equals_the_synchronous_call():
     v, f = inward_sphere(subdivisions=2)
     kw = dict(model="gray", emissivity=0.6, rays_per_element=40, seed=5, batch=500)
     pending = start_exchange_factors(v, f, BOX, 1, helpers=1, **kw)
-    busy = sum(np.linalg.norm(np.random.default_rng(i).random((400, 400)) @ np.ones(400))
-               for i in range(20))                   # the caller works while a helper traces
+    busy = sum(
+        np.linalg.norm(np.random.default_rng(i).random((400, 400)) @ np.ones(400))
+        for i in range(20)
+    )  # the caller works while a helper traces
     ahead = pending.result()
     sync = exchange_factors(v, f, BOX, 1, **kw)
     assert busy > 0 and ahead.n_rays == sync.n_rays
@@ -287,7 +294,7 @@ def test_the_number_of_threads_does_not_change_the_result(monkeypatch):
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
     assert pool.usable_threads() == 1
     serial = exchange_factors(v, f, BOX, 1, **kw)
-    assert pooled.n_rays == serial.n_rays > 40 * len(f)     # reflections traced as well
+    assert pooled.n_rays == serial.n_rays > 40 * len(f)  # reflections traced as well
     for name in ("src", "dst", "fraction", "to_hot", "to_cold", "lost"):
         np.testing.assert_array_equal(getattr(pooled, name), getattr(serial, name))
 
@@ -314,28 +321,31 @@ def test_empty_faces_give_an_empty_result():
 V, F = small_triangle([0, 0, 1.0])
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(vertices=np.zeros((3, 2))), r"vertices must be a real \(V, 3\) array.*\(3, 2\)"),
-    (dict(vertices=V.astype(complex)), r"vertices must be a real .*complex"),
-    (dict(vertices=np.where(V == V[0, 0], np.nan, V)), r"vertices must be finite"),
-    (dict(faces=F.astype(float)), r"faces must be an integer \(F, 3\) array.*float64"),
-    (dict(faces=np.array([[0, 1]])), r"faces must be an integer \(F, 3\).*\(1, 2\)"),
-    (dict(faces=np.array([[0, 1, 3]])), r"faces must index vertices 0\.\.2.*3"),
-    (dict(faces=np.array([[0, 1, 1]])), r"triangles must have a nonzero area.*1 are degen"),
-    (dict(box=np.ones(2)), r"box must be 3 edge lengths"),
-    (dict(box=np.array([1.0, -1.0, 1.0])), r"box edges must be positive.*-1\.0"),
-    (dict(vertices=V + 1.0), r"triangles must lie in the box"),
-    (dict(axis=3), r"axis must be 0, 1 or 2.*3"),
-    (dict(axis=1.0), r"axis must be 0, 1 or 2.*1\.0"),
-    (dict(emissivity=0.0), r"emissivity must be a number in \(0, 1\].*0\.0"),
-    (dict(emissivity=1.5), r"emissivity must be a number in \(0, 1\].*1\.5"),
-    (dict(model="black"), r"model must be 'paper' or 'gray'.*'black'"),
-    (dict(rays_per_element=0), r"rays_per_element must be an integer >= 1.*0"),
-    (dict(rays_per_element=2.5), r"rays_per_element must be an integer >= 1.*2\.5"),
-    (dict(max_bounces=-1), r"max_bounces must be an integer >= 0.*-1"),
-    (dict(max_mirrors=-2), r"max_mirrors must be an integer >= 0.*-2"),
-    (dict(batch=0), r"batch must be an integer >= 1.*0"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(vertices=np.zeros((3, 2))), r"vertices must be a real \(V, 3\) array.*\(3, 2\)"),
+        (dict(vertices=V.astype(complex)), r"vertices must be a real .*complex"),
+        (dict(vertices=np.where(V == V[0, 0], np.nan, V)), r"vertices must be finite"),
+        (dict(faces=F.astype(float)), r"faces must be an integer \(F, 3\) array.*float64"),
+        (dict(faces=np.array([[0, 1]])), r"faces must be an integer \(F, 3\).*\(1, 2\)"),
+        (dict(faces=np.array([[0, 1, 3]])), r"faces must index vertices 0\.\.2.*3"),
+        (dict(faces=np.array([[0, 1, 1]])), r"triangles must have a nonzero area.*1 are degen"),
+        (dict(box=np.ones(2)), r"box must be 3 edge lengths"),
+        (dict(box=np.array([1.0, -1.0, 1.0])), r"box edges must be positive.*-1\.0"),
+        (dict(vertices=V + 1.0), r"triangles must lie in the box"),
+        (dict(axis=3), r"axis must be 0, 1 or 2.*3"),
+        (dict(axis=1.0), r"axis must be 0, 1 or 2.*1\.0"),
+        (dict(emissivity=0.0), r"emissivity must be a number in \(0, 1\].*0\.0"),
+        (dict(emissivity=1.5), r"emissivity must be a number in \(0, 1\].*1\.5"),
+        (dict(model="black"), r"model must be 'paper' or 'gray'.*'black'"),
+        (dict(rays_per_element=0), r"rays_per_element must be an integer >= 1.*0"),
+        (dict(rays_per_element=2.5), r"rays_per_element must be an integer >= 1.*2\.5"),
+        (dict(max_bounces=-1), r"max_bounces must be an integer >= 0.*-1"),
+        (dict(max_mirrors=-2), r"max_mirrors must be an integer >= 0.*-2"),
+        (dict(batch=0), r"batch must be an integer >= 1.*0"),
+    ],
+)
 def test_bad_inputs_raise_value_error(kwargs, match):
     args = dict(vertices=V, faces=F, box=BOX, axis=2)
     args.update(kwargs)
@@ -352,8 +362,19 @@ def test_rays_per_triangle_array_with_zeros():
     from optiporous.solver.rays import exchange_factors
 
     L = 1.0
-    v = np.array([[0.3, 0, 0], [0.3, L, 0], [0.3, L, L], [0.3, 0, L],
-                  [0.7, 0, 0], [0.7, L, 0], [0.7, L, L], [0.7, 0, L]], dtype=float)
+    v = np.array(
+        [
+            [0.3, 0, 0],
+            [0.3, L, 0],
+            [0.3, L, L],
+            [0.3, 0, L],
+            [0.7, 0, 0],
+            [0.7, L, 0],
+            [0.7, L, L],
+            [0.7, 0, L],
+        ],
+        dtype=float,
+    )
     f = np.array([[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6]])
     ex = exchange_factors(v, f, np.full(3, L), 0, rays_per_element=np.array([50, 0, 7, 3]))
     total = np.bincount(ex.src, weights=ex.fraction, minlength=4) + ex.to_hot + ex.to_cold

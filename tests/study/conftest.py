@@ -1,8 +1,8 @@
 """Fixtures of the study tests."""
+
 from __future__ import annotations
 
 import pytest
-
 from study_helpers import FakeJob
 
 

@@ -1,4 +1,5 @@
 """Shared pieces of the study tests: study texts, a cheap fake job, helpers."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -72,6 +73,12 @@ class FakeJob:
         if p.expansion in self.fail:
             raise ValueError(f"cannot do expansion {p.expansion}\nsecond line")
         k = 0.03 + 0.01 * (p.expansion - 1.0) + 1e-4 * (cfg.geometry.seed % 7)
-        return {"k_eff_W_mK": k, "k_conduction_W_mK": 0.8 * k, "k_radiation_W_mK": 0.2 * k,
-                "porosity": p.porosity, "n_pores": 12, "open_cell_fraction": p.expansion - 1,
-                "job_s": 0.001}
+        return {
+            "k_eff_W_mK": k,
+            "k_conduction_W_mK": 0.8 * k,
+            "k_radiation_W_mK": 0.2 * k,
+            "porosity": p.porosity,
+            "n_pores": 12,
+            "open_cell_fraction": p.expansion - 1,
+            "job_s": 0.001,
+        }

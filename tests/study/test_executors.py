@@ -1,19 +1,30 @@
 """Real tiny jobs on every executor give the same table (jobs are deterministic)."""
+
 from __future__ import annotations
 
 import io
 
 import pandas as pd
 import pytest
+from study_helpers import BASE, TINY, FakeJob, write_study
 
 from optiporous.study.runner import run_study
 
-pytestmark = pytest.mark.slow          # whole jobs / worker processes
+pytestmark = pytest.mark.slow  # whole jobs / worker processes
 
-from study_helpers import BASE, TINY, FakeJob, write_study
-
-SAME = ["geometry.pores.expansion", "replicate", "k_eff_W_mK", "k_conduction_W_mK",
-        "porosity", "n_pores", "open_cell_fraction", "n_particles", "job_id", "seed", "status"]
+SAME = [
+    "geometry.pores.expansion",
+    "replicate",
+    "k_eff_W_mK",
+    "k_conduction_W_mK",
+    "porosity",
+    "n_pores",
+    "open_cell_fraction",
+    "n_particles",
+    "job_id",
+    "seed",
+    "status",
+]
 
 
 def test_a_job_that_kills_its_worker_fails_alone(tmp_path, monkeypatch):
@@ -21,11 +32,10 @@ def test_a_job_that_kills_its_worker_fails_alone(tmp_path, monkeypatch):
     import os
 
     from optiporous.study import worker
-
     from optiporous.study.jobs import replicate_seeds
 
     job = FakeJob()
-    first = replicate_seeds(3, 2)[0]     # replicate 0
+    first = replicate_seeds(3, 2)[0]  # replicate 0
 
     def dying(cfg, progress=None):
         if cfg.geometry.pores.expansion == 1.2 and cfg.geometry.seed == first:
@@ -41,8 +51,11 @@ def test_a_job_that_kills_its_worker_fails_alone(tmp_path, monkeypatch):
     dead = (df["geometry.pores.expansion"] == 1.2) & (df["replicate"] == 0)
     assert dead.sum() == 1 and report.failed == 1 and len(df) == 6, err.getvalue()
     assert (df[~dead]["status"] == "ok").all()
-    assert df[dead]["error"].iloc[0].startswith("the executor lost this job: "
-                                                "BrokenProcessPool: the worker process")
+    assert (
+        df[dead]["error"]
+        .iloc[0]
+        .startswith("the executor lost this job: BrokenProcessPool: the worker process")
+    )
 
 
 def test_on_error_stop_on_a_process_pool(tmp_path, monkeypatch):
@@ -52,9 +65,11 @@ def test_on_error_stop_on_a_process_pool(tmp_path, monkeypatch):
     monkeypatch.setenv("OPTIPOROUS_START_METHOD", "fork")
     monkeypatch.setattr(worker, "evaluate", job)
     text = BASE.replace("[1.0, 1.2]", "[1.0, 1.1, 1.2, 1.3, 1.4]").replace(
-        "seed: 3", "seed: 3\non_error: stop")
-    report = run_study(write_study(tmp_path, text), executor="process", workers=2,
-                       stream=io.StringIO())
+        "seed: 3", "seed: 3\non_error: stop"
+    )
+    report = run_study(
+        write_study(tmp_path, text), executor="process", workers=2, stream=io.StringIO()
+    )
     df = pd.read_csv(tmp_path / "out" / "results.csv")
     assert report.stopped and report.failed >= 1 and report.not_run >= 4
     assert len(df) == 10 - report.not_run and df["job_id"].is_unique
@@ -84,8 +99,10 @@ def test_process_pool_gives_the_serial_table(tmp_path, serial_table):
     assert report.done == 4, err.getvalue()
     assert "process pool (2 workers" in err.getvalue()
     _compare(serial_table, pd.read_csv(tmp_path / "out" / "results.csv"))
-    pids = {pd.read_json(f, typ="series")["pid"]
-            for f in (tmp_path / "out" / "jobs").glob("*/result.json")}
+    pids = {
+        pd.read_json(f, typ="series")["pid"]
+        for f in (tmp_path / "out" / "jobs").glob("*/result.json")
+    }
     assert len(pids) >= 1 and not (pids & {__import__("os").getpid()})
 
 

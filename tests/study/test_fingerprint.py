@@ -1,4 +1,5 @@
 """The code fingerprint: blind to comments, docstrings and layout, not to code."""
+
 from __future__ import annotations
 
 import shutil

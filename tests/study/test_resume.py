@@ -1,4 +1,5 @@
 """A run killed with SIGKILL mid-study: the rerun computes only the missing jobs."""
+
 from __future__ import annotations
 
 import os
@@ -9,10 +10,9 @@ import time
 
 import pandas as pd
 import pytest
-
 from study_helpers import BASE, write_study
 
-pytestmark = pytest.mark.slow          # a study killed and resumed in subprocesses
+pytestmark = pytest.mark.slow  # a study killed and resumed in subprocesses
 
 #: Runs `optiporous run` with a slow fake job; each call appends a line to the marks file.
 DRIVER = """\
@@ -33,9 +33,13 @@ sys.exit(main(["run", sys.argv[1], "--executor", "serial"]))
 
 def _run(tmp_path, study, sleep, **kw):
     env = {**os.environ, "FAKE_JOB_SLEEP": str(sleep)}
-    return subprocess.Popen([sys.executable, str(tmp_path / "driver.py"), str(study),
-                             str(tmp_path / "marks.txt")], env=env,
-                            stderr=subprocess.PIPE, text=True, **kw)
+    return subprocess.Popen(
+        [sys.executable, str(tmp_path / "driver.py"), str(study), str(tmp_path / "marks.txt")],
+        env=env,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,
+    )
 
 
 def test_resume_after_sigkill(tmp_path):
@@ -56,16 +60,16 @@ def test_resume_after_sigkill(tmp_path):
     before = stored()
     assert 2 <= len(before) < 6
     started = (tmp_path / "marks.txt").read_text().splitlines()
-    assert len(before) <= len(started) <= len(before) + 1       # at most the job in flight
-    df = pd.read_csv(tmp_path / "out" / "results.csv")           # complete and parseable
+    assert len(before) <= len(started) <= len(before) + 1  # at most the job in flight
+    df = pd.read_csv(tmp_path / "out" / "results.csv")  # complete and parseable
     assert set(df["job_id"]) <= set(before) and len(df) >= len(before) - 1
     assert df["job_id"].is_unique and (df["status"] == "ok").all()
 
     proc = _run(tmp_path, study, sleep=0.0)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
-    rerun = (tmp_path / "marks.txt").read_text().splitlines()[len(started):]
-    assert len(rerun) == 6 - len(before)                         # only the missing jobs
+    rerun = (tmp_path / "marks.txt").read_text().splitlines()[len(started) :]
+    assert len(rerun) == 6 - len(before)  # only the missing jobs
     assert f"cached {len(before)}" in err and f"done {6 - len(before)}" in err
     df = pd.read_csv(tmp_path / "out" / "results.csv")
     assert len(df) == 6 and df["job_id"].is_unique and (df["status"] == "ok").all()

@@ -1,4 +1,5 @@
 """Running studies in this process with a fake job: tables, cache, failures, plan, plots."""
+
 from __future__ import annotations
 
 import io
@@ -7,15 +8,16 @@ import re
 
 import pandas as pd
 import pytest
+from study_helpers import BASE, write_study
 
 from optiporous.cli import main
 from optiporous.study.runner import plan_study, run_study
 from optiporous.study.tables import OUTPUTS, TIMES
 
-from study_helpers import BASE, write_study
-
-ROW = re.compile(r"^\[run\] (\d+)/(\d+) ([0-9a-f]{16}) (ok|failed|cached) (.*) "
-                 r"\(done (\d+), cached (\d+), failed (\d+), remaining (\d+), ETA (?:\d+ s|\?)\)$")
+ROW = re.compile(
+    r"^\[run\] (\d+)/(\d+) ([0-9a-f]{16}) (ok|failed|cached) (.*) "
+    r"\(done (\d+), cached (\d+), failed (\d+), remaining (\d+), ETA (?:\d+ s|\?)\)$"
+)
 
 
 def _lines(err):
@@ -27,8 +29,17 @@ def test_run_writes_tables_provenance_and_plots(tmp_path, fake, capsys):
     assert main(["run", str(study)]) == 0
     out = tmp_path / "out"
     df = pd.read_csv(out / "results.csv")
-    assert list(df.columns) == ["geometry.pores.expansion", "replicate", *OUTPUTS, *TIMES,
-                                "job_id", "seed", "status", "error", "version"]
+    assert list(df.columns) == [
+        "geometry.pores.expansion",
+        "replicate",
+        *OUTPUTS,
+        *TIMES,
+        "job_id",
+        "seed",
+        "status",
+        "error",
+        "version",
+    ]
     assert len(df) == 4 and (df["status"] == "ok").all() and len(fake.calls) == 4
     assert list(df["geometry.pores.expansion"]) == [1.0, 1.0, 1.2, 1.2]
     assert list(df["replicate"]) == [0, 1, 0, 1]
@@ -37,50 +48,72 @@ def test_run_writes_tables_provenance_and_plots(tmp_path, fake, capsys):
         folder = out / "jobs" / j
         rec = json.loads((folder / "result.json").read_text())
         assert rec["status"] == "ok" and rec["job_id"] == j
-        assert json.loads((folder / "config.json").read_text())["geometry"]["seed"] == \
-            rec["seed"]
+        assert json.loads((folder / "config.json").read_text())["geometry"]["seed"] == rec["seed"]
         assert "fake job at expansion" in (folder / "log.txt").read_text()
     s = pd.read_csv(out / "summary.csv")
-    assert list(s["n"]) == [2, 2] and list(s.columns[:2]) == ["geometry.pores.expansion",
-                                                              "k_eff_W_mK_mean"]
-    assert s["k_eff_W_mK_mean"].iloc[1] == pytest.approx(
-        df["k_eff_W_mK"].iloc[2:].mean())
+    assert list(s["n"]) == [2, 2] and list(s.columns[:2]) == [
+        "geometry.pores.expansion",
+        "k_eff_W_mK_mean",
+    ]
+    assert s["k_eff_W_mK_mean"].iloc[1] == pytest.approx(df["k_eff_W_mK"].iloc[2:].mean())
     assert s["k_eff_W_mK_std"].iloc[1] == pytest.approx(df["k_eff_W_mK"].iloc[2:].std())
     info = json.loads((out / "study.json").read_text())
     assert info["study"] == "t" and info["root_seed"] == 3 and info["n_jobs"] == 4
     assert info["command"][:2] == ["optiporous", "run"] and info["status"] == "finished"
     assert len(info["study_hash"]) == 64 and info["python"].count(".") == 2
-    for dep in ("numpy", "numba", "scipy", "nlopt", "trimesh", "manifold3d", "embreex",
-                "pandas", "PyYAML", "pyamg"):
+    for dep in (
+        "numpy",
+        "numba",
+        "scipy",
+        "nlopt",
+        "trimesh",
+        "manifold3d",
+        "embreex",
+        "pandas",
+        "PyYAML",
+        "pyamg",
+    ):
         assert dep in info["dependencies"]
     assert "git_commit" in info and info["counts"]["done"] == 4
     assert (out / "expansion.png").read_bytes()[:4] == b"\x89PNG"
     lines = _lines(capsys.readouterr().err)
     assert [m.group(4) for m in lines] == ["ok"] * 4
     assert [int(m.group(9)) for m in lines] == [3, 2, 1, 0]
-    assert "k_eff=" in lines[0].group(5) and "geometry.pores.expansion=1 replicate=0" in \
-        lines[0].group(5)
+    assert "k_eff=" in lines[0].group(5) and "geometry.pores.expansion=1 replicate=0" in lines[
+        0
+    ].group(5)
 
 
 def test_rerun_uses_the_store_and_force_recomputes(tmp_path, fake, capsys):
     study = write_study(tmp_path, BASE)
     assert main(["run", str(study)]) == 0
-    df = pd.read_csv(tmp_path / "out" / "results.csv")
     files = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (tmp_path / "out").glob("*.*")}
     capsys.readouterr()
     assert main(["run", str(study)]) == 0
     err = capsys.readouterr().err
     assert "cached 4" in err and "done 0" in err and len(fake.calls) == 4
     # a run that computes nothing writes nothing: tables, plots and study.json untouched
-    assert {p: (p.read_bytes(), p.stat().st_mtime_ns)
-            for p in (tmp_path / "out").glob("*.*")} == files
+    assert {
+        p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (tmp_path / "out").glob("*.*")
+    } == files
     info = json.loads((tmp_path / "out" / "study.json").read_text())
     assert [r["counts"]["done"] for r in info["runs"]] == [4]
     assert main(["run", str(study), "--force"]) == 0
     assert len(fake.calls) == 8 and "done 4" in capsys.readouterr().err
     # a new design point reuses the stored ones
-    assert main(["run", str(write_study(tmp_path, BASE.replace("[1.0, 1.2]", "[1.0, 1.2, 1.4]"),
-                                        name="s2.yaml"))]) == 0
+    assert (
+        main(
+            [
+                "run",
+                str(
+                    write_study(
+                        tmp_path, BASE.replace("[1.0, 1.2]", "[1.0, 1.2, 1.4]"), name="s2.yaml"
+                    )
+                ),
+            ]
+        )
+        == 0
+    )
     assert len(fake.calls) == 10
     assert len(pd.read_csv(tmp_path / "out" / "results.csv")) == 6
 
@@ -99,7 +132,7 @@ def test_failed_jobs_continue_and_rerun_failed(tmp_path, fake, capsys):
     assert rec["status"] == "failed"
     err = capsys.readouterr().err
     assert "2 jobs failed" in err and "--rerun-failed" in err
-    assert pd.read_csv(out / "summary.csv")["n"].tolist() == [2]   # ok points only
+    assert pd.read_csv(out / "summary.csv")["n"].tolist() == [2]  # ok points only
     # stored failures are shown, not recomputed, and still fail the run
     assert main(["run", str(study)]) == 1 and len(fake.calls) == 4
     assert "error=ValueError" in capsys.readouterr().err
@@ -127,15 +160,17 @@ def test_plan_lists_ids_of_run_and_cached_flags(tmp_path, fake, capsys):
     text = capsys.readouterr().out
     rows = [line.split() for line in text.splitlines()[1:-1]]
     assert len(rows) == 4 and [r[4] for r in rows] == ["no"] * 4
-    assert text.splitlines()[-1].startswith("plan: 4 jobs (2 design points x 2 replicates): "
-                                            "0 cached, 4 to run")
+    assert text.splitlines()[-1].startswith(
+        "plan: 4 jobs (2 design points x 2 replicates): 0 cached, 4 to run"
+    )
     assert not fake.calls and not (tmp_path / "out").exists()
     fake.fail = {1.2}
     run_study(study, stream=io.StringIO())
     ids = pd.read_csv(tmp_path / "out" / "results.csv")["job_id"].tolist()
     assert [r[1] for r in rows] == ids
     assert [int(r[3]) for r in rows] == pd.read_csv(tmp_path / "out" / "results.csv")[
-        "seed"].tolist()
+        "seed"
+    ].tolist()
     buf = io.StringIO()
     plan_study(study, stream=buf)
     lines = buf.getvalue().splitlines()
@@ -145,9 +180,11 @@ def test_plan_lists_ids_of_run_and_cached_flags(tmp_path, fake, capsys):
 
 
 def test_plot_command(tmp_path, fake, capsys):
-    text = BASE.replace("geometry.pores.expansion: {values: [1.0, 1.2]}",
-                        "geometry.pores.expansion: {values: [1.0, 1.2, 1.4]}\n"
-                        "    solver.radiation.enabled: {values: [true, false]}")
+    text = BASE.replace(
+        "geometry.pores.expansion: {values: [1.0, 1.2]}",
+        "geometry.pores.expansion: {values: [1.0, 1.2, 1.4]}\n"
+        "    solver.radiation.enabled: {values: [true, false]}",
+    )
     study = write_study(tmp_path, text)
     assert main(["run", str(study)]) == 0
     out = tmp_path / "out"
@@ -167,9 +204,11 @@ def test_plot_command(tmp_path, fake, capsys):
 
 
 def test_a_sampled_study_runs_and_plots(tmp_path, fake):
-    text = BASE.replace("  product:\n    geometry.pores.expansion: {values: [1.0, 1.2]}\n",
-                        "  sampler: {kind: lhs, n: 16, bounds: {geometry.pores.expansion: "
-                        "[1.0, 1.5], geometry.pores.porosity: [0.3, 0.5]}}\n")
+    text = BASE.replace(
+        "  product:\n    geometry.pores.expansion: {values: [1.0, 1.2]}\n",
+        "  sampler: {kind: lhs, n: 16, bounds: {geometry.pores.expansion: "
+        "[1.0, 1.5], geometry.pores.porosity: [0.3, 0.5]}}\n",
+    )
     study = write_study(tmp_path, text.replace("replicates: 2", "replicates: 1"))
     report = run_study(study, stream=io.StringIO())
     assert report.done == 16 and report.failed == 0
@@ -186,7 +225,7 @@ def test_a_job_stored_by_other_code_is_stale_recomputed_or_kept(tmp_path, fake, 
     path = out / "jobs" / jid / "result.json"
     rec = json.loads(path.read_text())
     assert len(rec["code"]["fingerprint"]) == 16 and rec["code"]["platform"]["numpy"]
-    rec["code"]["fingerprint"] = "0" * 16                    # made by another code
+    rec["code"]["fingerprint"] = "0" * 16  # made by another code
     path.write_text(json.dumps(rec))
     capsys.readouterr()
     plan_study(study)
@@ -194,12 +233,12 @@ def test_a_job_stored_by_other_code_is_stale_recomputed_or_kept(tmp_path, fake, 
     assert f"{jid}" in plan and "stale" in plan.splitlines()[2]
     assert "3 cached, 1 stale (made by other code" in plan.splitlines()[-1]
     assert main(["run", str(study), "--accept-stale"]) == 0
-    assert len(fake.calls) == 4                              # kept, not recomputed
+    assert len(fake.calls) == 4  # kept, not recomputed
     df = pd.read_csv(out / "results.csv")
     assert list(df["status"]) == ["ok", "stale", "ok", "ok"]
-    assert list(pd.read_csv(out / "summary.csv")["n"]) == [2, 2]   # a stale row counts
+    assert list(pd.read_csv(out / "summary.csv")["n"]) == [2, 2]  # a stale row counts
     assert "1 made by other code: kept, --accept-stale" in capsys.readouterr().err
     assert main(["run", str(study)]) == 0
-    assert len(fake.calls) == 5                              # recomputed
+    assert len(fake.calls) == 5  # recomputed
     assert list(pd.read_csv(out / "results.csv")["status"]) == ["ok"] * 4
     assert "1 made by other code: recomputed" in capsys.readouterr().err

@@ -23,30 +23,58 @@ Modules
 * :mod:`.metrics`: :func:`mesh_metrics`;
 * :mod:`.export`: :func:`export_mesh` (STL, PLY, OBJ, 3MF, in millimetres).
 """
+
 from __future__ import annotations
 
 import importlib
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from optiporous.errors import OptiporousError
 from optiporous.geometry.mesh.boolean import build_manifold
-from optiporous.geometry.mesh.export import (EXPORT_FORMATS, EXPORT_SCALE, EXPORT_UNIT,
-                                             export_mesh, portable_arrays)
+from optiporous.geometry.mesh.export import (
+    EXPORT_FORMATS,
+    EXPORT_SCALE,
+    EXPORT_UNIT,
+    export_mesh,
+    portable_arrays,
+)
 from optiporous.geometry.mesh.meshops import signed_volume
 from optiporous.geometry.mesh.metrics import mesh_metrics
-from optiporous.geometry.mesh.tessellation import (MAX_FREQUENCY, MIN_FREQUENCY,
-                                                   check_edge_length, default_edge_length,
-                                                   frequency_for, periodic_images, pore_mesh)
+from optiporous.geometry.mesh.tessellation import (
+    MAX_FREQUENCY,
+    MIN_FREQUENCY,
+    check_edge_length,
+    default_edge_length,
+    frequency_for,
+    periodic_images,
+    pore_mesh,
+)
 from optiporous.geometry.pores import PoreSet
 
-__all__ = ["ENGINES", "ENGINE_NAMES", "EXPORT_FORMATS", "EXPORT_SCALE", "EXPORT_UNIT",
-           "Engine", "MAX_FREQUENCY", "MIN_FREQUENCY", "build_manifold", "build_mesh",
-           "default_edge_length", "engine_function", "export_mesh", "frequency_for",
-           "mesh_metrics", "periodic_images", "pore_mesh", "portable_arrays"]
+__all__ = [
+    "ENGINES",
+    "ENGINE_NAMES",
+    "EXPORT_FORMATS",
+    "EXPORT_SCALE",
+    "EXPORT_UNIT",
+    "Engine",
+    "MAX_FREQUENCY",
+    "MIN_FREQUENCY",
+    "build_manifold",
+    "build_mesh",
+    "default_edge_length",
+    "engine_function",
+    "export_mesh",
+    "frequency_for",
+    "mesh_metrics",
+    "periodic_images",
+    "pore_mesh",
+    "portable_arrays",
+]
 
 
 @dataclass(frozen=True)
@@ -64,12 +92,20 @@ class Engine:
 
 #: Meshing engines by name (the first is the default).
 ENGINES: dict[str, Engine] = {
-    "contour": Engine("contour", "optiporous.geometry.mesh.contour", "contour_arrays",
-                      ("skimage.measure",), "install it with `pip install scikit-image`, or "
-                      "set mesh.engine: boolean"),
-    "boolean": Engine("boolean", "optiporous.geometry.mesh.boolean", "boolean_arrays",
-                      ("manifold3d",), "install it with `pip install manifold3d`, or set "
-                      "mesh.engine: contour"),
+    "contour": Engine(
+        "contour",
+        "optiporous.geometry.mesh.contour",
+        "contour_arrays",
+        ("skimage.measure",),
+        "install it with `pip install scikit-image`, or set mesh.engine: boolean",
+    ),
+    "boolean": Engine(
+        "boolean",
+        "optiporous.geometry.mesh.boolean",
+        "boolean_arrays",
+        ("manifold3d",),
+        "install it with `pip install manifold3d`, or set mesh.engine: contour",
+    ),
 }
 ENGINE_NAMES = tuple(ENGINES)
 
@@ -81,17 +117,18 @@ def engine_function(name: str) -> Callable:
     missing or broken (with the fix).
     """
     if name not in ENGINES:
-        raise OptiporousError(f"mesh.engine must be one of {', '.join(ENGINES)}, but got "
-                              f"{name!r}")
+        raise OptiporousError(f"mesh.engine must be one of {', '.join(ENGINES)}, but got {name!r}")
     engine = ENGINES[name]
     try:
         for package in engine.needs:
             importlib.import_module(package)
         module = importlib.import_module(engine.module)
-    except ImportError as exc:                  # an optional package missing or broken
+    except ImportError as exc:  # an optional package missing or broken
         package = engine.needs[0].split(".")[0]
-        raise OptiporousError(f"mesh.engine: {name} needs {_DISTRIBUTIONS.get(package, package)}"
-                              f" ({exc}); {engine.fix}") from None
+        raise OptiporousError(
+            f"mesh.engine: {name} needs {_DISTRIBUTIONS.get(package, package)}"
+            f" ({exc}); {engine.fix}"
+        ) from None
     return getattr(module, engine.function)
 
 
@@ -99,8 +136,9 @@ def engine_function(name: str) -> Callable:
 _DISTRIBUTIONS = {"skimage": "scikit-image"}
 
 
-def build_mesh(pores: PoreSet, edge_length: float | None = None, progress=None,
-               engine: str = "contour"):
+def build_mesh(
+    pores: PoreSet, edge_length: float | None = None, progress=None, engine: str = "contour"
+):
     """One watertight, consistently oriented mesh of the material phase in the sample box.
 
     ``phase == "void"`` (foam): ``[0, box) - union(pores)``; ``phase == "solid"`` (packed bed):
@@ -136,11 +174,14 @@ def build_mesh(pores: PoreSet, edge_length: float | None = None, progress=None,
     t0 = time.perf_counter()
     v, f, info = build(pores, e, progress)
     mesh = trimesh.Trimesh(vertices=v, faces=f, process=False)
-    info.update(n_triangles=int(len(f)), n_vertices=int(len(v)),
-                volume_m3=signed_volume(v, f), build_s=time.perf_counter() - t0,
-                phase=pores.phase)
+    info.update(
+        n_triangles=int(len(f)),
+        n_vertices=int(len(v)),
+        volume_m3=signed_volume(v, f),
+        build_s=time.perf_counter() - t0,
+        phase=pores.phase,
+    )
     mesh.metadata["optiporous"] = info
     if progress is not None:
-        progress(f"mesh: {info['n_triangles']:,} triangles, watertight "
-                 f"({info['build_s']:.1f} s)")
+        progress(f"mesh: {info['n_triangles']:,} triangles, watertight ({info['build_s']:.1f} s)")
     return mesh

@@ -5,6 +5,7 @@ are in :mod:`.meshops` (the export calls :func:`stl_records` itself).
 They replace numpy expressions whose temporaries grow with the mesh (a 55 M-triangle mesh:
 ``v[f]`` alone is 4 GB; the sort of all directed edges 1.3 GB per array).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,9 +18,11 @@ def signed_volume(v, f):
     total = 0.0
     for t in range(f.shape[0]):
         a, b, c = f[t, 0], f[t, 1], f[t, 2]
-        total += (v[a, 0] * (v[b, 1] * v[c, 2] - v[b, 2] * v[c, 1])
-                  + v[a, 1] * (v[b, 2] * v[c, 0] - v[b, 0] * v[c, 2])
-                  + v[a, 2] * (v[b, 0] * v[c, 1] - v[b, 1] * v[c, 0]))
+        total += (
+            v[a, 0] * (v[b, 1] * v[c, 2] - v[b, 2] * v[c, 1])
+            + v[a, 1] * (v[b, 2] * v[c, 0] - v[b, 0] * v[c, 2])
+            + v[a, 2] * (v[b, 0] * v[c, 1] - v[b, 1] * v[c, 0])
+        )
     return total / 6.0
 
 
@@ -66,7 +69,7 @@ def closed_oriented(f, nv):
             b = dest[e]
             if b == a:
                 return False
-            for e2 in range(e + 1, start[a + 1]):     # a -> b once
+            for e2 in range(e + 1, start[a + 1]):  # a -> b once
                 if dest[e2] == b:
                     return False
             back = 0

@@ -23,6 +23,7 @@ both cheaper than one batch union of the groups followed by the cut (the timings
 2-manifold; its status is checked.  manifold3d is imported when the engine runs (it is an
 optional backend: :mod:`optiporous.geometry.mesh` reports it missing with the fix).
 """
+
 from __future__ import annotations
 
 import time
@@ -30,9 +31,14 @@ import time
 import numpy as np
 
 from optiporous.errors import OptiporousError
-from optiporous.geometry.mesh.tessellation import (PoreImages, Texture, check_edge_length,
-                                                   default_edge_length, image_bounds,
-                                                   periodic_images)
+from optiporous.geometry.mesh.tessellation import (
+    PoreImages,
+    Texture,
+    check_edge_length,
+    default_edge_length,
+    image_bounds,
+    periodic_images,
+)
 from optiporous.geometry.pores import PoreSet
 
 __all__ = ["boolean_arrays", "build_manifold", "colour_images"]
@@ -62,7 +68,7 @@ def colour_images(cen: np.ndarray, rad: np.ndarray, tol: float) -> np.ndarray:
     start = np.searchsorted(a, np.arange(n + 1))
     col = np.full(n, -1, dtype=np.int64)
     for i in np.argsort(-rad, kind="stable").tolist():
-        used = set(col[b[start[i]:start[i + 1]]].tolist())
+        used = set(col[b[start[i] : start[i + 1]]].tolist())
         c = 0
         while c in used:
             c += 1
@@ -98,8 +104,10 @@ def build_manifold(pores: PoreSet, edge_length: float | None = None, progress=No
     cube = m3.Manifold.cube(tuple(float(x) for x in box))
     if len(idx) == 0:
         if pores.phase == "solid":
-            raise OptiporousError("mesh: no pore reaches into the sample box, so the solid "
-                                  "phase (packed bed) is empty")
+            raise OptiporousError(
+                "mesh: no pore reaches into the sample box, so the solid "
+                "phase (packed bed) is empty"
+            )
         info.update(n_groups=0, n_input_triangles=0)
         return cube, info
     t0 = time.perf_counter()
@@ -107,14 +115,19 @@ def build_manifold(pores: PoreSet, edge_length: float | None = None, progress=No
     col = colour_images(cen, images.radius * (1.0 + 1e-9), 1e-9 * float(box.max()))
     k = int(col.max()) + 1
     members = [np.nonzero(col == c)[0] for c in range(k)]
-    members.sort(key=len)                      # smallest group first
-    info.update(n_groups=k, n_input_triangles=int(images.n_tri.sum()),
-                frequencies=sorted(set(int(q) for q in freq[idx])))
-    say(f"tessellated {len(idx):,} pore images ({pores.n:,} pores + periodic images) into "
+    members.sort(key=len)  # smallest group first
+    info.update(
+        n_groups=k,
+        n_input_triangles=int(images.n_tri.sum()),
+        frequencies=sorted(set(int(q) for q in freq[idx])),
+    )
+    say(
+        f"tessellated {len(idx):,} pore images ({pores.n:,} pores + periodic images) into "
         f"{info['n_input_triangles']:,} triangles in {k} groups of non-overlapping pores "
-        f"({time.perf_counter() - t0:.1f} s)")
+        f"({time.perf_counter() - t0:.1f} s)"
+    )
 
-    def group(c):                              # built when needed, to keep the peak memory low
+    def group(c):  # built when needed, to keep the peak memory low
         return _manifold(images.mesh(members[c]), f"pore group {c}")
 
     t0 = time.perf_counter()
@@ -124,9 +137,11 @@ def build_manifold(pores: PoreSet, edge_length: float | None = None, progress=No
         result = cube
         for c in range(k):
             result = result - group(c)
-            n_tri = result.num_tri()            # evaluate now (booleans are lazy)
-            say(f"subtracted group {c + 1}/{k} ({len(members[c]):,} pores): {n_tri:,} "
-                f"triangles ({time.perf_counter() - t0:.1f} s)")
+            n_tri = result.num_tri()  # evaluate now (booleans are lazy)
+            say(
+                f"subtracted group {c + 1}/{k} ({len(members[c]):,} pores): {n_tri:,} "
+                f"triangles ({time.perf_counter() - t0:.1f} s)"
+            )
     else:
         # union(pores) & box: cut every group by the box first (the parts outside never
         # enter a union), then join them one by one, smallest first
@@ -135,14 +150,19 @@ def build_manifold(pores: PoreSet, edge_length: float | None = None, progress=No
         for c in range(1, k):
             result = result + (group(c) ^ cube)
             n_tri = result.num_tri()
-            say(f"joined group {c + 1}/{k} ({len(members[c]):,} pores): {n_tri:,} triangles "
-                f"({time.perf_counter() - t0:.1f} s)")
-    images = None                              # the tessellations: freed before the repair
+            say(
+                f"joined group {c + 1}/{k} ({len(members[c]):,} pores): {n_tri:,} triangles "
+                f"({time.perf_counter() - t0:.1f} s)"
+            )
+    images = None  # the tessellations: freed before the repair
     if result.status() != m3.Error.NoError:
         raise OptiporousError(f"mesh: the boolean operations failed ({result.status()})")
     if result.is_empty() or not result.volume() > 0.0:
-        why = ("every point of the box lies inside a pore" if pores.phase == "void" else
-               "no pore reaches into the box")
+        why = (
+            "every point of the box lies inside a pore"
+            if pores.phase == "void"
+            else "no pore reaches into the box"
+        )
         raise OptiporousError(f"mesh: the material phase in the sample box is empty ({why})")
     return result, info
 

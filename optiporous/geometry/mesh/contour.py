@@ -48,6 +48,7 @@ correction of the inscribed polyhedra of the ``boolean`` engine.
 Sharp pore-pore edges are rounded at the scale of the spacing and pores smaller than about two
 spacings are lost; where their exact shape matters use ``engine: boolean``.
 """
+
 from __future__ import annotations
 
 import time
@@ -56,8 +57,13 @@ from dataclasses import replace
 import numpy as np
 
 from optiporous.errors import OptiporousError
-from optiporous.geometry.mesh.meshops import (closed_oriented, face_areas, fuse_map,
-                                              remove_flaps, signed_volume)
+from optiporous.geometry.mesh.meshops import (
+    closed_oriented,
+    face_areas,
+    fuse_map,
+    remove_flaps,
+    signed_volume,
+)
 from optiporous.geometry.pores import PoreSet
 
 #: Value of the padding layer outside the box (field units; the field lies in [-1, cap]).
@@ -112,9 +118,14 @@ def material_field(pores: PoreSet, n: np.ndarray, spacing: np.ndarray):
         lengths = np.full(inner.shape[:2], float(inner[0, 0, 0] > 0) * float(n[2] * spacing[2]))
     else:
         cap, semi0, args = _index_args(pores, float(spacing.max()))
-        lengths = _implicit.material_grid(np.ascontiguousarray(spacing, np.float64), inner,
-                                          1.0 if pores.phase == "void" else -1.0, cap, semi0,
-                                          *args)
+        lengths = _implicit.material_grid(
+            np.ascontiguousarray(spacing, np.float64),
+            inner,
+            1.0 if pores.phase == "void" else -1.0,
+            cap,
+            semi0,
+            *args,
+        )
     wx, wy = np.ones(lengths.shape[0]), np.ones(lengths.shape[1])
     wx[0] = wx[-1] = wy[0] = wy[-1] = 0.5
     return s, float(wx @ lengths @ wy) * float(spacing[0] * spacing[1])
@@ -135,16 +146,17 @@ def _march(s: np.ndarray, c: float, spacing: np.ndarray, box: np.ndarray):
 
     # in node units (float32 from scikit-image), scaled afterwards: a vertex in a face's node
     # plane has exactly the face's index, which ``index * spacing`` would miss by an ulp
-    v, f, _, _ = marching_cubes(_level_view(s, c), level=c, gradient_direction="ascent",
-                                allow_degenerate=True)
+    v, f, _, _ = marching_cubes(
+        _level_view(s, c), level=c, gradient_direction="ascent", allow_degenerate=True
+    )
     idx = v.astype(np.float64)
-    idx -= 1.0                                   # the padding layer is at index -1
-    n = np.asarray(s.shape) - 3                  # cells per axis
+    idx -= 1.0  # the padding layer is at index -1
+    n = np.asarray(s.shape) - 3  # cells per axis
     np.clip(idx, 0.0, n, out=idx)
     v = idx * spacing
     for k in range(3):
         v[idx[:, k] == n[k], k] = box[k]
-    v += 0.0                                     # -0.0 -> 0.0 (exact keys below)
+    v += 0.0  # -0.0 -> 0.0 (exact keys below)
     # 'ascent' winds the faces around increasing values, i.e. with normals towards lower
     # values: into the padding, out of the material
     return v, np.ascontiguousarray(f, dtype=np.int64)
@@ -181,16 +193,18 @@ def _calibrate(s, spacing, box, target, tol, c, c_min, c_max, a_s, say, t0):
     for it in range(_MAX_PASSES):
         v, f = _march(s, c, spacing, box)
         vol = signed_volume(v, f)
-        say(f"marching cubes pass {it + 1} at level {c:+.5f}: {len(f):,} triangles, material "
+        say(
+            f"marching cubes pass {it + 1} at level {c:+.5f}: {len(f):,} triangles, material "
             f"fraction {vol / vbox:.4f} (target {target / vbox:.4f}, "
-            f"{time.perf_counter() - t0:.1f} s)")
+            f"{time.perf_counter() - t0:.1f} s)"
+        )
         if best is None or abs(vol - target) < abs(best[1] - target):
             best = (c, vol, v, f)
         tries.append((c, vol))
         if abs(vol - target) <= tol:
             break
-        above = [t for t in tries if t[1] > target]     # level too low
-        below = [t for t in tries if t[1] < target]     # level too high
+        above = [t for t in tries if t[1] > target]  # level too low
+        below = [t for t in tries if t[1] < target]  # level too high
         if above and below:
             (ca, va), (cb, vb) = max(above), min(below)
             w = (va - target) / (va - vb)
@@ -226,39 +240,69 @@ def contour_arrays(pores: PoreSet, edge_length: float, progress=None):
     t0 = time.perf_counter()
     s, target = material_field(pores, n, spacing)
     vbox = float(np.prod(box))
-    say(f"implicit field on {int(np.prod(n + 1)):,} nodes ({n[0]} x {n[1]} x {n[2]} cells of "
+    say(
+        f"implicit field on {int(np.prod(n + 1)):,} nodes ({n[0]} x {n[1]} x {n[2]} cells of "
         f"{spacing.max() * 1e6:.3g} um): material fraction {target / vbox:.4f} "
-        f"({time.perf_counter() - t0:.1f} s)")
+        f"({time.perf_counter() - t0:.1f} s)"
+    )
     if target <= 0.0:
-        why = ("every point of the box lies inside a pore" if pores.phase == "void" else
-               "no pore reaches into the box")
-        raise OptiporousError(f"mesh: the material phase in the sample box is empty ({why}, "
-                              f"or all of it is thinner than the {spacing.max():.3g} m node "
-                              "spacing: try a smaller mesh.edge_length or mesh.engine: boolean)")
+        why = (
+            "every point of the box lies inside a pore"
+            if pores.phase == "void"
+            else "no pore reaches into the box"
+        )
+        raise OptiporousError(
+            f"mesh: the material phase in the sample box is empty ({why}, "
+            f"or all of it is thinner than the {spacing.max():.3g} m node "
+            "spacing: try a smaller mesh.edge_length or mesh.engine: boolean)"
+        )
     # interior values lie in [-1, cap - 1]: the level must leave some node above it (a grid
     # whose every node is in the other phase still meshes the material around its top nodes)
     lo, hi = float(s[1:-1, 1:-1, 1:-1].min()), float(s[1:-1, 1:-1, 1:-1].max())
     c_max = hi - 2 * _GAP
     tol = VOLUME_TOL * min(vbox, 4.0 * min(target, vbox - target))
-    (c, vol, v, f), passes = _calibrate(s, spacing, box, target, tol,
-                                        min(max(0.0, lo - 2 * _GAP), c_max), lo - 2 * _GAP,
-                                        c_max, _surface_radius(pores), say, t0)
+    (c, vol, v, f), passes = _calibrate(
+        s,
+        spacing,
+        box,
+        target,
+        tol,
+        min(max(0.0, lo - 2 * _GAP), c_max),
+        lo - 2 * _GAP,
+        c_max,
+        _surface_radius(pores),
+        say,
+        t0,
+    )
     calibrated = abs(vol - target) <= tol
     if not calibrated:
-        say(f"contour mesh: the level calibration stopped {abs(vol - target) / vbox:.1e} of the "
-            f"box from the target after {passes} passes (tolerance {tol / vbox:.1e})")
+        say(
+            f"contour mesh: the level calibration stopped {abs(vol - target) / vbox:.1e} of the "
+            f"box from the target after {passes} passes (tolerance {tol / vbox:.1e})"
+        )
     del s
     v, f = _fuse(v, f, box)
     if not closed_oriented(f, len(v)):
-        raise OptiporousError("mesh: marching cubes gave a surface that is not closed and "
-                              "consistently wound (a bug; use mesh.engine: boolean)")
+        raise OptiporousError(
+            "mesh: marching cubes gave a surface that is not closed and "
+            "consistently wound (a bug; use mesh.engine: boolean)"
+        )
     vol = signed_volume(v, f)
-    info = {"engine": "contour", "edge_length_m": float(edge_length),
-            "grid_cells": [int(k) for k in n], "grid_spacing_m": [float(x) for x in spacing],
-            "level": float(c), "passes": passes, "calibrated": bool(calibrated),
-            "target_volume_m3": float(target), "n_pores": int(pores.n)}
-    say(f"contour mesh: level {c:+.5f} after {passes} passes, volume error "
-        f"{(vol - target) / vbox:+.1e} of the box ({time.perf_counter() - t0:.1f} s)")
+    info = {
+        "engine": "contour",
+        "edge_length_m": float(edge_length),
+        "grid_cells": [int(k) for k in n],
+        "grid_spacing_m": [float(x) for x in spacing],
+        "level": float(c),
+        "passes": passes,
+        "calibrated": bool(calibrated),
+        "target_volume_m3": float(target),
+        "n_pores": int(pores.n),
+    }
+    say(
+        f"contour mesh: level {c:+.5f} after {passes} passes, volume error "
+        f"{(vol - target) / vbox:+.1e} of the box ({time.perf_counter() - t0:.1f} s)"
+    )
     return v, f, info
 
 
@@ -268,4 +312,4 @@ def _surface_radius(pores: PoreSet) -> float:
     if pores.n == 0:
         return 1.0
     a = np.cbrt(np.prod(np.asarray(pores.semi_axes, float), axis=1))
-    return float((a ** 3).sum() / (a ** 2).sum())
+    return float((a**3).sum() / (a**2).sum())

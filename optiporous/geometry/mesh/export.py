@@ -10,6 +10,7 @@ float32 and fuses beforehand exactly the vertices trimesh would fuse
 writes atomically (temporary file in the same folder, then rename).  Volume change on a round
 trip: ~1e-8 relative.
 """
+
 from __future__ import annotations
 
 import io
@@ -55,17 +56,18 @@ def portable_arrays(mesh, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     new_id = np.cumsum(keep) - 1
     ff = new_id[rep[f]]
     ok = (ff[:, 0] != ff[:, 1]) & (ff[:, 1] != ff[:, 2]) & (ff[:, 0] != ff[:, 2])
-    absorbed = np.zeros(len(v), dtype=bool)         # representatives of fused groups
+    absorbed = np.zeros(len(v), dtype=bool)  # representatives of fused groups
     absorbed[rep[~keep]] = True
     v, f = v[keep], remove_flaps(np.ascontiguousarray(ff[ok]), absorbed[keep])
     if not closed_oriented(f, len(v)):
         raise OptiporousError(
             f"mesh export: fusing the vertices closer than 1e-8 file units (as trimesh does when "
             f"it reads a mesh) opens the mesh: two surfaces are closer than {1e-8 / scale:.0e} m; "
-            "re-mesh with another edge_length or change the geometry")
+            "re-mesh with another edge_length or change the geometry"
+        )
     used = np.zeros(len(v), dtype=bool)
     used[f.reshape(-1)] = True
-    if not used.all():                             # drop vertices no triangle uses any more
+    if not used.all():  # drop vertices no triangle uses any more
         new_id = np.cumsum(used) - 1
         v, f = v[used], new_id[f]
     return v, f
@@ -74,27 +76,38 @@ def portable_arrays(mesh, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
 def _threemf_bytes(v: np.ndarray, f: np.ndarray) -> bytes:
     """A minimal 3MF package (core spec): one mesh object in :data:`EXPORT_UNIT`
     (millimetres: ``v`` is already scaled), exact coordinates."""
-    types = ('<?xml version="1.0" encoding="UTF-8"?>\n'
-             '<Types xmlns="http://schemas.openxmlformats.org/package/2006/content-types">'
-             '<Default Extension="rels" '
-             'ContentType="application/vnd.openxmlformats-package.relationships+xml"/>'
-             '<Default Extension="model" '
-             'ContentType="application/vnd.ms-package.3dmanufacturing-3dmodel+xml"/></Types>')
-    rels = ('<?xml version="1.0" encoding="UTF-8"?>\n'
-            '<Relationships xmlns="http://schemas.openxmlformats.org/package/2006/relationships">'
-            '<Relationship Target="/3D/3dmodel.model" Id="rel0" '
-            'Type="http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel"/>'
-            '</Relationships>')
-    head = ('<?xml version="1.0" encoding="UTF-8"?>\n'
-            f'<model unit="{EXPORT_UNIT}" xml:lang="en-US" '
-            'xmlns="http://schemas.microsoft.com/3dmanufacturing/core/2015/02">'
-            '<metadata name="Application">optiporous</metadata>'
-            '<resources><object id="1" type="model"><mesh><vertices>\n')
+    types = (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        '<Types xmlns="http://schemas.openxmlformats.org/package/2006/content-types">'
+        '<Default Extension="rels" '
+        'ContentType="application/vnd.openxmlformats-package.relationships+xml"/>'
+        '<Default Extension="model" '
+        'ContentType="application/vnd.ms-package.3dmanufacturing-3dmodel+xml"/></Types>'
+    )
+    rels = (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        '<Relationships xmlns="http://schemas.openxmlformats.org/package/2006/relationships">'
+        '<Relationship Target="/3D/3dmodel.model" Id="rel0" '
+        'Type="http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel"/>'
+        "</Relationships>"
+    )
+    head = (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        f'<model unit="{EXPORT_UNIT}" xml:lang="en-US" '
+        'xmlns="http://schemas.microsoft.com/3dmanufacturing/core/2015/02">'
+        '<metadata name="Application">optiporous</metadata>'
+        '<resources><object id="1" type="model"><mesh><vertices>\n'
+    )
     verts = "".join(f'<vertex x="{x!r}" y="{y!r}" z="{z!r}"/>\n' for x, y, z in v.tolist())
     tris = "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}"/>\n' for a, b, c in f.tolist())
-    model = (head + verts + "</vertices><triangles>\n" + tris +
-             '</triangles></mesh></object></resources><build><item objectid="1"/></build>'
-             '</model>\n')
+    model = (
+        head
+        + verts
+        + "</vertices><triangles>\n"
+        + tris
+        + '</triangles></mesh></object></resources><build><item objectid="1"/></build>'
+        "</model>\n"
+    )
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as z:
         z.writestr("[Content_Types].xml", types)
@@ -113,8 +126,9 @@ def _stl_chunks(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 20):
     buffer of the whole file (50 bytes per triangle) is held."""
     v = np.ascontiguousarray(v, np.float64)
     f = np.ascontiguousarray(f, np.int64)
-    yield (b"optiporous binary STL (mm)".ljust(80, b" ")
-           + np.uint32(len(f)).astype("<u4").tobytes())
+    yield (
+        b"optiporous binary STL (mm)".ljust(80, b" ") + np.uint32(len(f)).astype("<u4").tobytes()
+    )
     for lo in range(0, len(f), chunk):
         hi = min(len(f), lo + chunk)
         buf = np.empty((hi - lo, 12), np.float32)
@@ -139,7 +153,8 @@ def _ply_bytes(v: np.ndarray, f: np.ndarray) -> bytes:
     import trimesh
 
     return trimesh.Trimesh(vertices=v, faces=f, process=False).export(
-        file_type="ply", encoding="binary")
+        file_type="ply", encoding="binary"
+    )
 
 
 def _obj_text(v: np.ndarray, f: np.ndarray) -> str:
@@ -148,8 +163,12 @@ def _obj_text(v: np.ndarray, f: np.ndarray) -> str:
     import trimesh
 
     return trimesh.Trimesh(vertices=v, faces=f, process=False).export(
-        file_type="obj", digits=_obj_digits(v), include_normals=False, include_color=False,
-        include_texture=False)
+        file_type="obj",
+        digits=_obj_digits(v),
+        include_normals=False,
+        include_color=False,
+        include_texture=False,
+    )
 
 
 #: The writers by file extension: (vertices, faces) in file units -> bytes, str or an
@@ -173,8 +192,10 @@ def export_mesh(mesh, path: str | Path) -> None:
     path = Path(path)
     ext = path.suffix.lower()
     if ext not in EXPORT_FORMATS:
-        raise OptiporousError(f"mesh.export: unknown mesh format {path.suffix or '(none)'!r} in "
-                              f"{str(path)!r}; use one of {', '.join(EXPORT_FORMATS)}")
+        raise OptiporousError(
+            f"mesh.export: unknown mesh format {path.suffix or '(none)'!r} in "
+            f"{str(path)!r}; use one of {', '.join(EXPORT_FORMATS)}"
+        )
     v, f = portable_arrays(mesh, EXPORT_SCALE)
     data = _WRITERS[ext](v, f)
     if isinstance(data, str):

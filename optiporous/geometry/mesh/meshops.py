@@ -7,38 +7,53 @@ Shared by the engines, the export and the metrics of :mod:`optiporous.geometry.m
 rendered view (:mod:`optiporous.geometry.pictures`) and the radiation's surface
 (:mod:`optiporous.solver.radiation`); the large-mesh numba kernels are in :mod:`._kernels`.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from optiporous.geometry.mesh import _kernels
 
-__all__ = ["TRIMESH_MERGE", "closed_oriented", "face_areas", "face_normals", "fuse_map",
-           "merge_keys", "on_box_faces", "remove_flaps", "signed_volume"]
+__all__ = [
+    "TRIMESH_MERGE",
+    "closed_oriented",
+    "face_areas",
+    "face_normals",
+    "fuse_map",
+    "merge_keys",
+    "on_box_faces",
+    "remove_flaps",
+    "signed_volume",
+]
 
 
 def signed_volume(v: np.ndarray, f: np.ndarray) -> float:
     """Enclosed volume of a closed mesh (positive for outward winding)."""
-    return float(_kernels.signed_volume(np.ascontiguousarray(v, np.float64),
-                                        np.ascontiguousarray(f, np.int64)))
+    return float(
+        _kernels.signed_volume(
+            np.ascontiguousarray(v, np.float64), np.ascontiguousarray(f, np.int64)
+        )
+    )
 
 
 def face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Area of every triangle, (F,) in the square of the vertices' unit."""
-    return _kernels.face_areas(np.ascontiguousarray(v, np.float64),
-                               np.ascontiguousarray(f, np.int64))
+    return _kernels.face_areas(
+        np.ascontiguousarray(v, np.float64), np.ascontiguousarray(f, np.int64)
+    )
 
 
 def face_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Unit normal of every triangle (F, 3), right-hand rule on the vertex order (0 for a
     degenerate triangle)."""
-    return _kernels.face_normals(np.ascontiguousarray(v, np.float64),
-                                 np.ascontiguousarray(f, np.int64))
+    return _kernels.face_normals(
+        np.ascontiguousarray(v, np.float64), np.ascontiguousarray(f, np.int64)
+    )
 
 
 def on_box_faces(v: np.ndarray, f: np.ndarray, box: np.ndarray) -> np.ndarray:
     """Triangles lying in a face plane of the sample box (all three vertices in the plane)."""
-    tol = 1e-6 * float(box.max())          # >> float32 rounding of an exported mesh (6e-8 rel.)
+    tol = 1e-6 * float(box.max())  # >> float32 rounding of an exported mesh (6e-8 rel.)
     on = np.zeros(len(f), dtype=bool)
     for k in range(3):
         x = v[:, k]
@@ -62,8 +77,11 @@ def fuse_map(keys: np.ndarray):
     """For integer keys (V, 3): rep[i] = the smallest index with the same key (None if all keys
     are distinct).  A 64-bit hash finds the candidates; they are compared exactly."""
     k = keys.astype(np.int64)
-    h = (k[:, 0] * np.int64(73856093)) ^ (k[:, 1] * np.int64(19349663)) \
+    h = (
+        (k[:, 0] * np.int64(73856093))
+        ^ (k[:, 1] * np.int64(19349663))
         ^ (k[:, 2] * np.int64(83492791))
+    )
     order = np.argsort(h, kind="stable")
     hs = h[order]
     dup = np.zeros(len(h), dtype=bool)
@@ -77,7 +95,7 @@ def fuse_map(keys: np.ndarray):
     if len(first) == len(cand):
         return None
     rep = np.arange(len(k))
-    rep[cand] = cand[first][inv.reshape(-1)]       # first = smallest index (cand is sorted)
+    rep[cand] = cand[first][inv.reshape(-1)]  # first = smallest index (cand is sorted)
     return rep
 
 
@@ -98,8 +116,11 @@ def remove_flaps(f: np.ndarray, touched: np.ndarray | None = None) -> np.ndarray
         keep[sub] = False
         return np.concatenate([f[keep], kept])
     s = np.sort(f, axis=1)
-    h = (s[:, 0] * np.int64(73856093)) ^ (s[:, 1] * np.int64(19349663)) \
+    h = (
+        (s[:, 0] * np.int64(73856093))
+        ^ (s[:, 1] * np.int64(19349663))
         ^ (s[:, 2] * np.int64(83492791))
+    )
     order = np.argsort(h, kind="stable")
     hs = h[order]
     same = hs[1:] == hs[:-1]

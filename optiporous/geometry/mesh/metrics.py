@@ -1,4 +1,5 @@
 """Metrics of a sample mesh: volume, porosity, pore surface area (:func:`mesh_metrics`)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -44,5 +45,3 @@ def mesh_metrics(mesh, pores: PoreSet) -> dict:
         "n_vertices": int(len(v)),
         "phase": pores.phase,
     }
-
-

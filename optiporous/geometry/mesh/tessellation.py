@@ -12,10 +12,11 @@ geodesic template is scaled by ``(4/3 pi / V_template)^(1/3)`` so the untextured
 pore has exactly the ellipsoid's volume ``4/3 pi a b c``; the texture then displaces every
 vertex radially, ``x -> x (1 + A n(x/|x|))``, the same field as the implicit test.
 """
+
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -23,9 +24,18 @@ from optiporous.errors import OptiporousError
 from optiporous.geometry._texture import texture_modes, texture_values
 from optiporous.geometry.pores import PoreSet
 
-__all__ = ["MAX_FREQUENCY", "MIN_FREQUENCY", "PoreImages", "Texture", "check_edge_length",
-           "default_edge_length", "frequency_for", "image_bounds", "periodic_images",
-           "pore_mesh"]
+__all__ = [
+    "MAX_FREQUENCY",
+    "MIN_FREQUENCY",
+    "PoreImages",
+    "Texture",
+    "check_edge_length",
+    "default_edge_length",
+    "frequency_for",
+    "image_bounds",
+    "periodic_images",
+    "pore_mesh",
+]
 
 #: Geodesic frequency bounds: 2 -> 80 triangles (icosphere level 1), 64 -> 81,920 triangles.
 MIN_FREQUENCY = 2
@@ -39,18 +49,53 @@ _ICOSA_EDGE = 4.0 / math.sqrt(10.0 + 2.0 * math.sqrt(5.0))
 # --------------------------------------------------------------------------------------------
 def _icosahedron():
     p = (1.0 + math.sqrt(5.0)) / 2.0
-    v = np.array([[-1, p, 0], [1, p, 0], [-1, -p, 0], [1, -p, 0],
-                  [0, -1, p], [0, 1, p], [0, -1, -p], [0, 1, -p],
-                  [p, 0, -1], [p, 0, 1], [-p, 0, -1], [-p, 0, 1]], dtype=float)
+    v = np.array(
+        [
+            [-1, p, 0],
+            [1, p, 0],
+            [-1, -p, 0],
+            [1, -p, 0],
+            [0, -1, p],
+            [0, 1, p],
+            [0, -1, -p],
+            [0, 1, -p],
+            [p, 0, -1],
+            [p, 0, 1],
+            [-p, 0, -1],
+            [-p, 0, 1],
+        ],
+        dtype=float,
+    )
     v /= np.linalg.norm(v, axis=1)[:, None]
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
-                  [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-                  [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
-                  [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]], dtype=np.int64)
+    f = np.array(
+        [
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
+        ],
+        dtype=np.int64,
+    )
     return v, f
 
 
-@lru_cache(maxsize=None)
+@cache
 def _geodesic(freq: int):
     """Unit geodesic sphere of frequency ``freq`` (20 freq^2 outward-oriented triangles).
 
@@ -70,7 +115,7 @@ def _geodesic(freq: int):
             if i + j <= n - 2:
                 tris.append((index[(i + 1, j)], index[(i + 1, j + 1)], index[(i, j + 1)]))
     tris = np.array(tris, dtype=np.int64)
-    a, b, c = v0[f0[:, 0]], v0[f0[:, 1]], v0[f0[:, 2]]             # (20, 3)
+    a, b, c = v0[f0[:, 0]], v0[f0[:, 1]], v0[f0[:, 2]]  # (20, 3)
     s = ij[:, 0:1] / n
     t = ij[:, 1:2] / n
     pts = a[:, None, :] + s[None] * (b - a)[:, None, :] + t[None] * (c - a)[:, None, :]
@@ -105,8 +150,9 @@ def check_edge_length(edge_length) -> float:
     try:
         e = float(edge_length)
     except (TypeError, ValueError):
-        raise OptiporousError(f"mesh.edge_length must be a positive number in m, but got "
-                              f"{edge_length!r}") from None
+        raise OptiporousError(
+            f"mesh.edge_length must be a positive number in m, but got {edge_length!r}"
+        ) from None
     if not (e > 0.0 and math.isfinite(e)):
         raise OptiporousError(f"mesh.edge_length must be a positive number in m, but got {e}")
     return e
@@ -126,8 +172,9 @@ class Texture:
         if self.amplitude <= 0.0:
             return local
         u = local / np.linalg.norm(local, axis=1)[:, None]
-        n = texture_values(np.ascontiguousarray(u), np.ascontiguousarray(self.shift[i]),
-                           self.k, self.ph)
+        n = texture_values(
+            np.ascontiguousarray(u), np.ascontiguousarray(self.shift[i]), self.k, self.ph
+        )
         return local * (1.0 + self.amplitude * n)[:, None]
 
 
@@ -227,8 +274,8 @@ class PoreImages:
 
     def __init__(self, pores: PoreSet, idx, cen, freq, texture: Texture):
         self.n = len(idx)
-        self.blocks = []                       # (image ids, vertices (m, V, 3), faces (F, 3))
-        self.radius = np.zeros(self.n)         # actual bounding radius of each image's mesh
+        self.blocks = []  # (image ids, vertices (m, V, 3), faces (F, 3))
+        self.radius = np.zeros(self.n)  # actual bounding radius of each image's mesh
         self.n_tri = np.zeros(self.n, dtype=np.int64)
         fq = freq[idx]
         for q in np.unique(fq):
@@ -256,9 +303,13 @@ class PoreImages:
                 continue
             nv = glob.shape[1]
             vs.append(glob[pick].reshape(-1, 3))
-            fs.append((tf[None, :, :] + (off + nv * np.arange(len(pick)))[:, None, None])
-                      .reshape(-1, 3))
+            fs.append(
+                (tf[None, :, :] + (off + nv * np.arange(len(pick)))[:, None, None]).reshape(-1, 3)
+            )
             off += nv * len(pick)
         import manifold3d as m3
-        return m3.Mesh64(np.ascontiguousarray(np.concatenate(vs), dtype=np.float64),
-                         np.ascontiguousarray(np.concatenate(fs), dtype=np.uint64))
+
+        return m3.Mesh64(
+            np.ascontiguousarray(np.concatenate(vs), dtype=np.float64),
+            np.ascontiguousarray(np.concatenate(fs), dtype=np.uint64),
+        )

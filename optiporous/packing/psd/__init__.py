@@ -61,6 +61,7 @@ adaptive grid of a few thousand cells with 8-point Gauss--Legendre quadrature pe
 CDF and the moments to about machine precision, and the inverse CDF is solved per draw by a
 safeguarded Newton iteration on that CDF (error far below :math:`10^{-6}` in CDF).
 """
+
 from __future__ import annotations
 
 from optiporous.packing.psd.base import BASES, PoreSizeDistribution, PSDError

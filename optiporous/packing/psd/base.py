@@ -1,6 +1,7 @@
 """The base of the pore size distributions: :class:`PoreSizeDistribution` (sampling, moments,
 summary), :class:`PSDError`, and the argument checks and small numerical helpers that the
 distributions in :mod:`.continuous` and :mod:`.discrete` share."""
+
 from __future__ import annotations
 
 import math
@@ -220,15 +221,17 @@ class PoreSizeDistribution:
         """
         out: dict[str, Any] = {"kind": self.kind, "basis": self.basis}
         out.update(self.parameters())
-        out.update({
-            "d_min_m": json_float(self.d_min),
-            "d_max_m": json_float(self.d_max),
-            "number_mean_diameter_m": json_float(self.mean_diameter_number()),
-            "number_median_diameter_m": json_float(self.number_ppf(0.5)),
-            "volume_mean_diameter_m": json_float(self.mean_diameter_volume()),
-            "sauter_mean_diameter_m": json_float(self.number_moment(3) / self.number_moment(2)),
-            "mean_volume_number_m3": json_float(self.mean_volume_number()),
-        })
+        out.update(
+            {
+                "d_min_m": json_float(self.d_min),
+                "d_max_m": json_float(self.d_max),
+                "number_mean_diameter_m": json_float(self.mean_diameter_number()),
+                "number_median_diameter_m": json_float(self.number_ppf(0.5)),
+                "volume_mean_diameter_m": json_float(self.mean_diameter_volume()),
+                "sauter_mean_diameter_m": json_float(self.number_moment(3) / self.number_moment(2)),
+                "mean_volume_number_m3": json_float(self.mean_volume_number()),
+            }
+        )
         return out
 
     def __repr__(self) -> str:

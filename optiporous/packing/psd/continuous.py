@@ -1,4 +1,5 @@
 """The continuous pore size distributions: truncated exponential, lognormal and normal."""
+
 from __future__ import annotations
 
 import math
@@ -7,9 +8,20 @@ from typing import Any
 import numpy as np
 from scipy import optimize
 
-from optiporous.packing.psd.base import (EPS, TAIL_SIGMAS, PoreSizeDistribution, PSDError,
-                                         check_basis, check_bounds, check_number, check_positive,
-                                         json_float, like_input, log_norm_interval, truncnorm)
+from optiporous.packing.psd.base import (
+    EPS,
+    TAIL_SIGMAS,
+    PoreSizeDistribution,
+    PSDError,
+    check_basis,
+    check_bounds,
+    check_number,
+    check_positive,
+    json_float,
+    like_input,
+    log_norm_interval,
+    truncnorm,
+)
 from optiporous.packing.psd.grid import GriddedPSD, NumberGrid, basis_log_weight
 
 
@@ -36,8 +48,9 @@ def _fit_exponential_rate(mean: float, a: float, b: float) -> float:
     # H decreases from 1 (x -> -inf) to 0 (x -> inf); H(x) ~ 1/x and 1 + 1/x in the tails.
     lo = -2.0 / (1.0 - r) - 2.0
     hi = 2.0 / r + 2.0
-    x = optimize.brentq(lambda t: _exp_mean_fraction(t) - r, lo, hi,
-                        xtol=1e-15, rtol=4.0 * EPS, maxiter=1000)
+    x = optimize.brentq(
+        lambda t: _exp_mean_fraction(t) - r, lo, hi, xtol=1e-15, rtol=4.0 * EPS, maxiter=1000
+    )
     return x / L
 
 
@@ -85,8 +98,9 @@ class ExponentialPSD(GriddedPSD):
 
     kind = "exponential"
 
-    def __init__(self, mean_diameter: float, min_diameter: float, max_diameter: float,
-                 basis: str = "number"):
+    def __init__(
+        self, mean_diameter: float, min_diameter: float, max_diameter: float, basis: str = "number"
+    ):
         self.basis = check_basis(basis)
         self.mean_diameter = check_positive("mean_diameter", mean_diameter)
         self.min_diameter = check_number("min_diameter", min_diameter)
@@ -95,11 +109,15 @@ class ExponentialPSD(GriddedPSD):
         if a < 0.0:
             raise PSDError(f"min_diameter must be >= 0, but got {a!r}")
         if not a < m < b:
-            raise PSDError("an exponential size distribution needs min_diameter < mean_diameter"
-                           f" < max_diameter, but got {a!r}, {m!r}, {b!r}")
+            raise PSDError(
+                "an exponential size distribution needs min_diameter < mean_diameter"
+                f" < max_diameter, but got {a!r}, {m!r}, {b!r}"
+            )
         if self.basis == "volume" and a <= 0.0:
-            raise PSDError("an exponential size distribution with basis 'volume' needs"
-                           " min_diameter > 0 (the number density ~ d**-3 is not integrable at 0)")
+            raise PSDError(
+                "an exponential size distribution with basis 'volume' needs"
+                " min_diameter > 0 (the number density ~ d**-3 is not integrable at 0)"
+            )
         self._d_min, self._d_max = a, b
         self.rate = float(_fit_exponential_rate(m, a, b))
         self.beta = math.inf if self.rate == 0.0 else 1.0 / self.rate
@@ -149,14 +167,20 @@ class ExponentialPSD(GriddedPSD):
         return self._grid.moment(k)
 
     def parameters(self) -> dict[str, Any]:
-        return {"mean_diameter_m": self.mean_diameter, "min_diameter_m": self.min_diameter,
-                "max_diameter_m": self.max_diameter, "beta_m": json_float(self.beta),
-                "rate_per_m": self.rate}
+        return {
+            "mean_diameter_m": self.mean_diameter,
+            "min_diameter_m": self.min_diameter,
+            "max_diameter_m": self.max_diameter,
+            "beta_m": json_float(self.beta),
+            "rate_per_m": self.rate,
+        }
 
     def __repr__(self) -> str:
-        return (f"ExponentialPSD(mean_diameter={self.mean_diameter!r}, min_diameter="
-                f"{self.min_diameter!r}, max_diameter={self.max_diameter!r}, "
-                f"basis={self.basis!r})")
+        return (
+            f"ExponentialPSD(mean_diameter={self.mean_diameter!r}, min_diameter="
+            f"{self.min_diameter!r}, max_diameter={self.max_diameter!r}, "
+            f"basis={self.basis!r})"
+        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -200,8 +224,14 @@ class LognormalPSD(PoreSizeDistribution):
 
     kind = "lognormal"
 
-    def __init__(self, median_diameter: float, sigma: float, min_diameter: float | None = None,
-                 max_diameter: float | None = None, basis: str = "number"):
+    def __init__(
+        self,
+        median_diameter: float,
+        sigma: float,
+        min_diameter: float | None = None,
+        max_diameter: float | None = None,
+        basis: str = "number",
+    ):
         self.basis = check_basis(basis)
         self.median_diameter = check_positive("median_diameter", median_diameter)
         self.sigma = check_positive("sigma", sigma)
@@ -246,12 +276,20 @@ class LognormalPSD(PoreSizeDistribution):
 
     def number_moment(self, k: int) -> float:
         s = self.sigma
-        return math.exp(k * self.mu_number + 0.5 * (k * s) ** 2
-                        + log_norm_interval(self._za - k * s, self._zb - k * s) - self._logz)
+        return math.exp(
+            k * self.mu_number
+            + 0.5 * (k * s) ** 2
+            + log_norm_interval(self._za - k * s, self._zb - k * s)
+            - self._logz
+        )
 
     def parameters(self) -> dict[str, Any]:
-        return {"median_diameter_m": self.median_diameter, "sigma": self.sigma,
-                "min_diameter_m": self.min_diameter, "max_diameter_m": self.max_diameter}
+        return {
+            "median_diameter_m": self.median_diameter,
+            "sigma": self.sigma,
+            "min_diameter_m": self.min_diameter,
+            "max_diameter_m": self.max_diameter,
+        }
 
 
 # --------------------------------------------------------------------------------------------
@@ -288,16 +326,23 @@ class NormalPSD(GriddedPSD):
 
     kind = "normal"
 
-    def __init__(self, mean_diameter: float, std_diameter: float,
-                 min_diameter: float | None = None, max_diameter: float | None = None,
-                 basis: str = "number"):
+    def __init__(
+        self,
+        mean_diameter: float,
+        std_diameter: float,
+        min_diameter: float | None = None,
+        max_diameter: float | None = None,
+        basis: str = "number",
+    ):
         self.basis = check_basis(basis)
         self.mean_diameter = check_positive("mean_diameter", mean_diameter)
         self.std_diameter = check_positive("std_diameter", std_diameter)
         self.min_diameter, self.max_diameter, lo, hi = check_bounds(min_diameter, max_diameter)
         if self.basis == "volume" and lo <= 0.0:
-            raise PSDError("a normal size distribution with basis 'volume' needs min_diameter > 0"
-                           " (the number density ~ d**-3 is not integrable at 0)")
+            raise PSDError(
+                "a normal size distribution with basis 'volume' needs min_diameter > 0"
+                " (the number density ~ d**-3 is not integrable at 0)"
+            )
         self._d_min, self._d_max = lo, hi
         m, s = self.mean_diameter, self.std_diameter
         self._za = (lo - m) / s
@@ -310,28 +355,39 @@ class NormalPSD(GriddedPSD):
             z = (d - m) / s
             return -0.5 * z * z
 
-        self._grid = NumberGrid(basis_log_weight(log_g, self.basis, lo), lo, b_eff,
-                                [(m - TAIL_SIGMAS * s, m + TAIL_SIGMAS * s), (lo, lo + 10.0 * s)])
+        self._grid = NumberGrid(
+            basis_log_weight(log_g, self.basis, lo),
+            lo,
+            b_eff,
+            [(m - TAIL_SIGMAS * s, m + TAIL_SIGMAS * s), (lo, lo + 10.0 * s)],
+        )
 
     def _g_cdf(self, d: Any) -> np.ndarray:
         x = np.asarray(d, dtype=float)
-        return truncnorm().cdf(x, self._za, self._zb, loc=self.mean_diameter,
-                               scale=self.std_diameter)
+        return truncnorm().cdf(
+            x, self._za, self._zb, loc=self.mean_diameter, scale=self.std_diameter
+        )
 
     def _g_ppf(self, u: np.ndarray) -> np.ndarray:
-        return truncnorm().ppf(u, self._za, self._zb, loc=self.mean_diameter,
-                               scale=self.std_diameter)
+        return truncnorm().ppf(
+            u, self._za, self._zb, loc=self.mean_diameter, scale=self.std_diameter
+        )
 
     def number_pdf(self, d: Any) -> np.ndarray | float:
         """Normalised number density :math:`f_N(d)` (1/m)."""
         x = np.asarray(d, dtype=float)
         if self.basis == "number":
-            r = truncnorm().pdf(x, self._za, self._zb, loc=self.mean_diameter,
-                                scale=self.std_diameter)
+            r = truncnorm().pdf(
+                x, self._za, self._zb, loc=self.mean_diameter, scale=self.std_diameter
+            )
         else:
             r = self._grid.pdf(x)
         return like_input(r, d)
 
     def parameters(self) -> dict[str, Any]:
-        return {"mean_diameter_m": self.mean_diameter, "std_diameter_m": self.std_diameter,
-                "min_diameter_m": self.min_diameter, "max_diameter_m": self.max_diameter}
+        return {
+            "mean_diameter_m": self.mean_diameter,
+            "std_diameter_m": self.std_diameter,
+            "min_diameter_m": self.min_diameter,
+            "max_diameter_m": self.max_diameter,
+        }

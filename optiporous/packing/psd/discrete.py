@@ -1,5 +1,6 @@
 """The discrete pore size distributions: one diameter (monodisperse) and a table of diameters
 with volume fractions."""
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -80,16 +81,21 @@ class TablePSD(PoreSizeDistribution):
             d = np.array(diameters, dtype=float).ravel()
             v = np.array(volume_fractions, dtype=float).ravel()
         except (TypeError, ValueError):
-            raise PSDError("table diameters and volume_fractions must be lists of numbers, "
-                           f"but got {diameters!r}, {volume_fractions!r}") from None
+            raise PSDError(
+                "table diameters and volume_fractions must be lists of numbers, "
+                f"but got {diameters!r}, {volume_fractions!r}"
+            ) from None
         if d.size == 0 or d.size != v.size:
-            raise PSDError("table diameters and volume_fractions must be non-empty lists of the"
-                           f" same length, but got lengths {d.size} and {v.size}")
+            raise PSDError(
+                "table diameters and volume_fractions must be non-empty lists of the"
+                f" same length, but got lengths {d.size} and {v.size}"
+            )
         if not (np.all(np.isfinite(d)) and np.all(d > 0)):
             raise PSDError(f"table diameters must be finite and > 0, but got {d.tolist()!r}")
         if not (np.all(np.isfinite(v)) and np.all(v >= 0) and v.sum() > 0):
-            raise PSDError("table volume_fractions must be finite, >= 0 and not all 0, but got "
-                           f"{v.tolist()!r}")
+            raise PSDError(
+                f"table volume_fractions must be finite, >= 0 and not all 0, but got {v.tolist()!r}"
+            )
         order = np.argsort(d, kind="stable")
         d, v = d[order], v[order]
         if np.any(np.diff(d) == 0):
@@ -124,10 +130,14 @@ class TablePSD(PoreSizeDistribution):
         return float(np.sum(self.number_fractions * self.diameters**k))
 
     def parameters(self) -> dict[str, Any]:
-        return {"diameters_m": self.diameters.tolist(),
-                "volume_fractions": self.volume_fractions.tolist(),
-                "number_fractions": self.number_fractions.tolist()}
+        return {
+            "diameters_m": self.diameters.tolist(),
+            "volume_fractions": self.volume_fractions.tolist(),
+            "number_fractions": self.number_fractions.tolist(),
+        }
 
     def __repr__(self) -> str:
-        return (f"TablePSD(diameters={tuple(self.diameters.tolist())!r}, "
-                f"volume_fractions={tuple(self.volume_fractions.tolist())!r})")
+        return (
+            f"TablePSD(diameters={tuple(self.diameters.tolist())!r}, "
+            f"volume_fractions={tuple(self.volume_fractions.tolist())!r})"
+        )

@@ -1,4 +1,5 @@
 """Building a PSD from a configuration: the registry of the kinds and :func:`psd_from_config`."""
+
 from __future__ import annotations
 
 import inspect
@@ -12,7 +13,8 @@ from optiporous.packing.psd.discrete import MonodispersePSD, TablePSD
 #: The distribution class of each ``kind`` (the kinds of
 #: :data:`optiporous.config.schema.PSD_KINDS`).
 PSD_CLASSES: dict[str, type[PoreSizeDistribution]] = {
-    cls.kind: cls for cls in (ExponentialPSD, LognormalPSD, NormalPSD, MonodispersePSD, TablePSD)}
+    cls.kind: cls for cls in (ExponentialPSD, LognormalPSD, NormalPSD, MonodispersePSD, TablePSD)
+}
 
 
 def _enum_value(value: Any) -> Any:
@@ -68,9 +70,11 @@ def psd_from_config(cfg: Any) -> PoreSizeDistribution:
     if isinstance(cfg, PoreSizeDistribution):
         return cfg
     if isinstance(cfg, Mapping):
+
         def get(key: str) -> Any:
             return cfg.get(key, None)
     else:
+
         def get(key: str) -> Any:
             return getattr(cfg, key, None)
 
@@ -78,7 +82,8 @@ def psd_from_config(cfg: Any) -> PoreSizeDistribution:
     kind = None if kind is None else str(kind).strip().lower()
     cls = PSD_CLASSES.get(kind)
     if cls is None:
-        raise PSDError(f"size_distribution kind must be one of {', '.join(PSD_CLASSES)}, but got "
-                       f"{kind!r}" + (f" (from {cfg!r}, which declares no 'kind')" if kind is None
-                                      else ""))
+        raise PSDError(
+            f"size_distribution kind must be one of {', '.join(PSD_CLASSES)}, but got "
+            f"{kind!r}" + (f" (from {cfg!r}, which declares no 'kind')" if kind is None else "")
+        )
     return cls(**_arguments(cls, kind, get))

@@ -1,6 +1,7 @@
 """Quadrature of a number density: :class:`NumberGrid` (CDF, partial moments and inverse CDF
 by adaptive Gauss--Legendre), and :class:`GriddedPSD`, the base of the continuous
 distributions whose defining density has a closed-form CDF in its own basis only."""
+
 from __future__ import annotations
 
 import math
@@ -23,8 +24,15 @@ class NumberGrid:
     evaluated).
     """
 
-    def __init__(self, logw, a: float, b: float, scales: Sequence[tuple[float, float]] = (),
-                 n: int = 1024, order: int = 8):
+    def __init__(
+        self,
+        logw,
+        a: float,
+        b: float,
+        scales: Sequence[tuple[float, float]] = (),
+        n: int = 1024,
+        order: int = 8,
+    ):
         self._logw = logw
         self.a, self.b = float(a), float(b)
         sets = [np.linspace(a, b, n + 1)]
@@ -120,8 +128,9 @@ class NumberGrid:
         return np.clip(x, self.a, self.b)
 
 
-def basis_log_weight(log_g: Callable[[np.ndarray], np.ndarray], basis: str,
-                     a: float) -> Callable[[np.ndarray], np.ndarray]:
+def basis_log_weight(
+    log_g: Callable[[np.ndarray], np.ndarray], basis: str, a: float
+) -> Callable[[np.ndarray], np.ndarray]:
     r"""The logarithm of the (unnormalised) number density for a :class:`NumberGrid`.
 
     ``log_g`` is :math:`\ln g` of the defining density; in the number basis that is the number

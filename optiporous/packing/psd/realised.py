@@ -1,5 +1,6 @@
 """The PSD of a finished set of spheres: :func:`volume_per_diameter` (pore volume per
 diameter, the paper's PSD figure)."""
+
 from __future__ import annotations
 
 import math
@@ -44,8 +45,9 @@ def _volume_quantiles(d: np.ndarray, w: np.ndarray) -> dict[str, float]:
     return {"d10_m": vq(0.1), "d50_m": vq(0.5), "d90_m": vq(0.9)}
 
 
-def volume_per_diameter(diameters: Any, bins: int | Sequence[float] | None = None
-                        ) -> dict[str, Any]:
+def volume_per_diameter(
+    diameters: Any, bins: int | Sequence[float] | None = None
+) -> dict[str, Any]:
     r"""Pore volume per diameter of a set of spheres (the paper's PSD figure).
 
     Each sphere contributes its volume :math:`\pi d_i^3/6` to the bin holding :math:`d_i`:

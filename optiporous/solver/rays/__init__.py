@@ -7,11 +7,23 @@
 * :mod:`.pool`: the thread pool, the usable threads and the fixed ray ranges;
 * :mod:`._kernels`: the numba kernels (no validation).
 """
+
 from __future__ import annotations
 
 from optiporous.solver.rays.pool import usable_threads
-from optiporous.solver.rays.tracer import (NUDGE, Exchange, PendingExchange, exchange_factors,
-                                           start_exchange_factors)
+from optiporous.solver.rays.tracer import (
+    NUDGE,
+    Exchange,
+    PendingExchange,
+    exchange_factors,
+    start_exchange_factors,
+)
 
-__all__ = ["NUDGE", "Exchange", "PendingExchange", "exchange_factors", "start_exchange_factors",
-           "usable_threads"]
+__all__ = [
+    "NUDGE",
+    "Exchange",
+    "PendingExchange",
+    "exchange_factors",
+    "start_exchange_factors",
+    "usable_threads",
+]

@@ -6,6 +6,7 @@ Private to :mod:`optiporous.solver.rays`: no validation; plain float64/int64 arr
 shapes the tracer allocates.  Every kernel releases the GIL (``nogil``), so the ray ranges
 are traced in parallel by threads.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,8 +28,8 @@ def cosine_dir(n, t1, t2, u1, u2, out):
     r = math.sqrt(u1)
     c = math.cos(2.0 * math.pi * u2)
     x = r * c
-    y = r * math.sqrt(max(0.0, 1.0 - c * c))      # sin(phi), phi in [0, pi) ...
-    if u2 >= 0.5:                                   # ... or [pi, 2 pi)
+    y = r * math.sqrt(max(0.0, 1.0 - c * c))  # sin(phi), phi in [0, pi) ...
+    if u2 >= 0.5:  # ... or [pi, 2 pi)
         y = -y
     z = math.sqrt(1.0 - u1)
     for k in range(3):
@@ -45,8 +46,9 @@ def clamp_to_box(p, box):
 
 
 @njit(cache=True, nogil=True)
-def emit(i, c, n, counts, v0, e1, e2, nrm, t1, t2, u, eps, box,
-          org, dirs, src, last, nbounce, nmirror):
+def emit(
+    i, c, n, counts, v0, e1, e2, nrm, t1, t2, u, eps, box, org, dirs, src, last, nbounce, nmirror
+):
     """The next ``n`` primary rays, starting with ray ``c`` of triangle ``i`` (triangle ``i``
     emits ``counts[i]`` rays, possibly none): origin uniform on the triangle (``sqrt`` trick),
     nudged by ``eps`` along the normal and clamped into the box; Lambert direction about the
@@ -112,9 +114,38 @@ def box_exit(n, org, dirs, box, axis, center, texit, face, o32, d32, t32):
 
 
 @njit(cache=True, nogil=True)
-def resolve(n, org, dirs, src, last, nbounce, nmirror, prim, tfar, texit, face, u,
-             gray, emissivity, max_bounces, max_mirrors, axis, v0, nrm, t1, t2, eps, box,
-             keys, nkeys, n_elem, hot, cold, lost, stats):
+def resolve(
+    n,
+    org,
+    dirs,
+    src,
+    last,
+    nbounce,
+    nmirror,
+    prim,
+    tfar,
+    texit,
+    face,
+    u,
+    gray,
+    emissivity,
+    max_bounces,
+    max_mirrors,
+    axis,
+    v0,
+    nrm,
+    t1,
+    t2,
+    eps,
+    box,
+    keys,
+    nkeys,
+    n_elem,
+    hot,
+    cold,
+    lost,
+    stats,
+):
     """Apply the next event of each of the ``n`` live rays, record the absorbed ones and
     compact the survivors to the front of the state arrays. Returns ``(n_alive, nkeys)``.
 

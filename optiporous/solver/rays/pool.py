@@ -11,13 +11,15 @@ item's index, so the result never depends on which thread did what (each ray ran
 own random stream).  The mapped function must release the GIL for its heavy parts (Embree's
 queries and the ``nogil`` numba kernels do), or the helpers only interleave with the caller.
 """
+
 from __future__ import annotations
 
 import os
 import threading
 import time
 from collections import deque
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -50,8 +52,10 @@ class BackgroundMap:
         #: ``time.perf_counter()`` when the first item started and the last one ended.
         self.first_start: float | None = None
         self.last_end: float | None = None
-        self._threads = [threading.Thread(target=self._work, daemon=True)
-                         for _ in range(max(0, min(int(helpers), len(items))))]
+        self._threads = [
+            threading.Thread(target=self._work, daemon=True)
+            for _ in range(max(0, min(int(helpers), len(items))))
+        ]
         for t in self._threads:
             t.start()
 
@@ -65,7 +69,7 @@ class BackgroundMap:
                     self.first_start = time.perf_counter()
             try:
                 self._out[i] = self._fn(*item)
-            except BaseException as e:           # re-raised in result()
+            except BaseException as e:  # re-raised in result()
                 with self._lock:
                     self._error = self._error or e
                 return
@@ -88,7 +92,7 @@ class BackgroundMap:
             self._work()
             for t in self._threads:
                 t.join()
-        except BaseException:                    # e.g. KeyboardInterrupt: stop the helpers
+        except BaseException:  # e.g. KeyboardInterrupt: stop the helpers
             self.cancel()
             raise
         if self._error is not None:
@@ -117,5 +121,8 @@ def ray_ranges(n_total: int, seed) -> list[tuple[int, int, np.random.Generator]]
     result does not depend on the number of threads that trace them."""
     bounds = np.linspace(0, n_total, CHUNKS + 1).astype(np.int64)
     streams = np.random.SeedSequence(seed).spawn(CHUNKS)
-    return [(int(bounds[c]), int(bounds[c + 1]), np.random.default_rng(streams[c]))
-            for c in range(CHUNKS) if bounds[c + 1] > bounds[c]]
+    return [
+        (int(bounds[c]), int(bounds[c + 1]), np.random.default_rng(streams[c]))
+        for c in range(CHUNKS)
+        if bounds[c + 1] > bounds[c]
+    ]

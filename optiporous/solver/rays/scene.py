@@ -3,6 +3,7 @@
 Embree (:mod:`embreex`, robust/watertight mode, float32) finds the first triangle hit; the
 numba kernels (:mod:`._kernels`) do everything else, so no Python code runs per ray.
 """
+
 from __future__ import annotations
 
 import threading
@@ -33,9 +34,12 @@ class LazyScene:
         """The committed scene (built on the first call, shared by all threads)."""
         with self._lock:
             if not self._built:
-                sc = self._rtcs.EmbreeScene(robust=True)   # watertight: no leaks along edges
-                self._mesh(scene=sc, vertices=(self._v - self._center).astype(np.float32),
-                           indices=self._f.astype(np.int32))
+                sc = self._rtcs.EmbreeScene(robust=True)  # watertight: no leaks along edges
+                self._mesh(
+                    scene=sc,
+                    vertices=(self._v - self._center).astype(np.float32),
+                    indices=self._f.astype(np.int32),
+                )
                 sc.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))  # commit
                 self._built.append(sc)
         return self._built[0]
@@ -50,8 +54,26 @@ def trace_range(scene, geo: tuple, lo: int, hi: int, rng) -> tuple:
     and their counts; absorbed by the hot plate, the cold plate, lost, per source triangle
     (F,) int64; the counters (N_STATS,); the ray segments traced).
     """
-    (counts, cum, v0, e1, e2, nrm, t1, t2, eps, b, axis, center, gray, emissivity,
-     max_bounces, max_mirrors, nf, batch) = geo
+    (
+        counts,
+        cum,
+        v0,
+        e1,
+        e2,
+        nrm,
+        t1,
+        t2,
+        eps,
+        b,
+        axis,
+        center,
+        gray,
+        emissivity,
+        max_bounces,
+        max_mirrors,
+        nf,
+        batch,
+    ) = geo
     m = min(batch, hi - lo)
     org = np.empty((m, 3))
     dirs = np.empty((m, 3))
@@ -76,8 +98,27 @@ def trace_range(scene, geo: tuple, lo: int, hi: int, rng) -> tuple:
     for first in range(lo, hi, batch):
         n = min(batch, hi - first)
         i0 = int(np.searchsorted(cum, first, side="right")) - 1
-        _kernels.emit(i0, first - int(cum[i0]), n, counts, v0, e1, e2, nrm, t1, t2,
-              rng.random((n, 4)), eps, b, org, dirs, src, last, nbounce, nmirror)
+        _kernels.emit(
+            i0,
+            first - int(cum[i0]),
+            n,
+            counts,
+            v0,
+            e1,
+            e2,
+            nrm,
+            t1,
+            t2,
+            rng.random((n, 4)),
+            eps,
+            b,
+            org,
+            dirs,
+            src,
+            last,
+            nbounce,
+            nmirror,
+        )
         nkeys = 0
         while n > 0:
             _kernels.box_exit(n, org, dirs, b, axis, center, texit, face, o32, d32, t32)
@@ -85,14 +126,42 @@ def trace_range(scene, geo: tuple, lo: int, hi: int, rng) -> tuple:
                 res = scene.run(o32[:n], d32[:n], dists=t32[:n], output=1)
                 prim, tfar = res["primID"], res["tfar"]
                 u = rng.random((n, 3))
-            else:                        # hit distance not needed: cheaper query
+            else:  # hit distance not needed: cheaper query
                 prim = scene.run(o32[:n], d32[:n], dists=t32[:n])
                 tfar, u = t32, no_u
             n_rays += n
-            n, nkeys = _kernels.resolve(n, org, dirs, src, last, nbounce, nmirror, prim, tfar,
-                                        texit, face, u, gray, emissivity, max_bounces,
-                                        max_mirrors, axis, v0, nrm, t1, t2, eps, b, keys, nkeys,
-                                        nf, hot, cold, lostc, stats)
+            n, nkeys = _kernels.resolve(
+                n,
+                org,
+                dirs,
+                src,
+                last,
+                nbounce,
+                nmirror,
+                prim,
+                tfar,
+                texit,
+                face,
+                u,
+                gray,
+                emissivity,
+                max_bounces,
+                max_mirrors,
+                axis,
+                v0,
+                nrm,
+                t1,
+                t2,
+                eps,
+                b,
+                keys,
+                nkeys,
+                nf,
+                hot,
+                cold,
+                lostc,
+                stats,
+            )
         uk, cnt = _kernels.runs(np.sort(keys[:nkeys]), no_counts)
         part_keys.append(uk)
         part_counts.append(cnt)

@@ -75,6 +75,7 @@ References
    complexity - for gray, diffuse radiation", Int. J. Heat Mass Transfer 3 (1961)
    341-346.
 """
+
 from __future__ import annotations
 
 import time
@@ -156,9 +157,20 @@ def _read_only(*arrays):
     return arrays
 
 
-def exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper",
-                     rays_per_element=64, seed=0, max_bounces=100, max_mirrors=1000,
-                     batch=1 << 20) -> Exchange:
+def exchange_factors(
+    vertices,
+    faces,
+    box,
+    axis,
+    *,
+    emissivity=0.9,
+    model="paper",
+    rays_per_element=64,
+    seed=0,
+    max_bounces=100,
+    max_mirrors=1000,
+    batch=1 << 20,
+) -> Exchange:
     r"""Radiative exchange factors of the pore-surface triangles by Monte-Carlo ray tracing.
 
     Every triangle emits ``rays_per_element`` diffuse rays into the void; each ray is
@@ -222,9 +234,18 @@ def exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper
 
     """
     return start_exchange_factors(
-        vertices, faces, box, axis, emissivity=emissivity, model=model,
-        rays_per_element=rays_per_element, seed=seed, max_bounces=max_bounces,
-        max_mirrors=max_mirrors, batch=batch).result()
+        vertices,
+        faces,
+        box,
+        axis,
+        emissivity=emissivity,
+        model=model,
+        rays_per_element=rays_per_element,
+        seed=seed,
+        max_bounces=max_bounces,
+        max_mirrors=max_mirrors,
+        batch=batch,
+    ).result()
 
 
 class PendingExchange:
@@ -243,9 +264,21 @@ class PendingExchange:
         return self._finish(None if self._pool is None else self._pool.result())
 
 
-def start_exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model="paper",
-                           rays_per_element=64, seed=0, max_bounces=100, max_mirrors=1000,
-                           batch=1 << 20, helpers: int | None = None) -> PendingExchange:
+def start_exchange_factors(
+    vertices,
+    faces,
+    box,
+    axis,
+    *,
+    emissivity=0.9,
+    model="paper",
+    rays_per_element=64,
+    seed=0,
+    max_bounces=100,
+    max_mirrors=1000,
+    batch=1 << 20,
+    helpers: int | None = None,
+) -> PendingExchange:
     """:func:`exchange_factors` (same parameters, checked now) begun on ``helpers`` background
     threads (default: the usable cores minus one), so that the caller can do other work —
     the conduction solve — meanwhile; :meth:`PendingExchange.result` joins in with the calling
@@ -254,15 +287,24 @@ def start_exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model=
     first range to the end of the last one, shared cores included.
     """
     (v, f, b, axis, emissivity, model, R, max_bounces, max_mirrors, batch) = validate_inputs(
-        vertices, faces, box, axis, emissivity, model, rays_per_element, max_bounces,
-        max_mirrors, batch)
+        vertices,
+        faces,
+        box,
+        axis,
+        emissivity,
+        model,
+        rays_per_element,
+        max_bounces,
+        max_mirrors,
+        batch,
+    )
     nf = len(f)
     areas, (v0, e1, e2, nrm, t1, t2) = _triangle_frames(v, f)
     if nf == 0:
         empty = _empty_exchange(areas, nrm)
         return PendingExchange(lambda parts: empty)
 
-    center = 0.5 * b                    # centre the float32 geometry: halves its rounding
+    center = 0.5 * b  # centre the float32 geometry: halves its rounding
     scene = LazyScene(v, f, center)
     eps = NUDGE * float(b.max())
     gray = model == "gray"
@@ -270,14 +312,35 @@ def start_exchange_factors(vertices, faces, box, axis, *, emissivity=0.9, model=
     counts = np.full(nf, R, dtype=np.int64) if np.ndim(R) == 0 else R
     cum = np.concatenate([[0], np.cumsum(counts)])
     n_total = int(cum[-1])
-    geo = (counts, cum, v0, e1, e2, nrm, t1, t2, eps, b, axis, center, gray, emissivity,
-           max_bounces, max_mirrors, nf, batch)
+    geo = (
+        counts,
+        cum,
+        v0,
+        e1,
+        e2,
+        nrm,
+        t1,
+        t2,
+        eps,
+        b,
+        axis,
+        center,
+        gray,
+        emissivity,
+        max_bounces,
+        max_mirrors,
+        nf,
+        batch,
+    )
 
     # Embree and the kernels release the GIL, so the fixed ranges are traced in parallel by
     # helper threads and the caller
     jobs = pool.ray_ranges(n_total, seed)
-    bg = pool.BackgroundMap(lambda lo, hi, rng: trace_range(scene.get(), geo, lo, hi, rng),
-                            jobs, pool.usable_threads() - 1 if helpers is None else helpers)
+    bg = pool.BackgroundMap(
+        lambda lo, hi, rng: trace_range(scene.get(), geo, lo, hi, rng),
+        jobs,
+        pool.usable_threads() - 1 if helpers is None else helpers,
+    )
     return PendingExchange(lambda parts: _collect(parts, bg, nf, counts, areas, nrm), bg)
 
 
@@ -294,8 +357,10 @@ def _triangle_frames(v: np.ndarray, f: np.ndarray):
     dbl = np.linalg.norm(cr, axis=1)
     bad = np.flatnonzero(~(dbl > 0.0))
     if len(bad):
-        raise ValueError(f"exchange_factors: triangles must have a nonzero area, but "
-                         f"{len(bad)} are degenerate (first: {bad[:5].tolist()})")
+        raise ValueError(
+            f"exchange_factors: triangles must have a nonzero area, but "
+            f"{len(bad)} are degenerate (first: {bad[:5].tolist()})"
+        )
     areas = 0.5 * dbl
     nrm = cr / dbl[:, None] if nf else np.zeros((0, 3))
     t1 = e1 / np.linalg.norm(e1, axis=1)[:, None] if nf else np.zeros((0, 3))
@@ -307,8 +372,14 @@ def _empty_exchange(areas: np.ndarray, nrm: np.ndarray) -> Exchange:
     """The :class:`Exchange` of a surface without triangles."""
     e = np.zeros(0)
     ei = np.zeros(0, np.int64)
-    return Exchange(*_read_only(ei, ei.copy(), e, e.copy(), e.copy(), e.copy(), areas, nrm),
-                    n_rays=0, n_backface=0, n_lost=0, trace_s=0.0, rays_per_s=0.0)
+    return Exchange(
+        *_read_only(ei, ei.copy(), e, e.copy(), e.copy(), e.copy(), areas, nrm),
+        n_rays=0,
+        n_backface=0,
+        n_lost=0,
+        trace_s=0.0,
+        rays_per_s=0.0,
+    )
 
 
 def _collect(parts, bg, nf, counts, areas, nrm) -> Exchange:
@@ -330,10 +401,15 @@ def _collect(parts, bg, nf, counts, areas, nrm) -> Exchange:
     uk, cnt = _kernels.runs(allk[order], np.concatenate(part_counts)[order])
     traced = 0.0 if bg.first_start is None else bg.last_end - bg.first_start
     trace_s = traced + time.perf_counter() - t_merge
-    per = np.maximum(counts, 1).astype(np.float64)       # a triangle without rays: zeros
+    per = np.maximum(counts, 1).astype(np.float64)  # a triangle without rays: zeros
 
-    return Exchange(*_read_only(uk // nf, uk % nf, cnt / per[uk // nf], hot / per, cold / per,
-                                lostc / per, areas, nrm),
-                    n_rays=int(n_rays), n_backface=int(stats[0]), n_lost=int(stats[1]),
-                    trace_s=trace_s, rays_per_s=n_rays / trace_s if trace_s > 0 else 0.0)
-
+    return Exchange(
+        *_read_only(
+            uk // nf, uk % nf, cnt / per[uk // nf], hot / per, cold / per, lostc / per, areas, nrm
+        ),
+        n_rays=int(n_rays),
+        n_backface=int(stats[0]),
+        n_lost=int(stats[1]),
+        trace_s=trace_s,
+        rays_per_s=n_rays / trace_s if trace_s > 0 else 0.0,
+    )
