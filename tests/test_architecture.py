@@ -175,3 +175,47 @@ def test_the_private_name_finder_finds_them():
     ]
     outside = _private_uses("optiporous.b.n", ast.parse("from optiporous.a import _k\n"), modules)
     assert outside == ["optiporous.b.n: imports optiporous.a._k from outside its package"]
+
+
+MAX_FUNCTION_LINES = 80  # of code: the docstring does not count
+MAX_MODULE_LINES = 500  # unless the module's docstring says why ("Why one module")
+
+
+def _is_kernel(node: ast.FunctionDef | ast.AsyncFunctionDef) -> bool:
+    return any("jit" in ast.unparse(d) for d in node.decorator_list)
+
+
+def _code_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+    n = node.end_lineno - node.lineno + 1
+    first = node.body[0]
+    if (
+        isinstance(first, ast.Expr)
+        and isinstance(first.value, ast.Constant)
+        and isinstance(first.value.value, str)
+    ):
+        n -= first.end_lineno - first.lineno + 1
+    return n
+
+
+def test_functions_are_short_enough_to_read_at_once():
+    long = []
+    for path in sorted(ROOT.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (
+                isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+                and not _is_kernel(node)
+                and _code_lines(node) > MAX_FUNCTION_LINES
+            ):
+                long.append(f"{_module(path)}:{node.name} ({_code_lines(node)} lines)")
+    assert not long, f"functions over {MAX_FUNCTION_LINES} lines of code: " + ", ".join(long)
+
+
+def test_a_module_over_500_lines_says_why():
+    big = []
+    for path in sorted(ROOT.rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        if len(text.splitlines()) > MAX_MODULE_LINES and "Why one module" not in (
+            ast.get_docstring(ast.parse(text)) or ""
+        ):
+            big.append(f"{_module(path)} ({len(text.splitlines())} lines)")
+    assert not big, "modules over 500 lines without a reason at their top: " + ", ".join(big)

@@ -24,6 +24,11 @@ The kernels are serial on purpose: numba's parallel (prange) kernels run on the 
 threading layer here, which aborts a process that forks after using it ("fork() called from a
 process already using GNU OpenMP"), and studies run jobs in a forking process pool. The speed
 target is met serially.
+
+Why one module of ~870 lines: every kernel here (point labels, voxels, offset factors, the
+material field and its exact roots) is a loop around the same hash query and pore test above,
+which are the helpers they share; one module keeps the one definition of that test next to
+all its uses.
 """
 
 from __future__ import annotations

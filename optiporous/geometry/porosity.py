@@ -29,7 +29,7 @@ from optiporous.geometry.implicit import union_porosity
 from optiporous.geometry.modify import make_poreset
 from optiporous.geometry.pores import PoreSet
 from optiporous.packing import Compression, Packing, PackingSettings, pack, psd_from_config
-from optiporous.packing.pack import PHI_EQUILIBRATION
+from optiporous.packing.settings import PHI_EQUILIBRATION
 
 #: Highest packing fraction tried (monodisperse spheres jam at ~0.64; broad PSDs later).
 PHI_CAP = 0.60

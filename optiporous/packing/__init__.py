@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from optiporous.packing.pack import Compression, Packing, PackingSettings, number_of_spheres, pack
+from optiporous.packing.pack import Compression, Packing, pack
 from optiporous.packing.psd import (
     ExponentialPSD,
     LognormalPSD,
@@ -13,6 +13,7 @@ from optiporous.packing.psd import (
     psd_from_config,
     volume_per_diameter,
 )
+from optiporous.packing.settings import PackingSettings, number_of_spheres
 
 __all__ = [
     "Compression",

@@ -42,7 +42,7 @@ from optiporous.solver.composite import Conductivity, composite_conductivity
 from optiporous.solver.conduction import assemble, solve
 from optiporous.solver.extrapolation import ORDERS, observed_order, richardson
 from optiporous.solver.kernel import stencil
-from optiporous.solver.rays.pool import BackgroundMap
+from optiporous.solver.traces import Traces
 
 AXES = "xyz"
 
@@ -110,65 +110,6 @@ def _particles(phases, solver) -> tuple[np.ndarray, Conductivity]:
     if isinstance(phases, tuple):
         return phases
     return phases, Conductivity(conductivity_grid(phases, solver))
-
-
-class _Traces:
-    """The ray tracing of each direction, started ahead on background threads.
-
-    The rays need only the mesh, so a direction's are traced while the phases are set and
-    its conduction solve runs (a serial CG that keeps one core busy), and the next
-    direction's while this one's radiative solve runs; the rays per surface element and the
-    tracer's set-up are computed by a starter thread too.  With one usable core (the study
-    runner's workers) everything runs in the calling thread when the rays are needed.
-    """
-
-    def __init__(self, surface, dx: float, box: np.ndarray, solver, seed: int):
-        from optiporous.solver import radiation as rad
-        from optiporous.solver.rays import pool
-
-        self.rad, self.dx, self.box, self.solver, self.seed = rad, dx, box, solver, seed
-        self.on = bool(solver.radiation.enabled and surface is not None and len(surface.faces))
-        self.helpers = 1 if pool.usable_threads() > 1 else 0
-        self.starters: dict = {}
-        self.rays: Any = None  # rays per triangle, set by the first trace
-        self.area: Any = None
-        if self.on:
-            self.v, self.f = surface.vertices, surface.faces
-
-    def _begin(self, i: int):
-        """Element rays (first call) and the started trace of direction ``i``."""
-        if self.rays is None:
-            self.rays, self.area = self.rad.element_rays(
-                self.v, self.f, self.dx, self.solver.radiation.rays_per_element, self.seed
-            )
-        return self.rad.start_trace(
-            self.v,
-            self.f,
-            self.box,
-            AXES.index(self.solver.direction[i]),
-            self.solver.radiation,
-            self.seed,
-            rays=self.rays,
-        )
-
-    def start(self, i: int) -> None:
-        if self.on and i < len(self.solver.direction) and i not in self.starters:
-            self.starters[i] = BackgroundMap(self._begin, [(i,)], self.helpers)
-
-    def result(self, i: int):
-        """The Exchange of direction ``i`` and the seconds the caller waited for it."""
-        t0 = time.perf_counter()
-        ex = self.starters.pop(i).result()[0].result()
-        return ex, time.perf_counter() - t0
-
-    def cancel(self) -> None:
-        for starter in self.starters.values():
-            starter.cancel()
-            try:
-                pending = starter.result()[0]
-            except BaseException:  # dropped before it began, or failed
-                continue
-            pending.cancel()  # the trace it had already started
 
 
 def particle_rule(particles: str, phase: str, k_solid: float, k_gas: float) -> tuple[str, float]:
@@ -239,7 +180,7 @@ def solve_phases(
     """
     lat.check_conductivities(solver.k_solid, solver.k_gas)
     lat.check_memory(shape, dx)
-    traces = _Traces(surface, dx, np.asarray(shape, dtype=np.float64) * dx, solver, seed)
+    traces = Traces(surface, dx, np.asarray(shape, dtype=np.float64) * dx, solver, seed)
     try:
         traces.start(0)
         return _solve_directions(
@@ -254,7 +195,7 @@ def _solve_directions(
     shape,
     dx: float,
     solver,
-    traces: _Traces,
+    traces: Traces,
     progress,
     rule: str,
     order: float | None,
@@ -313,7 +254,7 @@ def _direction(
     coarse,
     dx: float,
     solver,
-    traces: _Traces,
+    traces: Traces,
     order: float,
     say,
 ) -> tuple[dict, np.ndarray]:
@@ -361,7 +302,7 @@ def _direction(
 
 
 def _radiation(
-    i: int, name: str, system, hc, solid, dx: float, solver, traces: _Traces, r: dict, say
+    i: int, name: str, system, hc, solid, dx: float, solver, traces: Traces, r: dict, say
 ):
     """The radiative solve of direction ``i`` from its conduction solution ``hc`` (``r``
     gets its figures); its temperature (reduced) and its conductivity increment."""

@@ -38,6 +38,7 @@ from optiporous import __version__
 from optiporous.io import atomic_write_json
 from optiporous.study.fingerprint import is_current
 from optiporous.study.jobs import Job, JobSet
+from optiporous.study.progress import LiveTable, Progress, fmt_value
 from optiporous.study.schema import Study, load_study
 from optiporous.study.store import JobStore, json_ready
 from optiporous.study.tables import OUTPUTS, TIMES, write_results, write_summary
@@ -101,10 +102,6 @@ class _Payloads(Sequence):
         return {"id": j.id, "index": j.index, "config": self._set.config(j)}
 
 
-def _fmt(v: Any) -> str:
-    return f"{v:.6g}" if isinstance(v, float) else str(v)
-
-
 def _row(jobs: JobSet, job: Job, rec: dict[str, Any]) -> dict[str, Any]:
     status = rec.get("status")
     if status == "ok" and not is_current(rec):
@@ -119,74 +116,6 @@ def _row(jobs: JobSet, job: Job, rec: dict[str, Any]) -> dict[str, Any]:
         "error": rec.get("error") or "",
         "version": rec.get("version", __version__),
     }
-
-
-class _Progress:
-    """The per-job progress lines and counters."""
-
-    def __init__(self, n: int, stream: TextIO):
-        self.n, self.stream = n, stream
-        self.i = self.done = self.cached = self.failed = 0
-        self.t_compute: float | None = None
-        self.computed = 0
-
-    def start_compute(self) -> None:
-        self.t_compute = time.perf_counter()
-
-    def line(self, job: Job, jobs: JobSet, what: str, rec: dict[str, Any]) -> None:
-        self.i += 1
-        if what == "cached":
-            self.cached += 1
-            self.failed += rec.get("status") == "failed"
-        else:
-            self.computed += 1
-            self.done += what == "ok"
-            self.failed += what == "failed"
-        rem = self.n - self.i
-        if self.computed and self.t_compute is not None:
-            rate = (time.perf_counter() - self.t_compute) / self.computed
-            eta = f"ETA {rate * rem:.0f} s"
-        else:
-            eta = "ETA ?" if rem else "ETA 0 s"
-        design = " ".join(f"{k}={_fmt(v)}" for k, v in jobs.design(job).items())
-        design = f"{design} replicate={job.replicate}".strip()
-        if rec.get("status") == "failed":
-            err = rec.get("error") or ""
-            value = "error=" + (err if len(err) <= 160 else err[:157] + "...")
-        else:
-            k = rec.get("k_eff_W_mK")
-            value = f"k_eff={1e3 * k:.2f} mW/m/K" if isinstance(k, (int, float)) else "k_eff=nan"
-        print(
-            f"[run] {self.i}/{self.n} {job.id} {what} {design} {value} "
-            f"(done {self.done}, cached {self.cached}, failed {self.failed}, "
-            f"remaining {rem}, {eta})",
-            file=self.stream,
-            flush=True,
-        )
-
-
-class _Table:
-    """results.csv, rewritten after finished jobs (spaced when writing would dominate)."""
-
-    def __init__(self, path: Path, keys: list[str], n: int):
-        self.path, self.keys = path, keys
-        self.rows: list[dict[str, Any] | None] = [None] * n
-        self.t_last = -1e18
-        self.cost = 0.0
-
-    def set(self, index: int, row: dict[str, Any]) -> None:
-        self.rows[index] = row
-
-    def ordered(self) -> list[dict[str, Any]]:
-        return [r for r in self.rows if r is not None]
-
-    def write(self, *, force: bool = False) -> None:
-        now = time.perf_counter()
-        if not force and now - self.t_last < 4.0 * self.cost:
-            return
-        write_results(self.path, self.keys, self.ordered())
-        self.t_last = time.perf_counter()
-        self.cost = self.t_last - now
 
 
 _HISTORY = 50  # runs kept in study.json
@@ -236,8 +165,8 @@ def _compute(
     jobs: JobSet,
     todo: list[Job],
     store: JobStore,
-    table: _Table,
-    prog: _Progress,
+    table: LiveTable,
+    prog: Progress,
     report: RunReport,
     on_error: str,
     stream: TextIO,
@@ -325,8 +254,8 @@ def run_study(
     report = RunReport(
         n_jobs=len(jobs), output=out, stale=sum(not is_current(r) for r in stored.values())
     )
-    table = _Table(out / "results.csv", list(study.keys), len(jobs))
-    prog = _Progress(len(jobs), stream)
+    table = LiveTable(out / "results.csv", list(study.keys), len(jobs))
+    prog = Progress(len(jobs), stream)
 
     ex = make_executor(spec, n_jobs=len(todo)) if todo else None
     with ex if ex is not None else contextlib.nullcontext():
@@ -402,8 +331,8 @@ def _split(
 
 def _finish(
     study: Study,
-    table: _Table,
-    prog: _Progress,
+    table: LiveTable,
+    prog: Progress,
     report: RunReport,
     info: dict[str, Any],
     history: list[dict[str, Any]],
@@ -523,7 +452,7 @@ def plan_study(path: str | os.PathLike, stream: TextIO | None = None) -> Study:
     w = len(str(len(jobs) - 1))
     lines = [f"{'#':>{w}}  {'job_id':16}  replicate  {'seed':>10}  cached  design"]
     for j in jobs:
-        design = " ".join(f"{k}={_fmt(v)}" for k, v in jobs.design(j).items())
+        design = " ".join(f"{k}={fmt_value(v)}" for k, v in jobs.design(j).items())
         lines.append(
             f"{j.index:>{w}}  {j.id}  {j.replicate:>9}  {j.seed:>10}  "
             f"{shown.get(stored.get(j.id, ''), 'no'):>6}  {design}"
