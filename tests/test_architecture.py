@@ -219,3 +219,16 @@ def test_a_module_over_500_lines_says_why():
         ):
             big.append(f"{_module(path)} ({len(text.splitlines())} lines)")
     assert not big, "modules over 500 lines without a reason at their top: " + ", ".join(big)
+
+
+def test_the_solver_is_handed_its_inputs():
+    """The solver imports nothing of the geometry or the packing (issue 15: it receives a
+    sample and a radiation surface built by the geometry)."""
+    reach = sorted(
+        f"{m} -> {d}"
+        for m, deps in _graph().items()
+        for d in deps
+        if m.startswith("optiporous.solver")
+        and d.startswith(("optiporous.geometry", "optiporous.packing"))
+    )
+    assert not reach, "the solver reaches into: " + "; ".join(reach)
