@@ -29,6 +29,7 @@ geometry.  For each heat-flow axis of ``solver.direction``:
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -341,10 +342,19 @@ def _radiation(
 
 
 def _summary(per_axis: dict[str, dict], direction) -> dict:
-    """The job's values from its directions' (the first direction's k, sums and maxima)."""
-    first = per_axis[direction[0]]
+    """The job's values from its directions': the scalar conductivities are the mean over the
+    solved axes (a third of the trace when x, y and z are solved; the axis's own value for
+    one), the error bar the mean of theirs (they are correlated: the same lattice), the
+    observed order the smallest (None where one is not known); each axis's values as ``k_eff_<a><a>_W_mK``; sums and
+    maxima of the solver's figures."""
+    rs = [per_axis[name] for name in direction]
+
+    def mean(key: str):
+        vals = [r[key] for r in rs]
+        return None if any(v is None for v in vals) else math.fsum(vals) / len(vals)
+
     out = {
-        k: first[k]
+        k: mean(k)
         for k in (
             "k_eff_W_mK",
             "k_conduction_W_mK",
@@ -354,17 +364,17 @@ def _summary(per_axis: dict[str, dict], direction) -> dict:
         )
     }
     for key in ("heat_balance_error", "residual"):
-        out[key] = max(r[key] for r in per_axis.values())
-    out["iterations"] = sum(r["iterations"] for r in per_axis.values())
+        out[key] = max(r[key] for r in rs)
+    out["iterations"] = sum(r["iterations"] for r in rs)
     for key in ("assembly_s", "rays_s", "solve_s"):
-        out[key] = sum(r[key] for r in per_axis.values())
-    if len(per_axis) > 1:
-        for name, r in per_axis.items():
-            out[f"k_eff_{name}{name}_W_mK"] = r["k_eff_W_mK"]
-            out[f"k_conduction_{name}{name}_W_mK"] = r["k_conduction_W_mK"]
-            out[f"k_eff_error_{name}{name}_W_mK"] = r["k_eff_error_W_mK"]
-    if "observed_order" in first:
-        out["observed_order"] = first["observed_order"]
+        out[key] = sum(r[key] for r in rs)
+    for name, r in per_axis.items():
+        out[f"k_eff_{name}{name}_W_mK"] = r["k_eff_W_mK"]
+        out[f"k_conduction_{name}{name}_W_mK"] = r["k_conduction_W_mK"]
+        out[f"k_eff_error_{name}{name}_W_mK"] = r["k_eff_error_W_mK"]
+    if all("observed_order" in r for r in rs):  # None where a ladder is not monotone
+        orders = [r["observed_order"] for r in rs]
+        out["observed_order"] = None if None in orders else min(orders)
     out["directions"] = per_axis
     return out
 

@@ -28,6 +28,9 @@ __all__ = ["META", "OUTPUTS", "RESULTS", "TIMES", "columns", "write_results", "w
 OUTPUTS = (
     "k_eff_W_mK",
     "k_eff_error_W_mK",
+    "k_eff_xx_W_mK",
+    "k_eff_yy_W_mK",
+    "k_eff_zz_W_mK",
     "k_conduction_W_mK",
     "k_radiation_W_mK",
     "k_conduction_raw_W_mK",

@@ -101,7 +101,8 @@ def test_layers_give_the_diagonal_on_the_right_axes(tmp_path):
     assert m["k_eff_xx_W_mK"] == pytest.approx(parallel, rel=0.01)
     assert m["k_eff_yy_W_mK"] == pytest.approx(parallel, rel=0.01)
     assert m["k_eff_zz_W_mK"] == pytest.approx(series, rel=0.02)
-    assert m["k_eff_W_mK"] == m["k_eff_xx_W_mK"]  # the first direction
+    diagonal = [m[f"k_eff_{a}{a}_W_mK"] for a in "xyz"]
+    assert m["k_eff_W_mK"] == pytest.approx(sum(diagonal) / 3, rel=1e-12)  # a third of the trace
 
 
 def test_insulating_pores_contrast_1e6_converge(tmp_path):
