@@ -429,6 +429,28 @@ def read_image(cfg: ImageConfig, progress=None) -> PoreImage:
             "must hold finite grey values, but the image contains NaN or inf",
             str(src.path),
         )
+    pore, binary, threshold, rule, where = _pore_phase(cfg, vol, lo, hi)
+    _check_phases(cfg, pore, rule, where, lo, hi)
+    img = PoreImage(
+        pore=pore,
+        voxel_size=float(src.voxel_size),
+        file_shape=tuple(int(n) for n in vol.shape),
+        dtype=str(vol.dtype),
+        grey_min=lo,
+        grey_max=hi,
+        binary=bool(binary),
+        threshold=threshold,
+        rule=rule,
+    )
+    say(f"pore = {rule}: porosity {img.porosity:.4f}")
+    return img
+
+
+def _pore_phase(
+    cfg: ImageConfig, vol: np.ndarray, lo: float, hi: float
+) -> tuple[np.ndarray, bool, float | None, str, tuple[Any, ...]]:
+    """Binarise ``vol`` by the pore rule of ``cfg``: (pore, binary, threshold, rule, key)."""
+    src = cfg.image
     threshold = None
     if isinstance(src.pore, PoreValue):
         v = src.pore.value
@@ -453,24 +475,41 @@ def read_image(cfg: ImageConfig, progress=None) -> PoreImage:
             )
             where = ("image", "pore")
         else:
-            if src.threshold is None:
-                raise cfg.problem(
-                    ("image", "threshold"),
-                    (
-                        f"required for a grey-level image (it has more than two grey values, from "
-                        f"{_fmt(lo)} to {_fmt(hi)}); set threshold: otsu or a grey value"
-                    ),
-                    None,
-                )
-            if src.threshold == "otsu":
-                threshold = otsu_threshold(counts, values, upper)
-                how = "otsu"
-            else:
-                threshold = float(src.threshold)
-                how = "given"
+            threshold, how = _grey_threshold(cfg, counts, values, upper, lo, hi)
             pore = binarise(vol, src.pore, lo, hi, threshold=threshold)
             rule = f"value {'<=' if src.pore == 'dark' else '>'} {_fmt(threshold)} ({how})"
             where = ("image", "threshold")
+    return pore, binary, threshold, rule, where
+
+
+def _grey_threshold(
+    cfg: ImageConfig,
+    counts: np.ndarray,
+    values: np.ndarray,
+    upper: np.ndarray | None,
+    lo: float,
+    hi: float,
+) -> tuple[float, str]:
+    """The threshold of a grey-level image and how it was chosen ("otsu" or "given")."""
+    src = cfg.image
+    if src.threshold is None:
+        raise cfg.problem(
+            ("image", "threshold"),
+            (
+                f"required for a grey-level image (it has more than two grey values, from "
+                f"{_fmt(lo)} to {_fmt(hi)}); set threshold: otsu or a grey value"
+            ),
+            None,
+        )
+    if src.threshold == "otsu":
+        return otsu_threshold(counts, values, upper), "otsu"
+    return float(src.threshold), "given"
+
+
+def _check_phases(
+    cfg: ImageConfig, pore: np.ndarray, rule: str, where: tuple[Any, ...], lo: float, hi: float
+) -> None:
+    """Raise at the key ``where`` when the pore or the solid phase is empty."""
     n_pore = int(np.count_nonzero(pore))
     if n_pore == 0:
         raise cfg.problem(
@@ -490,19 +529,6 @@ def read_image(cfg: ImageConfig, progress=None) -> PoreImage:
             ),
             _raw_value(cfg, where),
         )
-    img = PoreImage(
-        pore=pore,
-        voxel_size=float(src.voxel_size),
-        file_shape=tuple(int(n) for n in vol.shape),
-        dtype=str(vol.dtype),
-        grey_min=lo,
-        grey_max=hi,
-        binary=bool(binary),
-        threshold=threshold,
-        rule=rule,
-    )
-    say(f"pore = {rule}: porosity {img.porosity:.4f}")
-    return img
 
 
 def _raw_value(cfg: ImageConfig, where: tuple[Any, ...]) -> Any:
