@@ -157,10 +157,17 @@ def plot_psd(
     (the replica's measured on the image's bins).
     """
     plt = _plt()
-    from optiporous.packing.psd import ExponentialPSD, LognormalPSD
-
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.4), constrained_layout=True)
-    ax = axes[0]
+    _psd_volume_panel(axes[0], image, replica)
+    _psd_number_panel(axes[1], image, replica)
+    _psd_overlap_panel(axes[2], image, replica)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    _save(fig, path)
+
+
+def _psd_volume_panel(ax: Any, image: dict[str, Any], replica: dict[str, Any] | None) -> None:
+    """Draw the pore volume fraction per diameter bin of the image and the replica."""
     for st, label, kw in (
         (image, "image", {"color": "k", "linewidth": 1.6}),
         (replica, "replica", {"color": "tab:red", "linewidth": 1.2}),
@@ -173,7 +180,10 @@ def plot_psd(
     ax.set_ylabel("pore volume fraction per bin")
     ax.set_title("pore volume per diameter", fontsize=9)
     ax.legend(fontsize=8)
-    ax = axes[1]
+
+
+def _psd_number_panel(ax: Any, image: dict[str, Any], replica: dict[str, Any] | None) -> None:
+    """Draw the number density per diameter of the image and the replica, with the fits."""
     for st, label, kw in (
         (image, "image", {"color": "k", "linewidth": 1.6}),
         (replica, "replica", {"color": "tab:red", "linewidth": 1.2}),
@@ -184,6 +194,19 @@ def plot_psd(
         _steps(
             ax, npsd["bin_edges_m"], np.asarray(npsd["number_density_per_m"]) * 1e-6, label, **kw
         )
+    _psd_fit_curves(ax, image)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("pore diameter / µm")
+    ax.set_ylabel("number density / (1/µm)")
+    ax.set_title("number of pores per diameter (fits by number)", fontsize=9)
+    ax.legend(fontsize=8)
+
+
+def _psd_fit_curves(ax: Any, image: dict[str, Any]) -> None:
+    """Draw the exponential and lognormal number-PDF fits of the image."""
+    from optiporous.packing.psd import ExponentialPSD, LognormalPSD
+
     fits = image.get("fits") or {}
     d = np.geomspace(image["moments"]["min_diameter_m"], image["moments"]["max_diameter_m"], 200)
     ex, ln = fits.get("exponential"), fits.get("lognormal")
@@ -209,13 +232,10 @@ def plot_psd(
             color="tab:green",
             label=f"lognormal fit (KS {ln['ks_statistic']:.3f})",
         )
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("pore diameter / µm")
-    ax.set_ylabel("number density / (1/µm)")
-    ax.set_title("number of pores per diameter (fits by number)", fontsize=9)
-    ax.legend(fontsize=8)
-    ax = axes[2]
+
+
+def _psd_overlap_panel(ax: Any, image: dict[str, Any], replica: dict[str, Any] | None) -> None:
+    """Draw the mean overlap with neighbours per diameter of the image and the replica."""
     for st, label, kw in (
         (image, "image", {"color": "k", "marker": "o"}),
         (replica, "replica", {"color": "tab:red", "marker": "s"}),
@@ -233,6 +253,3 @@ def plot_psd(
     ax.set_ylim(bottom=0)
     ax.set_title("overlap o = (r_i + r_j - d) / (2 min r) vs diameter", fontsize=9)
     ax.legend(fontsize=8)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    _save(fig, path)
