@@ -53,6 +53,7 @@ def _plot_key(
     k_gas: float | None,
     k_solid: float | None,
 ) -> None:
+    """Write the PNG of the results ``df`` versus the design key ``key`` to ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -62,6 +63,33 @@ def _plot_key(
 
     x, labels = _xvalues(df[key])
     d = df.assign(_x=x)
+    series, scatter = _series(d, x, others)
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for n, (label, sub) in enumerate(series):
+        c = colors[n % len(colors)]
+        # one curve: k_eff and k_conduction in two colours; several: one colour per curve
+        c2 = colors[1] if len(series) == 1 else c
+        suffix = f" ({label})" if label else ""
+        for ax, col, scale, ls, mk, cc, name in (
+            (axes[0], "k_eff_W_mK", 1e3, "-", "o", c, "k_eff (conduction + radiation)"),
+            (axes[0], "k_conduction_W_mK", 1e3, "--", "s", c2, "k_conduction"),
+            (axes[1], "porosity", 1.0, "-", "o", c, None),
+            (axes[2], "open_cell_fraction", 1.0, "-", "o", c, None),
+        ):
+            lab = f"{name}{suffix}" if name else (label or None)
+            _errorbars(ax, sub, col, scale, ls="none" if scatter else ls, mk=mk, cc=cc, lab=lab)
+    _draw_reference_lines(axes[0], k_gas, k_solid)
+    _label_axes(axes, key, labels, several=len(series) > 1)
+    fig.suptitle(title)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _series(d, x: np.ndarray, others: list[str]) -> tuple[list[tuple[str, object]], bool]:
+    """The labelled curves to draw (one per combination of ``others``) and whether as points."""
     combos = d.groupby(others, dropna=False, sort=True) if others else None
     n_combo = combos.ngroups if combos is not None else 1
     # sampled jointly with the other keys (each value of x at one design point): points with
@@ -84,49 +112,43 @@ def _plot_key(
         ]
     else:
         series = [("", d)]
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for n, (label, sub) in enumerate(series):
-        c = colors[n % len(colors)]
-        # one curve: k_eff and k_conduction in two colours; several: one colour per curve
-        c2 = colors[1] if len(series) == 1 else c
-        suffix = f" ({label})" if label else ""
-        for ax, col, scale, ls, mk, cc, name in (
-            (axes[0], "k_eff_W_mK", 1e3, "-", "o", c, "k_eff (conduction + radiation)"),
-            (axes[0], "k_conduction_W_mK", 1e3, "--", "s", c2, "k_conduction"),
-            (axes[1], "porosity", 1.0, "-", "o", c, None),
-            (axes[2], "open_cell_fraction", 1.0, "-", "o", c, None),
-        ):
-            y = scale * sub[col].astype(float)
-            lab = f"{name}{suffix}" if name else (label or None)
-            g = y.groupby(sub["_x"])
-            xs = np.array(sorted(g.groups))
-            yerr = g.std().fillna(0).loc[xs]
-            if col.startswith("k_") and "k_eff_error_W_mK" in sub:
-                import pandas as pd
+    return series, scatter
 
-                # replicate spread and the lattice's discretisation error, in quadrature
-                disc = (
-                    (scale * pd.to_numeric(sub["k_eff_error_W_mK"], errors="coerce"))
-                    .groupby(sub["_x"])
-                    .mean()
-                    .fillna(0)
-                    .loc[xs]
-                )
-                yerr = np.sqrt(yerr**2 + disc**2)
-            ax.errorbar(
-                xs,
-                g.mean().loc[xs],
-                yerr=yerr,
-                marker=mk,
-                ms=4,
-                capsize=3,
-                ls="none" if scatter else ls,
-                color=cc,
-                label=lab,
-                mfc="none" if mk == "s" else cc,
-            )
-    ax = axes[0]
+
+def _errorbars(ax, sub, col: str, scale: float, *, ls: str, mk: str, cc, lab) -> None:
+    """Draw the mean of ``col`` at each x with its replicate (and discretisation) error."""
+    y = scale * sub[col].astype(float)
+    g = y.groupby(sub["_x"])
+    xs = np.array(sorted(g.groups))
+    yerr = g.std().fillna(0).loc[xs]
+    if col.startswith("k_") and "k_eff_error_W_mK" in sub:
+        import pandas as pd
+
+        # replicate spread and the lattice's discretisation error, in quadrature
+        disc = (
+            (scale * pd.to_numeric(sub["k_eff_error_W_mK"], errors="coerce"))
+            .groupby(sub["_x"])
+            .mean()
+            .fillna(0)
+            .loc[xs]
+        )
+        yerr = np.sqrt(yerr**2 + disc**2)
+    ax.errorbar(
+        xs,
+        g.mean().loc[xs],
+        yerr=yerr,
+        marker=mk,
+        ms=4,
+        capsize=3,
+        ls=ls,
+        color=cc,
+        label=lab,
+        mfc="none" if mk == "s" else cc,
+    )
+
+
+def _draw_reference_lines(ax, k_gas: float | None, k_solid: float | None) -> None:
+    """Draw the dashed, annotated lines at k_gas and k_solid (mW/m/K) where given."""
     for k, name in ((k_gas, "k_gas"), (k_solid, "k_solid")):
         if k is not None:
             ax.axhline(1e3 * k, color="grey", ls="--", lw=1)
@@ -139,21 +161,21 @@ def _plot_key(
                 xytext=(2, 2),
                 textcoords="offset points",
             )
+
+
+def _label_axes(axes, key: str, labels: list[str] | None, *, several: bool) -> None:
+    """Label the three panels, with legends and the key's tick labels where not numeric."""
+    ax = axes[0]
     ax.set_ylabel("thermal conductivity (mW/m/K)")
     ax.legend(fontsize=7)
     axes[1].set_ylabel("porosity")
     axes[2].set_ylabel("open-cell fraction")
-    if len(series) > 1:
+    if several:
         axes[1].legend(fontsize=7)
     for ax in axes:
         ax.set_xlabel(key)
         if labels is not None:
             ax.set_xticks(range(len(labels)), labels)
-    fig.suptitle(title)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
 
 
 def plot_results(
