@@ -279,6 +279,7 @@ def _zip(ctx: Context, path: KeyPath, block: Any) -> tuple[list[Axis], list[tupl
 def _sampler(
     ctx: Context, path: KeyPath, spec: Any, root_seed: int
 ) -> tuple[list[Axis], list[tuple]] | None:
+    """The axes and design points of a space-filling sampler block (None after a problem)."""
     if not isinstance(spec, dict):
         ctx.problem(
             path,
@@ -287,6 +288,31 @@ def _sampler(
             spec,
         )
         return None
+    kind, n, seed, ok = _sampler_settings(ctx, path, spec, root_seed)
+    bounds = spec.get("bounds")
+    if not isinstance(bounds, dict) or not bounds:
+        ctx.problem(
+            (*path, "bounds"), "expected a mapping {dotted.key: [lo, hi] or [lo, hi, log]}", bounds
+        )
+        return None
+    dims = []
+    for key, b in bounds.items():
+        dim = _sampler_dim(ctx, (*path, "bounds", key), key, b)
+        if dim is None:
+            ok = False
+        else:
+            dims.append(dim)
+    if not ok or not dims:
+        return None
+    u = sample_unit_cube(kind, len(dims), n, seed)
+    axes = [_sampled_axis(dim, u[:, j], n) for j, dim in enumerate(dims)]
+    return axes, [(i,) * len(axes) for i in range(n)]
+
+
+def _sampler_settings(
+    ctx: Context, path: KeyPath, spec: dict, root_seed: int
+) -> tuple[Any, Any, Any, bool]:
+    """Check a sampler's keys, kind, n and seed: (kind, n, seed, whether all are valid)."""
     ok = True
     for k in spec:
         if k not in _SAMPLER_KEYS:
@@ -312,56 +338,45 @@ def _sampler(
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         ctx.problem((*path, "seed"), "must be an integer >= 0", seed)
         ok = False
-    bounds = spec.get("bounds")
-    if not isinstance(bounds, dict) or not bounds:
-        ctx.problem(
-            (*path, "bounds"), "expected a mapping {dotted.key: [lo, hi] or [lo, hi, log]}", bounds
-        )
+    return kind, n, seed, ok
+
+
+def _sampler_dim(ctx: Context, p: KeyPath, key: Any, b: Any) -> tuple | None:
+    """Check one ``bounds`` entry: (key, lo, hi, unit, log, ints, path), or None after a problem."""
+    if not _check_key(ctx, p, key):
         return None
-    dims = []
-    for key, b in bounds.items():
-        p = (*path, "bounds", key)
-        if not _check_key(ctx, p, key):
-            ok = False
-            continue
-        log = isinstance(b, list) and len(b) == 3 and b[2] == "log"
-        if not (isinstance(b, list) and (len(b) == 2 or log)):
-            ctx.problem(p, "expected [lo, hi] or [lo, hi, log]", b)
-            ok = False
-            continue
-        r = _bounds(ctx, p, b[:2], "[lo, hi]")
-        if r is None:
-            ok = False
-            continue
-        (lo, hi), unit = r
-        if not lo < hi:
-            ctx.problem(p, "needs lo < hi", b)
-            ok = False
-            continue
-        if log and not lo > 0:
-            ctx.problem(p, "log bounds must be > 0", b)
-            ok = False
-            continue
-        ints = unit is None and all(isinstance(x, int) and not isinstance(x, bool) for x in b[:2])
-        dims.append((key, lo, hi, unit, log, ints, p))
-    if not ok or not dims:
+    log = isinstance(b, list) and len(b) == 3 and b[2] == "log"
+    if not (isinstance(b, list) and (len(b) == 2 or log)):
+        ctx.problem(p, "expected [lo, hi] or [lo, hi, log]", b)
         return None
-    u = sample_unit_cube(kind, len(dims), n, seed)
-    axes = []
-    for j, (key, lo, hi, unit, log, ints, p) in enumerate(dims):
-        x = u[:, j]
-        if ints:
-            if log:
-                v = np.floor(np.exp(np.log(lo) + x * (np.log(hi + 1) - np.log(lo))))
-            else:
-                v = np.floor(lo + x * (hi - lo + 1))
-            vals = [int(min(max(t, lo), hi)) for t in v]
+    r = _bounds(ctx, p, b[:2], "[lo, hi]")
+    if r is None:
+        return None
+    (lo, hi), unit = r
+    if not lo < hi:
+        ctx.problem(p, "needs lo < hi", b)
+        return None
+    if log and not lo > 0:
+        ctx.problem(p, "log bounds must be > 0", b)
+        return None
+    ints = unit is None and all(isinstance(x, int) and not isinstance(x, bool) for x in b[:2])
+    return (key, lo, hi, unit, log, ints, p)
+
+
+def _sampled_axis(dim: tuple, x: np.ndarray, n: int) -> Axis:
+    """The axis of one sampled key: unit-cube coordinates ``x`` mapped onto its bounds."""
+    key, lo, hi, unit, log, ints, p = dim
+    if ints:
+        if log:
+            v = np.floor(np.exp(np.log(lo) + x * (np.log(hi + 1) - np.log(lo))))
         else:
-            v = np.exp(np.log(lo) + x * (np.log(hi) - np.log(lo))) if log else lo + x * (hi - lo)
-            vals = [_with_unit(float(t), unit) for t in v]
-        ends = (int(lo), int(hi)) if ints else (_with_unit(lo, unit), _with_unit(hi, unit))
-        axes.append(Axis(key, vals, [p] * n, p, ends))
-    return axes, [(i,) * len(axes) for i in range(n)]
+            v = np.floor(lo + x * (hi - lo + 1))
+        vals = [int(min(max(t, lo), hi)) for t in v]
+    else:
+        v = np.exp(np.log(lo) + x * (np.log(hi) - np.log(lo))) if log else lo + x * (hi - lo)
+        vals = [_with_unit(float(t), unit) for t in v]
+    ends = (int(lo), int(hi)) if ints else (_with_unit(lo, unit), _with_unit(hi, unit))
+    return Axis(key, vals, [p] * n, p, ends)
 
 
 def sample_unit_cube(kind: str, d: int, n: int, seed: int) -> np.ndarray:
