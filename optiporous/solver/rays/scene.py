@@ -7,6 +7,7 @@ numba kernels (:mod:`._kernels`) do everything else, so no Python code runs per 
 from __future__ import annotations
 
 import threading
+from collections import namedtuple
 
 import numpy as np
 
@@ -45,6 +46,48 @@ class LazyScene:
         return self._built[0]
 
 
+#: The fields of the ``geo`` tuple :func:`optiporous.solver.rays.tracer.start_exchange_factors`
+#: packs, in its order.
+_Geo = namedtuple(
+    "_Geo",
+    "counts cum v0 e1 e2 nrm t1 t2 eps b axis center gray emissivity max_bounces max_mirrors "
+    "nf batch",
+)
+
+
+class _Rays:
+    """The state of the live rays of one wave (at most ``m``): origin, direction, source and
+    last triangle, bounce and mirror counts, box exit, the float32 Embree query and the keys
+    ``src * F + dst`` recorded."""
+
+    def __init__(self, m: int):
+        self.org = np.empty((m, 3))
+        self.dirs = np.empty((m, 3))
+        self.src = np.empty(m, np.int64)
+        self.last = np.empty(m, np.int64)
+        self.nbounce = np.empty(m, np.int32)
+        self.nmirror = np.empty(m, np.int32)
+        self.texit = np.empty(m)
+        self.face = np.empty(m, np.int32)
+        self.o32 = np.empty((m, 3), np.float32)
+        self.d32 = np.empty((m, 3), np.float32)
+        self.t32 = np.empty(m, np.float32)
+        self.keys = np.empty(m, np.int64)
+        self.no_u = np.zeros((0, 3))
+        self.no_counts = np.zeros(0, np.int64)
+
+
+class _Tallies:
+    """What a range of rays adds up over the ``nf`` source triangles: absorbed by the hot
+    plate, the cold plate, lost; and the counters (N_STATS,)."""
+
+    def __init__(self, nf: int):
+        self.hot = np.zeros(nf, np.int64)
+        self.cold = np.zeros(nf, np.int64)
+        self.lost = np.zeros(nf, np.int64)
+        self.stats = np.zeros(_kernels.N_STATS, np.int64)
+
+
 def trace_range(scene, geo: tuple, lo: int, hi: int, rng) -> tuple:
     """Trace the primary rays ``lo:hi`` (and their descendants) in waves of ``batch``.
 
@@ -54,115 +97,115 @@ def trace_range(scene, geo: tuple, lo: int, hi: int, rng) -> tuple:
     and their counts; absorbed by the hot plate, the cold plate, lost, per source triangle
     (F,) int64; the counters (N_STATS,); the ray segments traced).
     """
-    (
-        counts,
-        cum,
-        v0,
-        e1,
-        e2,
-        nrm,
-        t1,
-        t2,
-        eps,
-        b,
-        axis,
-        center,
-        gray,
-        emissivity,
-        max_bounces,
-        max_mirrors,
-        nf,
-        batch,
-    ) = geo
-    m = min(batch, hi - lo)
-    org = np.empty((m, 3))
-    dirs = np.empty((m, 3))
-    src = np.empty(m, np.int64)
-    last = np.empty(m, np.int64)
-    nbounce = np.empty(m, np.int32)
-    nmirror = np.empty(m, np.int32)
-    texit = np.empty(m)
-    face = np.empty(m, np.int32)
-    o32 = np.empty((m, 3), np.float32)
-    d32 = np.empty((m, 3), np.float32)
-    t32 = np.empty(m, np.float32)
-    keys = np.empty(m, np.int64)
-    hot = np.zeros(nf, np.int64)
-    cold = np.zeros(nf, np.int64)
-    lostc = np.zeros(nf, np.int64)
-    stats = np.zeros(_kernels.N_STATS, np.int64)
-    no_u = np.zeros((0, 3))
-    no_counts = np.zeros(0, np.int64)
+    g = _Geo._make(geo)
+    rays = _Rays(min(g.batch, hi - lo))
+    tally = _Tallies(g.nf)
     n_rays = 0
     part_keys, part_counts = [], []
-    for first in range(lo, hi, batch):
-        n = min(batch, hi - first)
-        i0 = int(np.searchsorted(cum, first, side="right")) - 1
-        _kernels.emit(
-            i0,
-            first - int(cum[i0]),
-            n,
-            counts,
-            v0,
-            e1,
-            e2,
-            nrm,
-            t1,
-            t2,
-            rng.random((n, 4)),
-            eps,
-            b,
-            org,
-            dirs,
-            src,
-            last,
-            nbounce,
-            nmirror,
-        )
-        nkeys = 0
-        while n > 0:
-            _kernels.box_exit(n, org, dirs, b, axis, center, texit, face, o32, d32, t32)
-            if gray:
-                res = scene.run(o32[:n], d32[:n], dists=t32[:n], output=1)
-                prim, tfar = res["primID"], res["tfar"]
-                u = rng.random((n, 3))
-            else:  # hit distance not needed: cheaper query
-                prim = scene.run(o32[:n], d32[:n], dists=t32[:n])
-                tfar, u = t32, no_u
-            n_rays += n
-            n, nkeys = _kernels.resolve(
-                n,
-                org,
-                dirs,
-                src,
-                last,
-                nbounce,
-                nmirror,
-                prim,
-                tfar,
-                texit,
-                face,
-                u,
-                gray,
-                emissivity,
-                max_bounces,
-                max_mirrors,
-                axis,
-                v0,
-                nrm,
-                t1,
-                t2,
-                eps,
-                b,
-                keys,
-                nkeys,
-                nf,
-                hot,
-                cold,
-                lostc,
-                stats,
-            )
-        uk, cnt = _kernels.runs(np.sort(keys[:nkeys]), no_counts)
+    for first in range(lo, hi, g.batch):
+        uk, cnt, traced = _trace_wave(scene, g, rays, tally, first, min(g.batch, hi - first), rng)
+        n_rays += traced
         part_keys.append(uk)
         part_counts.append(cnt)
-    return part_keys, part_counts, hot, cold, lostc, stats, n_rays
+    return part_keys, part_counts, tally.hot, tally.cold, tally.lost, tally.stats, n_rays
+
+
+def _trace_wave(scene, g: _Geo, rays: _Rays, tally: _Tallies, first: int, n: int, rng) -> tuple:
+    """Trace the ``n`` primary rays from ``first`` on until none is left; returns (distinct
+    keys, their counts, the ray segments traced)."""
+    _emit_primaries(g, rays, first, n, rng)
+    nkeys = 0
+    n_rays = 0
+    while n > 0:
+        prim, tfar, u = _first_hits(scene, g, rays, n, rng)
+        n_rays += n
+        n, nkeys = _resolve_hits(g, rays, tally, n, nkeys, prim, tfar, u)
+    uk, cnt = _kernels.runs(np.sort(rays.keys[:nkeys]), rays.no_counts)
+    return uk, cnt, n_rays
+
+
+def _emit_primaries(g: _Geo, rays: _Rays, first: int, n: int, rng) -> None:
+    """Start the primary rays ``first:first + n`` on their triangles (4 draws per ray)."""
+    i0 = int(np.searchsorted(g.cum, first, side="right")) - 1
+    _kernels.emit(
+        i0,
+        first - int(g.cum[i0]),
+        n,
+        g.counts,
+        g.v0,
+        g.e1,
+        g.e2,
+        g.nrm,
+        g.t1,
+        g.t2,
+        rng.random((n, 4)),
+        g.eps,
+        g.b,
+        rays.org,
+        rays.dirs,
+        rays.src,
+        rays.last,
+        rays.nbounce,
+        rays.nmirror,
+    )
+
+
+def _first_hits(scene, g: _Geo, rays: _Rays, n: int, rng) -> tuple:
+    """The triangle each of the ``n`` live rays hits first before leaving the box (Embree),
+    the hit distance and the rays' 3 draws each (both only for the gray model)."""
+    _kernels.box_exit(
+        n,
+        rays.org,
+        rays.dirs,
+        g.b,
+        g.axis,
+        g.center,
+        rays.texit,
+        rays.face,
+        rays.o32,
+        rays.d32,
+        rays.t32,
+    )
+    if g.gray:
+        res = scene.run(rays.o32[:n], rays.d32[:n], dists=rays.t32[:n], output=1)
+        return res["primID"], res["tfar"], rng.random((n, 3))
+    # hit distance not needed: cheaper query
+    prim = scene.run(rays.o32[:n], rays.d32[:n], dists=rays.t32[:n])
+    return prim, rays.t32, rays.no_u
+
+
+def _resolve_hits(g: _Geo, rays: _Rays, tally: _Tallies, n, nkeys, prim, tfar, u) -> tuple:
+    """Apply the next event of each of the ``n`` live rays (:func:`._kernels.resolve`);
+    returns (the rays still live, compacted to the front; the keys recorded so far)."""
+    return _kernels.resolve(
+        n,
+        rays.org,
+        rays.dirs,
+        rays.src,
+        rays.last,
+        rays.nbounce,
+        rays.nmirror,
+        prim,
+        tfar,
+        rays.texit,
+        rays.face,
+        u,
+        g.gray,
+        g.emissivity,
+        g.max_bounces,
+        g.max_mirrors,
+        g.axis,
+        g.v0,
+        g.nrm,
+        g.t1,
+        g.t2,
+        g.eps,
+        g.b,
+        rays.keys,
+        nkeys,
+        g.nf,
+        tally.hot,
+        tally.cold,
+        tally.lost,
+        tally.stats,
+    )
