@@ -214,24 +214,8 @@ def _best_record(study, spec: OptimizeSpec, outcome, jobs: _Jobs, wall_s: float)
     }
 
 
-def optimize_study(
-    path: str | Path,
-    *,
-    executor: str | None = None,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    stream=None,
-    best_geometry: bool = True,
-) -> int:
-    """Run the optimization of a study file; returns the exit code (0, or 1 after a failed
-    evaluation; 130 after Ctrl-C)."""
-    from optiporous.study.executors import make_executor
-    from optiporous.study.schema import load_study
-
-    stream = stream or sys.stderr
-    study = load_study(path, optimize=parse_optimize)
-    spec = study.optimize_spec
-    out = Path(study.output)
+def _executor_spec(study, executor: str | None, workers: int | None, scheduler: str | None):
+    """The study's executor spec with the command line's overrides (those not None)."""
     ex_spec = study.executor
     if executor is not None or workers is not None or scheduler is not None:
         from dataclasses import replace
@@ -244,21 +228,34 @@ def optimize_study(
                 if v is not None
             },
         )
-    t0 = time.perf_counter()
-    evals: list[Evaluation] = []
+    return ex_spec
 
-    def record(ev: Evaluation) -> None:
-        evals.append(ev)
-        atomic_write_text(out / "evaluations.csv", _evaluations_csv(spec, evals))
-        best = min(e.value for e in evals)
+
+class _Progress:
+    """Called with every evaluation: rewrites ``evaluations.csv`` and prints a line."""
+
+    def __init__(self, spec: OptimizeSpec, out: Path, stream):
+        self.spec, self.out, self.stream = spec, out, stream
+        self.evals: list[Evaluation] = []
+
+    def __call__(self, ev: Evaluation) -> None:
+        spec = self.spec
+        self.evals.append(ev)
+        atomic_write_text(self.out / "evaluations.csv", _evaluations_csv(spec, self.evals))
+        best = min(e.value for e in self.evals)
         print(
             f"[optimize] {ev.index + 1}/{spec.max_evals} "
             + " ".join(f"{k.split('.')[-1]}={v:.4g}" for k, v in zip(spec.keys, ev.x))
             + f" {spec.objective}={ev.value:.6g} ± {ev.std:.2g} (best {best:.6g}, "
             f"{ev.seconds:.1f} s)",
-            file=stream,
+            file=self.stream,
             flush=True,
         )
+
+
+def _run_nlopt(study, spec: OptimizeSpec, ex_spec, stream, on_evaluation) -> tuple:
+    """Minimise the objective with the study's executor; returns (the outcome, the jobs)."""
+    from optiporous.study.executors import make_executor
 
     with make_executor(ex_spec, study.replicates) as ex:
         jobs = _Jobs(study, spec, ex, stream)
@@ -278,16 +275,14 @@ def optimize_study(
             ftol_rel=spec.ftol_rel,
             x0=spec.initial,
             seed=spec.seed,
-            on_evaluation=record,
+            on_evaluation=on_evaluation,
         )
+    return outcome, jobs
+
+
+def _summary(spec: OptimizeSpec, outcome, jobs: _Jobs, out: Path) -> str:
+    """The closing line: how the run ended, the jobs run and replayed, the best design."""
     best = outcome.best
-    result = _best_record(study, spec, outcome, jobs, time.perf_counter() - t0)
-    atomic_write_json(out / "best.json", result)
-    if outcome.evaluations:
-        plot_convergence(spec, outcome.evaluations, out / "convergence.png")
-    interrupted = isinstance(outcome.error, KeyboardInterrupt)
-    if best is not None and best_geometry and not interrupted:
-        _best_geometry(study, best, out / "best", stream)
     msg = (
         f"[optimize] {outcome.result} after {len(outcome.evaluations)} evaluations "
         f"({jobs.ran} jobs run, {jobs.replayed} replayed"
@@ -299,8 +294,12 @@ def optimize_study(
             ", ".join(f"{k}={v:.4g}" for k, v in zip(spec.keys, best.x))
             + f" -> {spec.objective} = {best.value:.6g} ± {best.std:.2g}"
         )
-    print(msg + f" -> {out / 'best.json'}", file=stream, flush=True)
-    if interrupted:
+    return msg + f" -> {out / 'best.json'}"
+
+
+def _exit_code(outcome, stream) -> int:
+    """0, 130 after Ctrl-C, 1 (printing it) after a failed evaluation; other errors raise."""
+    if isinstance(outcome.error, KeyboardInterrupt):
         return 130
     if outcome.error is not None:
         if isinstance(outcome.error, (EvaluationFailed, OptiporousError)):
@@ -308,6 +307,38 @@ def optimize_study(
             return 1
         raise outcome.error
     return 0
+
+
+def optimize_study(
+    path: str | Path,
+    *,
+    executor: str | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    stream=None,
+    best_geometry: bool = True,
+) -> int:
+    """Run the optimization of a study file; returns the exit code (0, or 1 after a failed
+    evaluation; 130 after Ctrl-C)."""
+    from optiporous.study.schema import load_study
+
+    stream = stream or sys.stderr
+    study = load_study(path, optimize=parse_optimize)
+    spec = study.optimize_spec
+    out = Path(study.output)
+    ex_spec = _executor_spec(study, executor, workers, scheduler)
+    t0 = time.perf_counter()
+    outcome, jobs = _run_nlopt(study, spec, ex_spec, stream, _Progress(spec, out, stream))
+    best = outcome.best
+    result = _best_record(study, spec, outcome, jobs, time.perf_counter() - t0)
+    atomic_write_json(out / "best.json", result)
+    if outcome.evaluations:
+        plot_convergence(spec, outcome.evaluations, out / "convergence.png")
+    interrupted = isinstance(outcome.error, KeyboardInterrupt)
+    if best is not None and best_geometry and not interrupted:
+        _best_geometry(study, best, out / "best", stream)
+    print(_summary(spec, outcome, jobs, out), file=stream, flush=True)
+    return _exit_code(outcome, stream)
 
 
 def _best_geometry(study, best: Evaluation, folder: Path, stream) -> None:
