@@ -49,6 +49,7 @@ from optiporous.io import atomic_write_json, atomic_write_text
 from optiporous.optimize.driver import Evaluation, minimize
 from optiporous.optimize.spec import OptimizeSpec, parse_optimize
 from optiporous.study.fingerprint import is_current
+from optiporous.study.lock import OutputLock
 
 
 class EvaluationFailed(OptiporousError):
@@ -328,15 +329,16 @@ def optimize_study(
     out = Path(study.output)
     ex_spec = _executor_spec(study, executor, workers, scheduler)
     t0 = time.perf_counter()
-    outcome, jobs = _run_nlopt(study, spec, ex_spec, stream, _Progress(spec, out, stream))
-    best = outcome.best
-    result = _best_record(study, spec, outcome, jobs, time.perf_counter() - t0)
-    atomic_write_json(out / "best.json", result)
-    if outcome.evaluations:
-        plot_convergence(spec, outcome.evaluations, out / "convergence.png")
-    interrupted = isinstance(outcome.error, KeyboardInterrupt)
-    if best is not None and best_geometry and not interrupted:
-        _best_geometry(study, best, out / "best", stream)
+    with OutputLock(out, f"optiporous optimize {study.name}"):  # one run per output folder
+        outcome, jobs = _run_nlopt(study, spec, ex_spec, stream, _Progress(spec, out, stream))
+        best = outcome.best
+        result = _best_record(study, spec, outcome, jobs, time.perf_counter() - t0)
+        atomic_write_json(out / "best.json", result)
+        if outcome.evaluations:
+            plot_convergence(spec, outcome.evaluations, out / "convergence.png")
+        interrupted = isinstance(outcome.error, KeyboardInterrupt)
+        if best is not None and best_geometry and not interrupted:
+            _best_geometry(study, best, out / "best", stream)
     print(_summary(spec, outcome, jobs, out), file=stream, flush=True)
     return _exit_code(outcome, stream)
 

@@ -38,6 +38,7 @@ from optiporous import __version__
 from optiporous.io import atomic_write_json
 from optiporous.study.fingerprint import is_current
 from optiporous.study.jobs import Job, JobSet
+from optiporous.study.lock import OutputLock
 from optiporous.study.progress import LiveTable, Progress, fmt_value
 from optiporous.study.schema import Study, load_study
 from optiporous.study.store import JobStore, json_ready
@@ -248,17 +249,20 @@ def run_study(
     study = load_study(path)
     spec = study.executor.override(executor, workers, scheduler)
     jobs, out = study.jobs, study.output
-    store = JobStore(out)
-    stored = {} if force else store.records(j.id for j in jobs)
-    todo, cached = _split(jobs, stored, rerun_failed, accept_stale)
-    report = RunReport(
-        n_jobs=len(jobs), output=out, stale=sum(not is_current(r) for r in stored.values())
-    )
-    table = LiveTable(out / "results.csv", list(study.keys), len(jobs))
-    prog = Progress(len(jobs), stream)
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(OutputLock(out, f"optiporous run {study.name}"))  # one per folder
+        store = JobStore(out)
+        stored = {} if force else store.records(j.id for j in jobs)
+        todo, cached = _split(jobs, stored, rerun_failed, accept_stale)
+        report = RunReport(
+            n_jobs=len(jobs), output=out, stale=sum(not is_current(r) for r in stored.values())
+        )
+        table = LiveTable(out / "results.csv", list(study.keys), len(jobs))
+        prog = Progress(len(jobs), stream)
 
-    ex = make_executor(spec, n_jobs=len(todo)) if todo else None
-    with ex if ex is not None else contextlib.nullcontext():
+        ex = make_executor(spec, n_jobs=len(todo)) if todo else None
+        if ex is not None:
+            stack.enter_context(ex)
         info = provenance(
             study,
             command=command or list(sys.argv),

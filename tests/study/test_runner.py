@@ -242,3 +242,34 @@ def test_a_job_stored_by_other_code_is_stale_recomputed_or_kept(tmp_path, fake, 
     assert len(fake.calls) == 5  # recomputed
     assert list(pd.read_csv(out / "results.csv")["status"]) == ["ok"] * 4
     assert "1 made by other code: recomputed" in capsys.readouterr().err
+
+
+def test_a_second_run_on_the_same_output_is_refused_and_a_dead_runs_lock_taken_over(
+    tmp_path, fake, capsys
+):
+    import os
+    import platform
+    import subprocess
+    import sys
+
+    from optiporous.study.lock import LOCK_NAME
+
+    study = write_study(tmp_path, BASE)
+    out = tmp_path / "out"
+    out.mkdir()
+    alive = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (out / LOCK_NAME).write_text(
+            json.dumps({"host": platform.node(), "pid": alive.pid, "what": "optiporous run t"})
+        )
+        assert main(["run", str(study)]) == 2
+        err = capsys.readouterr().err
+        assert f"in use by optiporous run t (pid {alive.pid}" in err and LOCK_NAME in err
+        assert not (out / "results.csv").exists() and len(fake.calls) == 0
+    finally:
+        alive.kill()
+        alive.wait()
+    # the holder is gone (a SIGKILLed run): its lock is taken over, and released at the end
+    assert main(["run", str(study)]) == 0
+    assert len(fake.calls) == 4 and not (out / LOCK_NAME).exists()
+    assert os.listdir(out)
