@@ -449,6 +449,9 @@ def plan_study(path: str | os.PathLike, stream: TextIO | None = None) -> Study:
     """
     stream = stream or sys.stdout
     study = load_study(path)
+    if study.optimize is not None and not study.keys:
+        _plan_optimization(study, stream)
+        return study
     jobs = study.jobs
     records = JobStore(study.output).records(j.id for j in jobs)
     stored = {i: "stale" if not is_current(r) else r["status"] for i, r in records.items()}
@@ -481,3 +484,25 @@ def plan_study(path: str | os.PathLike, stream: TextIO | None = None) -> Study:
     stream.write("\n".join(lines) + "\n")
     stream.flush()
     return study
+
+
+def _plan_optimization(study: Study, stream: TextIO) -> None:
+    """``plan`` of a study whose jobs the optimizer chooses: what its store holds."""
+    store = JobStore(study.output)
+    try:
+        ids = [e.name for e in os.scandir(store.root) if e.is_dir()]
+    except OSError:
+        ids = []
+    records = store.records(ids)
+    stale = sum(not is_current(r) for r in records.values())
+    stream.write(
+        f"plan: {study.name} is an optimization: `optiporous optimize` chooses its jobs "
+        f"({study.replicates} replicates per evaluation); {len(records)} stored"
+        + (
+            f" ({stale} made by other code: recomputed when the optimizer reaches them)"
+            if stale
+            else ""
+        )
+        + f" -> {study.output}\n"
+    )
+    stream.flush()

@@ -217,7 +217,11 @@ def test_run_ignores_a_bad_optimize_block_and_optimize_needs_one(tmp_path, capsy
     from optiporous.cli import main
 
     p = _study(tmp_path, text=BASE.replace("ALGO", "LN_MAGIC"))
+    capsys.readouterr()
     assert main(["plan", str(p)]) == 0
+    out = capsys.readouterr().out  # the optimizer chooses the jobs: no bogus base jobs listed
+    assert "is an optimization: `optiporous optimize` chooses its jobs" in out
+    assert "0 stored" in out and "job_id" not in out
     q = _study(tmp_path, text=BASE.split("optimize:")[0])
     assert main(["optimize", str(q)]) == 2
     assert re.search(
