@@ -243,9 +243,14 @@ MESH = Section(
 )
 
 
+_DEFAULT_RESOLUTION = s.SolverConfig.__dataclass_fields__["resolution"].default
+
+
 def _lattice(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[Any, str]]:
     """The particle lattice must fit the box (:func:`optiporous.config.lattice.lattice_rule`)."""
-    problem = lattice_rule(v["geometry"].box, v.get("solver", s.SolverConfig()).resolution)
+    solver = v.get("solver")
+    resolution = solver.resolution if solver is not None else _DEFAULT_RESOLUTION
+    problem = lattice_rule(v["geometry"].box, resolution)
     if problem is not None:
         yield ("solver", "resolution"), problem
 

@@ -165,11 +165,15 @@ class Section:
 
     def defaults(self) -> dict[str, Any]:
         """Default values of ``cls`` if it is a dataclass, else ``{}`` (a fresh dict; default
-        factories are called each time)."""
-        return {
-            name: default if default is not dataclasses.MISSING else factory()
-            for name, default, factory in self._default_makers
-        }
+        factories are called each time, unchecked: a class's defaults obey its rules)."""
+        token = _BUILDING.set(True)
+        try:
+            return {
+                name: default if default is not dataclasses.MISSING else factory()
+                for name, default, factory in self._default_makers
+            }
+        finally:
+            _BUILDING.reset(token)
 
 
 #: True while a Section builds its class from values it has checked.

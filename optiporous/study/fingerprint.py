@@ -18,6 +18,7 @@ from __future__ import annotations
 import ast
 import functools
 import hashlib
+import json
 import platform
 import sys
 from importlib import metadata
@@ -25,11 +26,14 @@ from pathlib import Path
 from typing import Any
 
 from optiporous import __version__
+from optiporous.io import atomic_write_json
 
 __all__ = ["STAGES", "code_fingerprint", "code_record", "is_current"]
 
 #: The package's modules and folders (relative to the package) that compute a job's numbers.
-STAGES = ("config", "packing", "geometry", "solver", "job.py")
+#: The config is not among them: what it makes of a file is the canonical config, which the
+#: job id hashes (a parse that changes a value changes the id).
+STAGES = ("packing", "geometry", "solver", "job.py")
 #: Numeric libraries whose versions are recorded with the platform.
 _LIBRARIES = ("numpy", "numba", "scipy", "pyamg", "embreex", "manifold3d", "scikit-image")
 
@@ -70,10 +74,34 @@ def fingerprint_of(root: str | Path) -> str:
     return h.hexdigest()[:16]
 
 
+def _raw_key(root: Path) -> str:
+    """A hash of the stage files' bytes (milliseconds): the key of the cached fingerprint."""
+    h = hashlib.sha256()
+    for path in _stage_files(root):
+        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
-    """The fingerprint of this installation's stage modules (computed once per process)."""
-    return fingerprint_of(Path(__file__).resolve().parents[1])
+    """The fingerprint of this installation's stage modules (once per process; the syntax
+    trees are read only when the files' bytes changed since the last time, the result kept in
+    the package's ``__pycache__`` where it is writable)."""
+    root = Path(__file__).resolve().parents[1]
+    key = _raw_key(root)
+    cache = Path(__file__).resolve().parent / "__pycache__" / "code-fingerprint.json"
+    try:
+        stored = json.loads(cache.read_text(encoding="utf-8"))
+        if stored.get("files") == key:
+            return str(stored["fingerprint"])
+    except (OSError, ValueError, KeyError, AttributeError):
+        pass
+    fingerprint = fingerprint_of(root)
+    try:
+        atomic_write_json(cache, {"files": key, "fingerprint": fingerprint})
+    except OSError:  # a read-only installation: computed again next time
+        pass
+    return fingerprint
 
 
 def _version(name: str) -> str | None:
