@@ -13,8 +13,9 @@ Modules
 :mod:`~optiporous.analysis.config`
     the image configuration below (strict loader, ``file:line: key: rule`` problems);
 :mod:`~optiporous.analysis.image`
-    reading (TIFF stacks, folders of TIFF slices, ``.npy``, ``.raw``), Otsu or a given
-    threshold, the axis convention;
+    reading (TIFF stacks, folders of TIFF slices, ``.npy``, ``.raw``), the axis convention;
+:mod:`~optiporous.analysis.threshold`
+    the pore phase: grey range and histogram, Otsu or a given threshold, binarisation;
 :mod:`~optiporous.analysis.spheres`
     sphere fit: exact distance transform, maxima, greedy coverage (after Angelidakis et al.
     2021), kernels in :mod:`~optiporous.analysis._spheres`;
