@@ -24,7 +24,9 @@ Modules
 :mod:`~optiporous.analysis.pipeline`
     one image end to end, its conductivity;
 :mod:`~optiporous.analysis.replicate`
-    the replica: size distribution, expansion search, comparison table;
+    the replica: size distribution, generation, comparison table;
+:mod:`~optiporous.analysis.expansion`
+    the replica's expansion search (generations measured like the image, secant search);
 :mod:`~optiporous.analysis.pictures`
     slices with fitted spheres, PSD / overlap plots;
 :mod:`~optiporous.analysis.commands`
