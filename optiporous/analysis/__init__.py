@@ -12,6 +12,8 @@ Modules
 -------
 :mod:`~optiporous.analysis.config`
     the image configuration below (strict loader, ``file:line: key: rule`` problems);
+:mod:`~optiporous.analysis.image_source`, :mod:`~optiporous.analysis.replicate_config`
+    its ``image:`` and ``replicate:`` blocks (dataclasses, parsers, sections);
 :mod:`~optiporous.analysis.image`
     reading (TIFF stacks, folders of TIFF slices, ``.npy``, ``.raw``), the axis convention;
 :mod:`~optiporous.analysis.threshold`
