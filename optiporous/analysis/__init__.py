@@ -12,9 +12,12 @@ Modules
 -------
 :mod:`~optiporous.analysis.config`
     the image configuration below (strict loader, ``file:line: key: rule`` problems);
+:mod:`~optiporous.analysis.image_source`, :mod:`~optiporous.analysis.replicate_config`
+    its ``image:`` and ``replicate:`` blocks (dataclasses, parsers, sections);
 :mod:`~optiporous.analysis.image`
-    reading (TIFF stacks, folders of TIFF slices, ``.npy``, ``.raw``), Otsu or a given
-    threshold, the axis convention;
+    reading (TIFF stacks, folders of TIFF slices, ``.npy``, ``.raw``), the axis convention;
+:mod:`~optiporous.analysis.threshold`
+    the pore phase: grey range and histogram, Otsu or a given threshold, binarisation;
 :mod:`~optiporous.analysis.spheres`
     sphere fit: exact distance transform, maxima, greedy coverage (after Angelidakis et al.
     2021), kernels in :mod:`~optiporous.analysis._spheres`;
@@ -23,7 +26,9 @@ Modules
 :mod:`~optiporous.analysis.pipeline`
     one image end to end, its conductivity;
 :mod:`~optiporous.analysis.replicate`
-    the replica: size distribution, expansion search, comparison table;
+    the replica: size distribution, generation, comparison table;
+:mod:`~optiporous.analysis.expansion`
+    the replica's expansion search (generations measured like the image, secant search);
 :mod:`~optiporous.analysis.pictures`
     slices with fitted spheres, PSD / overlap plots;
 :mod:`~optiporous.analysis.commands`
