@@ -31,13 +31,13 @@ from __future__ import annotations
 
 import itertools
 import math
-import re
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from optiporous.config.load import Context, KeyPath, Parser, unknown_key_rule
+from optiporous.study.axes import AXIS_KINDS, Axis, check_key, parse_axes, parse_bounds, with_unit
 
 __all__ = [
     "AXIS_KINDS",
@@ -52,43 +52,9 @@ __all__ = [
     "with_dotted",
 ]
 
-AXIS_KINDS = ("values", "linspace", "logspace", "range")
 BLOCKS = ("product", "zip", "sampler")
 SAMPLERS = ("lhs", "sobol")
 _SAMPLER_KEYS = ("kind", "n", "seed", "bounds")
-_QUANTITY = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(\S.*?)?\s*$")
-
-
-@dataclass
-class Axis:
-    """The values of one dotted job key, with where each was written.
-
-    Attributes
-    ----------
-    key
-        Dotted job key, e.g. ``"geometry.pores.porosity"``.
-    values
-        Raw values as a job config would hold them (numbers, strings with units, mappings).
-    paths
-        Key path in the study document of each value (for file:line messages).
-    at
-        Key path of the key itself.
-    ends
-        For a generated axis (linspace, logspace, range, sampler), its first and last value
-        or its bounds ``(lo, hi)`` as job values: the job schema checks these on their own
-        and every design point as a whole, not every value on its own.
-    partners
-        For a listed axis of a ``zip``: the other listed axes of that zip, whose value of the
-        same index goes with each of this axis' values (coupled keys such as ``T_hot`` and
-        ``T_cold`` are checked together, not each against the base).
-    """
-
-    key: str
-    values: list[Any]
-    paths: list[KeyPath]
-    at: KeyPath = ()
-    ends: tuple[Any, Any] | None = None
-    partners: tuple[Axis, ...] = ()
 
 
 @dataclass
@@ -117,147 +83,9 @@ class DesignSpace:
         return tuple(a.values[j] for a, j in zip(self.axes, self.points[i]))
 
 
-# ---------------------------------------------------------------- numbers with units
-def _number_unit(x: Any) -> tuple[float, str | None] | None:
-    """``2`` -> ``(2.0, None)``, ``"20 um"`` -> ``(20.0, "um")``; None if neither."""
-    if isinstance(x, (int, float)) and not isinstance(x, bool):
-        return float(x), None
-    if isinstance(x, str):
-        m = _QUANTITY.match(x)
-        if m:
-            return float(m.group(1)), m.group(2)
-    return None
-
-
-def _bounds(
-    ctx: Context, path: KeyPath, items: list[Any], what: str
-) -> tuple[list[float], str | None] | None:
-    parsed = [_number_unit(x) for x in items]
-    if any(p is None for p in parsed):
-        ctx.problem(
-            path, f"expected {what} (numbers, or quantities with one unit such as '20 um')", items
-        )
-        return None
-    units = {u for _, u in parsed}
-    if len(units) > 1:
-        ctx.problem(path, "the bounds must share one unit (or all be plain numbers)", items)
-        return None
-    return [v for v, _ in parsed], units.pop()
-
-
-def _with_unit(x: float, unit: str | None) -> Any:
-    return x if unit is None else f"{x!r} {unit}"
-
-
-def _tidy(x: float) -> float:
-    """``0.30000000000000004`` -> ``0.3``: generated grid values as a user would write them
-    (12 significant digits), so that equal jobs of different studies share one id."""
-    return float(f"{float(x):.12g}")
-
-
-# ---------------------------------------------------------------- axes
-def _axis(ctx: Context, path: KeyPath, key: str, spec: Any) -> Axis | None:
-    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in AXIS_KINDS:
-        ctx.problem(
-            path,
-            f"expected one of {{{', '.join(AXIS_KINDS)}: ...}} (e.g. "
-            "{values: [0.5, 0.6]} or {linspace: [0.3, 0.8, 6]})",
-            spec,
-        )
-        return None
-    kind, arg = next(iter(spec.items()))
-    p = (*path, kind)
-    if kind == "values":
-        if not isinstance(arg, list) or not arg:
-            ctx.problem(p, "expected a non-empty list of values", arg)
-            return None
-        return Axis(key, list(arg), [(*p, i) for i in range(len(arg))], path)
-    third = "count" if kind in ("linspace", "logspace") else "step"
-    if not (isinstance(arg, list) and len(arg) == 3):
-        ctx.problem(p, f"expected three numbers [start, stop, {third}]", arg)
-        return None
-    b = _bounds(ctx, p, arg[:2], "start and stop")
-    if b is None:
-        return None
-    (a, z), unit = b
-    c = arg[2]
-    if kind in ("linspace", "logspace"):
-        if isinstance(c, bool) or not isinstance(c, int) or c < 1:
-            ctx.problem(p, "the count (third number) must be an integer >= 1", c)
-            return None
-        if kind == "logspace":
-            if not (a > 0 and z > 0):
-                ctx.problem(
-                    p,
-                    "logspace bounds must be > 0 (a geometric sequence; use "
-                    "linspace to include 0 or negative values)",
-                    arg,
-                )
-                return None
-            xs = np.geomspace(a, z, c)
-        else:
-            xs = np.linspace(a, z, c)
-        vals = [_with_unit(_tidy(x), unit) for x in xs]
-        return Axis(key, vals, [p] * len(vals), path, (vals[0], vals[-1]))
-    s = _number_unit(c)
-    if s is None or s[1] not in (None, unit) or not s[0] > 0 or not z >= a:
-        ctx.problem(
-            p,
-            "range needs [start, stop, step] with start <= stop and step > 0 "
-            "(in the unit of start and stop)",
-            arg,
-        )
-        return None
-    step = s[0]
-    n = int(math.floor((z - a) / step + 1e-9)) + 1
-    if n > 1_000_000:
-        ctx.problem(p, f"range gives {n:,} values (at most 1,000,000); use a larger step", arg)
-        return None
-    if all(isinstance(x, int) and not isinstance(x, bool) for x in arg):
-        vals: list[Any] = [arg[0] + k * arg[2] for k in range(n)]  # integers stay integers
-    else:
-        vals = [_with_unit(_tidy(a + k * step), unit) for k in range(n)]
-    return Axis(key, vals, [p] * len(vals), path, (vals[0], vals[-1]))
-
-
-def _axes(ctx: Context, path: KeyPath, block: Any, what: str) -> list[Axis] | None:
-    if not isinstance(block, dict) or not block:
-        ctx.problem(path, f"expected a mapping of dotted job keys to value specs ({what})", block)
-        return None
-    out = []
-    for k, spec in block.items():
-        if not _check_key(ctx, (*path, k), k):
-            continue
-        a = _axis(ctx, (*path, k), k, spec)
-        if a is not None:
-            out.append(a)
-    return out
-
-
-def _check_key(ctx: Context, path: KeyPath, key: Any) -> bool:
-    if not isinstance(key, str) or not key or any(not p for p in key.split(".")):
-        ctx.problem(
-            path,
-            "a design key must be a dotted job key such as geometry.pores.porosity",
-            key,
-            key=True,
-        )
-        return False
-    if key == "geometry.seed":
-        ctx.problem(
-            path,
-            "the job seed is derived from the study's `seed` for each replicate; "
-            "set `seed` and `replicates` instead of sweeping geometry.seed",
-            key,
-            key=True,
-        )
-        return False
-    return True
-
-
 # ---------------------------------------------------------------- blocks
 def _zip(ctx: Context, path: KeyPath, block: Any) -> tuple[list[Axis], list[tuple]] | None:
-    axes = _axes(ctx, path, block, "coupled lists of equal length")
+    axes = parse_axes(ctx, path, block, "coupled lists of equal length")
     if not axes:
         return None
     n = {len(a.values) for a in axes}
@@ -343,13 +171,13 @@ def _sampler_settings(
 
 def _sampler_dim(ctx: Context, p: KeyPath, key: Any, b: Any) -> tuple | None:
     """Check one ``bounds`` entry: (key, lo, hi, unit, log, ints, path), or None after a problem."""
-    if not _check_key(ctx, p, key):
+    if not check_key(ctx, p, key):
         return None
     log = isinstance(b, list) and len(b) == 3 and b[2] == "log"
     if not (isinstance(b, list) and (len(b) == 2 or log)):
         ctx.problem(p, "expected [lo, hi] or [lo, hi, log]", b)
         return None
-    r = _bounds(ctx, p, b[:2], "[lo, hi]")
+    r = parse_bounds(ctx, p, b[:2], "[lo, hi]")
     if r is None:
         return None
     (lo, hi), unit = r
@@ -374,8 +202,8 @@ def _sampled_axis(dim: tuple, x: np.ndarray, n: int) -> Axis:
         vals = [int(min(max(t, lo), hi)) for t in v]
     else:
         v = np.exp(np.log(lo) + x * (np.log(hi) - np.log(lo))) if log else lo + x * (hi - lo)
-        vals = [_with_unit(float(t), unit) for t in v]
-    ends = (int(lo), int(hi)) if ints else (_with_unit(lo, unit), _with_unit(hi, unit))
+        vals = [with_unit(float(t), unit) for t in v]
+    ends = (int(lo), int(hi)) if ints else (with_unit(lo, unit), with_unit(hi, unit))
     return Axis(key, vals, [p] * n, p, ends)
 
 
@@ -439,7 +267,7 @@ def parse_design(ctx: Context, path: KeyPath, design: Any, root_seed: int = 0) -
             ctx.problem(p, unknown_key_rule(name, BLOCKS), name, key=True)
             continue
         if name == "product":
-            axes = _axes(ctx, p, block, "every combination")
+            axes = parse_axes(ctx, p, block, "every combination")
             if axes:
                 idx = itertools.product(*(range(len(a.values)) for a in axes))
                 blocks.append((axes, list(idx)))
@@ -505,7 +333,7 @@ def expand_product(ctx: Context, path: KeyPath, product: Any) -> tuple[list[str]
 
     Kept for callers of the first runner; :func:`parse_design` handles whole designs.
     """
-    axes = _axes(ctx, path, product, "every combination") or []
+    axes = parse_axes(ctx, path, product, "every combination") or []
     return ([a.key for a in axes], list(itertools.product(*(a.values for a in axes))))
 
 
