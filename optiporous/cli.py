@@ -151,7 +151,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from optiporous.study.runner import plan_study
+    from optiporous.study.plan import plan_study
 
     plan_study(args.study)
     return 0

@@ -11,7 +11,8 @@ import pytest
 from study_helpers import BASE, write_study
 
 from optiporous.cli import main
-from optiporous.study.runner import plan_study, run_study
+from optiporous.study.plan import plan_study
+from optiporous.study.runner import run_study
 from optiporous.study.tables import OUTPUTS, TIMES
 
 ROW = re.compile(
