@@ -46,7 +46,7 @@ def _cmd_pack(args: argparse.Namespace) -> int:
     from optiporous.packing import pack, psd_from_config
     from optiporous.packing.output import write_packing
 
-    cfg = load_job_config(args.config)
+    cfg = load_job_config(args.config, solver=False)  # packing needs no solver lattice
     g = cfg.geometry
     if g.pores is None:
         raise OptiporousError(

@@ -202,3 +202,13 @@ def test_atomic_write_keeps_usual_permissions(tmp_path):
     os.umask(mask)
     assert mode == 0o666 & ~mask
     assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_pack_does_not_ask_for_a_solver_lattice(tmp_path, capsys):
+    """A box that the (unused) default solver spacing does not divide packs; solve refuses it
+    and names the rule."""
+    text = GOOD.replace("[0.5 mm, 0.5 mm, 0.5 mm]", "[0.5005 mm, 0.5 mm, 0.5 mm]")
+    cfg = _write(tmp_path, text)
+    assert main(["pack", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    assert main(["solve", str(cfg), "--out", str(tmp_path / "s"), "--quiet"]) == 2
+    assert "solver.resolution: must divide every box edge" in capsys.readouterr().err

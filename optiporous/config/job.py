@@ -265,6 +265,9 @@ JOB = Section(
     ),
     checks=(Check(("geometry", "solver"), _lattice),),
 )
+#: The job config of a command that only packs or generates (``optiporous pack``): the same
+#: keys, without the rules between the geometry and the solver's lattice.
+GEOMETRY_JOB = Section(s.JobConfig, JOB.fields)
 
 
 def _object_rules(spec: Section) -> Callable[[Any], None]:
@@ -301,13 +304,16 @@ def parse_job(ctx: Context, path: KeyPath, data: Any) -> Any:
     return ctx.section(path, data, JOB)
 
 
-def load_job_config(path: str | Path) -> s.JobConfig:
+def load_job_config(path: str | Path, *, solver: bool = True) -> s.JobConfig:
     """Read and validate a job configuration file.
 
     Parameters
     ----------
     path
         YAML file; relative paths inside it (``pores_file``) are resolved against its folder.
+    solver
+        Check the rules between the geometry and the solver's lattice; False for a command
+        that does not solve (``optiporous pack``).
 
     Returns
     -------
@@ -323,7 +329,7 @@ def load_job_config(path: str | Path) -> s.JobConfig:
     ctx = Context.for_document(doc)
     if doc.data is None and doc.problems:  # unreadable or not YAML: nothing to validate
         ctx.raise_if_problems()
-    cfg = parse_job(ctx, (), doc.data)
+    cfg = ctx.section((), doc.data, JOB if solver else GEOMETRY_JOB)
     ctx.raise_if_problems()
     return cfg
 
