@@ -333,18 +333,39 @@ def optimize_study(
         outcome, jobs = _run_nlopt(study, spec, ex_spec, stream, _Progress(spec, out, stream))
         best = outcome.best
         result = _best_record(study, spec, outcome, jobs, time.perf_counter() - t0)
+        interrupted = isinstance(outcome.error, KeyboardInterrupt)
+        geometry = best is not None and best_geometry and not interrupted
+        result["best_geometry"] = _geometry_record(out / "best", best, geometry)
         atomic_write_json(out / "best.json", result)
         if outcome.evaluations:
             plot_convergence(spec, outcome.evaluations, out / "convergence.png")
-        interrupted = isinstance(outcome.error, KeyboardInterrupt)
-        if best is not None and best_geometry and not interrupted:
+        if geometry:
             _best_geometry(study, best, out / "best", stream)
     print(_summary(spec, outcome, jobs, out), file=stream, flush=True)
     return _exit_code(outcome, stream)
 
 
+def _geometry_record(folder: Path, best: Evaluation | None, written: bool) -> dict | None:
+    """What ``best.json`` says of ``best/``: the job whose geometry it holds and whether that
+    is this run's best design (an interrupted run leaves an earlier run's folder, and says
+    so: ``best/design.json`` names the design it holds)."""
+    if written and best is not None:
+        return {"folder": folder.name, "job_id": best.info["job_ids"][0], "current": True}
+    try:
+        held = json.loads((folder / "design.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return {
+        "folder": folder.name,
+        "job_id": held.get("job_id"),
+        "current": False,
+        "note": "an earlier run's best design, not this run's (the run was interrupted)",
+    }
+
+
 def _best_geometry(study, best: Evaluation, folder: Path, stream) -> None:
-    """Geometry files of the best design (replicate 0), with its mesh as STL."""
+    """Geometry files of the best design (replicate 0), with its mesh as STL, and
+    ``design.json`` naming the design and the job."""
     from optiporous.config.job import job_config_from_dict
     from optiporous.job import write_geometry
     from optiporous.study.space import set_dotted
@@ -355,5 +376,11 @@ def _best_geometry(study, best: Evaluation, folder: Path, stream) -> None:
     )
     set_dotted(cfg_dict, "mesh.export", "pores.stl")
     cfg = job_config_from_dict(cfg_dict, source="best design")
+    (folder / "design.json").unlink(missing_ok=True)  # written once the files are
     write_geometry(cfg, folder)
+    design = dict(zip(study.optimize_spec.keys, map(float, best.x)))
+    atomic_write_json(
+        folder / "design.json",
+        {"design": design, "objective_mean": best.value, "job_id": best.info["job_ids"][0]},
+    )
     print(f"[optimize] best geometry -> {folder}", file=stream, flush=True)

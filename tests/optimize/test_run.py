@@ -165,6 +165,14 @@ def test_tiny_real_optimization_end_to_end(tmp_path):
     for f in ("pores.csv", "metrics.json", "slices.png", "pores.stl"):
         assert (tmp_path / "out" / "best" / f).stat().st_size > 0
     assert np.isfinite(pd.read_csv(tmp_path / "out" / "evaluations.csv")["k_eff_W_mK_mean"]).all()
+    # best/ names the design it holds, and best.json says whether it is this run's
+    held = json.loads((tmp_path / "out" / "best" / "design.json").read_text())
+    assert held["job_id"] == best["best_job_ids"][0] and held["design"] == best["design"]
+    assert best["best_geometry"] == {"folder": "best", "job_id": held["job_id"], "current": True}
+    from optiporous.optimize.run import _geometry_record  # an interrupted run's view of best/
+
+    stale = _geometry_record(tmp_path / "out" / "best", None, written=False)
+    assert stale["current"] is False and stale["job_id"] == held["job_id"]
 
 
 def test_the_spec_comes_from_the_study_pass_with_its_defaults(tmp_path):
