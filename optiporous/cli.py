@@ -92,7 +92,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     from optiporous.config import load_job_config
     from optiporous.job import write_geometry
 
-    cfg = load_job_config(args.config)
+    cfg = load_job_config(args.config, solver=False)  # no solve: no lattice rule
     out = Path(args.out)
     t0 = time.perf_counter()
     geo = write_geometry(cfg, out, _say(args, "generate"))

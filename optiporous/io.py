@@ -1,6 +1,7 @@
 """Crash-safe file output: every file is written to a temporary file in the same folder and
 renamed over the target (``os.replace`` is atomic on POSIX), so a killed run leaves either the
-old file or the new one, never a truncated one."""
+old file or the new one, never a truncated one.  A file that already holds exactly the bytes
+to write is left as it is (its modification time too)."""
 
 from __future__ import annotations
 

@@ -243,14 +243,9 @@ MESH = Section(
 )
 
 
-_DEFAULT_RESOLUTION = s.SolverConfig.__dataclass_fields__["resolution"].default
-
-
 def _lattice(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[Any, str]]:
     """The particle lattice must fit the box (:func:`optiporous.config.lattice.lattice_rule`)."""
-    solver = v.get("solver")
-    resolution = solver.resolution if solver is not None else _DEFAULT_RESOLUTION
-    problem = lattice_rule(v["geometry"].box, resolution)
+    problem = lattice_rule(v["geometry"].box, v["solver"].resolution)
     if problem is not None:
         yield ("solver", "resolution"), problem
 
@@ -265,8 +260,9 @@ JOB = Section(
     ),
     checks=(Check(("geometry", "solver"), _lattice),),
 )
-#: The job config of a command that only packs or generates (``optiporous pack``): the same
-#: keys, without the rules between the geometry and the solver's lattice.
+#: The job config of a command that only packs or generates (``optiporous pack|generate``): the
+#: same keys, without the rules between the geometry and the solver's lattice (a JobConfig
+#: built in Python is checked by :data:`JOB`'s rules).
 GEOMETRY_JOB = Section(s.JobConfig, JOB.fields)
 
 

@@ -334,22 +334,33 @@ def optimize_study(
         best = outcome.best
         result = _best_record(study, spec, outcome, jobs, time.perf_counter() - t0)
         interrupted = isinstance(outcome.error, KeyboardInterrupt)
-        geometry = best is not None and best_geometry and not interrupted
-        result["best_geometry"] = _geometry_record(out / "best", best, geometry)
+        why = (
+            "no evaluation succeeded"
+            if best is None
+            else "not asked for"
+            if not best_geometry
+            else "the run was interrupted"
+            if interrupted
+            else None
+        )
+        # best.json first (a failure below keeps it), best/ current only once it is written
+        result["best_geometry"] = _geometry_record(out / "best", None, why or "being written")
         atomic_write_json(out / "best.json", result)
         if outcome.evaluations:
             plot_convergence(spec, outcome.evaluations, out / "convergence.png")
-        if geometry:
+        if why is None:
             _best_geometry(study, best, out / "best", stream)
+            result["best_geometry"] = _geometry_record(out / "best", best, None)
+            atomic_write_json(out / "best.json", result)
     print(_summary(spec, outcome, jobs, out), file=stream, flush=True)
     return _exit_code(outcome, stream)
 
 
-def _geometry_record(folder: Path, best: Evaluation | None, written: bool) -> dict | None:
+def _geometry_record(folder: Path, best: Evaluation | None, why_not: str | None) -> dict | None:
     """What ``best.json`` says of ``best/``: the job whose geometry it holds and whether that
-    is this run's best design (an interrupted run leaves an earlier run's folder, and says
-    so: ``best/design.json`` names the design it holds)."""
-    if written and best is not None:
+    is this run's best design (``best``, written now), or, with the reason it is not
+    (``why_not``), the earlier design ``best/design.json`` says it holds (None: nothing)."""
+    if why_not is None and best is not None:
         return {"folder": folder.name, "job_id": best.info["job_ids"][0], "current": True}
     try:
         held = json.loads((folder / "design.json").read_text())
@@ -359,7 +370,7 @@ def _geometry_record(folder: Path, best: Evaluation | None, written: bool) -> di
         "folder": folder.name,
         "job_id": held.get("job_id"),
         "current": False,
-        "note": "an earlier run's best design, not this run's (the run was interrupted)",
+        "note": f"an earlier run's best design, not this run's ({why_not})",
     }
 
 

@@ -85,10 +85,11 @@ def _raw_key(root: Path) -> str:
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
     """The fingerprint of this installation's stage modules (once per process; the syntax
-    trees are read only when the files' bytes changed since the last time, the result kept in
-    the package's ``__pycache__`` where it is writable)."""
+    trees are read only when the files' bytes or the Python version changed since the last
+    time: ``ast.unparse`` may write the same code differently in another Python; the result
+    is kept in ``optiporous/study/__pycache__`` where that is writable)."""
     root = Path(__file__).resolve().parents[1]
-    key = _raw_key(root)
+    key = f"{sys.version_info[0]}.{sys.version_info[1]}:{_raw_key(root)}"
     cache = Path(__file__).resolve().parent / "__pycache__" / "code-fingerprint.json"
     try:
         stored = json.loads(cache.read_text(encoding="utf-8"))

@@ -1,15 +1,15 @@
-"""One run per output folder: a lock file that a second run respects and a dead run leaves.
+"""One run per output folder: an exclusive lock that a second run respects and a dead run drops.
 
-``output/.optiporous.lock`` is created with ``O_CREAT | O_EXCL`` (atomic on POSIX) and holds the
-host name and process id of the run.  A second run on the same folder finds it and refuses
-with a message naming that run, unless the run is gone: a lock of this host whose process no
-longer exists (a run killed with SIGKILL, a crashed machine's stale file of this host) is
-taken over.  A lock of another host (a shared file system) is trusted; removing the file by
-hand is the way out, and the message says so.
+The run holds an exclusive ``flock`` on ``output/.optiporous.lock``.  The operating system
+drops it when the holding process ends, however it ends (SIGKILL included), so there is no
+stale lock to clean up and no race between two runs taking one over.  The file holds the
+holder's host and process id for the message a refused run gets; it stays in the folder
+(empty) after the run, since removing it would race with a run that is opening it.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import platform
@@ -21,16 +21,6 @@ from optiporous.errors import OptiporousError
 __all__ = ["LOCK_NAME", "OutputLock"]
 
 LOCK_NAME = ".optiporous.lock"
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # exists, owned by another user
-        return True
-    return True
 
 
 class OutputLock:
@@ -47,53 +37,41 @@ class OutputLock:
     def __init__(self, folder: str | os.PathLike, what: str):
         self.path = Path(folder) / LOCK_NAME
         self.what = what
-        self.held = False
+        self.fd: int | None = None
 
-    def _holder(self) -> dict | None:
+    def _holder(self, fd: int) -> str:
         try:
-            data = json.loads(self.path.read_text(encoding="utf-8"))
+            data = json.loads(os.pread(fd, 4096, 0).decode("utf-8") or "{}")
         except (OSError, ValueError):
-            return None
-        return data if isinstance(data, dict) else None
-
-    def _create(self) -> bool:
-        try:
-            fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            return False
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump({"host": platform.node(), "pid": os.getpid(), "what": self.what}, f)
-        return True
+            data = {}
+        if not isinstance(data, dict) or not data:
+            return "another run"
+        return f"{data.get('what', 'a run')} (pid {data.get('pid')} on {data.get('host')})"
 
     def acquire(self) -> None:
         """Take the lock, or raise :class:`OptiporousError` naming the run that holds it."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        for _ in range(2):
-            if self._create():
-                self.held = True
-                return
-            holder = self._holder()
-            mine = holder is not None and holder.get("host") == platform.node()
-            pid = holder.get("pid") if holder else None
-            if mine and isinstance(pid, int) and not _alive(pid):
-                self.path.unlink(missing_ok=True)  # a dead run's lock: take it over
-                continue
-            who = (
-                f"{holder.get('what', 'a run')} (pid {pid} on {holder.get('host')})"
-                if holder
-                else "another run"
-            )
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            who = self._holder(fd)
+            os.close(fd)
             raise OptiporousError(
                 f"{self.path.parent}: the output folder is in use by {who}; one run per "
-                f"output folder must hold, so wait for it to finish, or, if that run is "
-                f"gone, remove {self.path}"
-            )
-        raise OptiporousError(f"{self.path}: could not take the lock of the output folder")
+                "output folder must hold: wait for that run to finish (the lock goes with it)"
+            ) from None
+        me = {"host": platform.node(), "pid": os.getpid(), "what": self.what}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(me).encode("utf-8"), 0)
+        self.fd = fd
 
     def release(self) -> None:
-        if self.held:
-            self.path.unlink(missing_ok=True)
-            self.held = False
+        if self.fd is not None:
+            os.ftruncate(self.fd, 0)
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            os.close(self.fd)
+            self.fd = None
 
     def __enter__(self) -> OutputLock:
         self.acquire()

@@ -60,7 +60,7 @@ def plan_study(path: str | os.PathLike, stream: TextIO | None = None) -> Study:
     )
     lines.append(
         f"plan: {len(jobs)} jobs ({jobs.n_points} design points x {study.replicates} "
-        f"replicates): {n['ok']} cached{failed}{stale}, {len(jobs) - len(stored)} "
+        f"replicates): {n['ok']} cached{failed}{stale}, {len(jobs) - n['ok'] - n['failed']} "
         f"to run -> {study.output}"
     )
     stream.write("\n".join(lines) + "\n")

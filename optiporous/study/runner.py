@@ -26,6 +26,7 @@ A job is the whole pipeline (packing, modifications, porosity calibration, mesh,
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import sys
 import time
@@ -147,17 +148,24 @@ def _restore_sigterm(old) -> None:
         signal.signal(signal.SIGTERM, old)
 
 
-def _history(path: Path, study_hash: str) -> list[dict[str, Any]]:
-    """Earlier runs of the same study recorded in study.json (for a changed study: none)."""
+def _recorded(path: Path) -> dict[str, Any]:
+    """The study.json at ``path`` ({} where there is none or it is unreadable)."""
     try:
-        import json
-
         old = json.loads(path.read_text())
     except (OSError, ValueError):
-        return []
-    if not isinstance(old, dict) or old.get("study_hash") != study_hash:
-        return []
-    runs = old.get("runs")
+        return {}
+    return old if isinstance(old, dict) else {}
+
+
+def _history_is(path: Path, study_hash: str) -> bool:
+    """Whether study.json records this study (same hash)."""
+    return _recorded(path).get("study_hash") == study_hash
+
+
+def _history(path: Path, study_hash: str) -> list[dict[str, Any]]:
+    """Earlier runs of the same study recorded in study.json (for a changed study: none)."""
+    old = _recorded(path)
+    runs = old.get("runs") if old.get("study_hash") == study_hash else None
     return runs if isinstance(runs, list) else []
 
 
@@ -269,7 +277,9 @@ def run_study(
             executor=ex.describe() if ex else "none (every job stored)",
         )
         history = _history(out / "study.json", info["study_hash"])
-        record_run = ex is not None or not (out / "study.json").exists()
+        # a run that computes nothing records nothing, unless study.json is missing or is
+        # another study's (the same folder, an edited study file)
+        record_run = ex is not None or not _history_is(out / "study.json", info["study_hash"])
         if record_run:
             atomic_write_json(out / "study.json", json_ready({**info, "status": "running"}))
         _header(study, len(stored), report.stale, accept_stale, len(todo), ex, stream)

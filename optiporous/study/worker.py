@@ -136,6 +136,7 @@ def _crashed(payload: dict[str, Any], exc: BaseException) -> dict[str, Any]:
         "wall_s": 0.0,
         "host": None,
         "pid": None,
+        "code": code_record(),  # lost by this code: a failure of this code, not stale
     }
 
 

@@ -171,8 +171,9 @@ def test_tiny_real_optimization_end_to_end(tmp_path):
     assert best["best_geometry"] == {"folder": "best", "job_id": held["job_id"], "current": True}
     from optiporous.optimize.run import _geometry_record  # an interrupted run's view of best/
 
-    stale = _geometry_record(tmp_path / "out" / "best", None, written=False)
+    stale = _geometry_record(tmp_path / "out" / "best", None, "the run was interrupted")
     assert stale["current"] is False and stale["job_id"] == held["job_id"]
+    assert stale["note"].endswith("(the run was interrupted)")
 
 
 def test_the_spec_comes_from_the_study_pass_with_its_defaults(tmp_path):

@@ -56,6 +56,12 @@ def test_a_job_that_kills_its_worker_fails_alone(tmp_path, monkeypatch):
         .iloc[0]
         .startswith("the executor lost this job: BrokenProcessPool: the worker process")
     )
+    # a lost job is a failure of this code, not a stale record: plan counts it as failed
+    from optiporous.study.plan import plan_study
+
+    shown = io.StringIO()
+    plan_study(study, stream=shown)
+    assert "1 failed (stored" in shown.getvalue() and "stale" not in shown.getvalue()
 
 
 def test_on_error_stop_on_a_process_pool(tmp_path, monkeypatch):

@@ -88,14 +88,14 @@ def test_run_writes_tables_provenance_and_plots(tmp_path, fake, capsys):
 def test_rerun_uses_the_store_and_force_recomputes(tmp_path, fake, capsys):
     study = write_study(tmp_path, BASE)
     assert main(["run", str(study)]) == 0
-    files = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (tmp_path / "out").glob("*.*")}
+    files = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (tmp_path / "out").glob("[!.]*.*")}
     capsys.readouterr()
     assert main(["run", str(study)]) == 0
     err = capsys.readouterr().err
     assert "cached 4" in err and "done 0" in err and len(fake.calls) == 4
     # a run that computes nothing writes nothing: tables, plots and study.json untouched
     assert {
-        p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (tmp_path / "out").glob("*.*")
+        p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (tmp_path / "out").glob("[!.]*.*")
     } == files
     info = json.loads((tmp_path / "out" / "study.json").read_text())
     assert [r["counts"]["done"] for r in info["runs"]] == [4]
@@ -233,6 +233,7 @@ def test_a_job_stored_by_other_code_is_stale_recomputed_or_kept(tmp_path, fake, 
     plan = capsys.readouterr().out
     assert f"{jid}" in plan and "stale" in plan.splitlines()[2]
     assert "3 cached, 1 stale (made by other code" in plan.splitlines()[-1]
+    assert ", 1 to run ->" in plan.splitlines()[-1]  # a stale job is run again
     assert main(["run", str(study), "--accept-stale"]) == 0
     assert len(fake.calls) == 4  # kept, not recomputed
     df = pd.read_csv(out / "results.csv")
@@ -245,11 +246,7 @@ def test_a_job_stored_by_other_code_is_stale_recomputed_or_kept(tmp_path, fake, 
     assert "1 made by other code: recomputed" in capsys.readouterr().err
 
 
-def test_a_second_run_on_the_same_output_is_refused_and_a_dead_runs_lock_taken_over(
-    tmp_path, fake, capsys
-):
-    import os
-    import platform
+def test_a_second_run_on_the_same_output_is_refused_until_the_first_is_gone(tmp_path, fake, capsys):
     import subprocess
     import sys
 
@@ -257,20 +254,22 @@ def test_a_second_run_on_the_same_output_is_refused_and_a_dead_runs_lock_taken_o
 
     study = write_study(tmp_path, BASE)
     out = tmp_path / "out"
-    out.mkdir()
-    alive = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    holder = (  # another run: holds the lock, as a run does, until it is killed
+        "import sys, time\n"
+        "from optiporous.study.lock import OutputLock\n"
+        f"OutputLock({str(out)!r}, 'optiporous run t').acquire()\n"
+        "print('held', flush=True)\n"
+        "time.sleep(60)\n"
+    )
+    other = subprocess.Popen([sys.executable, "-c", holder], stdout=subprocess.PIPE, text=True)
     try:
-        (out / LOCK_NAME).write_text(
-            json.dumps({"host": platform.node(), "pid": alive.pid, "what": "optiporous run t"})
-        )
+        assert other.stdout.readline().strip() == "held"
         assert main(["run", str(study)]) == 2
         err = capsys.readouterr().err
-        assert f"in use by optiporous run t (pid {alive.pid}" in err and LOCK_NAME in err
+        assert f"in use by optiporous run t (pid {other.pid}" in err, err
         assert not (out / "results.csv").exists() and len(fake.calls) == 0
     finally:
-        alive.kill()
-        alive.wait()
-    # the holder is gone (a SIGKILLed run): its lock is taken over, and released at the end
+        other.kill()  # SIGKILL: the system drops its lock, no stale lock is left behind
+        other.wait()
     assert main(["run", str(study)]) == 0
-    assert len(fake.calls) == 4 and not (out / LOCK_NAME).exists()
-    assert os.listdir(out)
+    assert len(fake.calls) == 4 and (out / LOCK_NAME).read_bytes() == b""
