@@ -28,6 +28,8 @@ __all__ = [
 ]
 
 AXIS_KINDS = ("values", "linspace", "logspace", "range")
+#: Most values one generated axis (linspace, logspace, range, sampler) may have.
+MAX_AXIS_VALUES = 1_000_000
 _QUANTITY = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(\S.*?)?\s*$")
 
 
@@ -128,8 +130,10 @@ def _axis(ctx: Context, path: KeyPath, key: str, spec: Any) -> Axis | None:
     (a, z), unit = b
     c = arg[2]
     if kind in ("linspace", "logspace"):
-        if isinstance(c, bool) or not isinstance(c, int) or c < 1:
-            ctx.problem(p, "the count (third number) must be an integer >= 1", c)
+        if isinstance(c, bool) or not isinstance(c, int) or not 1 <= c <= MAX_AXIS_VALUES:
+            ctx.problem(
+                p, f"the count (third number) must be an integer in [1, {MAX_AXIS_VALUES:,}]", c
+            )
             return None
         if kind == "logspace":
             if not (a > 0 and z > 0):
@@ -156,8 +160,10 @@ def _axis(ctx: Context, path: KeyPath, key: str, spec: Any) -> Axis | None:
         return None
     step = s[0]
     n = int(math.floor((z - a) / step + 1e-9)) + 1
-    if n > 1_000_000:
-        ctx.problem(p, f"range gives {n:,} values (at most 1,000,000); use a larger step", arg)
+    if n > MAX_AXIS_VALUES:
+        ctx.problem(
+            p, f"range gives {n:,} values (at most {MAX_AXIS_VALUES:,}); use a larger step", arg
+        )
         return None
     if all(isinstance(x, int) and not isinstance(x, bool) for x in arg):
         vals: list[Any] = [arg[0] + k * arg[2] for k in range(n)]  # integers stay integers

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from optiporous.config.load import Context, KeyPath, unknown_key_rule
-from optiporous.study.axes import Axis, check_key, parse_bounds, with_unit
+from optiporous.study.axes import MAX_AXIS_VALUES, Axis, check_key, parse_bounds, with_unit
 
 __all__ = ["SAMPLERS", "parse_sampler", "sample_unit_cube"]
 
@@ -70,8 +70,12 @@ def _sampler_settings(
         ctx.problem((*path, "kind"), f"must be one of {', '.join(SAMPLERS)}", kind)
         ok = False
     n = spec.get("n")
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        ctx.problem((*path, "n"), "the number of samples must be an integer >= 1", n)
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_AXIS_VALUES:
+        ctx.problem(
+            (*path, "n"),
+            f"the number of samples must be an integer in [1, {MAX_AXIS_VALUES:,}]",
+            n,
+        )
         ok = False
     elif kind == "sobol" and n & (n - 1):
         lo = 1 << (n.bit_length() - 1)

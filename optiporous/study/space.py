@@ -55,6 +55,8 @@ __all__ = [
 ]
 
 BLOCKS = ("product", "zip", "sampler")
+#: Most design points a study may have (before replicates).
+MAX_POINTS = 5_000_000
 
 
 @dataclass
@@ -136,7 +138,10 @@ def parse_design(ctx: Context, path: KeyPath, design: Any, root_seed: int = 0) -
             continue
         if name == "product":
             axes = parse_axes(ctx, p, block, "every combination")
-            if axes:
+            size = math.prod(len(a.values) for a in axes) if axes else 0
+            if size > MAX_POINTS:  # refused before the combinations are listed
+                ctx.problem(p, f"the product has {size:,} points (at most {MAX_POINTS:,})", size)
+            elif axes:
                 idx = itertools.product(*(range(len(a.values)) for a in axes))
                 blocks.append((axes, list(idx)))
         elif name == "zip":
@@ -165,8 +170,8 @@ def parse_design(ctx: Context, path: KeyPath, design: Any, root_seed: int = 0) -
             space.keys.append(a.key)
             space.axes.append(a)
     n = math.prod(len(pts) for _, pts in blocks) if blocks else 1
-    if n > 5_000_000:
-        ctx.problem(path, f"the design has {n:,} points (at most 5,000,000)", n)
+    if n > MAX_POINTS:
+        ctx.problem(path, f"the design has {n:,} points (at most {MAX_POINTS:,})", n)
         return DesignSpace()
     space.points = [
         tuple(itertools.chain.from_iterable(combo))
