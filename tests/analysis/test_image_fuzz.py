@@ -6,6 +6,7 @@ run."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -39,6 +40,7 @@ def _images(draw):
     return kind, img
 
 
+@pytest.mark.slow  # ~1 min: 200 analyses
 @settings(
     max_examples=200,
     derandomize=True,
