@@ -148,24 +148,16 @@ def _restore_sigterm(old) -> None:
         signal.signal(signal.SIGTERM, old)
 
 
-def _recorded(path: Path) -> dict[str, Any]:
-    """The study.json at ``path`` ({} where there is none or it is unreadable)."""
+def _history(path: Path, study_hash: str) -> list[dict[str, Any]] | None:
+    """Earlier runs of this study recorded in study.json; None where study.json is missing,
+    unreadable or another study's (an edited study file in the same folder)."""
     try:
         old = json.loads(path.read_text())
     except (OSError, ValueError):
-        return {}
-    return old if isinstance(old, dict) else {}
-
-
-def _history_is(path: Path, study_hash: str) -> bool:
-    """Whether study.json records this study (same hash)."""
-    return _recorded(path).get("study_hash") == study_hash
-
-
-def _history(path: Path, study_hash: str) -> list[dict[str, Any]]:
-    """Earlier runs of the same study recorded in study.json (for a changed study: none)."""
-    old = _recorded(path)
-    runs = old.get("runs") if old.get("study_hash") == study_hash else None
+        return None
+    if not isinstance(old, dict) or old.get("study_hash") != study_hash:
+        return None
+    runs = old.get("runs")
     return runs if isinstance(runs, list) else []
 
 
@@ -276,10 +268,11 @@ def run_study(
             command=command or list(sys.argv),
             executor=ex.describe() if ex else "none (every job stored)",
         )
-        history = _history(out / "study.json", info["study_hash"])
+        recorded = _history(out / "study.json", info["study_hash"])
+        history = recorded or []
         # a run that computes nothing records nothing, unless study.json is missing or is
         # another study's (the same folder, an edited study file)
-        record_run = ex is not None or not _history_is(out / "study.json", info["study_hash"])
+        record_run = ex is not None or recorded is None
         if record_run:
             atomic_write_json(out / "study.json", json_ready({**info, "status": "running"}))
         _header(study, len(stored), report.stale, accept_stale, len(todo), ex, stream)
