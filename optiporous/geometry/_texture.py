@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from optiporous import fixedmath as fm
+
 N_MODES = 64
 #: n is clipped to [-N_CLIP, N_CLIP] (3 standard deviations): the surface then lies between
 #: r_0 (1 - 3A) and r_0 (1 + 3A), and A < 1/3 keeps it star-shaped around the centre.
@@ -26,7 +28,7 @@ N_CLIP = 3.0
 def texture_modes(correlation: float, seed: int, n_modes: int = N_MODES):
     """Wave vectors (M, 3) and phases (M,) of the texture field."""
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x7E87]))
-    k = rng.standard_normal((n_modes, 3)) / float(correlation)
+    k = fm.standard_normal(rng, (n_modes, 3)) / float(correlation)
     ph = rng.uniform(0.0, 2.0 * np.pi, n_modes)
     return k, ph
 
@@ -40,7 +42,7 @@ def texture_value(ux, uy, uz, sx, sy, sz, k, ph):
     y = uy + sy
     z = uz + sz
     for q in range(m):
-        acc += np.cos(k[q, 0] * x + k[q, 1] * y + k[q, 2] * z + ph[q])
+        acc += fm.cos_scalar(k[q, 0] * x + k[q, 1] * y + k[q, 2] * z + ph[q])
     v = acc * np.sqrt(2.0 / m)
     if v > N_CLIP:
         return N_CLIP

@@ -26,6 +26,7 @@ import warnings
 
 import numpy as np
 
+from optiporous import fixedmath as fm
 from optiporous.errors import OptiporousError
 from optiporous.geometry import _implicit
 from optiporous.geometry._texture import texture_modes
@@ -54,7 +55,7 @@ def _hash_grid(cell: np.ndarray, radii: np.ndarray) -> np.ndarray:
     if n == 0:
         return np.ones(3, np.int64)
     cap = 8 * n + 1000
-    h = max(float(np.median(radii)), float(np.prod(cell) / cap) ** (1.0 / 3.0))
+    h = max(float(np.median(radii)), fm.cbrt_scalar(float(np.prod(cell) / cap)))
     while True:
         g = np.maximum(1, np.floor(cell / h)).astype(np.int64)
         if int(np.prod(g)) <= cap:
@@ -258,7 +259,7 @@ def _box(pores: PoreSet) -> np.ndarray:
 def _strata(box: np.ndarray, n_want: int, n_max: int) -> np.ndarray:
     """Strata per axis (near-cubic strata), at least ``n_want`` in all unless that exceeds
     ``n_max``; never more than ``n_max``."""
-    h = (float(np.prod(box)) / max(n_want, 1)) ** (1.0 / 3.0)
+    h = fm.cbrt_scalar(float(np.prod(box)) / max(n_want, 1))
     while True:
         m = np.maximum(1, np.ceil(box / h - 1e-9)).astype(np.int64)
         if int(np.prod(m)) <= n_max:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from optiporous import fixedmath as fm
 from optiporous.geometry.pores import PoreSet
 
 _FRAMES = {"x": (1, 2, 0), "y": (2, 0, 1), "z": (0, 1, 2)}  # (e1, e2, h) axis indices
@@ -31,13 +32,19 @@ _FRAMES = {"x": (1, 2, 0), "y": (2, 0, 1), "z": (0, 1, 2)}  # (e1, e2, h) axis i
 
 def _axis_rotations(n, polar, azimuth, heat_axis, rng):
     e1, e2, h = (np.eye(3)[k] for k in _FRAMES[heat_axis])
-    d = np.cos(polar) * h + np.sin(polar) * (np.cos(azimuth) * e1 + np.sin(azimuth) * e2)
+    cp, sp, ca, sa = (
+        fm.cos_scalar(polar),
+        fm.sin_scalar(polar),
+        fm.cos_scalar(azimuth),
+        fm.sin_scalar(azimuth),
+    )
+    d = cp * h + sp * (ca * e1 + sa * e2)
     d /= np.linalg.norm(d)
     p = np.cross(d, e1 if abs(np.dot(d, e1)) < 0.9 else e2)
     p /= np.linalg.norm(p)
     q = np.cross(d, p)
     psi = rng.uniform(0.0, 2.0 * np.pi, n)
-    y = np.cos(psi)[:, None] * p + np.sin(psi)[:, None] * q
+    y = fm.cos(psi)[:, None] * p + fm.sin(psi)[:, None] * q
     z = np.cross(d[None, :], y)
     R = np.empty((n, 3, 3))
     R[:, :, 0] = d
@@ -84,7 +91,12 @@ def make_poreset(
     s = float(asphericity)
     semi = np.column_stack([r * s, r / s, r])
     if isinstance(orientation, str):
-        R = Rotation.random(n, random_state=rng).as_matrix() if n else np.zeros((0, 3, 3))
+        # Haar: a normalised 4-D normal quaternion (as Rotation.random, with fixedmath draws)
+        R = (
+            Rotation.from_quat(fm.standard_normal(rng, (n, 4))).as_matrix()
+            if n
+            else np.zeros((0, 3, 3))
+        )
         if n == 1:
             R = R.reshape(1, 3, 3)
     else:

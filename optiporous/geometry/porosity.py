@@ -18,12 +18,12 @@ at the fraction ``phi*`` found follow until N is within 1.5 % of that (usually o
 from __future__ import annotations
 
 import functools
-import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
+from optiporous import fixedmath as fm
 from optiporous.errors import JammingError, OptiporousError
 from optiporous.geometry.implicit import union_porosity
 from optiporous.geometry.modify import make_poreset
@@ -45,7 +45,7 @@ def model_porosity(phi: float, e: float) -> float:
     ``P = 1 - (1 - phi) exp(-phi (e^3 - 1) / (1 - phi))``; exact for e = 1 and phi -> 0.
     Used only for the first guess of the calibration and, refitted to each measurement, for the
     next step (its accuracy against measured porosities: benchmarks/README.md)."""
-    return 1.0 - (1.0 - phi) * math.exp(-phi * (e**3 - 1.0) / (1.0 - phi))
+    return 1.0 - (1.0 - phi) * fm.exp_scalar(-phi * (fm.power_int(e, 3) - 1.0) / (1.0 - phi))
 
 
 def _solve_increasing(f: Callable[[float], float], value: float, lo: float, hi: float) -> float:
@@ -83,7 +83,7 @@ class _ScaledPSD:
         return self.psd.sample(n, rng) / self.e
 
     def mean_volume_number(self):
-        return self.psd.mean_volume_number() / self.e**3
+        return self.psd.mean_volume_number() / fm.power_int(self.e, 3)
 
 
 @dataclass(frozen=True)

@@ -44,6 +44,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from optiporous.fixedmath import cbrt_scalar
+
 # Hot helpers are inlined at the numba IR level (inline="always"): a plain call between
 # njit functions increments and decrements the reference count of every array argument
 # with atomic instructions, which took ~45 % of the run time before.
@@ -372,7 +374,7 @@ def _skin(S, a, sig):
     is the length unit).
     """
     phi = S[S_PHIT] * sig * sig * sig
-    lam = S[S_KAPPA] * 2.0 * ((0.5235987755982988 / phi) ** (1.0 / 3.0) - 1.0)
+    lam = S[S_KAPPA] * 2.0 * (cbrt_scalar(0.5235987755982988 / phi) - 1.0)
     if lam > 1.5:  # at most 0.75 mean diameters: huge shells make lists and grid scans long
         lam = 1.5
     if lam < S[S_SKIN]:

@@ -14,6 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from optiporous import fixedmath as fm
 from optiporous.packing import _edmd as K
 
 #: Return codes of :meth:`Engine.run`: the stop time reached, the run jammed (reduced pressure
@@ -24,7 +25,7 @@ RC_STOP, RC_JAMMED, RC_STALLED = K.RC_STOP, K.RC_JAMMED, K.RC_STALLED
 def lattice(n: int, L: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
     """``n`` sites of a rectangular lattice filling the box; returns sites and the smallest
     lattice spacing."""
-    s0 = (float(np.prod(L)) / n) ** (1.0 / 3.0)
+    s0 = fm.cbrt_scalar(float(np.prod(L)) / n)
     nk = np.maximum(1, np.floor(L / s0)).astype(np.int64)
     while int(np.prod(nk)) < n:
         k = int(np.argmax(L / nk))
@@ -47,7 +48,7 @@ class Engine:
         self.L = L
         self.F = np.zeros((n, K.NF))
         self.F[:, K.PX : K.PZ + 1] = pos
-        v = rng.standard_normal((n, 3))
+        v = fm.standard_normal(rng, (n, 3))
         v -= v.mean(axis=0)
         v *= math.sqrt(1.5 * n / (0.5 * float(np.sum(v * v))))
         self.F[:, K.VX : K.VZ + 1] = v
@@ -132,7 +133,7 @@ class Engine:
         4 cells per sphere), each level doubles; the top level holds spheres up to L_min/4."""
         n = a.shape[0]
         V = float(np.prod(L))
-        c0 = max(2.0 * float(a.min()) + skin, (V / (4.0 * n)) ** (1.0 / 3.0))
+        c0 = max(2.0 * float(a.min()) + skin, fm.cbrt_scalar(V / (4.0 * n)))
         top = 0.5 * float(L.min())
         cs = [c0]
         while cs[-1] < top:

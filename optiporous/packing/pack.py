@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from optiporous import fixedmath as fm
 from optiporous.errors import JammingError, OptiporousError
 from optiporous.packing.engine import RC_JAMMED, RC_STALLED, RC_STOP, Engine, lattice
 from optiporous.packing.settings import (
@@ -89,7 +90,7 @@ class Packing:
     @property
     def packing_fraction(self) -> float:
         """Sum of the sphere volumes over the box volume."""
-        return float(np.sum(4.0 / 3.0 * np.pi * self.radii**3) / np.prod(self.box))
+        return float(np.sum(4.0 / 3.0 * np.pi * fm.power_int(self.radii, 3)) / np.prod(self.box))
 
 
 class Compression:
@@ -153,7 +154,7 @@ class Compression:
         lattice sites, radii order and the engine at the lattice start."""
         box, phi, skin = self.box, self.phi, self.settings.skin
         V = float(np.prod(box))
-        scale = (phi * V / float(np.sum(np.pi / 6.0 * d**3))) ** (1.0 / 3.0)
+        scale = fm.cbrt_scalar(phi * V / float(np.sum(np.pi / 6.0 * fm.power_int(d, 3))))
         R = 0.5 * scale * d
         self.unit = unit = float(np.mean(2.0 * R))
         a = R / unit
@@ -178,7 +179,7 @@ class Compression:
                 f"phi_equilibration must satisfy 0 < phi_equilibration < "
                 f"target {phi}, but got {phi_eq}"
             )
-        self._sigma_eq = (phi_eq / phi) ** (1.0 / 3.0)
+        self._sigma_eq = fm.cbrt_scalar(phi_eq / phi)
         self._sigma0 = min(self._sigma_eq, 0.98 * wmin / (2.0 * float(a_run.max())))
         s = self.settings
         self.engine = Engine(pos, a_run, L, self._sigma0, phi, rng, skin, s.kappa, s.z_max)
@@ -218,7 +219,7 @@ class Compression:
             self._progress(
                 {
                     "stage": stage,
-                    "phi": self.phi * eng.sigma() ** 3,
+                    "phi": self.phi * fm.power_int(eng.sigma(), 3),
                     "collisions": eng.collisions,
                     "events": eng.events,
                     "wall_s": time.perf_counter() - self._t_start,
@@ -238,7 +239,7 @@ class Compression:
 
     def _jammed(self, rc: int) -> JammingError:
         s, phi = self.settings, self.phi
-        reached = phi * self.engine.sigma() ** 3
+        reached = phi * fm.power_int(self.engine.sigma(), 3)
         why = (
             f"reduced pressure PV/NkT = {self.engine.reduced_pressure:.3g} exceeded {s.z_max:.3g}"
             if rc == RC_JAMMED
@@ -292,16 +293,16 @@ class Compression:
         phi = self.phi
         for target in fractions:
             sig = self.engine.sigma()
-            if target <= phi * sig**3 * (1 + 1e-12):
+            if target <= phi * fm.power_int(sig, 3) * (1 + 1e-12):
                 # already there: the current state is an exact packing at phi sigma^3
-                yield phi * sig**3, self._snapshot(sig)
+                yield phi * fm.power_int(sig, 3), self._snapshot(sig)
                 continue
             if not target < phi:
                 raise OptiporousError(
                     f"stop packing fractions must increase and stay below the target {phi}, "
-                    f"but got {target} at {phi * sig**3:.6g}"
+                    f"but got {target} at {phi * fm.power_int(sig, 3):.6g}"
                 )
-            sig_stop = (target / phi) ** (1.0 / 3.0)
+            sig_stop = fm.cbrt_scalar(target / phi)
             self._compress_to(sig, sig_stop)
             yield target, self._snapshot(sig_stop)
 
@@ -338,8 +339,8 @@ class Compression:
             "pool_compactions": eng.n_pool_grow,
             "events_per_s": ev / max(wall_s, 1e-12),
             "reduced_pressure": eng.reduced_pressure,
-            "phi_lattice": self.phi * self._sigma0**3,
-            "phi_equilibration": self.phi * max(self._sigma0, self._sigma_eq) ** 3,
+            "phi_lattice": self.phi * fm.power_int(self._sigma0, 3),
+            "phi_equilibration": self.phi * fm.power_int(max(self._sigma0, self._sigma_eq), 3),
             "min_gap_relative": gap,
             "momentum_relative": momentum,
             "wall_s": wall_s,

@@ -50,6 +50,7 @@ from optiporous.solver import _links, _sph, _stencil
 from optiporous.solver.composite import Conductivity
 from optiporous.solver.kernel import H_RATIO, stencil
 from optiporous.solver.multigrid import AMG, StencilOperator, stencil_rows
+from optiporous.solver.pcg import norm
 
 
 class ConvergenceError(OptiporousError):
@@ -299,12 +300,12 @@ class _Explicit:
     def __call__(self, A, b, x0, tol, maxiter):
         t0 = time.perf_counter()
         x = x0.copy()
-        nb = float(np.linalg.norm(b)) or 1.0
+        nb = float(norm(b)) or 1.0
         steps = 0
         while steps < maxiter:
             _sph.explicit(self.indptr, self.indices, A.data, b, x, self.dt, self.check_every)
             steps += self.check_every
-            if np.linalg.norm(b - A @ x) <= tol * nb:
+            if norm(b - A @ x) <= tol * nb:
                 break
         self.iterations += steps
         self.solve_s += time.perf_counter() - t0
@@ -367,7 +368,7 @@ def solve(
     if maxiter is None:
         maxiter = 500 if method == "amg" else 10**7
     run = _amg_run(system, links, Ar, free) if method == "amg" else _Explicit(Ar)
-    nb = float(np.linalg.norm(br)) or 1.0
+    nb = float(norm(br)) or 1.0
     theta = np.full(A.shape[0], np.nan)
     t = tol
     while True:
@@ -413,7 +414,7 @@ def _checked_residual(
     A, b: np.ndarray, x: np.ndarray, nb: float, tol: float, run, method: str
 ) -> float:
     """The relative residual ``||b - A x|| / nb``; ConvergenceError where it misses ``tol``."""
-    residual = float(np.linalg.norm(b - A @ x)) / nb
+    residual = float(norm(b - A @ x)) / nb
     if not residual <= tol * 1.0001:
         raise ConvergenceError(
             f"the {method} solve did not converge: relative residual {residual:.3g} > "

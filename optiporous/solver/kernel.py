@@ -55,6 +55,8 @@ import math
 
 import numpy as np
 
+from optiporous import fixedmath as fm
+
 #: Smoothing length in units of the lattice spacing.
 H_RATIO = 0.6
 #: Support radius of the Wendland C2 kernel in units of h.
@@ -64,7 +66,11 @@ SUPPORT = 2.0
 def wendland_c2_f(r: np.ndarray, h: float) -> np.ndarray:
     """``F(r) = -W'(r)/r`` of the 3-D Wendland C2 kernel (1/m^5), zero for ``r >= 2h``."""
     q = np.asarray(r, dtype=np.float64) / h
-    out = 105.0 / (16.0 * math.pi * h**5) * np.clip(1.0 - q / 2.0, 0.0, None) ** 3
+    out = (
+        105.0
+        / (16.0 * math.pi * fm.power_int(h, 5))
+        * fm.power_int(np.clip(1.0 - q / 2.0, 0.0, None), 3)
+    )
     return out
 
 

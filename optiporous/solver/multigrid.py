@@ -20,6 +20,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from optiporous.solver import _stencil
+from optiporous.solver.pcg import CoarseCholesky, pcg
 
 __all__ = [
     "AMG",
@@ -171,7 +172,8 @@ def _aggregation_level(
 
 
 def _solver(levels: list, coarsest: sp.csr_matrix):
-    """The pyamg solver of the ``levels`` and the ``coarsest`` matrix (direct solve there):
+    """The pyamg solver of the ``levels`` and the ``coarsest`` matrix (a dense Cholesky there,
+    :class:`optiporous.solver.pcg.CoarseCholesky`):
     one forward Gauss-Seidel sweep before and one backward sweep after each coarse
     correction, matrix-free where the first level is a :class:`StencilOperator`."""
     from pyamg.multilevel import MultilevelSolver
@@ -180,7 +182,7 @@ def _solver(levels: list, coarsest: sp.csr_matrix):
     level = MultilevelSolver.Level()
     level.A = coarsest
     levels.append(level)
-    ml = MultilevelSolver(levels, coarse_solver="splu")
+    ml = MultilevelSolver(levels, coarse_solver=CoarseCholesky())
     change_smoothers(
         ml, ("gauss_seidel", {"sweep": "forward"}), ("gauss_seidel", {"sweep": "backward"})
     )
@@ -309,7 +311,8 @@ def lattice_blocks(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class AMG:
-    """AMG-preconditioned CG; the hierarchy is built once and reused by every call.
+    """AMG-preconditioned CG (:func:`optiporous.solver.pcg.pcg`, fixed-order dot products); the
+    hierarchy is built once and reused by every call.
 
     ``matrix`` may differ from the matrix of the hierarchy: radiation adds conductances that
     are small against conduction's, so the conduction hierarchy stays a good preconditioner
@@ -331,26 +334,12 @@ class AMG:
         self.iterations = 0
 
     def __call__(self, A, b, x0, tol, maxiter):
-        from pyamg.krylov import cg
         from threadpoolctl import threadpool_limits
 
         t0 = time.perf_counter()
-        res: list[float] = []
         with threadpool_limits(1):
-            if A is self.A:
-                x = self.ml.solve(
-                    b, x0=x0, tol=tol, accel="cg", maxiter=maxiter, cycle=self.cycle, residuals=res
-                )
-            else:
-                x, _ = cg(
-                    A,
-                    b,
-                    x0=x0,
-                    tol=tol,
-                    maxiter=maxiter,
-                    residuals=res,
-                    M=self.ml.aspreconditioner(cycle=self.cycle),
-                )
+            M = self.ml.aspreconditioner(cycle=self.cycle)
+            x, res = pcg(A, b, x0, tol, maxiter, M)
         self.iterations += max(len(res) - 1, 0)
         self.solve_s += time.perf_counter() - t0
         return x

@@ -42,6 +42,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from optiporous import fixedmath as fm
 from optiporous.solver.conduction import Links
 from optiporous.solver.rays import Exchange, PendingExchange, start_exchange_factors
 
@@ -174,7 +175,7 @@ def radiative_links(
     p_ff = np.ravel_multi_index(tuple(ijk[a] for a in order), ff_shape)
     p_ff = np.where(ok, p_ff, -1)
     area = ex.areas if area is None else np.asarray(area, dtype=np.float64)
-    coef = 4.0 * SIGMA * t_mean**3 * emissivity * area  # W/K per unit fraction
+    coef = 4.0 * SIGMA * fm.power_int(t_mean, 3) * emissivity * area  # W/K per unit fraction
     ps, pd = p_ff[ex.src], p_ff[ex.dst]
     use = (ps >= 0) & (pd >= 0) & (ps != pd)
     g = 0.5 * coef[ex.src[use]] * ex.fraction[use]

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from scipy import special
 
+from optiporous import fixedmath as fm
 from optiporous.errors import OptiporousError
 
 #: The accepted values of ``basis``.
@@ -104,7 +105,7 @@ def log_norm_interval(p: float, q: float) -> float:
     lp = float(special.log_ndtr(p))
     if lp == -math.inf:
         return lq
-    return lq + math.log1p(-math.exp(lp - lq))
+    return lq + fm.log1p_scalar(-fm.exp_scalar(lp - lq))
 
 
 # --------------------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from scipy import optimize
 
+from optiporous import fixedmath as fm
 from optiporous.packing.psd.base import (
     EPS,
     TAIL_SIGMAS,
@@ -35,7 +36,7 @@ def _exp_mean_fraction(x: float) -> float:
         return 0.5 - x / 12.0 + x * x2 * (1.0 / 720.0 - x2 * (1.0 / 30240.0 - x2 / 1209600.0))
     if x > 700.0:
         return 1.0 / x
-    return 1.0 / x - 1.0 / math.expm1(x)
+    return 1.0 / x - 1.0 / fm.expm1_scalar(x)
 
 
 def _fit_exponential_rate(mean: float, a: float, b: float) -> float:
@@ -142,8 +143,8 @@ class ExponentialPSD(GriddedPSD):
         if lam == 0.0:
             return (x - a) / L
         if lam > 0.0:
-            return np.clip(np.expm1(-lam * (x - a)) / math.expm1(-lam * L), 0.0, 1.0)
-        return np.clip(1.0 - np.expm1(lam * (b - x)) / math.expm1(lam * L), 0.0, 1.0)
+            return np.clip(fm.expm1(-lam * (x - a)) / fm.expm1_scalar(-lam * L), 0.0, 1.0)
+        return np.clip(1.0 - fm.expm1(lam * (b - x)) / fm.expm1_scalar(lam * L), 0.0, 1.0)
 
     def _g_ppf(self, u: np.ndarray) -> np.ndarray:
         a, b, lam = self.min_diameter, self.max_diameter, self.rate
@@ -152,9 +153,9 @@ class ExponentialPSD(GriddedPSD):
             if lam == 0.0:
                 x = a + u * L
             elif lam > 0.0:
-                x = a - np.log1p(u * math.expm1(-lam * L)) / lam
+                x = a - fm.log1p(u * fm.expm1_scalar(-lam * L)) / lam
             else:
-                x = b - np.log1p((1.0 - u) * math.expm1(lam * L)) / lam
+                x = b - fm.log1p((1.0 - u) * fm.expm1_scalar(lam * L)) / lam
         return np.clip(x, a, b)
 
     def number_pdf(self, d: Any) -> np.ndarray | float:
@@ -237,12 +238,12 @@ class LognormalPSD(PoreSizeDistribution):
         self.sigma = check_positive("sigma", sigma)
         self.min_diameter, self.max_diameter, lo, hi = check_bounds(min_diameter, max_diameter)
         self._d_min, self._d_max = lo, hi
-        mu = math.log(self.median_diameter)
+        mu = fm.log_scalar(self.median_diameter)
         s2 = self.sigma**2
         self.mu_number = mu - 3.0 * s2 if self.basis == "volume" else mu
         self.mu_volume = self.mu_number + 3.0 * s2
-        self._za = -math.inf if lo == 0.0 else (math.log(lo) - self.mu_number) / self.sigma
-        self._zb = math.inf if hi == math.inf else (math.log(hi) - self.mu_number) / self.sigma
+        self._za = -math.inf if lo == 0.0 else (fm.log_scalar(lo) - self.mu_number) / self.sigma
+        self._zb = math.inf if hi == math.inf else (fm.log_scalar(hi) - self.mu_number) / self.sigma
         self._logz = log_norm_interval(self._za, self._zb)
         if not math.isfinite(self._logz):
             raise PSDError("the truncation interval of the lognormal holds no mass (numerically)")
@@ -250,7 +251,7 @@ class LognormalPSD(PoreSizeDistribution):
     def _cdf_log(self, d: Any, shift: float) -> np.ndarray:
         x = np.asarray(d, dtype=float)
         with np.errstate(divide="ignore"):
-            z = (np.log(np.maximum(x, 0.0)) - self.mu_number) / self.sigma - shift
+            z = (fm.log(np.maximum(x, 0.0)) - self.mu_number) / self.sigma - shift
         return truncnorm().cdf(z, self._za - shift, self._zb - shift)
 
     def number_pdf(self, d: Any) -> np.ndarray | float:
@@ -258,8 +259,8 @@ class LognormalPSD(PoreSizeDistribution):
         x = np.asarray(d, dtype=float)
         inside = (x > 0) & (x >= self._d_min) & (x <= self._d_max)
         xs = np.where(inside, x, 1.0)
-        z = (np.log(xs) - self.mu_number) / self.sigma
-        p = np.exp(-0.5 * z * z - self._logz) / (xs * self.sigma * math.sqrt(2.0 * math.pi))
+        z = (fm.log(xs) - self.mu_number) / self.sigma
+        p = fm.exp(-0.5 * z * z - self._logz) / (xs * self.sigma * math.sqrt(2.0 * math.pi))
         return like_input(np.where(inside, p, 0.0), d)
 
     def number_cdf(self, d: Any) -> np.ndarray | float:
@@ -271,12 +272,12 @@ class LognormalPSD(PoreSizeDistribution):
     def number_ppf(self, q: Any) -> np.ndarray | float:
         u = np.clip(np.asarray(q, dtype=float), 0.0, 1.0)
         z = truncnorm().ppf(u, self._za, self._zb)
-        x = np.clip(np.exp(self.mu_number + self.sigma * z), self._d_min, self._d_max)
+        x = np.clip(fm.exp(self.mu_number + self.sigma * z), self._d_min, self._d_max)
         return like_input(x, q)
 
     def number_moment(self, k: int) -> float:
         s = self.sigma
-        return math.exp(
+        return fm.exp_scalar(
             k * self.mu_number
             + 0.5 * (k * s) ** 2
             + log_norm_interval(self._za - k * s, self._zb - k * s)

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from optiporous import fixedmath as fm
 from optiporous.packing.psd.base import PoreSizeDistribution, PSDError, check_positive, like_input
 
 
@@ -40,7 +41,7 @@ class MonodispersePSD(PoreSizeDistribution):
         return like_input(np.full(np.shape(q), self.diameter), q)
 
     def number_moment(self, k: int) -> float:
-        return self.diameter**k
+        return fm.power_int(self.diameter, k)
 
     def parameters(self) -> dict[str, Any]:
         return {"diameter_m": self.diameter}
@@ -102,7 +103,7 @@ class TablePSD(PoreSizeDistribution):
             raise PSDError(f"table diameters must be distinct, but got {d.tolist()!r}")
         self.diameters = d
         self.volume_fractions = v / v.sum()
-        p = self.volume_fractions / (d / d[-1]) ** 3
+        p = self.volume_fractions / fm.power_int(d / d[-1], 3)
         self.number_fractions = p / p.sum()
         self._cum_n = np.cumsum(self.number_fractions)
         self._cum_n[-1] = 1.0
@@ -127,7 +128,7 @@ class TablePSD(PoreSizeDistribution):
         return like_input(self.diameters[idx], q)
 
     def number_moment(self, k: int) -> float:
-        return float(np.sum(self.number_fractions * self.diameters**k))
+        return float(np.sum(self.number_fractions * fm.power_int(self.diameters, k)))
 
     def parameters(self) -> dict[str, Any]:
         return {

@@ -9,9 +9,36 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-from numpy.polynomial.legendre import leggauss
 
+from optiporous import fixedmath as fm
 from optiporous.packing.psd.base import EPS, PoreSizeDistribution, PSDError, like_input
+
+#: 8-point Gauss--Legendre nodes and weights on [-1, 1] (numpy's ``leggauss(8)``, stored: its
+#: eigenvalue solver runs in LAPACK, whose kernels differ between CPUs in the last bit).
+GAUSS_NODES = np.array(
+    [
+        -0.9602898564975362,
+        -0.7966664774136267,
+        -0.525532409916329,
+        -0.18343464249564978,
+        0.18343464249564978,
+        0.525532409916329,
+        0.7966664774136267,
+        0.9602898564975362,
+    ]
+)
+GAUSS_WEIGHTS = np.array(
+    [
+        0.10122853629037706,
+        0.22238103445337443,
+        0.3137066458778869,
+        0.36268378337836166,
+        0.36268378337836166,
+        0.3137066458778869,
+        0.22238103445337443,
+        0.10122853629037706,
+    ]
+)
 
 
 class NumberGrid:
@@ -19,7 +46,7 @@ class NumberGrid:
 
     The cells are the union of a linear grid on [a, b], a logarithmic grid (when a > 0) and a
     linear grid over each ``(lo, hi)`` of ``scales`` (where the density varies fastest); each
-    cell is integrated by ``order``-point Gauss--Legendre.  ``logw`` must be vectorised and
+    cell is integrated by 8-point Gauss--Legendre.  ``logw`` must be vectorised and
     finite on [a, b] (apart from an integrable log singularity at d = 0, where it is never
     evaluated).
     """
@@ -31,13 +58,12 @@ class NumberGrid:
         b: float,
         scales: Sequence[tuple[float, float]] = (),
         n: int = 1024,
-        order: int = 8,
     ):
         self._logw = logw
         self.a, self.b = float(a), float(b)
         sets = [np.linspace(a, b, n + 1)]
         if a > 0.0:
-            sets.append(np.geomspace(a, b, n + 1))
+            sets.append(fm.geomspace(a, b, n + 1))
         for lo, hi in scales:
             lo, hi = max(a, lo), min(b, hi)
             if hi > lo:
@@ -48,26 +74,26 @@ class NumberGrid:
         edges = edges[keep]
         edges[0], edges[-1] = a, b
         self.edges = edges
-        self._x, self._wt = leggauss(order)
+        self._x, self._wt = GAUSS_NODES, GAUSS_WEIGHTS
         half = 0.5 * np.diff(edges)
         mid = 0.5 * (edges[:-1] + edges[1:])
         nodes = mid[:, None] + half[:, None] * self._x
         lw = logw(nodes)
         self._shift = float(np.max(lw))
         self._nodes = nodes
-        self._qw = half[:, None] * self._wt * np.exp(lw - self._shift)  # weight * w(node)
+        self._qw = half[:, None] * self._wt * fm.exp(lw - self._shift)  # weight * w(node)
         self._cums: dict[int, np.ndarray] = {}
         self.total = float(self._cum(0)[-1])
         if not (self.total > 0.0 and math.isfinite(self.total)):
             raise PSDError("the size distribution has no mass on its support (numerically)")
 
     def w(self, d: np.ndarray) -> np.ndarray:
-        return np.exp(self._logw(d) - self._shift)
+        return fm.exp(self._logw(d) - self._shift)
 
     def _cum(self, k: int) -> np.ndarray:
         c = self._cums.get(k)
         if c is None:
-            f = self._qw * self._nodes**k if k else self._qw
+            f = self._qw * fm.power_int(self._nodes, k) if k else self._qw
             c = np.concatenate([[0.0], np.cumsum(f.sum(axis=1))])
             self._cums[k] = c
         return c
@@ -78,7 +104,7 @@ class NumberGrid:
         t = (0.5 * (hi + lo))[..., None] + half[..., None] * self._x
         f = self.w(t)
         if k:
-            f = f * t**k
+            f = f * fm.power_int(t, k)
         return half * (f @ self._wt)
 
     def moment(self, k: int) -> float:
@@ -143,7 +169,7 @@ def basis_log_weight(
     scale_a = a if a > 0 else 1.0
 
     def logw(d):
-        return log_g(d) - 3.0 * np.log(d / scale_a)
+        return log_g(d) - 3.0 * fm.log(d / scale_a)
 
     return logw
 

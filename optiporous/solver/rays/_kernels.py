@@ -14,6 +14,8 @@ import math
 import numpy as np
 from numba import njit
 
+from optiporous.fixedmath import cos_scalar
+
 #: Ray fates written by :func:`resolve`.
 ALIVE, ELEMENT, HOT, COLD, LOST = 0, 1, 2, 3, 4
 #: Counters of :func:`resolve`: [n_backface, n_lost, n_selfhit_retries, n_mirrors,
@@ -26,7 +28,7 @@ def cosine_dir(n, t1, t2, u1, u2, out):
     """Write into ``out`` a direction cosine-distributed (Lambert) about the unit normal ``n``
     (tangents ``t1``, ``t2``): ``sin(theta) = sqrt(u1)``, ``phi = 2 pi u2``; cos(theta) > 0."""
     r = math.sqrt(u1)
-    c = math.cos(2.0 * math.pi * u2)
+    c = cos_scalar(2.0 * math.pi * u2)
     x = r * c
     y = r * math.sqrt(max(0.0, 1.0 - c * c))  # sin(phi), phi in [0, pi) ...
     if u2 >= 0.5:  # ... or [pi, 2 pi)
@@ -67,7 +69,7 @@ def emit(
             org[r, k] = min(max(p, 0.0), box[k])
         # Lambert direction, as cosine_dir (inlined: this loop runs once per ray)
         rr = math.sqrt(u[r, 2])
-        cp = math.cos(2.0 * math.pi * u[r, 3])
+        cp = cos_scalar(2.0 * math.pi * u[r, 3])
         x = rr * cp
         y = rr * math.sqrt(max(0.0, 1.0 - cp * cp))
         if u[r, 3] >= 0.5:
