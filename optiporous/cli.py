@@ -7,6 +7,7 @@ as a packing beyond jamming), 1 an internal error.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -14,6 +15,7 @@ from pathlib import Path
 
 from optiporous import __version__
 from optiporous.errors import OptiporousError
+from optiporous.machine import FORCE_SIZE_ENV
 
 
 class _Progress:
@@ -24,18 +26,28 @@ class _Progress:
         self.every_s = every_s
         self.t_last = -1e9
         self.ev_last = 0
+        self.phi_last: float | None = None
         self.t0 = time.perf_counter()
 
     def __call__(self, info: dict) -> None:
         now = time.perf_counter()
         if now - self.t_last < self.every_s:
             return
-        rate = (info["events"] - self.ev_last) / max(now - self.t_last, 1e-9) if self.ev_last else 0
+        dt = max(now - self.t_last, 1e-9)
+        rate = (info["events"] - self.ev_last) / dt if self.ev_last else 0
+        eta = ""
+        if info["stage"] == "compression" and self.phi_last is not None:
+            # the recent growth of phi, extrapolated: the compression slows toward jamming
+            grow = (info["phi"] - self.phi_last) / dt
+            if grow > 0:
+                eta = f" ETA {max(info['target'] - info['phi'], 0.0) / grow:.0f}s"
         self.t_last, self.ev_last = now, info["events"]
+        self.phi_last = info["phi"] if info["stage"] == "compression" else None
         print(
-            f"[pack] {info['stage']:<13} phi={info['phi']:.4f} collisions={info['collisions']:,} "
+            f"[pack] {info['stage']:<13} phi={info['phi']:.4f}/{info['target']:.4f} "
+            f"collisions={info['collisions']:,} "
             f"events={info['events']:,} ({rate:,.0f}/s) Z={info['reduced_pressure']:.3g} "
-            f"{info['wall_s']:.0f}s",
+            f"{info['wall_s']:.0f}s{eta}",
             file=self.stream,
             flush=True,
         )
@@ -186,6 +198,12 @@ def build_parser() -> argparse.ArgumentParser:
     from optiporous.analysis.commands import add_subcommands
 
     add_subcommands(sub)
+    for p in sub.choices.values():
+        p.add_argument(
+            "--force-size",
+            action="store_true",
+            help="start work that the size guards refuse as too large for this machine's memory",
+        )
     return ap
 
 
@@ -312,6 +330,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
+    before = os.environ.get(FORCE_SIZE_ENV)
+    if args.force_size:  # the environment reaches the worker processes too
+        os.environ[FORCE_SIZE_ENV] = "1"
     try:
         return func(args)
     except OptiporousError as e:
@@ -320,6 +341,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"optiporous {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if before is None:
+            os.environ.pop(FORCE_SIZE_ENV, None)
+        else:
+            os.environ[FORCE_SIZE_ENV] = before
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -50,18 +50,21 @@ def test_pack_writes_csv_and_json(tmp_path, capsys):
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_progress_line(capsys):
+def test_progress_line_with_the_compression_eta(monkeypatch):
     import io
 
-    from optiporous.cli import _Progress
+    from optiporous import cli
 
+    clock = iter([0.0, 10.0, 20.0])
+    monkeypatch.setattr(cli.time, "perf_counter", lambda: next(clock))
     buf = io.StringIO()
-    prog = _Progress(stream=buf, every_s=0.0)
-    for ev in (10, 20):
+    prog = cli._Progress(stream=buf, every_s=0.0)
+    for ev, phi in ((10, 0.40), (20, 0.45)):  # +0.05 in 10 s: 0.15 to go takes 30 s
         prog(
             {
                 "stage": "compression",
-                "phi": 0.5,
+                "phi": phi,
+                "target": 0.6,
                 "collisions": ev,
                 "events": ev,
                 "wall_s": 1.0,
@@ -69,7 +72,8 @@ def test_progress_line(capsys):
             }
         )
     lines = buf.getvalue().splitlines()
-    assert len(lines) == 2 and "compression" in lines[0] and "phi=0.5000" in lines[0]
+    assert len(lines) == 2 and "compression" in lines[0] and "phi=0.4000/0.6000" in lines[0]
+    assert "ETA" not in lines[0] and lines[1].endswith("ETA 30s")
 
 
 def test_quickstart_config_is_valid():

@@ -220,6 +220,7 @@ class Compression:
                 {
                     "stage": stage,
                     "phi": self.phi * fm.power_int(eng.sigma(), 3),
+                    "target": self.phi,
                     "collisions": eng.collisions,
                     "events": eng.events,
                     "wall_s": time.perf_counter() - self._t_start,

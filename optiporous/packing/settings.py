@@ -11,11 +11,12 @@ import numpy as np
 from optiporous.config.job import check_packing
 from optiporous.config.schema import PackingConfig
 from optiporous.errors import OptiporousError
+from optiporous.machine import check_fits
 
 __all__ = [
     "DEFAULT_KAPPA",
     "DEFAULT_SKIN",
-    "MAX_SPHERES",
+    "BYTES_PER_SPHERE",
     "PHI_EQUILIBRATION",
     "PackingSettings",
     "check_box",
@@ -29,8 +30,9 @@ DEFAULT_SKIN = 0.15
 DEFAULT_KAPPA = 1.0
 #: Packing fraction of the equilibration stage (at most half the target).
 PHI_EQUILIBRATION = 0.3
-#: Most spheres one packing may hold (about what fits this machine's memory).
-MAX_SPHERES = 20_000_000
+#: Memory of a packing per sphere (bytes): 100,000 spheres of the exponential PSD hold 522 MB
+#: at their peak, ~170 MB of it the interpreter and the compiled kernels (benchmarks/README.md).
+BYTES_PER_SPHERE = 4000
 
 
 def number_of_spheres(box: np.ndarray, mean_volume: float, packing_fraction: float) -> int:
@@ -107,11 +109,13 @@ def initial_diameters(
             if n_spheres is not None
             else number_of_spheres(box, float(psd.mean_volume_number()), phi)
         )
-        if n > MAX_SPHERES:
-            raise OptiporousError(
-                f"the box holds about {n} spheres of this size distribution; more than "
-                f"{MAX_SPHERES:,} does not fit this machine: use a smaller box or larger pores"
-            )
+        check_fits(
+            "geometry.box with this size distribution",
+            int(n),
+            "spheres",
+            BYTES_PER_SPHERE,
+            "choose a smaller geometry.box or larger pores",
+        )
         d = np.asarray(psd.sample(int(n), rng), dtype=float)
     else:
         d = np.asarray(diameters, dtype=float).ravel()

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from optiporous import fixedmath as fm
 from optiporous.config.lattice import lattice_rule
 from optiporous.errors import OptiporousError
+from optiporous.machine import USABLE_SHARE, available_memory, check_fits
 
 
 def lattice_shape(box, resolution: float) -> tuple[int, int, int]:
@@ -40,35 +42,20 @@ def lattice_shape(box, resolution: float) -> tuple[int, int, int]:
 BYTES_PER_PARTICLE = 300
 
 
-def _memory_bytes() -> int | None:
-    """This machine's physical memory (bytes), or None where it cannot be read."""
-    import os
-
-    try:
-        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
 def check_memory(shape, resolution: float) -> None:
-    """Refuse a lattice that cannot fit this machine's memory, before any work.
-
-    Raises
-    ------
-    OptiporousError
-        ``prod(shape) * BYTES_PER_PARTICLE`` exceeds 90 % of the physical memory (a 5 mm
-        box at 10 um is 125 M particles, ~35 GiB: killed for memory after minutes otherwise).
-    """
+    """Refuse a lattice that cannot fit this machine's available memory, before any work
+    (:func:`optiporous.machine.check_fits`, ``BYTES_PER_PARTICLE`` per particle)."""
     n = int(np.prod(np.asarray(shape, dtype=np.int64)))
-    memory = _memory_bytes()
-    if memory and n * BYTES_PER_PARTICLE > 0.9 * memory:
-        finest = resolution * (n * BYTES_PER_PARTICLE / (0.9 * memory)) ** (1.0 / 3.0)
-        raise OptiporousError(
-            f"solver.resolution {resolution:.4g} m gives {n:,} particles, about "
-            f"{n * BYTES_PER_PARTICLE / 2**30:.0f} GiB (~{BYTES_PER_PARTICLE} B per particle), "
-            f"more than this machine's {memory / 2**30:.0f} GiB; choose a solver.resolution of "
-            f"at least {finest:.3g} m that divides the box, or a smaller box"
-        )
+    memory = available_memory() or 0
+    finest = resolution * fm.cbrt_scalar(n * BYTES_PER_PARTICLE / max(USABLE_SHARE * memory, 1.0))
+    check_fits(
+        f"solver.resolution {resolution:.4g} m",
+        n,
+        "particles",
+        BYTES_PER_PARTICLE,
+        f"choose a solver.resolution of at least {finest:.3g} m that divides the box, or a "
+        "smaller box",
+    )
 
 
 def check_conductivities(k_solid: float, k_gas: float) -> None:

@@ -414,10 +414,12 @@ def test_a_failing_solve_leaves_no_ray_tracing_behind(monkeypatch):
 def test_a_lattice_larger_than_the_machine_is_refused_before_anything_runs(monkeypatch):
     """A 5 mm box at 10 um is 125 M particles (~35 GiB): refused with the figures and the next
     step before the phases or the mesh are made, not killed for memory after minutes."""
+    from optiporous import machine
     from optiporous.errors import OptiporousError
     from optiporous.solver import lattice
 
-    monkeypatch.setattr(lattice, "_memory_bytes", lambda: 24 * 2**30)
+    for module in (machine, lattice):
+        monkeypatch.setattr(module, "available_memory", lambda: 24 * 2**30)
     pores = PoreSet(
         cell=np.full(3, 5e-3),
         box=np.full(3, 5e-3),
@@ -427,9 +429,11 @@ def test_a_lattice_larger_than_the_machine_is_refused_before_anything_runs(monke
     )
     with pytest.raises(
         OptiporousError,
-        match=r"solver.resolution 1e-05 m gives 125,000,000 "
-        r"particles, about 35 GiB .* more than this machine's 24 GiB; choose a "
-        r"solver.resolution of at least 1.17e-05 m",
+        match=r"solver.resolution 1e-05 m gives about 125,000,000 "
+        r"particles, about 34.9 GiB .* more than the 24.0 GiB this machine has available; "
+        r"choose a solver.resolution of at least 1.17e-05 m .*--force-size",
     ):
         conductivity(pores, cfg(resolution=1e-5))
     lattice.check_memory((250, 250, 250), 2e-5)  # 15.6 M particles fit
+    monkeypatch.setenv(machine.FORCE_SIZE_ENV, "1")
+    lattice.check_memory((500, 500, 500), 1e-5)  # --force-size: started anyway

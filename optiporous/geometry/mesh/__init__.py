@@ -54,6 +54,7 @@ from optiporous.geometry.mesh.tessellation import (
     pore_mesh,
 )
 from optiporous.geometry.pores import PoreSet
+from optiporous.machine import check_fits
 
 __all__ = [
     "ENGINES",
@@ -136,6 +137,29 @@ def engine_function(name: str) -> Callable:
 _DISTRIBUTIONS = {"skimage": "scikit-image"}
 
 
+#: Peak memory of the contour engine per node of its grid (bytes): 5.9 GB for the paper PSD's
+#: 469^3 nodes at 10 um, triangles included; of the boolean engine per pore triangle:
+#: 1.7 GB for 2.9 M (benchmarks/README.md, "Geometry").
+BYTES_PER_NODE, BYTES_PER_TRIANGLE = 60, 600
+
+
+def check_mesh_size(pores: PoreSet, edge_length: float, engine: str) -> None:
+    """Refuse a mesh that cannot fit the available memory, before it is built: the contour
+    engine's grid nodes, or the boolean engine's pore triangles (equilateral triangles of edge
+    ``edge_length`` on the pores' equivalent spheres)."""
+    e = float(edge_length)
+    fix = "choose a larger mesh edge length (mesh.edge_length) or a smaller box"
+    if engine == "contour":
+        nodes = int(np.prod(np.ceil(np.asarray(pores.box, float) / e) + 1.0))
+        check_fits(f"the contour mesh at edge {e:.3g} m", nodes, "nodes", BYTES_PER_NODE, fix)
+        return
+    area = float(np.sum(np.pi * pores.equivalent_diameters() ** 2))
+    triangles = int(area / (0.25 * np.sqrt(3.0) * e * e))
+    check_fits(
+        f"the {engine} mesh at edge {e:.3g} m", triangles, "triangles", BYTES_PER_TRIANGLE, fix
+    )
+
+
 def build_mesh(
     pores: PoreSet, edge_length: float | None = None, progress=None, engine: str = "contour"
 ):
@@ -171,6 +195,7 @@ def build_mesh(
     box = np.asarray(pores.box, float)
     if not np.all(box > 0):
         raise OptiporousError(f"mesh: the sample box must have positive edges, got {box}")
+    check_mesh_size(pores, e, engine)
     t0 = time.perf_counter()
     v, f, info = build(pores, e, progress)
     mesh = trimesh.Trimesh(vertices=v, faces=f, process=False)

@@ -128,7 +128,7 @@ def material_field(pores: PoreSet, n: np.ndarray, spacing: np.ndarray):
         )
     wx, wy = np.ones(lengths.shape[0]), np.ones(lengths.shape[1])
     wx[0] = wx[-1] = wy[0] = wy[-1] = 0.5
-    return s, float(wx @ lengths @ wy) * float(spacing[0] * spacing[1])
+    return s, float((wx[:, None] * lengths * wy[None, :]).sum()) * float(spacing[0] * spacing[1])
 
 
 def _level_view(s: np.ndarray, c: float) -> np.ndarray:

@@ -203,7 +203,9 @@ def pore_mesh(pores: PoreSet, i: int, edge_length: float):
         raise OptiporousError(f"pore index {i} out of range for {pores.n} pores")
     local, faces = _pore_local(pores, int(i), e, Texture(pores))
     rot = np.asarray(pores.rotations[i], dtype=float)
-    verts = local @ rot.T + np.asarray(pores.centres[i], dtype=float)
+    # local @ rot.T term by term: BLAS's FMA kernels would round differently on other CPUs
+    verts = local[:, 0:1] * rot[:, 0] + local[:, 1:2] * rot[:, 1] + local[:, 2:3] * rot[:, 2]
+    verts += np.asarray(pores.centres[i], dtype=float)
     return verts, np.array(faces)
 
 

@@ -41,6 +41,14 @@ GAUSS_WEIGHTS = np.array(
 )
 
 
+def _weighted_sum(f: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``f @ w`` over the last axis, term by term in a fixed order (``@`` is BLAS)."""
+    out = f[..., 0] * w[0]
+    for j in range(1, w.shape[0]):
+        out = out + f[..., j] * w[j]
+    return out
+
+
 class NumberGrid:
     r"""CDF, partial moments and inverse CDF of an unnormalised density :math:`w(d)` on [a, b].
 
@@ -105,7 +113,7 @@ class NumberGrid:
         f = self.w(t)
         if k:
             f = f * fm.power_int(t, k)
-        return half * (f @ self._wt)
+        return half * _weighted_sum(f, self._wt)
 
     def moment(self, k: int) -> float:
         r""":math:`\int w\, d^k / \int w`."""
