@@ -5,12 +5,15 @@ to write is left as it is (its modification time too)."""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
+
+from optiporous.errors import OptiporousError
 
 
 def _umask() -> int:
@@ -33,11 +36,29 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes | Iterable[bytes]) -
     """Write ``data`` (bytes, or an iterable of byte chunks: large files without holding them
     in memory) to ``path`` atomically (temp file + fsync + rename).
 
+    A failure of the file system (a full disk, a read-only folder) raises
+    :class:`~optiporous.errors.OptiporousError` naming the file; the temp file is removed and
+    the old file, if any, is left as it was.
+
     A file that already holds exactly ``data`` (bytes) is left untouched, so rewriting an
     unchanged table or picture changes nothing on disk (a committed result stays clean)."""
     path = Path(path)
     if isinstance(data, (bytes, bytearray, memoryview)) and _holds(path, bytes(data)):
         return
+    try:
+        _replace_atomically(path, data)
+    except OSError as exc:  # full disk, read-only or unwritable folder, quota, ...
+        raise OptiporousError(
+            f"cannot write {path}: {exc.strerror or exc} "
+            f"({errno.errorcode.get(exc.errno or 0, 'OSError')}); nothing was half-written "
+            "(a previous file there is unchanged): free space on that disk or choose a "
+            "writable output folder, then run again"
+        ) from exc
+
+
+def _replace_atomically(path: Path, data: bytes | Iterable[bytes]) -> None:
+    """Temp file in the same folder, fsync, ``os.replace``; the temp file is removed on any
+    error."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:

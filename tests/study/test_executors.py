@@ -119,3 +119,52 @@ def test_dask_local_cluster_gives_the_serial_table(tmp_path, serial_table):
     assert report.done == 4, err.getvalue()
     assert "dask (LocalCluster, 2 workers)" in err.getvalue()
     _compare(serial_table, pd.read_csv(tmp_path / "out" / "results.csv"))
+
+
+#: Imported by every Python process started while it is on PYTHONPATH (the Dask workers):
+#: the first run of the job at expansion 1.2, replicate seed SEED, kills its worker mid-job.
+_KILLER = """
+import os, pathlib
+from optiporous.study import worker
+
+_real = worker.evaluate
+_marker = pathlib.Path(os.environ["OPTIPOROUS_TEST_KILL_MARKER"])
+
+
+def evaluate(cfg, progress=None):
+    if cfg.geometry.pores.expansion == 1.2 and cfg.geometry.seed == SEED:
+        try:
+            fd = os.open(_marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            pass  # the retry: run it
+        else:
+            os.write(fd, str(os.getpid()).encode())
+            os.close(fd)
+            os._exit(9)  # the worker dies in the middle of the job
+    return _real(cfg, progress)
+
+
+worker.evaluate = evaluate
+"""
+
+
+def test_dask_retries_the_job_of_a_killed_worker(tmp_path, monkeypatch, serial_table):
+    """A Dask worker killed mid-job: the scheduler hands the job to a new worker, nothing is
+    lost and the table is complete and equal to the serial one."""
+    pytest.importorskip("dask.distributed")
+    import os
+
+    from optiporous.study.jobs import replicate_seeds
+
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    seed = replicate_seeds(3, 2)[0]
+    (hook / "sitecustomize.py").write_text(_KILLER.replace("SEED", str(seed)))
+    marker = tmp_path / "killed"
+    monkeypatch.setenv("OPTIPOROUS_TEST_KILL_MARKER", str(marker))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(hook), os.environ.get("PYTHONPATH", "")]))
+    err = io.StringIO()
+    report = run_study(write_study(tmp_path, TINY), executor="dask", workers=2, stream=err)
+    assert marker.exists(), "no worker was killed: the hook did not run"
+    assert report.done == 4 and report.failed == 0, err.getvalue()
+    _compare(serial_table, pd.read_csv(tmp_path / "out" / "results.csv"))
