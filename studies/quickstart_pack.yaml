@@ -8,4 +8,4 @@ geometry:
   pores:
     size_distribution: {kind: exponential, mean_diameter: 75 um, min_diameter: 20 um, max_diameter: 400 um}
     porosity: 0.50
-  packing: {equilibration_collisions: 50, growth_rate: 0.01}
+  packing: {equilibration_collisions: 50}

@@ -176,7 +176,7 @@ class PackingConfig:
     """
 
     equilibration_collisions: int = 50
-    growth_rate: float = 0.01
+    growth_rate: float = 0.05
     n_spheres: int | None = None
 
     def __post_init__(self) -> None:

@@ -54,8 +54,11 @@ class PackingSettings(PackingConfig):
     equilibration_collisions : int
         Elastic collisions per sphere before compression (paper: 50).
     growth_rate : float
-        Dimensionless LS growth rate (see the module docstring); smaller is slower but reaches
-        denser, better relaxed packings.
+        Dimensionless LS growth rate (see the module docstring); smaller is slower and leaves
+        a packing nearer equilibrium (lower pressure, fewer near-contacts). Default 0.05: the
+        reference EDMD code's workload (141 collisions per sphere for equal spheres to 0.60),
+        3x fewer collisions than 0.01, and the paper foam's k is the same from 0.003 to 0.1
+        within the replicate spread (``benchmarks/README.md``, "Compression rate").
     n_spheres : int or None
         Number of spheres; ``None``: ``round(phi V / E[v])`` from the PSD's mean volume. When
         given, the drawn diameters are rescaled to fill ``phi`` (their shape is kept).

@@ -91,7 +91,7 @@ def test_full_design_config_parses_in_si_units(tmp_path):
     p = g.pores
     assert (p.porosity, p.expansion, p.asphericity) == (0.75, 1.0, 1.0)
     assert p.orientation == "random" and p.texture is None and p.phase == "void"
-    assert (g.packing.equilibration_collisions, g.packing.growth_rate) == (50, 0.01)
+    assert (g.packing.equilibration_collisions, g.packing.growth_rate) == (50, 0.05)
     s = cfg.solver
     assert s.direction == ("z",)
     assert s.resolution == pytest.approx(1e-5, rel=1e-15)
