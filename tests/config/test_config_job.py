@@ -91,7 +91,7 @@ def test_full_design_config_parses_in_si_units(tmp_path):
     p = g.pores
     assert (p.porosity, p.expansion, p.asphericity) == (0.75, 1.0, 1.0)
     assert p.orientation == "random" and p.texture is None and p.phase == "void"
-    assert (g.packing.equilibration_collisions, g.packing.growth_rate) == (50, 0.05)
+    assert (g.packing.equilibration_collisions, g.packing.growth_rate) == (50, 0.01)
     s = cfg.solver
     assert s.direction == ("z",)
     assert s.resolution == pytest.approx(1e-5, rel=1e-15)
@@ -120,7 +120,7 @@ def test_defaults(tmp_path):
     ) == (1.0, 1.0, "random", None, "void")
     assert (g.packing.equilibration_collisions, g.packing.growth_rate, g.packing.n_spheres) == (
         50,
-        0.01,
+        0.05,
         None,
     )
     assert s.direction == ("z",) and s.resolution == 1e-5
