@@ -52,7 +52,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, vectorize
+from numba import njit
 
 _LN2_HI = 6.93147180369123816490e-01  # 32 trailing zero bits: k * _LN2_HI is exact
 _LN2_LO = 1.90821492927058770002e-10
@@ -199,43 +199,70 @@ def cbrt_scalar(x: float) -> float:
     return y if x > 0.0 else -y
 
 
-# numpy-style ufuncs (any shape, broadcasting, ``out=``) over the scalar kernels
-_UFUNC = vectorize(["float64(float64)"], cache=True)
+@njit(cache=True)
+def _apply(kind: int, x: np.ndarray) -> np.ndarray:
+    """One of the scalar kernels over a flat float64 array (one dispatcher, loaded lazily)."""
+    out = np.empty_like(x)
+    for i in range(x.shape[0]):
+        v = x[i]
+        if kind == 0:
+            out[i] = exp_scalar(v)
+        elif kind == 1:
+            out[i] = log_scalar(v)
+        elif kind == 2:
+            out[i] = log1p_scalar(v)
+        elif kind == 3:
+            out[i] = expm1_scalar(v)
+        elif kind == 4:
+            out[i] = sin_scalar(v)
+        elif kind == 5:
+            out[i] = cos_scalar(v)
+        else:
+            out[i] = cbrt_scalar(v)
+    return out
 
 
-@_UFUNC
+def _elementwise(kind: int, x):
+    """``x`` (a float or an array of any shape) through kernel ``kind``: an array of the same
+    shape, or a float for a scalar."""
+    a = np.asarray(x, dtype=np.float64)
+    out = _apply(kind, np.ascontiguousarray(a).reshape(-1)).reshape(a.shape)
+    return float(out) if out.ndim == 0 else out
+
+
 def exp(x):
-    return exp_scalar(x)
+    """:math:`e^x`, elementwise (float or array)."""
+    return _elementwise(0, x)
 
 
-@_UFUNC
 def log(x):
-    return log_scalar(x)
+    r""":math:`\ln x`, elementwise (nan below 0, -inf at 0)."""
+    return _elementwise(1, x)
 
 
-@_UFUNC
 def log1p(x):
-    return log1p_scalar(x)
+    r""":math:`\ln(1 + x)`, elementwise, accurate for small ``x``."""
+    return _elementwise(2, x)
 
 
-@_UFUNC
 def expm1(x):
-    return expm1_scalar(x)
+    """:math:`e^x - 1`, elementwise, accurate for small ``x``."""
+    return _elementwise(3, x)
 
 
-@_UFUNC
 def sin(x):
-    return sin_scalar(x)
+    r""":math:`\sin x`, elementwise."""
+    return _elementwise(4, x)
 
 
-@_UFUNC
 def cos(x):
-    return cos_scalar(x)
+    r""":math:`\cos x`, elementwise."""
+    return _elementwise(5, x)
 
 
-@_UFUNC
 def cbrt(x):
-    return cbrt_scalar(x)
+    """:math:`x^{1/3}` (real, odd), elementwise."""
+    return _elementwise(6, x)
 
 
 def geomspace(start: float, stop: float, num: int) -> np.ndarray:
