@@ -1,6 +1,6 @@
 # A single job config for `optiporous pack`:
 # pack pores of the paper's exponential size distribution (by number; 20-400 um, mean 75 um)
-# into a periodic 2 mm cube up to a packing fraction of 0.50: about 5,600 pores, ~15 s.
+# into a periodic 2 mm cube up to a packing fraction of 0.50: about 5,600 pores, ~5 s.
 # e.g. optiporous pack studies/quickstart_pack.yaml --out results/quickstart_pack
 geometry:
   box: [2 mm, 2 mm, 2 mm]

@@ -3,8 +3,10 @@
 One PNG per design key, ``<last part of the key>.png`` (the whole dotted key where two keys
 share their last part): k_eff and k_conduction (mW/m/K) versus the key with error bars of the
 replicate standard deviation and the mean discretisation error (``k_eff_error_W_mK``) added in
-quadrature, dashed lines at k_gas and k_solid; beside it the porosity and
-the open-cell fraction. Other design keys: one curve per combination of their values when
+quadrature; the y-axis spans the data, the Hashin--Shtrikman band where the porosity is the key,
+dashed lines at k_gas and k_solid where they fall in that range (else named in a note); beside
+it the porosity and the open-cell fraction. Angles are shown in degrees, lengths in µm. A key
+with a single value gets no plot. Other design keys: one curve per combination of their values when
 there are at most six, else the mean over them at each value of the key; a space-filling
 sample (each value of the key at one design point) is drawn as points, not curves.
 """
@@ -25,6 +27,31 @@ from optiporous.study.tables import RESULTS
 __all__ = ["plot_results", "plot_results_file"]
 
 _MAX_CURVES = 6
+
+#: How a design key is shown on an axis: (unit, factor from SI), by the key's last part; angles
+#: in degrees (the config and the tables hold radians, SI).
+_DISPLAY = {
+    "polar": ("deg", 180.0 / np.pi),
+    "azimuth": ("deg", 180.0 / np.pi),
+    "resolution": ("µm", 1e6),
+    "diameter": ("µm", 1e6),
+    "mean_diameter": ("µm", 1e6),
+    "median_diameter": ("µm", 1e6),
+    "min_diameter": ("µm", 1e6),
+    "max_diameter": ("µm", 1e6),
+    "edge_length": ("µm", 1e6),
+    "correlation": ("–", 1.0),
+    "T_hot": ("K", 1.0),
+    "T_cold": ("K", 1.0),
+    "k_solid": ("mW/m/K", 1e3),
+    "k_gas": ("mW/m/K", 1e3),
+}
+
+
+def axis_label(key: str) -> tuple[str, float]:
+    """The axis label of a design key with its unit, and the factor from its SI values."""
+    unit, factor = _DISPLAY.get(key.split(".")[-1], ("", 1.0))
+    return (f"{key} ({unit})" if unit else key), factor
 
 
 def _file_names(keys: Sequence[str]) -> dict[str, str]:
@@ -62,6 +89,9 @@ def _plot_key(
     from optiporous.io import atomic_write_bytes
 
     x, labels = _xvalues(df[key])
+    xlabel, factor = axis_label(key)
+    if labels is None:
+        x = x * factor
     d = df.assign(_x=x)
     series, scatter = _series(d, x, others)
     fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
@@ -79,8 +109,8 @@ def _plot_key(
         ):
             lab = f"{name}{suffix}" if name else (label or None)
             _errorbars(ax, sub, col, scale, ls="none" if scatter else ls, mk=mk, cc=cc, lab=lab)
-    _draw_reference_lines(axes[0], k_gas, k_solid)
-    _label_axes(axes, key, labels, several=len(series) > 1)
+    _draw_bounds(axes[0], d, key, k_gas, k_solid)
+    _label_axes(axes, xlabel, labels, several=len(series) > 1)
     fig.suptitle(title)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
@@ -147,10 +177,44 @@ def _errorbars(ax, sub, col: str, scale: float, *, ls: str, mk: str, cc, lab) ->
     )
 
 
-def _draw_reference_lines(ax, k_gas: float | None, k_solid: float | None) -> None:
-    """Draw the dashed, annotated lines at k_gas and k_solid (mW/m/K) where given."""
+def hashin_shtrikman(porosity, k_gas: float, k_solid: float) -> tuple:
+    r"""The Hashin--Shtrikman bounds (W/m/K) of an isotropic two-phase material of gas fraction
+    ``porosity`` (Hashin & Shtrikman, J. Appl. Phys. 33, 3125 (1962)):
+
+    .. math:: k_{HS}^{\pm} = k_1 + \frac{\phi_2}{1/(k_2 - k_1) + \phi_1 / (3 k_1)}
+
+    with phase 1 the solid (upper bound) or the gas (lower bound)."""
+    p = np.asarray(porosity, dtype=float)
+    ks, kg = float(k_solid), float(k_gas)
+    upper = ks + p / (1.0 / (kg - ks) + (1.0 - p) / (3.0 * ks))
+    lower = kg + (1.0 - p) / (1.0 / (ks - kg) + p / (3.0 * kg)) if kg > 0 else np.zeros_like(p)
+    return lower, upper
+
+
+def _draw_bounds(ax, d, key: str, k_gas: float | None, k_solid: float | None) -> None:
+    """The y-range of the data (the error bars drawn), then what helps read it: the
+    Hashin--Shtrikman band where the porosity is the design key, and dashed lines at k_gas and
+    k_solid where they fall inside that range (outside it they are named in a note: drawing
+    them would flatten the trend to a line)."""
+    lo, hi = ax.get_ylim()
+    if key.endswith("pores.porosity") and k_gas is not None and k_solid is not None:
+        g = d.groupby("_x")["porosity"].mean().sort_index()
+        hs_lo, hs_hi = hashin_shtrikman(g.to_numpy(), k_gas, k_solid)
+        ax.fill_between(
+            g.index,
+            1e3 * hs_lo,
+            1e3 * hs_hi,
+            color="grey",
+            alpha=0.15,
+            lw=0,
+            label="Hashin-Shtrikman bounds",
+        )
+        lo, hi = min(lo, 1e3 * hs_lo.min()), max(hi, 1e3 * hs_hi.max())
+    off = []
     for k, name in ((k_gas, "k_gas"), (k_solid, "k_solid")):
-        if k is not None:
+        if k is None:
+            continue
+        if lo <= 1e3 * k <= hi:
             ax.axhline(1e3 * k, color="grey", ls="--", lw=1)
             ax.annotate(
                 name,
@@ -161,9 +225,14 @@ def _draw_reference_lines(ax, k_gas: float | None, k_solid: float | None) -> Non
                 xytext=(2, 2),
                 textcoords="offset points",
             )
+        else:
+            off.append(f"{name} = {1e3 * k:.1f}")
+    ax.set_ylim(lo, hi)
+    if off:
+        ax.set_title(", ".join(off) + " mW/m/K (off scale)", fontsize=8, color="grey")
 
 
-def _label_axes(axes, key: str, labels: list[str] | None, *, several: bool) -> None:
+def _label_axes(axes, xlabel: str, labels: list[str] | None, *, several: bool) -> None:
     """Label the three panels, with legends and the key's tick labels where not numeric."""
     ax = axes[0]
     ax.set_ylabel("thermal conductivity (mW/m/K)")
@@ -173,7 +242,7 @@ def _label_axes(axes, key: str, labels: list[str] | None, *, several: bool) -> N
     if several:
         axes[1].legend(fontsize=7)
     for ax in axes:
-        ax.set_xlabel(key)
+        ax.set_xlabel(xlabel)
         if labels is not None:
             ax.set_xticks(range(len(labels)), labels)
 
@@ -204,7 +273,7 @@ def plot_results(
     Returns
     -------
     list of Path
-        The files written (none when no job succeeded).
+        The files written (none when no job succeeded, or no key takes two values).
     """
     import pandas as pd
 
@@ -214,11 +283,13 @@ def plot_results(
     ok = df[df["status"].isin(RESULTS)]
     if ok.empty:
         return []
-    names = _file_names(keys)
+    # a key with one value is no axis (and no curve label): it is the same at every point
+    varied = [k for k in keys if ok[k].astype(str).nunique() > 1]
+    names = _file_names(varied)
     out = []
-    for key in keys:
+    for key in varied:
         p = Path(out_dir) / names[key]
-        _plot_key(ok, key, [k for k in keys if k != key], p, title, k_gas, k_solid)
+        _plot_key(ok, key, [k for k in varied if k != key], p, title, k_gas, k_solid)
         out.append(p)
     return out
 
