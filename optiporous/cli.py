@@ -186,6 +186,17 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_config(args: argparse.Namespace) -> int:
+    from optiporous.analysis.config import IMAGE_REFERENCE
+    from optiporous.config.reference import JOB_REFERENCE, reference_markdown
+    from optiporous.optimize.spec import OPTIMIZE_REFERENCE
+    from optiporous.study.schema import STUDY_REFERENCE
+
+    kinds = (JOB_REFERENCE, STUDY_REFERENCE, OPTIMIZE_REFERENCE, IMAGE_REFERENCE)
+    sys.stdout.write(reference_markdown(kinds))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="optiporous",
@@ -198,6 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     from optiporous.analysis.commands import add_subcommands
 
     add_subcommands(sub)
+    _add_config_command(sub)
     for p in sub.choices.values():
         p.add_argument(
             "--force-size",
@@ -324,6 +336,26 @@ def _add_study_commands(sub) -> None:
     p.add_argument("--workers", type=int, metavar="N", help="worker processes")
     p.add_argument("--scheduler", metavar="ADDR", help="a running Dask scheduler")
     p.set_defaults(func=_cmd_optimize)
+
+
+def _add_config_command(sub) -> None:
+    """config: the reference of every config key."""
+    p = sub.add_parser(
+        "config",
+        help="print the reference of every config key (Markdown)",
+        description="With --reference: print the reference of the job config, the study "
+        "file, its optimize block and the image config (every key, its type, unit, default, "
+        "allowed values and meaning), generated from the specs the loaders check; "
+        "docs/config.md is its output.",
+    )
+    p.add_argument(
+        "--reference",
+        action="store_true",
+        required=True,
+        help="print the Markdown reference to stdout (optiporous config --reference > "
+        "docs/config.md)",
+    )
+    p.set_defaults(func=_cmd_config)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

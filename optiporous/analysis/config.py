@@ -53,11 +53,13 @@ from optiporous.config.load import (
     Section,
     read_yaml,
 )
+from optiporous.config.reference import ConfigKind
 from optiporous.config.units import format_quantity
 from optiporous.errors import ConfigError
 
 __all__ = [
     "DTYPES",
+    "IMAGE_REFERENCE",
     "IMAGE_SUFFIXES",
     "ImageConfig",
     "ImageSource",
@@ -153,16 +155,48 @@ class ImageConfig:
 SPHERES = Section(
     SphereFitConfig,
     (
-        Field("coverage", quantity("dimensionless", gt=0.0, le=1.0)),
-        Field("min_gain", quantity("dimensionless", gt=0.0, le=1.0)),
-        Field("min_radius", quantity("length", gt=0.0), nullable=True),
-        Field("max_spheres", integer(ge=1), nullable=True),
+        Field(
+            "coverage",
+            quantity("dimensionless", gt=0.0, le=1.0),
+            doc="Stop once the accepted spheres cover this fraction of the pore voxels.",
+        ),
+        Field(
+            "min_gain",
+            quantity("dimensionless", gt=0.0, le=1.0),
+            doc="Accept a sphere only if at least this fraction of its voxels is not yet covered.",
+        ),
+        Field(
+            "min_radius",
+            quantity("length", gt=0.0),
+            nullable=True,
+            doc="Smallest sphere radius; `null`: 2 voxels.",
+        ),
+        Field(
+            "max_spheres",
+            integer(ge=1),
+            nullable=True,
+            doc="Stop after this many spheres; `null`: no limit.",
+        ),
     ),
+    doc="The greedy sphere coverage of the pore space (exact distance transform, its maxima).",
 )
 
 STATISTICS = Section(
     StatisticsConfig,
-    (Field("bins", integer(ge=1, le=200)), Field("border", choice("weighted", "include"))),
+    (
+        Field(
+            "bins",
+            integer(ge=1, le=200),
+            doc="Logarithmic diameter bins of the PSD and of the overlap versus diameter.",
+        ),
+        Field(
+            "border",
+            choice("weighted", "include"),
+            doc="`weighted`: spheres inside the image with Miles-Lantuejoul edge-correction "
+            "weights; `include`: all spheres (those cut by the faces seen too small).",
+        ),
+    ),
+    doc="Statistics of the fitted spheres.",
 )
 
 
@@ -209,14 +243,38 @@ def _top(**values: Any) -> dict[str, Any]:
 TOP = Section(
     _top,
     (
-        Field("image", section(IMAGE), required=True),
-        Field("spheres", section(SPHERES)),
-        Field("statistics", section(STATISTICS)),
-        Field("solver", section(SOLVER), nullable=True),
-        Field("replicate", section(REPLICATE), nullable=True),
+        Field("image", section(IMAGE), required=True, doc="The image and its binarisation."),
+        Field("spheres", section(SPHERES), doc="The sphere fit."),
+        Field("statistics", section(STATISTICS), doc="The statistics."),
+        Field(
+            "solver",
+            section(SOLVER),
+            nullable=True,
+            doc="The image's own conductivity (no radiation); `solver.resolution` defaults to "
+            "`image.voxel_size`; absent or `null`: not computed.",
+        ),
+        Field(
+            "replicate",
+            section(REPLICATE),
+            nullable=True,
+            doc="The replica of `optiporous replicate`; absent or `null`: its defaults.",
+        ),
     ),
-    checks=(Check(("image",), _solver_lattice),),
+    checks=(
+        Check(
+            ("image",),
+            _solver_lattice,
+            doc="`solver.resolution`, where given, is a whole multiple of `image.voxel_size` "
+            "(n x n x n voxels per particle), and every edge of `replicate.box` a whole "
+            "number of spacings.",
+        ),
+    ),
+    doc="Read by `optiporous analyze|replicate IMAGE.yaml --out DIR`: a 3-D image, its "
+    "sphere fit and statistics, optionally its conductivity and a replica.",
 )
+
+#: The image config in the config reference (:mod:`optiporous.config.reference`).
+IMAGE_REFERENCE = ConfigKind("Image config", TOP)
 
 
 def _build(ctx: Context, data: Any) -> ImageConfig | Any:

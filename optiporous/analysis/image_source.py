@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from optiporous.config.fields import choice, integer, quantity, sequence
-from optiporous.config.load import Check, Context, Field, Invalid, KeyPath, Section
+from optiporous.config.load import Check, Context, Field, Invalid, KeyPath, Section, Value, accepts
 from optiporous.config.units import is_number
 
 __all__ = ["DTYPES", "IMAGE", "IMAGE_SUFFIXES", "PORE_VALUE", "ImageSource", "PoreValue"]
@@ -74,6 +74,11 @@ class ImageSource:
 
 
 # ---------------------------------------------------------------- parsers
+@accepts(
+    Value(
+        "path", allowed=f"an existing {', '.join(IMAGE_SUFFIXES)} file or a folder of .tif slices"
+    )
+)
 def _image_path(ctx: Context, path: KeyPath, value: Any) -> Path:
     if not isinstance(value, str) or not value.strip():
         raise Invalid("expected a file path (.tif, .tiff, .npy, .raw or a folder of .tif slices)")
@@ -92,15 +97,21 @@ def _image_path(ctx: Context, path: KeyPath, value: Any) -> Path:
     return p
 
 
+@accepts(Value("number", allowed="finite"))
 def _number(ctx: Context, path: KeyPath, value: Any) -> float | int:
     if not is_number(value) or not math.isfinite(value):
         raise Invalid("expected a finite number (a grey value)")
     return value
 
 
-PORE_VALUE = Section(PoreValue, (Field("value", _number, required=True),))
+PORE_VALUE = Section(
+    PoreValue,
+    (Field("value", _number, required=True, doc="The grey value of the pore voxels."),),
+    doc="A labelled image: the voxels equal to `value` are pore, all others solid.",
+)
 
 
+@accepts(Value("`dark`, `bright` or a mapping", choices=("dark", "bright"), section=PORE_VALUE))
 def _pore(ctx: Context, path: KeyPath, value: Any) -> Any:
     if isinstance(value, dict):
         return ctx.section(path, value, PORE_VALUE)
@@ -109,6 +120,7 @@ def _pore(ctx: Context, path: KeyPath, value: Any) -> Any:
     return value
 
 
+@accepts(Value("`otsu` or a number", choices=("otsu",), allowed="a finite grey value"))
 def _threshold(ctx: Context, path: KeyPath, value: Any) -> Any:
     if value == "otsu":
         return value
@@ -160,16 +172,64 @@ def _pore_value_threshold(v: dict[str, Any], given: Mapping[str, Any]) -> Iterat
 IMAGE = Section(
     ImageSource,
     (
-        Field("path", _image_path, required=True),
-        Field("voxel_size", quantity("length", gt=0.0), required=True),
-        Field("pore", _pore),
-        Field("threshold", _threshold, nullable=True),
         Field(
-            "shape", sequence(integer(ge=1), length=3, what="voxel counts [z, y, x]"), nullable=True
+            "path",
+            _image_path,
+            required=True,
+            doc="The 3-D image: a TIFF stack, a folder of 2-D TIFF slices (sorted by name: the "
+            "z order), .npy or .raw; relative to the image config's folder.",
         ),
-        Field("dtype", choice(*DTYPES), nullable=True),
-        Field("header_bytes", integer(ge=0)),
-        Field("byte_order", choice("little", "big")),
+        Field(
+            "voxel_size",
+            quantity("length", gt=0.0),
+            required=True,
+            doc="Edge of the cubic voxels.",
+        ),
+        Field(
+            "pore",
+            _pore,
+            doc="Which phase is pore: `dark` (grey value <= threshold), `bright` (> threshold), "
+            "or the voxels of one `value`.",
+        ),
+        Field(
+            "threshold",
+            _threshold,
+            nullable=True,
+            doc="Grey value separating the phases, or `otsu`; `null`: only for binary images "
+            "(two values) and `pore: {value}`.",
+        ),
+        Field(
+            "shape",
+            sequence(integer(ge=1), length=3, what="voxel counts [z, y, x]"),
+            nullable=True,
+            doc=".raw only (required there): the voxel counts of the file's axes.",
+        ),
+        Field(
+            "dtype",
+            choice(*DTYPES),
+            nullable=True,
+            doc=".raw only (required there): the element type.",
+        ),
+        Field(
+            "header_bytes",
+            integer(ge=0),
+            doc=".raw only: bytes to skip at the start of the file.",
+        ),
+        Field("byte_order", choice("little", "big"), doc=".raw only: the byte order (endianness)."),
     ),
-    checks=(Check(("path",), _raw_keys), Check(("pore",), _pore_value_threshold)),
+    checks=(
+        Check(
+            ("path",),
+            _raw_keys,
+            doc="a .raw volume needs `shape` and `dtype`; `shape`, `dtype`, `header_bytes` and "
+            "`byte_order` are for .raw volumes only.",
+        ),
+        Check(
+            ("pore",),
+            _pore_value_threshold,
+            doc="no `threshold` with `pore: {value}`.",
+        ),
+    ),
+    doc="Where the image is, its voxel size and how it is binarised (file axes [z, y, x] are "
+    "x = axis 2, y = axis 1, z = axis 0).",
 )

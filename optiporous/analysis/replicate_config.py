@@ -14,7 +14,7 @@ from typing import Any, Literal
 from optiporous.config import schema as s
 from optiporous.config.fields import choice, integer, quantity, sequence
 from optiporous.config.job import PACKING
-from optiporous.config.load import Context, Field, Invalid, KeyPath, Section
+from optiporous.config.load import Context, Field, Invalid, KeyPath, Section, Value, accepts
 from optiporous.config.units import is_number
 
 __all__ = ["REPLICATE", "REPLICA_PACKING", "SIZE_DISTRIBUTION_CHOICES", "ReplicateConfig"]
@@ -60,6 +60,7 @@ class ReplicateConfig:
     packing: s.PackingConfig = field(default_factory=lambda: s.PackingConfig(**REPLICA_PACKING))
 
 
+@accepts(Value("`auto` or a number", choices=("auto",), bounds=(None, 1.0, None, None)))
 def _expansion(ctx: Context, path: KeyPath, value: Any) -> Any:
     if value == "auto":
         return None
@@ -68,11 +69,12 @@ def _expansion(ctx: Context, path: KeyPath, value: Any) -> Any:
     raise Invalid("expected auto or a number >= 1")
 
 
-#: Packing defaults of the replica (faster than the job's 50 collisions and rate 0.01; the
-#: statistics of a replica do not depend on them).
+#: Packing defaults of the replica (faster than the job's 50 collisions; the statistics of a
+#: replica do not depend on them).
 REPLICA_PACKING = {"equilibration_collisions": 20, "growth_rate": 0.05}
 
 
+@accepts(Value("mapping", section=PACKING))
 def _replica_packing(ctx: Context, path: KeyPath, value: Any) -> Any:
     if not isinstance(value, dict):
         raise Invalid(
@@ -92,13 +94,46 @@ REPLICATE = Section(
                 what="lengths (x, y, z) such as [1 mm, 1 mm, 1 mm]",
             ),
             nullable=True,
+            doc="Sample (= periodic generation cell) of the replica; `null`: the image's "
+            "extent (cropped to whole solver spacings with a solver).",
         ),
-        Field("size_distribution", choice(*SIZE_DISTRIBUTION_CHOICES)),
-        Field("seed", integer(ge=0)),
-        Field("expansion", _expansion, nullable=True),
-        Field("max_generations", integer(ge=1, le=50)),
-        Field("overlap_tolerance", quantity("dimensionless", gt=0.0, lt=1.0)),
-        Field("measure", choice("analysis", "pores")),
-        Field("packing", _replica_packing),
+        Field(
+            "size_distribution",
+            choice(*SIZE_DISTRIBUTION_CHOICES),
+            doc="The replica's pore sizes: the `exponential` or `lognormal` fit, the better "
+            "of the two by AIC (`fit`), or the fitted sphere diameters (`table`).",
+        ),
+        Field("seed", integer(ge=0), doc="Seed of the replica's packing."),
+        Field(
+            "expansion",
+            _expansion,
+            nullable=True,
+            doc="`auto` or `null`: searched in [1, 3] so that the mean overlap matches the "
+            "image's; a number fixes it.",
+        ),
+        Field(
+            "max_generations",
+            integer(ge=1, le=50),
+            doc="Most geometries the expansion search generates.",
+        ),
+        Field(
+            "overlap_tolerance",
+            quantity("dimensionless", gt=0.0, lt=1.0),
+            doc="The search stops once the relative difference of the mean overlaps is below this.",
+        ),
+        Field(
+            "measure",
+            choice("analysis", "pores"),
+            doc="`analysis`: the replica is voxelised at the voxel size and analysed like the "
+            "image; `pores`: its own pores are measured.",
+        ),
+        Field(
+            "packing",
+            _replica_packing,
+            doc="Packing settings of the replica (the keys of `geometry.packing`, with faster "
+            "defaults).",
+        ),
     ),
+    doc="An artificial geometry with the image's porosity, size distribution and overlap "
+    "(`optiporous replicate`; without this block, these defaults).",
 )

@@ -10,7 +10,18 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from optiporous.config.load import FAILED, MISSING, Context, Invalid, KeyPath, Parser, Section
+from optiporous.config.load import (
+    FAILED,
+    MISSING,
+    Context,
+    Invalid,
+    KeyPath,
+    Parser,
+    Section,
+    Value,
+    accepted,
+    accepts,
+)
 from optiporous.config.units import format_quantity, is_number, parse_quantity
 
 __all__ = [
@@ -104,7 +115,8 @@ def quantity(
             raise Invalid(rule or bounds_rule(key_name(path), dimension, gt, ge, lt, le))
         return x
 
-    return parse
+    kind = "number" if dimension == "dimensionless" else dimension
+    return accepts(Value(kind, dimension, bounds=(gt, ge, lt, le)))(parse)
 
 
 def integer(*, ge: int | None = None, le: int | None = None) -> Parser:
@@ -117,7 +129,7 @@ def integer(*, ge: int | None = None, le: int | None = None) -> Parser:
             raise Invalid(bounds_rule(key_name(path), "dimensionless", ge=ge, le=le))
         return int(value)
 
-    return parse
+    return accepts(Value("integer", bounds=(None, ge, None, le)))(parse)
 
 
 def boolean() -> Parser:
@@ -128,7 +140,7 @@ def boolean() -> Parser:
             raise Invalid("expected true or false")
         return value
 
-    return parse
+    return accepts(Value("boolean"))(parse)
 
 
 def choice(*options: str) -> Parser:
@@ -139,7 +151,7 @@ def choice(*options: str) -> Parser:
             raise Invalid(f"must be one of {', '.join(options)}")
         return value
 
-    return parse
+    return accepts(Value("string", choices=options))(parse)
 
 
 def sequence(
@@ -157,12 +169,9 @@ def sequence(
         Words for the items in the rule text, e.g. ``"lengths (x, y, z)"``.
     """
 
+    n = f"{length} " if length is not None else (f"at least {min_length} " if min_length else "")
+
     def parse(ctx: Context, path: KeyPath, value: Any) -> tuple[Any, ...] | Any:
-        n = (
-            f"{length} "
-            if length is not None
-            else (f"at least {min_length} " if min_length else "")
-        )
         if (
             not isinstance(value, list)
             or (length is not None and len(value) != length)
@@ -172,7 +181,10 @@ def sequence(
         out = [ctx.run(item, (*path, i), v) for i, v in enumerate(value)]
         return FAILED if any(v is FAILED for v in out) else tuple(out)
 
-    return parse
+    of = accepted(item) or Value("value")
+    return accepts(
+        Value(f"list of {n}{what}", of.dimension, of.bounds, of.allowed, of.choices, each=True)
+    )(parse)
 
 
 def section(spec: Section) -> Parser:
@@ -181,7 +193,7 @@ def section(spec: Section) -> Parser:
     def parse(ctx: Context, path: KeyPath, value: Any) -> Any:
         return ctx.section(path, value, spec)
 
-    return parse
+    return accepts(Value("mapping", section=spec))(parse)
 
 
 def tagged(variants: dict[str, Section], tag: str = "kind") -> Parser:
@@ -203,7 +215,7 @@ def tagged(variants: dict[str, Section], tag: str = "kind") -> Parser:
             return FAILED
         return ctx.section(path, value, variants[kind])
 
-    return parse
+    return accepts(Value("mapping", variants=variants, tag=tag))(parse)
 
 
 def existing_file() -> Parser:
@@ -220,7 +232,7 @@ def existing_file() -> Parser:
             raise Invalid(f"file not found (looked for '{p}')")
         return p
 
-    return parse
+    return accepts(Value("path", allowed="an existing file"))(parse)
 
 
 def one_of_names(names: Sequence[str]) -> str:

@@ -4,7 +4,9 @@
 :class:`~optiporous.config.schema.JobConfig` or raise one
 :class:`~optiporous.errors.ConfigError` listing every problem.  :data:`JOB` (a
 :class:`~optiporous.config.load.Section`) is public so that the study loader can parse a
-study's ``base`` with ``ctx.section(("base",), data, JOB)``.
+study's ``base`` with ``ctx.section(("base",), data, JOB)``.  The sections of ``geometry``
+are in :mod:`.geometry`, those of its size distributions in :mod:`.psd`; the solver's and the
+mesh's are here.
 """
 
 from __future__ import annotations
@@ -19,13 +21,18 @@ from optiporous.config import schema as s
 from optiporous.config.fields import (
     boolean,
     choice,
-    existing_file,
     integer,
     one_of_names,
     quantity,
     section,
-    sequence,
-    tagged,
+)
+from optiporous.config.geometry import (
+    GEOMETRY,
+    ORIENTATION,
+    PACKING,
+    PORES,
+    TEXTURE,
+    check_packing,
 )
 from optiporous.config.lattice import lattice_rule
 from optiporous.config.load import (
@@ -36,14 +43,22 @@ from optiporous.config.load import (
     Invalid,
     KeyPath,
     Section,
+    Value,
+    accepts,
     check_with,
     read_yaml,
 )
 from optiporous.config.psd import SIZE_DISTRIBUTIONS
-from optiporous.errors import OptiporousError
 
 __all__ = [
+    "GEOMETRY",
     "JOB",
+    "MESH",
+    "PACKING",
+    "PORES",
+    "RADIATION",
+    "SOLVER",
+    "TEXTURE",
     "check_packing",
     "job_config_from_dict",
     "job_config_to_dict",
@@ -52,106 +67,8 @@ __all__ = [
 ]
 
 
-# ---------------------------------------------------------------- pores, packing, geometry
-ORIENTATION = Section(
-    s.OrientationConfig,
-    (
-        Field("polar", quantity("angle", ge=0.0, le=math.pi), required=True),
-        Field("azimuth", quantity("angle")),
-    ),
-)
-
-
-def _orientation(ctx: Context, path: KeyPath, value: Any) -> Any:
-    if isinstance(value, dict):
-        return ctx.section(path, value, ORIENTATION)
-    if value != "random":
-        raise Invalid("expected 'random' or a mapping {polar: <angle>, azimuth: <angle>}")
-    return "random"
-
-
-TEXTURE = Section(
-    s.TextureConfig,
-    (
-        Field("amplitude", quantity("dimensionless", ge=0.0, lt=1.0), required=True),
-        Field("correlation", quantity("dimensionless", gt=0.0), required=True),
-    ),
-)
-
-PORES = Section(
-    s.PoresConfig,
-    (
-        Field("size_distribution", tagged(SIZE_DISTRIBUTIONS), required=True),
-        Field("porosity", quantity("dimensionless", gt=0.0, lt=1.0), required=True),
-        Field("expansion", quantity("dimensionless", ge=1.0)),
-        Field("asphericity", quantity("dimensionless", ge=1.0)),
-        Field("orientation", _orientation),
-        Field("texture", section(TEXTURE), nullable=True),
-        Field("phase", choice("void", "solid")),
-    ),
-)
-
-PACKING = Section(
-    s.PackingConfig,
-    (
-        Field("equilibration_collisions", integer(ge=0)),
-        Field("growth_rate", quantity("dimensionless", gt=0.0, le=1.0)),
-        Field("n_spheres", integer(ge=2), nullable=True),
-    ),
-)
-
-
-def check_packing(values: Mapping[str, Any], source: str = "pack()") -> None:
-    """Check packing settings given in Python against the rules of :data:`PACKING`.
-
-    The rules of ``geometry.packing`` are stated once, in :data:`PACKING`; the packing API
-    (:class:`optiporous.packing.pack.PackingSettings`) checks its arguments with them.
-
-    Parameters
-    ----------
-    values
-        Some of the keys of :data:`PACKING` (``equilibration_collisions``, ``growth_rate``,
-        ``n_spheres``) with their values, in SI.
-    source
-        What the values came from, at the head of each problem.
-
-    Raises
-    ------
-    OptiporousError
-        One line per value that breaks its rule, as ``<source>: <key>: <rule>, but got <value>``.
-    """
-    ctx = Context(source)
-    for name, value in values.items():
-        f = PACKING.by_name[name]
-        if not (value is None and f.nullable):
-            ctx.run(f.parse, (name,), value)
-    if ctx.problems:
-        raise OptiporousError("\n".join(ctx.problems))
-
-
-GEOMETRY = Section(
-    s.GeometryConfig,
-    (
-        Field(
-            "box",
-            sequence(
-                quantity("length", gt=0.0, rule="must be a positive length"),
-                length=3,
-                what="lengths (x, y, z) such as [2 mm, 2 mm, 2 mm]",
-            ),
-            required=True,
-        ),
-        Field("seed", integer(ge=0)),
-        Field("pores", section(PORES), nullable=True),
-        Field("pores_file", existing_file(), nullable=True),
-        Field("packing", section(PACKING)),
-        Field("scale", quantity("dimensionless", gt=0.0)),
-    ),
-    exactly_one=(("pores", "pores_file"),),
-)
-
-
 # ---------------------------------------------------------------- solver, mesh, job
+@accepts(Value("axis or list of axes", choices=s.AXES, allowed="distinct axes, e.g. [x, y, z]"))
 def _direction(ctx: Context, path: KeyPath, value: Any) -> Any:
     rule = "expected x, y, z or a list of distinct axes such as [x, y, z]"
     if isinstance(value, str):
@@ -196,37 +113,122 @@ def _laminate_stencil(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[t
 RADIATION = Section(
     s.RadiationConfig,
     (
-        Field("enabled", boolean()),
-        Field("emissivity", quantity("dimensionless", gt=0.0, le=1.0)),
-        Field("model", choice("paper", "gray")),
-        Field("rays_per_element", integer(ge=1)),
+        Field(
+            "enabled",
+            boolean(),
+            doc="Add radiative exchange across the pores to the conduction.",
+        ),
+        Field(
+            "emissivity",
+            quantity("dimensionless", gt=0.0, le=1.0),
+            doc="Hemispherical emissivity eps of the pore walls (gray, diffuse).",
+        ),
+        Field(
+            "model",
+            choice("paper", "gray"),
+            doc="`paper`: a ray is absorbed at its first hit (conductance 4 eps sigma T^3 A "
+            "F); `gray`: absorbed with probability eps, else reflected diffusely.",
+        ),
+        Field(
+            "rays_per_element",
+            integer(ge=1),
+            doc="Cosine-distributed rays per surface element (the pore surface in a 2x2x2 "
+            "block of lattice cells): more rays, less noise in k_radiation.",
+        ),
     ),
+    doc="Ray-traced radiation between the pore surfaces, added as conductances between the "
+    "solid particles at the mean plate temperature.",
 )
 
 SOLVER = Section(
     s.SolverConfig,
     (
-        Field("direction", _direction),
-        Field("resolution", quantity("length", gt=0.0)),
-        Field("k_solid", quantity("conductivity", gt=0.0)),
-        Field("k_gas", quantity("conductivity", ge=0.0)),
-        Field("T_hot", quantity("temperature", gt=0.0)),
-        Field("T_cold", quantity("temperature", gt=0.0)),
-        Field("radiation", section(RADIATION)),
-        Field("extrapolation", choice("richardson", "none")),
-        Field("particles", choice("auto", "arithmetic", "laminate", "centre")),
-        Field("subsamples", integer(ge=1, le=32)),
-        Field("method", choice("amg", "explicit")),
-        Field("tolerance", quantity("dimensionless", gt=0.0, lt=1.0)),
-        Field("smoothing_length", quantity("dimensionless", gt=0.5, le=2.0)),
+        Field(
+            "direction",
+            _direction,
+            doc="Heat-flow axis, or several for the diagonal of the conductivity tensor "
+            "(k_eff is then the mean over them).",
+        ),
+        Field(
+            "resolution",
+            quantity("length", gt=0.0),
+            doc="Spacing dx of the cubic particle lattice; every box edge must be a whole "
+            "number of spacings.",
+        ),
+        Field(
+            "k_solid",
+            quantity("conductivity", gt=0.0),
+            doc="Thermal conductivity of the solid phase.",
+        ),
+        Field(
+            "k_gas",
+            quantity("conductivity", ge=0.0),
+            doc="Thermal conductivity of the gas in the pores (0: conduction through the "
+            "solid only).",
+        ),
+        Field(
+            "T_hot",
+            quantity("temperature", gt=0.0),
+            doc="Temperature of the hot plate at coordinate 0 of the heat-flow axis.",
+        ),
+        Field(
+            "T_cold",
+            quantity("temperature", gt=0.0),
+            doc="Temperature of the cold plate at the far face (the side faces are adiabatic).",
+        ),
+        Field("radiation", section(RADIATION), doc="Radiation inside the pores."),
+        Field(
+            "extrapolation",
+            choice("richardson", "none"),
+            doc="`richardson`: also solve at 2 dx, report k(dx) + (k(dx) - k(2 dx))/(2^p - 1) "
+            "(p the particles' order) and the correction as k_eff_error; `none`: k(dx).",
+        ),
+        Field(
+            "particles",
+            choice("auto", "arithmetic", "laminate", "centre"),
+            doc="Particles cut by a pore surface: solid-fraction mix (`arithmetic`), "
+            "tensor of fraction and normal (`laminate`), phase of the centre (`centre`); "
+            "`auto`: arithmetic for foams, centre for packed beds.",
+        ),
+        Field(
+            "subsamples",
+            integer(ge=1, le=32),
+            doc="Sub-grid points per axis that give a cut particle its solid fraction "
+            "(n^3 per particle).",
+        ),
+        Field(
+            "method",
+            choice("amg", "explicit"),
+            doc="`amg`: steady state by multigrid-preconditioned CG; `explicit`: time "
+            "stepping of the same operator (a slow reference).",
+        ),
+        Field(
+            "tolerance",
+            quantity("dimensionless", gt=0.0, lt=1.0),
+            doc="Relative residual of the linear solve (tightened while the heat flows "
+            "through the two plates still disagree).",
+        ),
+        Field(
+            "smoothing_length",
+            quantity("dimensionless", gt=0.5, le=2.0),
+            doc="SPH smoothing length over the spacing, h/dx: 0.6 reaches the 6 face "
+            "neighbours, 0.85 also the 12 edge neighbours.",
+        ),
     ),
     checks=(
-        Check(("T_hot", "T_cold"), _temperatures),
-        Check(("particles", "smoothing_length"), _laminate_stencil),
+        Check(("T_hot", "T_cold"), _temperatures, doc="`T_hot` > `T_cold`."),
+        Check(
+            ("particles", "smoothing_length"),
+            _laminate_stencil,
+            doc="`particles: laminate` needs `smoothing_length` < 0.707 (the 6-neighbour stencil).",
+        ),
     ),
+    doc="The effective thermal conductivity between two plates: SPH conduction on a cubic "
+    "particle lattice, steady state solved directly, plus ray-traced radiation.",
 )
 
 
+@accepts(Value("path", allowed=f"ending in {one_of_names(s.EXPORT_SUFFIXES)}"))
 def _export(ctx: Context, path: KeyPath, value: Any) -> str:
     if not isinstance(value, str) or Path(value).suffix.lower() not in s.EXPORT_SUFFIXES:
         raise Invalid(f"expected a file path ending in {one_of_names(s.EXPORT_SUFFIXES)}")
@@ -236,10 +238,29 @@ def _export(ctx: Context, path: KeyPath, value: Any) -> str:
 MESH = Section(
     s.MeshConfig,
     (
-        Field("export", _export, nullable=True),
-        Field("edge_length", quantity("length", gt=0.0), nullable=True),
-        Field("engine", choice(*s.MESH_ENGINES)),
+        Field(
+            "export",
+            _export,
+            nullable=True,
+            doc="Watertight mesh of the material to write (coordinates in mm), relative to "
+            "the output folder `--out`; `null`: none.",
+        ),
+        Field(
+            "edge_length",
+            quantity("length", gt=0.0),
+            nullable=True,
+            doc="Target triangle edge (the contour grid spacing); `null`: `solver.resolution` "
+            "(2 lattice spacings for the radiation's mesh).",
+        ),
+        Field(
+            "engine",
+            choice(*s.MESH_ENGINES),
+            doc="`contour`: marching cubes of the implicit pore field, volume calibrated; "
+            "`boolean`: exact pore surfaces by mesh booleans (manifold3d).",
+        ),
     ),
+    doc="Optional export of the sample as a surface mesh (`generate`, `solve`; a study's "
+    "jobs write no mesh).",
 )
 
 
@@ -254,11 +275,20 @@ def _lattice(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[Any,
 JOB = Section(
     s.JobConfig,
     (
-        Field("geometry", section(GEOMETRY), required=True),
-        Field("solver", section(SOLVER)),
-        Field("mesh", section(MESH)),
+        Field("geometry", section(GEOMETRY), required=True, doc="The sample and its pores."),
+        Field("solver", section(SOLVER), doc="The conductivity solver (`solve`, studies)."),
+        Field("mesh", section(MESH), doc="Mesh export."),
     ),
-    checks=(Check(("geometry", "solver"), _lattice),),
+    checks=(
+        Check(
+            ("geometry", "solver"),
+            _lattice,
+            doc="`solver.resolution` < the smallest edge of `geometry.box`, and every edge a "
+            "whole number of spacings (not checked by `pack` and `generate`).",
+        ),
+    ),
+    doc="One job: what `optiporous pack|generate|solve CONFIG.yaml` read (`pack` reads "
+    "`geometry` only, `generate` `geometry` and `mesh`), and a study's `base`.",
 )
 #: The job config of a command that only packs or generates (``optiporous pack|generate``): the
 #: same keys, without the rules between the geometry and the solver's lattice (a JobConfig
@@ -295,6 +325,7 @@ for _spec in (
 
 
 # ---------------------------------------------------------------- public API
+@accepts(Value("mapping", allowed="a job config (the keys of the job config above)"))
 def parse_job(ctx: Context, path: KeyPath, data: Any) -> Any:
     """Parse ``data`` at ``path`` as a job config into ``ctx`` (JobConfig or FAILED)."""
     return ctx.section(path, data, JOB)

@@ -20,10 +20,11 @@ import contextvars
 import dataclasses
 import difflib
 import functools
+import weakref
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from optiporous.config.units import UnitError
 from optiporous.config.yamldoc import (
@@ -47,6 +48,9 @@ __all__ = [
     "MISSING",
     "Parser",
     "Section",
+    "Value",
+    "accepted",
+    "accepts",
     "check_with",
     "checked",
     "format_path",
@@ -100,6 +104,9 @@ class Field:
         Whether an explicit ``null`` is accepted (passed on as ``None``).
     store
         Whether the parsed value is passed to ``cls`` (``False`` for a tag such as ``kind``).
+    doc
+        One line on what the key means, units stated (the config reference,
+        :mod:`optiporous.config.reference`).
     """
 
     name: str
@@ -107,6 +114,7 @@ class Field:
     required: bool = False
     nullable: bool = False
     store: bool = True
+    doc: str = ""
 
 
 @dataclass(frozen=True)
@@ -115,11 +123,13 @@ class Check:
 
     ``rule(values, given)`` gets the parsed values (defaults filled in) and the raw mapping
     as written, and yields ``(key, rule_text)`` for each problem; ``key`` names the
-    offending value (a tuple of keys names a value in a nested mapping).
+    offending value (a tuple of keys names a value in a nested mapping).  ``doc`` states the
+    rule in one line for the config reference.
     """
 
     keys: tuple[str, ...]
     rule: Callable[[dict[str, Any], Mapping[str, Any]], Iterable[tuple[str, str]]]
+    doc: str = ""
 
 
 @dataclass(frozen=True)
@@ -136,12 +146,15 @@ class Section:
         Cross-field rules.
     exactly_one
         Groups of keys of which exactly one must be given (non-null).
+    doc
+        What the mapping is, for the config reference (a sentence or two).
     """
 
     cls: Callable[..., Any]
     fields: tuple[Field, ...]
     checks: tuple[Check, ...] = ()
     exactly_one: tuple[tuple[str, ...], ...] = ()
+    doc: str = ""
 
     @property
     def names(self) -> list[str]:
@@ -174,6 +187,66 @@ class Section:
             }
         finally:
             _BUILDING.reset(token)
+
+
+@dataclass(frozen=True)
+class Value:
+    """What a parser accepts, as the config reference (:mod:`optiporous.config.reference`)
+    shows it; the parser factories of :mod:`optiporous.config.fields` attach theirs, a
+    hand-written parser declares its own with :func:`accepts`.
+
+    Parameters
+    ----------
+    type
+        Words for the value: ``"length"``, ``"integer"``, ``"list of 3 lengths"``, ...
+    dimension
+        The dimension of its numbers (:data:`optiporous.config.units.DIMENSIONS`).
+    bounds
+        ``(gt, ge, lt, le)`` on the SI value (of each item of a list), None where unbounded.
+    allowed
+        The rule in words where bounds and choices do not say it.
+    choices
+        The names it may be.
+    section
+        The spec of a nested mapping.
+    variants, tag
+        The specs of a mapping whose key ``tag`` selects its keys, by the tag's value.
+    each
+        Whether ``bounds`` apply to each item of a list.
+    """
+
+    type: str
+    dimension: str = "dimensionless"
+    bounds: tuple[float | None, float | None, float | None, float | None] | None = None
+    allowed: str = ""
+    choices: tuple[str, ...] = ()
+    section: Section | None = None
+    variants: Mapping[str, Section] | None = None
+    tag: str = "kind"
+    each: bool = False
+
+
+_P = TypeVar("_P", bound=Callable[..., Any])
+#: The :class:`Value` of each parser that declared one (weak: specs built per load go away).
+_VALUES: weakref.WeakKeyDictionary[Any, Value] = weakref.WeakKeyDictionary()
+
+
+def accepts(value: Value) -> Callable[[_P], _P]:
+    """Declare what a parser accepts (a decorator; ``accepts(v)(parser)`` for a closure)."""
+
+    def mark(parser: _P) -> _P:
+        _VALUES[parser] = value
+        return parser
+
+    return mark
+
+
+def accepted(parser: Parser) -> Value | None:
+    """The :class:`Value` that ``parser`` declared, or None."""
+    try:
+        return _VALUES.get(parser)
+    except TypeError:  # not weakly referable: declared nothing
+        return None
 
 
 #: True while a Section builds its class from values it has checked.

@@ -21,6 +21,8 @@ from optiporous.config.load import (
     Invalid,
     KeyPath,
     Section,
+    Value,
+    accepts,
 )
 from optiporous.config.units import format_quantity
 
@@ -64,9 +66,13 @@ def _truncation(central: str) -> Check:
         if hi is not None and not mid < hi:
             yield "max_diameter", f"must satisfy {central} < max_diameter ({central} = {_m(mid)})"
 
-    return Check((central, "min_diameter", "max_diameter"), rule)
+    doc = f"`min_diameter` < `{central}` < `max_diameter`, each bound where it is given."
+    return Check((central, "min_diameter", "max_diameter"), rule, doc)
 
 
+@accepts(
+    Value("list of lengths", "length", (0.0, None, None, None), "strictly increasing", each=True)
+)
 def _increasing_lengths(ctx: Context, path: KeyPath, value: Any) -> Any:
     out = sequence(_LENGTH_POS, min_length=1, what="lengths")(ctx, path, value)
     if out is FAILED:
@@ -81,6 +87,9 @@ def _increasing_lengths(ctx: Context, path: KeyPath, value: Any) -> Any:
     return FAILED if bad else out
 
 
+@accepts(
+    Value("list of numbers", bounds=(None, 0.0, None, None), allowed="a positive sum", each=True)
+)
 def _fractions(ctx: Context, path: KeyPath, value: Any) -> Any:
     out = sequence(
         quantity("dimensionless", ge=0.0, rule="must be >= 0"), min_length=1, what="numbers"
@@ -95,11 +104,32 @@ def _table_lengths(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tupl
         yield "volume_fractions", f"must have as many entries as diameters ({len(v['diameters'])})"
 
 
-_KIND = Field("kind", lambda ctx, path, value: value, required=True, store=False)
-_BASIS = Field("basis", choice(*s.BASES))
+_KIND = Field(
+    "kind",
+    lambda ctx, path, value: value,
+    required=True,
+    store=False,
+    doc="The family of the distribution, which selects its keys.",
+)
+_BASIS = Field(
+    "basis",
+    choice(*s.BASES),
+    doc="What the density counts: the `number` of pores per diameter, or the pore `volume` "
+    "per diameter (number density then f_V(d)/d^3).",
+)
 _TRUNC = (
-    Field("min_diameter", _LENGTH_NONNEG, nullable=True),
-    Field("max_diameter", _LENGTH_POS, nullable=True),
+    Field(
+        "min_diameter",
+        _LENGTH_NONNEG,
+        nullable=True,
+        doc="Lower truncation of the diameters; `null`: none (d > 0).",
+    ),
+    Field(
+        "max_diameter",
+        _LENGTH_POS,
+        nullable=True,
+        doc="Upper truncation of the diameters; `null`: none.",
+    ),
 )
 
 SIZE_DISTRIBUTIONS: dict[str, Section] = {
@@ -107,45 +137,99 @@ SIZE_DISTRIBUTIONS: dict[str, Section] = {
         s.ExponentialPSD,
         (
             _KIND,
-            Field("mean_diameter", _LENGTH_POS, required=True),
-            Field("min_diameter", _LENGTH_POS, required=True),
-            Field("max_diameter", _LENGTH_POS, required=True),
+            Field(
+                "mean_diameter",
+                _LENGTH_POS,
+                required=True,
+                doc="Mean diameter of the truncated distribution (its scale is solved for it).",
+            ),
+            Field("min_diameter", _LENGTH_POS, required=True, doc="Smallest diameter."),
+            Field("max_diameter", _LENGTH_POS, required=True, doc="Largest diameter."),
             _BASIS,
         ),
-        checks=(Check(("mean_diameter", "min_diameter", "max_diameter"), _exponential_order),),
+        checks=(
+            Check(
+                ("mean_diameter", "min_diameter", "max_diameter"),
+                _exponential_order,
+                doc="`min_diameter` < `mean_diameter` < `max_diameter`.",
+            ),
+        ),
+        doc="Density proportional to exp(-d/beta) on [min_diameter, max_diameter], beta such "
+        "that the mean is `mean_diameter`.",
     ),
     "lognormal": Section(
         s.LognormalPSD,
         (
             _KIND,
-            Field("median_diameter", _LENGTH_POS, required=True),
-            Field("sigma", quantity("dimensionless", gt=0.0), required=True),
+            Field(
+                "median_diameter",
+                _LENGTH_POS,
+                required=True,
+                doc="Median diameter exp(mu) of the untruncated distribution.",
+            ),
+            Field(
+                "sigma",
+                quantity("dimensionless", gt=0.0),
+                required=True,
+                doc="Standard deviation of ln d.",
+            ),
             *_TRUNC,
             _BASIS,
         ),
         checks=(_truncation("median_diameter"),),
+        doc="ln d normally distributed around ln `median_diameter`, optionally truncated.",
     ),
     "normal": Section(
         s.NormalPSD,
         (
             _KIND,
-            Field("mean_diameter", _LENGTH_POS, required=True),
-            Field("std_diameter", _LENGTH_POS, required=True),
+            Field(
+                "mean_diameter",
+                _LENGTH_POS,
+                required=True,
+                doc="Mean of the untruncated normal distribution.",
+            ),
+            Field(
+                "std_diameter",
+                _LENGTH_POS,
+                required=True,
+                doc="Standard deviation of the untruncated normal distribution.",
+            ),
             *_TRUNC,
             _BASIS,
         ),
         checks=(_truncation("mean_diameter"),),
+        doc="A normal distribution truncated to d > 0 (and to [min_diameter, max_diameter]).",
     ),
     "monodisperse": Section(
-        s.MonodispersePSD, (_KIND, Field("diameter", _LENGTH_POS, required=True))
+        s.MonodispersePSD,
+        (_KIND, Field("diameter", _LENGTH_POS, required=True, doc="The diameter of every pore.")),
+        doc="All pores of one diameter.",
     ),
     "table": Section(
         s.TablePSD,
         (
             _KIND,
-            Field("diameters", _increasing_lengths, required=True),
-            Field("volume_fractions", _fractions, required=True),
+            Field(
+                "diameters",
+                _increasing_lengths,
+                required=True,
+                doc="The discrete pore diameters.",
+            ),
+            Field(
+                "volume_fractions",
+                _fractions,
+                required=True,
+                doc="Pore volume fraction of each diameter (normalised to sum 1), e.g. from CT.",
+            ),
         ),
-        checks=(Check(("diameters", "volume_fractions"), _table_lengths),),
+        checks=(
+            Check(
+                ("diameters", "volume_fractions"),
+                _table_lengths,
+                doc="As many `volume_fractions` as `diameters`.",
+            ),
+        ),
+        doc="Discrete diameters with their pore volume fractions.",
     ),
 }

@@ -14,7 +14,14 @@ import re
 from decimal import Decimal
 from typing import Any
 
-__all__ = ["DIMENSIONS", "UnitError", "format_quantity", "is_number", "parse_quantity"]
+__all__ = [
+    "DIMENSIONS",
+    "UnitError",
+    "format_quantity",
+    "is_number",
+    "parse_quantity",
+    "unit_info",
+]
 
 #: Unit -> (factor, offset) as decimal strings: ``si = value * factor + offset``, computed
 #: in decimal arithmetic so that ``"26.2 mW/m/K"`` is exactly the float ``0.0262``.
@@ -70,6 +77,14 @@ def _expected(dimension: str) -> str:
         f"expected {'an' if dimension == 'angle' else 'a'} {dimension} such as "
         f"'{_EXAMPLE[dimension]}' (units {_LISTED[dimension]})"
     )
+
+
+def unit_info(dimension: str) -> tuple[str, str, str]:
+    """``(SI unit, accepted units, example)`` of a dimension, e.g. ``("m", "m, mm, um, nm",
+    "75 um")`` (as the problem messages list them); empty strings for ``"dimensionless"``."""
+    if dimension == "dimensionless":
+        return "", "", ""
+    return _SI[dimension], _LISTED[dimension], _EXAMPLE[dimension]
 
 
 def _unit_dimension(unit: str) -> str | None:

@@ -19,12 +19,24 @@ from typing import Any
 
 from optiporous.config.fields import choice
 from optiporous.config.job import job_config_to_dict, parse_job
-from optiporous.config.load import FAILED, Check, Context, Field, Invalid, KeyPath, Parser, Section
+from optiporous.config.load import (
+    FAILED,
+    Check,
+    Context,
+    Field,
+    Invalid,
+    KeyPath,
+    Parser,
+    Section,
+    Value,
+    accepts,
+)
+from optiporous.config.reference import ConfigKind
 from optiporous.optimize.driver import ALGORITHMS
 from optiporous.study.space import get_dotted, set_dotted
 from optiporous.study.tables import OUTPUTS
 
-__all__ = ["OptimizeSpec", "optimize_section", "parse_optimize"]
+__all__ = ["OPTIMIZE_REFERENCE", "OptimizeSpec", "optimize_section", "parse_optimize"]
 
 
 @dataclass(frozen=True)
@@ -114,7 +126,12 @@ def _variables(base: dict | None) -> Parser:
         out = {str(k): ctx.run(_bounds(base), (*path, k), b) for k, b in value.items()}
         return FAILED if any(v is FAILED for v in out.values()) else out
 
-    return parse
+    return accepts(
+        Value(
+            "mapping {dotted.job.key: [low, high]}",
+            allowed="at least one; continuous job keys, low < high, in the key's units",
+        )
+    )(parse)
 
 
 def _initial(base: dict | None) -> Parser:
@@ -130,7 +147,9 @@ def _initial(base: dict | None) -> Parser:
         }
         return FAILED if any(v is FAILED for v in out.values()) else out
 
-    return parse
+    return accepts(Value("mapping {variable: value}", allowed="variables within their bounds"))(
+        parse
+    )
 
 
 def _within_bounds(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[Any, str]]:
@@ -152,15 +171,17 @@ def _positive(*, whole: bool = False) -> Parser:
             raise Invalid(f"must be {'an integer' if whole else 'a number'} > {lo}")
         return int(v) if whole else float(v)
 
-    return parse
+    return accepts(Value("integer" if whole else "number", bounds=(lo, None, None, None)))(parse)
 
 
+@accepts(Value("string", choices=OUTPUTS))
 def _objective(ctx: Context, path: KeyPath, value: Any) -> str:
     if not isinstance(value, str) or value not in OUTPUTS:
         raise Invalid(f"must be a result column: {', '.join(OUTPUTS)}")
     return value
 
 
+@accepts(Value("integer", bounds=(None, 0, None, None)))
 def _seed(ctx: Context, path: KeyPath, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < 0:
         raise Invalid("must be an integer >= 0")
@@ -209,17 +230,66 @@ def optimize_section(base: dict | None, study_seed: int) -> Section:
     return Section(
         functools.partial(_spec, study_seed),
         (
-            Field("objective", _objective),
-            Field("variables", _variables(base), required=True),
-            Field("initial", _initial(base), nullable=True),
-            Field("algorithm", choice(*ALGORITHMS)),
-            Field("max_evals", _positive(whole=True)),
-            Field("xtol_rel", _positive()),
-            Field("ftol_rel", _positive()),
-            Field("seed", _seed),
+            Field(
+                "objective",
+                _objective,
+                doc="The result column to minimise, averaged over the replicates of each "
+                "evaluation.",
+            ),
+            Field(
+                "variables",
+                _variables(base),
+                required=True,
+                doc="The dotted job keys to optimise with their bounds, in any unit the key "
+                "accepts, e.g. geometry.pores.expansion: [1.0, 1.6].",
+            ),
+            Field(
+                "initial",
+                _initial(base),
+                nullable=True,
+                doc="Starting point of some or all variables; `null` or a missing variable: "
+                "the centre of its bounds.",
+            ),
+            Field(
+                "algorithm",
+                choice(*ALGORITHMS),
+                doc="nlopt algorithm: LN_* local derivative-free, GN_* global.",
+            ),
+            Field("max_evals", _positive(whole=True), doc="Most evaluations (the budget)."),
+            Field(
+                "xtol_rel",
+                _positive(),
+                doc="nlopt's relative tolerance on the variables (scaled to the unit cube of "
+                "their bounds).",
+            ),
+            Field(
+                "ftol_rel",
+                _positive(),
+                doc="nlopt's relative tolerance on the objective.",
+            ),
+            Field(
+                "seed",
+                _seed,
+                doc="Seed of the stochastic (GN_*) algorithms; default: the study's `seed`.",
+            ),
         ),
-        checks=(Check(("variables", "initial"), _within_bounds),),
+        checks=(
+            Check(
+                ("variables", "initial"),
+                _within_bounds,
+                doc="every `initial` key is one of the `variables` and lies within its bounds.",
+            ),
+        ),
+        doc="A study's `optimize:` block, read by `optiporous optimize STUDY.yaml` instead of "
+        "its `design`: every evaluation is the mean over the study's replicates, with the same "
+        "seeds at every point.",
     )
+
+
+#: The study's ``optimize`` block in the config reference (:mod:`optiporous.config.reference`).
+OPTIMIZE_REFERENCE = ConfigKind(
+    "The `optimize` block of a study file", optimize_section(None, 0), ("optimize",)
+)
 
 
 def parse_optimize(

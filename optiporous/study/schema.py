@@ -46,16 +46,21 @@ from optiporous.config.load import (
     KeyPath,
     Parser,
     Section,
+    Value,
+    accepts,
     read_yaml,
 )
+from optiporous.config.reference import ConfigKind
 from optiporous.errors import OptiporousError
 from optiporous.study.jobs import JobSet, resolve_jobs
-from optiporous.study.space import DesignSpace, design
+from optiporous.study.samplers import SAMPLERS
+from optiporous.study.space import AXIS_KINDS, BLOCKS, DesignSpace, design
 
 __all__ = [
     "EXECUTOR",
     "EXECUTORS",
     "ON_ERROR",
+    "STUDY_REFERENCE",
     "TOP_KEYS",
     "ExecutorSpec",
     "Study",
@@ -210,20 +215,21 @@ def _whole(ge: int, rule: str, default: int | None) -> Parser:
             raise Invalid(rule)
         return value
 
-    return parse
+    return accepts(Value("integer", bounds=(None, ge, None, None)))(parse)
 
 
-def _text(rule: str) -> Parser:
-    """A non-empty string."""
+def _text(rule: str, kind: str = "string") -> Parser:
+    """A non-empty string (``kind``: what it is, for the reference)."""
 
     def parse(ctx: Context, path: KeyPath, value: Any) -> str:
         if not isinstance(value, str) or not value.strip():
             raise Invalid(rule)
         return value
 
-    return parse
+    return accepts(Value(kind, allowed="not empty"))(parse)
 
 
+@accepts(Value("string", choices=ON_ERROR))
 def _on_error(ctx: Context, path: KeyPath, value: Any) -> str:
     if not isinstance(value, str) or value not in ON_ERROR:
         raise Invalid(
@@ -241,22 +247,40 @@ def _scheduler_needs_dask(v: dict[str, Any], given: Mapping[str, Any]) -> Iterat
 EXECUTOR = Section(
     ExecutorSpec,
     (
-        Field("kind", choice(*EXECUTORS)),
+        Field(
+            "kind",
+            choice(*EXECUTORS),
+            doc="`serial`: in this process; `process`: a local process pool; `dask`: a Dask "
+            "LocalCluster, or the cluster of `scheduler`.",
+        ),
         Field(
             "workers",
             _whole(1, "the number of worker processes must be an integer >= 1", None),
             nullable=True,
+            doc="Worker processes; `null`: one per CPU core (ignored by `serial` and by dask "
+            "with a `scheduler`).",
         ),
         Field(
             "scheduler",
-            _text("expected a scheduler address such as tcp://10.0.0.5:8786"),
+            _text("expected a scheduler address such as tcp://10.0.0.5:8786", "address"),
             nullable=True,
+            doc="Address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786; `null`: a "
+            "LocalCluster.",
         ),
     ),
-    checks=(Check(("kind", "scheduler"), _scheduler_needs_dask),),
+    checks=(
+        Check(
+            ("kind", "scheduler"),
+            _scheduler_needs_dask,
+            doc="a `scheduler` needs `kind: dask`.",
+        ),
+    ),
+    doc="Where the jobs run (`--executor`, `--workers`, `--scheduler` on the command line "
+    "override it).",
 )
 
 
+@accepts(Value("mapping", section=EXECUTOR))
 def _executor(ctx: Context, path: KeyPath, value: Any) -> Any:
     if value is None:
         return ExecutorSpec()
@@ -268,6 +292,7 @@ def _executor(ctx: Context, path: KeyPath, value: Any) -> Any:
     return ctx.section(path, value, EXECUTOR)
 
 
+@accepts(Value("mapping", allowed="the keys of the `optimize` block below"))
 def _optimize_block(ctx: Context, path: KeyPath, value: Any) -> dict[str, Any]:
     # only its shape: `optiporous optimize` parses it (load_study's optimize), plan and run
     # ignore it
@@ -294,6 +319,13 @@ class _StudyFile:
 _SEED = _whole(0, "must be an integer >= 0", 0)
 
 
+_DESIGN = Value(
+    "mapping",
+    choices=BLOCKS,
+    allowed=f"axes {{{' | '.join(AXIS_KINDS)}: ...}}; sampler kinds {', '.join(SAMPLERS)}",
+)
+
+
 def study_spec(root_seed: int = 0) -> Section:
     """The spec of a study file's top level (``root_seed``: the default seed of a sampler in
     ``design``, the study's ``seed``)."""
@@ -301,18 +333,64 @@ def study_spec(root_seed: int = 0) -> Section:
         _StudyFile,
         (
             Field(
-                "study", _text("expected a non-empty name such as porosity_sweep"), required=True
+                "study",
+                _text("expected a non-empty name such as porosity_sweep", "name"),
+                required=True,
+                doc="Name of the study: the title of its plots and the default output folder.",
             ),
-            Field("base", parse_job, required=True),
-            Field("design", design(root_seed)),
-            Field("replicates", _whole(1, "must be an integer >= 1", 1)),
-            Field("seed", _SEED),
-            Field("executor", _executor),
-            Field("on_error", _on_error),
-            Field("output", _text("expected a folder path such as results/porosity_sweep")),
-            Field("optimize", _optimize_block, nullable=True),
+            Field(
+                "base",
+                parse_job,
+                required=True,
+                doc="The job config every job starts from (see the job config); its "
+                "`pores_file` is relative to the study file's folder.",
+            ),
+            Field(
+                "design",
+                accepts(_DESIGN)(design(root_seed)),
+                doc="Dotted job keys to vary: a `product` and/or `zip` of axes, or a `sampler` "
+                "(lhs, sobol) over bounds; the points are the product of the blocks.",
+            ),
+            Field(
+                "replicates",
+                _whole(1, "must be an integer >= 1", 1),
+                doc="Jobs per design point; replicate r has the same seed at every point "
+                "(common random numbers).",
+            ),
+            Field(
+                "seed",
+                _SEED,
+                doc="Root seed: each replicate's `geometry.seed` is derived from it (the base's "
+                "is replaced); also the default seed of a `sampler`.",
+            ),
+            Field("executor", _executor, doc="Where the jobs run."),
+            Field(
+                "on_error",
+                _on_error,
+                doc="`continue`: record a failed job and run the others; `stop`: cancel the "
+                "pending jobs.",
+            ),
+            Field(
+                "output",
+                _text("expected a folder path such as results/porosity_sweep", "path"),
+                doc="Output folder (jobs/, results.csv, summary.csv, plots), relative to the "
+                "working directory; default results/<study>.",
+            ),
+            Field(
+                "optimize",
+                _optimize_block,
+                nullable=True,
+                doc="The optimizer's block, read by `optiporous optimize` (`plan` and `run` "
+                "ignore it).",
+            ),
         ),
+        doc="Read by `optiporous plan|run STUDY.yaml` and `optiporous optimize STUDY.yaml`: a "
+        "`base` job config, a `design` of job keys to vary, and how the jobs run.",
     )
+
+
+#: The study file in the config reference (:mod:`optiporous.config.reference`).
+STUDY_REFERENCE = ConfigKind("Study file", study_spec())
 
 
 def _root_seed(data: dict) -> int:
