@@ -61,10 +61,16 @@ TEXTURE = Section(
     (
         Field(
             "amplitude",
-            quantity("dimensionless", ge=0.0, lt=1.0),
+            quantity(
+                "dimensionless",
+                ge=0.0,
+                lt=1.0 / 3.0,
+                rule="0 <= amplitude < 1/3 must hold (the field is clipped to +-3, so the "
+                "radius stays positive)",
+            ),
             required=True,
             doc="Roughness A relative to the pore radius: r(u) = r0(u) (1 + A n(u)), n a "
-            "unit-variance random field clipped to +-3 (the geometry needs A < 1/3).",
+            "unit-variance random field clipped to +-3.",
         ),
         Field(
             "correlation",

@@ -448,8 +448,8 @@ def test_bad_texture_orientation_and_mesh(tmp_path):
         "job.yaml:6: geometry.pores.orientation.polar: must satisfy "
         "0 deg <= polar <= 180 deg, but got '200 deg'",
     )
-    assert [p.split("/")[-1] for p in probs[1:]] == [
-        "job.yaml:7: geometry.pores.texture.amplitude: must satisfy 0 <= amplitude < 1, but got 1",
+    assert [p[p.index("job.yaml") :] for p in probs[1:]] == [
+        "job.yaml:7: geometry.pores.texture.amplitude: 0 <= amplitude < 1/3 must hold (the field is clipped to +-3, so the radius stays positive), but got 1",
         "job.yaml:8: mesh.export: expected a file path ending in .stl, .ply, .obj or .3mf, "
         "but got 'geom.step'",
         "job.yaml:8: mesh.edge_length: must satisfy edge_length > 0 m, but got '0 um'",
