@@ -85,7 +85,7 @@ def _job_value(base: dict | None, key: str, key_depth: int = 1) -> Parser:
             v = get_dotted(job_config_to_dict(cfg), key)
         except KeyError:
             raise Invalid(
-                f"{key} is not a key of the job config (the job keys: optiporous/config/job.py)"
+                f"{key} is not a key of the job config (every job key: docs/config.md, or optiporous config --reference)"
             ) from None
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise Invalid(f"{key} must be a continuous number to be optimized")
