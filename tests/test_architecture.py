@@ -86,15 +86,17 @@ LAYERS = (
     ("optiporous.job",),
     ("optiporous.analysis", "optiporous.study"),
     ("optiporous.optimize",),
-    ("optiporous.cli", "optiporous.__main__"),
+    ("optiporous.cli", "optiporous.__main__", "optiporous.api"),
 )
 
 
 def _layer(module: str) -> int:
+    if module == "optiporous":  # the package's face: its API is loaded on first use
+        return len(LAYERS)
     for i, prefixes in enumerate(LAYERS):
         if any(module == p or module.startswith(p + ".") for p in prefixes):
             return i
-    return 0  # the package's face, optiporous/__init__.py
+    return 0
 
 
 def test_no_module_imports_a_higher_layer():
