@@ -13,14 +13,14 @@ __all__ = [
     "__version__",
     "generate",
     "load_job",
-    "optimize",
+    "optimize_study",
     "run_study",
     "solve",
 ]
 
 #: The Python API (:mod:`optiporous.api`), loaded on first use so that ``import optiporous``
 #: stays light.
-_API = ("generate", "load_job", "optimize", "run_study", "solve", "OptimizeResult")
+_API = ("generate", "load_job", "optimize_study", "run_study", "solve", "OptimizeResult")
 
 
 def __getattr__(name: str):

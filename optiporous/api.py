@@ -7,7 +7,8 @@
 * :func:`generate` -- the geometry of a job (pores, metrics; files with ``out``);
 * :func:`solve` -- a whole job (geometry and k; files with ``out``);
 * :func:`run_study` -- a study file: every job not stored yet, the tables and plots;
-* :func:`optimize` -- a study file's ``optimize`` block (nlopt), its best design.
+* :func:`optimize_study` -- a study file's ``optimize`` block (nlopt), its best design (not
+  ``optimize``: that name is the subpackage :mod:`optiporous.optimize`).
 
 A job may be given as a path to a YAML file, a dict of the same keys (units as strings, e.g.
 ``"25 um"``) or a :class:`~optiporous.config.JobConfig`. Bad input raises
@@ -28,7 +29,7 @@ if TYPE_CHECKING:  # the imports are deferred to the calls
     from optiporous.job import Geometry, JobResult
     from optiporous.study.runner import RunReport
 
-__all__ = ["OptimizeResult", "generate", "load_job", "optimize", "run_study", "solve"]
+__all__ = ["OptimizeResult", "generate", "load_job", "optimize_study", "run_study", "solve"]
 
 
 def load_job(path: str | os.PathLike, *, solver: bool = True) -> JobConfig:
@@ -102,7 +103,7 @@ def run_study(path: str | os.PathLike, **options: Any) -> RunReport:
 
 @dataclass(frozen=True)
 class OptimizeResult:
-    """What :func:`optimize` found.
+    """What :func:`optimize_study` found.
 
     Attributes
     ----------
@@ -126,13 +127,14 @@ class OptimizeResult:
     record: dict
 
 
-def optimize(path: str | os.PathLike, **options: Any) -> OptimizeResult:
+def optimize_study(path: str | os.PathLike, **options: Any) -> OptimizeResult:
     """Run a study file's ``optimize`` block as ``optiporous optimize`` (keyword options
     ``executor``, ``workers``, ``scheduler``, ``stream``); stored evaluations are replayed."""
-    from optiporous.optimize.run import optimize_study, parse_optimize
+    from optiporous.optimize.run import optimize_study as run
+    from optiporous.optimize.run import parse_optimize
     from optiporous.study.schema import load_study
 
-    code = optimize_study(path, **options)
+    code = run(path, **options)
     out = Path(load_study(path, optimize=parse_optimize).output)
     record = json.loads((out / "best.json").read_text())
     return OptimizeResult(

@@ -1,4 +1,4 @@
-"""The Python API (optiporous.load_job/generate/solve/run_study/optimize): the CLI's work as
+"""The Python API (optiporous.load_job/generate/solve/run_study/optimize_study): the CLI's work as
 functions, loaded on first use, returning typed results equal to the CLI's files."""
 
 from __future__ import annotations
@@ -89,8 +89,14 @@ def test_run_study_and_optimize(tmp_path, monkeypatch):
         + "optimize:\n  variables:\n    geometry.pores.asphericity: [1.0, 2.5]\n"
         "  algorithm: LN_BOBYQA\n  max_evals: 25\n  xtol_rel: 1.0e-6\n"
     )
-    best = optiporous.optimize(opt, stream=io.StringIO())
+    best = optiporous.optimize_study(opt, stream=io.StringIO())
     assert best.exit_code == 0 and best.output == tmp_path / "opt"
     assert best.design["geometry.pores.asphericity"] == pytest.approx(1.7, abs=1e-2)
     assert best.objective_mean == pytest.approx(0.05, abs=1e-5)
     assert best.record == json.loads((tmp_path / "opt" / "best.json").read_text())
+
+
+def test_the_api_names_survive_importing_the_subpackages():
+    import optiporous.optimize.run  # noqa: F401  (sets optiporous.optimize to the subpackage)
+
+    assert callable(optiporous.optimize_study) and callable(optiporous.run_study)

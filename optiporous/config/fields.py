@@ -87,6 +87,10 @@ def _in_bounds(
     )
 
 
+#: The rule for an angle written as a bare number in a file.
+ANGLE_RULE = "write the angle with its unit, e.g. '45 deg' (a bare number would be SI: radians)"
+
+
 def quantity(
     dimension: str,
     *,
@@ -110,6 +114,8 @@ def quantity(
     """
 
     def parse(ctx: Context, path: KeyPath, value: Any) -> float:
+        if dimension == "angle" and ctx.written and is_number(value) and value != 0:
+            raise Invalid(ANGLE_RULE)
         x = parse_quantity(value, dimension)
         if not _in_bounds(x, gt, ge, lt, le):
             raise Invalid(rule or bounds_rule(key_name(path), dimension, gt, ge, lt, le))

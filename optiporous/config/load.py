@@ -295,6 +295,10 @@ class Context:
         Folder for relative paths (``None``: the working directory).
     problems
         Problems found before, as ``(line, text)`` (e.g. while reading the document).
+    written
+        Whether a person wrote the values (a file, :meth:`for_document`): then an angle needs
+        its unit (``45 deg``), as a bare number would silently be radians. Data built by the
+        code (stored canonical configs, design points) holds SI numbers.
     """
 
     def __init__(
@@ -304,7 +308,9 @@ class Context:
         key_lines: Mapping[KeyPath, int] | None = None,
         base_dir: Path | None = None,
         problems: Iterable[tuple[int | None, str]] = (),
+        written: bool = False,
     ):
+        self.written = written
         self.source = source
         self.lines = dict(lines or {})
         self.key_lines = dict(key_lines or {})
@@ -314,7 +320,9 @@ class Context:
     @classmethod
     def for_document(cls, doc: Document) -> Context:
         """A context for ``doc`` that already holds its reading problems."""
-        return cls(doc.source, doc.lines, doc.key_lines, doc.base_dir, problems=doc.problems)
+        return cls(
+            doc.source, doc.lines, doc.key_lines, doc.base_dir, problems=doc.problems, written=True
+        )
 
     @property
     def problems(self) -> list[str]:

@@ -94,7 +94,11 @@ def _header() -> list[str]:
         f"**Units.** A bare number is in SI units: {dims}. A quantity may also be written as a "
         f"string with a unit, e.g. `75 um`, `45 deg`, `15 degC` (= {hot}) or `26.2 mW/m/K` "
         "(the space is optional, `µm` is `um`). Keys of type *number* take plain numbers only. "
-        "Ranges and defaults are shown in SI units, angles in degrees.",
+        "**An angle in a file needs its unit** (`45 deg`; a bare number other than 0 is "
+        "refused, as it would silently be radians); the stored configs of jobs and dicts built "
+        "in Python hold SI numbers (radians). Ranges and defaults are shown in SI units, "
+        "angles in degrees; the tables, `plan` and the progress lines show angles in degrees "
+        "(a table column `<key>_deg`).",
         "",
         "**Relative paths.** `geometry.pores_file` is relative to the folder of the file it is "
         "written in (the job config, or the study file for a study's `base`); `image.path` is "
@@ -268,3 +272,28 @@ def _allowed(f: Field, value: Value, where: str) -> str:
     if where:
         parts.append(where)
     return "; ".join(parts)
+
+
+def key_dimension(spec: Section, key: str) -> str | None:
+    """The dimension (:data:`optiporous.config.units.DIMENSIONS`) of the dotted ``key`` of a
+    config of ``spec``, e.g. ``"angle"`` for ``geometry.pores.orientation.polar``; None where
+    ``spec`` has no such key or its value is no quantity."""
+    parts = key.split(".")
+    for i, name in enumerate(parts):
+        f = next((f for f in spec.fields if f.name == name), None)
+        if f is None:
+            return None
+        value = accepted(f.parse)
+        if value is None:
+            return None
+        if i == len(parts) - 1:
+            return value.dimension if value.section is None and not value.variants else None
+        below = [value.section] if value.section is not None else []
+        below += list((value.variants or {}).values())
+        rest = ".".join(parts[i + 1 :])
+        for sub in below:
+            found = key_dimension(sub, rest)
+            if found is not None:
+                return found
+        return None
+    return None

@@ -48,6 +48,7 @@ from optiporous.errors import OptiporousError
 from optiporous.io import atomic_write_json, atomic_write_text
 from optiporous.optimize.driver import Evaluation, minimize
 from optiporous.optimize.spec import OptimizeSpec, parse_optimize
+from optiporous.study.display import column, format_value, shown, written
 from optiporous.study.fingerprint import is_current
 from optiporous.study.lock import OutputLock
 
@@ -136,7 +137,7 @@ def _evaluations_csv(spec: OptimizeSpec, evals: list[Evaluation]) -> str:
     rows = [
         {
             "evaluation": e.index,
-            **dict(zip(spec.keys, e.x)),
+            **{column(k): shown(k, float(v)) for k, v in zip(spec.keys, e.x)},
             f"{spec.objective}_mean": e.value,
             f"{spec.objective}_std": e.std,
             "n": e.info.get("n"),
@@ -147,7 +148,7 @@ def _evaluations_csv(spec: OptimizeSpec, evals: list[Evaluation]) -> str:
     ]
     cols = [
         "evaluation",
-        *spec.keys,
+        *(column(k) for k in spec.keys),
         f"{spec.objective}_mean",
         f"{spec.objective}_std",
         "n",
@@ -196,6 +197,10 @@ def _best_record(study, spec: OptimizeSpec, outcome, jobs: _Jobs, wall_s: float)
         "result_code": outcome.result_code,
         "result": outcome.result,
         "design": dict(zip(spec.keys, best.x)) if best else None,
+        # as a config would write it (angles with their unit, in degrees)
+        "design_written": {k: written(k, float(v)) for k, v in zip(spec.keys, best.x)}
+        if best
+        else None,
         "objective_mean": best.value if best else None,
         "objective_std": best.std if best else None,
         "best_evaluation": best.index if best else None,
@@ -246,7 +251,9 @@ class _Progress:
         best = min(e.value for e in self.evals)
         print(
             f"[optimize] {ev.index + 1}/{spec.max_evals} "
-            + " ".join(f"{k.split('.')[-1]}={v:.4g}" for k, v in zip(spec.keys, ev.x))
+            + " ".join(
+                f"{k.split('.')[-1]}={format_value(k, float(v))}" for k, v in zip(spec.keys, ev.x)
+            )
             + f" {spec.objective}={ev.value:.6g} ± {ev.std:.2g} (best {best:.6g}, "
             f"{ev.seconds:.1f} s)",
             file=self.stream,
@@ -292,7 +299,7 @@ def _summary(spec: OptimizeSpec, outcome, jobs: _Jobs, out: Path) -> str:
     )
     if best is not None:
         msg += (
-            ", ".join(f"{k}={v:.4g}" for k, v in zip(spec.keys, best.x))
+            ", ".join(f"{k}={format_value(k, float(v))}" for k, v in zip(spec.keys, best.x))
             + f" -> {spec.objective} = {best.value:.6g} ± {best.std:.2g}"
         )
     return msg + f" -> {out / 'best.json'}"

@@ -68,7 +68,7 @@ def _job_value(base: dict | None, key: str, key_depth: int = 1) -> Parser:
             return FAILED
         d = copy.deepcopy(base)
         set_dotted(d, key, raw)
-        sub = Context(ctx.source, ctx.lines, ctx.key_lines, ctx.base_dir)
+        sub = Context(ctx.source, ctx.lines, ctx.key_lines, ctx.base_dir, written=ctx.written)
         cfg = parse_job(sub, (), d)
         if sub.problems:
             rule = sub.problems[0].split(": ", 2)[-1]

@@ -16,7 +16,11 @@ from typing import Any
 
 import numpy as np
 
+from optiporous.config.fields import ANGLE_RULE
+from optiporous.config.job import JOB
 from optiporous.config.load import Context, KeyPath
+from optiporous.config.reference import key_dimension
+from optiporous.config.units import is_number
 
 __all__ = [
     "AXIS_KINDS",
@@ -103,6 +107,17 @@ def _tidy(x: float) -> float:
     return float(f"{float(x):.12g}")
 
 
+def bare_angle(ctx: Context, path: KeyPath, key: str, items: list[Any]) -> bool:
+    """Report (and return True for) a bare nonzero number among the values of an angle key:
+    written in a file, an angle needs its unit (a bare number would be radians)."""
+    if key_dimension(JOB, key) != "angle":
+        return False
+    bad = [x for x in items if is_number(x) and x != 0]
+    if bad:
+        ctx.problem(path, ANGLE_RULE, bad[0])
+    return bool(bad)
+
+
 # ---------------------------------------------------------------- axes
 def _axis(ctx: Context, path: KeyPath, key: str, spec: Any) -> Axis | None:
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in AXIS_KINDS:
@@ -119,10 +134,14 @@ def _axis(ctx: Context, path: KeyPath, key: str, spec: Any) -> Axis | None:
         if not isinstance(arg, list) or not arg:
             ctx.problem(p, "expected a non-empty list of values", arg)
             return None
+        if bare_angle(ctx, p, key, arg):
+            return None
         return Axis(key, list(arg), [(*p, i) for i in range(len(arg))], path)
     third = "count" if kind in ("linspace", "logspace") else "step"
     if not (isinstance(arg, list) and len(arg) == 3):
         ctx.problem(p, f"expected three numbers [start, stop, {third}]", arg)
+        return None
+    if bare_angle(ctx, p, key, arg[:2]):
         return None
     b = parse_bounds(ctx, p, arg[:2], "start and stop")
     if b is None:

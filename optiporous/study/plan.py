@@ -6,8 +6,8 @@ import os
 import sys
 from typing import TextIO
 
+from optiporous.study.display import format_value
 from optiporous.study.fingerprint import is_current
-from optiporous.study.progress import fmt_value
 from optiporous.study.schema import Study, load_study
 from optiporous.study.store import JobStore
 
@@ -41,7 +41,7 @@ def plan_study(path: str | os.PathLike, stream: TextIO | None = None) -> Study:
     w = len(str(len(jobs) - 1))
     lines = [f"{'#':>{w}}  {'job_id':16}  replicate  {'seed':>10}  cached  design"]
     for j in jobs:
-        design = " ".join(f"{k}={fmt_value(v)}" for k, v in jobs.design(j).items())
+        design = " ".join(f"{k}={format_value(k, v)}" for k, v in jobs.design(j).items())
         lines.append(
             f"{j.index:>{w}}  {j.id}  {j.replicate:>9}  {j.seed:>10}  "
             f"{shown.get(stored.get(j.id, ''), 'no'):>6}  {design}"

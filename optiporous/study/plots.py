@@ -22,17 +22,16 @@ from pathlib import Path
 import numpy as np
 
 from optiporous.errors import OptiporousError
+from optiporous.study.display import DEG_SUFFIX, is_angle
 from optiporous.study.tables import RESULTS
 
 __all__ = ["plot_results", "plot_results_file"]
 
 _MAX_CURVES = 6
 
-#: How a design key is shown on an axis: (unit, factor from SI), by the key's last part; angles
-#: in degrees (the config and the tables hold radians, SI).
+#: How a design key is shown on an axis: (unit, factor from SI), by the key's last part
+#: (angles, in degrees, by :func:`optiporous.study.display.is_angle`).
 _DISPLAY = {
-    "polar": ("deg", 180.0 / np.pi),
-    "azimuth": ("deg", 180.0 / np.pi),
     "resolution": ("µm", 1e6),
     "diameter": ("µm", 1e6),
     "mean_diameter": ("µm", 1e6),
@@ -49,13 +48,18 @@ _DISPLAY = {
 
 
 def axis_label(key: str) -> tuple[str, float]:
-    """The axis label of a design key with its unit, and the factor from its SI values."""
+    """The axis label of a design key with its unit, and the factor from its values (SI, or
+    degrees in a table column ``<key>_deg``)."""
+    if key.endswith(DEG_SUFFIX):
+        return f"{key.removesuffix(DEG_SUFFIX)} (deg)", 1.0
+    if is_angle(key):
+        return f"{key} (deg)", 180.0 / np.pi
     unit, factor = _DISPLAY.get(key.split(".")[-1], ("", 1.0))
     return (f"{key} ({unit})" if unit else key), factor
 
 
 def _file_names(keys: Sequence[str]) -> dict[str, str]:
-    last = [k.split(".")[-1] for k in keys]
+    last = [k.removesuffix(DEG_SUFFIX).split(".")[-1] for k in keys]
     return {k: (s if last.count(s) == 1 else k) + ".png" for k, s in zip(keys, last)}
 
 

@@ -6,15 +6,11 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
+from optiporous.study.display import format_value
 from optiporous.study.jobs import Job, JobSet
 from optiporous.study.tables import write_results
 
-__all__ = ["LiveTable", "Progress", "fmt_value"]
-
-
-def fmt_value(v: Any) -> str:
-    """A design value as the progress lines and ``plan`` show it."""
-    return f"{v:.6g}" if isinstance(v, float) else str(v)
+__all__ = ["LiveTable", "Progress"]
 
 
 class Progress:
@@ -44,7 +40,7 @@ class Progress:
             eta = f"ETA {rate * rem:.0f} s"
         else:
             eta = "ETA ?" if rem else "ETA 0 s"
-        design = " ".join(f"{k}={fmt_value(v)}" for k, v in jobs.design(job).items())
+        design = " ".join(f"{k}={format_value(k, v)}" for k, v in jobs.design(job).items())
         design = f"{design} replicate={job.replicate}".strip()
         if rec.get("status") == "failed":
             err = rec.get("error") or ""

@@ -15,7 +15,14 @@ from typing import Any
 import numpy as np
 
 from optiporous.config.load import Context, KeyPath, unknown_key_rule
-from optiporous.study.axes import MAX_AXIS_VALUES, Axis, check_key, parse_bounds, with_unit
+from optiporous.study.axes import (
+    MAX_AXIS_VALUES,
+    Axis,
+    bare_angle,
+    check_key,
+    parse_bounds,
+    with_unit,
+)
 
 __all__ = ["SAMPLERS", "parse_sampler", "sample_unit_cube"]
 
@@ -99,6 +106,8 @@ def _sampler_dim(ctx: Context, p: KeyPath, key: Any, b: Any) -> tuple | None:
     log = isinstance(b, list) and len(b) == 3 and b[2] == "log"
     if not (isinstance(b, list) and (len(b) == 2 or log)):
         ctx.problem(p, "expected [lo, hi] or [lo, hi, log]", b)
+        return None
+    if bare_angle(ctx, p, str(key), b[:2]):
         return None
     r = parse_bounds(ctx, p, b[:2], "[lo, hi]")
     if r is None:

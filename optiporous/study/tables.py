@@ -1,6 +1,7 @@
 """The study's tables: ``results.csv`` (one row per job) and ``summary.csv`` (per design point).
 
-``results.csv`` columns, in order: the design variables by their dotted names, ``replicate``,
+``results.csv`` columns, in order: the design variables by their dotted names (an angle as
+``<key>_deg``, in degrees: :mod:`optiporous.study.display`), ``replicate``,
 the outputs (:data:`OUTPUTS`, SI units in the names), the wall times per stage
 (:data:`TIMES`, seconds), then ``job_id``, ``seed``, ``status`` (ok | failed | stale: a
 stored result of other code kept with ``--accept-stale``), ``error`` (one line) and
@@ -21,6 +22,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from optiporous.io import atomic_write_text
+from optiporous.study.display import column, shown
 
 __all__ = ["META", "OUTPUTS", "RESULTS", "TIMES", "columns", "write_results", "write_summary"]
 
@@ -54,8 +56,16 @@ META = ("job_id", "seed", "status", "error", "version")
 
 
 def columns(keys: Sequence[str]) -> list[str]:
-    """The results.csv header for the given design keys."""
-    return [*keys, "replicate", *OUTPUTS, *TIMES, *META]
+    """The results.csv header for the given design keys (angle keys as ``<key>_deg``)."""
+    return [*(column(k) for k in keys), "replicate", *OUTPUTS, *TIMES, *META]
+
+
+def _shown(keys: Sequence[str], row: dict[str, Any]) -> dict[str, Any]:
+    """A row keyed by the table's columns: the design values as shown (angles in degrees)."""
+    out = dict(row)
+    for k in keys:
+        out[column(k)] = shown(k, row.get(k))
+    return out
 
 
 def _cell(v: Any) -> Any:
@@ -77,6 +87,7 @@ def write_results(
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
     for r in rows:
+        r = _shown(keys, r)
         w.writerow([_cell(r.get(c)) for c in cols])
     atomic_write_text(path, buf.getvalue())
 
@@ -87,9 +98,10 @@ def write_summary(
     """Write summary.csv atomically; False (and no file) when no job succeeded."""
     import pandas as pd
 
-    ok = [r for r in rows if r.get("status") in RESULTS]
+    ok = [_shown(keys, r) for r in rows if r.get("status") in RESULTS]
     if not ok:
         return False
+    keys = [column(k) for k in keys]
     df = pd.DataFrame(ok, columns=columns(keys))
     vals = df[list(OUTPUTS)].apply(pd.to_numeric, errors="coerce")
     if keys:

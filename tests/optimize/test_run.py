@@ -89,7 +89,12 @@ def test_finds_the_known_minimum(tmp_path, cheap_jobs, algo, evals):
     ev = pd.read_csv(tmp_path / "out" / "evaluations.csv")
     assert len(ev) == best["evaluations"] <= evals
     assert ev["geometry.pores.asphericity"].between(1.0, 2.5).all()
-    assert ev["geometry.pores.orientation.polar"].between(0, math.pi / 2 + 1e-12).all()
+    # a person reads the table: the angle in degrees, its column named so
+    assert ev["geometry.pores.orientation.polar_deg"].between(0, 90 + 1e-9).all()
+    polar = best["design_written"]["geometry.pores.orientation.polar"]
+    assert polar.endswith(" deg") and float(polar[:-4]) == pytest.approx(
+        math.degrees(d["geometry.pores.orientation.polar"])
+    )
     assert (ev["k_eff_W_mK_std"] > 0).all() and (ev["n"] == 2).all()
     assert (tmp_path / "out" / "convergence.png").stat().st_size > 0
 
