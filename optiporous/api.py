@@ -5,7 +5,9 @@
 
 * :func:`load_job` -- a job config file (YAML) as a frozen :class:`~optiporous.config.JobConfig`;
 * :func:`generate` -- the geometry of a job (pores, metrics; files with ``out``);
-* :func:`solve` -- a whole job (geometry and k; files with ``out``);
+* :func:`solve` -- a whole job (geometry and k; files with ``out``, the fields for viewers
+  among them);
+* :func:`show` -- a stored study job rebuilt with all its files;
 * :func:`run_study` -- a study file: every job not stored yet, the tables and plots;
 * :func:`optimize_study` -- a study file's ``optimize`` block (nlopt), its best design (not
   ``optimize``: that name is the subpackage :mod:`optiporous.optimize`).
@@ -29,7 +31,16 @@ if TYPE_CHECKING:  # the imports are deferred to the calls
     from optiporous.job import Geometry, JobResult
     from optiporous.study.runner import RunReport
 
-__all__ = ["OptimizeResult", "generate", "load_job", "optimize_study", "run_study", "solve"]
+__all__ = [
+    "OptimizeResult",
+    "Shown",
+    "generate",
+    "load_job",
+    "optimize_study",
+    "run_study",
+    "show",
+    "solve",
+]
 
 
 def load_job(path: str | os.PathLike, *, solver: bool = True) -> JobConfig:
@@ -88,8 +99,63 @@ def solve(job: Any, out: str | os.PathLike | None = None, progress=None) -> JobR
         ``solution`` (with the temperature fields, K, per heat-flow axis).
     """
     from optiporous.job import run_job
+    from optiporous.vtk import write_fields
 
-    return run_job(_job(job), None if out is None else Path(out), progress)
+    cfg = _job(job)
+    if out is None:
+        return run_job(cfg, None, progress)
+    result = run_job(cfg, Path(out), progress)
+    write_fields(out, result.geometry.pores, result.solution, cfg.solver, cfg.geometry.seed)
+    return result
+
+
+@dataclass(frozen=True)
+class Shown:
+    """A stored study job rebuilt by :func:`show`.
+
+    Attributes
+    ----------
+    result : JobResult
+        The job computed again (deterministic: the same bytes as when it was stored, by the
+        same code).
+    stored : dict
+        Its stored ``result.json``.
+    same : bool
+        Whether the recomputed k_eff equals the stored one exactly.
+    out : Path
+        The folder with its geometry, pictures and ``fields.vti``.
+    """
+
+    result: JobResult
+    stored: dict
+    same: bool
+    out: Path
+
+
+def show(
+    results_dir: str | os.PathLike, job_id: str, out: str | os.PathLike | None = None, progress=None
+) -> Shown:
+    """Rebuild a stored job of a study (``RESULTS_DIR/jobs/JOB_ID``) with all its files:
+    pores.csv, metrics.json, slices.png, mesh.png, temperature.png, result.json and the fields
+    for viewers, in ``out`` (default ``RESULTS_DIR/jobs/JOB_ID/show``)."""
+    from optiporous.config import job_config_from_dict
+    from optiporous.errors import OptiporousError
+
+    folder = Path(results_dir) / "jobs" / str(job_id)
+    try:
+        config = json.loads((folder / "config.json").read_text())
+        stored = json.loads((folder / "result.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise OptiporousError(
+            f"{folder}: no stored job there ({exc}); give a study's output folder and a job_id "
+            "of its results.csv"
+        ) from None
+    target = Path(out) if out is not None else folder / "show"
+    result = solve(
+        job_config_from_dict(config, source=str(folder / "config.json")), target, progress
+    )
+    same = result.values.get("k_eff_W_mK") == stored.get("k_eff_W_mK")
+    return Shown(result, stored, same, target)
 
 
 def run_study(path: str | os.PathLike, **options: Any) -> RunReport:

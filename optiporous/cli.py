@@ -117,18 +117,31 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
-    from optiporous.config import load_job_config
-    from optiporous.job import run_job
+    from optiporous.api import load_job, solve
 
-    cfg = load_job_config(args.config)
+    cfg = load_job(args.config)
     out = Path(args.out)
     t0 = time.perf_counter()
-    r = run_job(cfg, out, _say(args, "solve")).values
+    r = solve(cfg, out, _say(args, "solve")).values
     print(
         f"k_eff = {r['k_eff_W_mK'] * 1e3:.3f} mW/m/K (conduction "
         f"{r['k_conduction_W_mK'] * 1e3:.3f}), porosity {r['porosity']:.4f}, "
         f"{r['n_particles']:,} particles, heat balance {r['heat_balance_error']:.1e}, "
         f"{time.perf_counter() - t0:.1f} s -> {out}"
+    )
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from optiporous.api import show
+
+    t0 = time.perf_counter()
+    shown = show(args.results, args.job_id, args.out, _say(args, "show"))
+    k, k0 = shown.result.values["k_eff_W_mK"], shown.stored.get("k_eff_W_mK")
+    same = "the stored value, to the bit" if shown.same else f"stored: {k0!r}"
+    print(
+        f"k_eff = {k * 1e3:.3f} mW/m/K ({same}), {time.perf_counter() - t0:.1f} s -> "
+        f"{shown.out} (fields.vti for ParaView)"
     )
     return 0
 
@@ -250,13 +263,27 @@ def _add_job_commands(sub) -> None:
         help="generate (or read) the geometry and compute k_eff",
         description="Geometry as for `generate`, then the effective thermal "
         "conductivity (SPH conduction + ray-traced radiation) along "
-        "solver.direction; write OUT/result.json and OUT/temperature.png "
+        "solver.direction; write OUT/result.json, OUT/temperature.png and "
+        "OUT/fields.vti (temperature, solid fraction and heat flux for ParaView) "
         "besides the geometry files.",
     )
     p.add_argument("config", help="job config (YAML)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cmd_solve)
+    p = sub.add_parser(
+        "show",
+        help="rebuild a stored study job with its geometry, pictures and fields",
+        description="Compute the job RESULTS_DIR/jobs/JOB_ID again from its config.json "
+        "(deterministic: the same k as stored, by the same code) and write its pores.csv, "
+        "metrics.json, slices.png, mesh.png, temperature.png, result.json and fields.vti "
+        "(VTK image data for ParaView) to OUT (default RESULTS_DIR/jobs/JOB_ID/show).",
+    )
+    p.add_argument("results", help="a study's output folder")
+    p.add_argument("job_id", help="a job_id of its results.csv")
+    p.add_argument("--out", help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_cmd_show)
 
 
 def _add_study_commands(sub) -> None:

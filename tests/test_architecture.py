@@ -83,7 +83,7 @@ LAYERS = (
     ("optiporous.packing",),
     ("optiporous.geometry",),
     ("optiporous.solver",),
-    ("optiporous.job",),
+    ("optiporous.job", "optiporous.vtk"),
     ("optiporous.analysis", "optiporous.study"),
     ("optiporous.optimize",),
     ("optiporous.cli", "optiporous.__main__", "optiporous.api"),
