@@ -191,6 +191,13 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     )
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from optiporous.study.report import write_report
+
+    print(write_report(args.results))
+    return 0
+
+
 def _cmd_plot(args: argparse.Namespace) -> int:
     from optiporous.study.plots import plot_results_file
 
@@ -346,6 +353,15 @@ def _add_study_commands(sub) -> None:
     p.add_argument("results", help="results.csv of a study")
     p.add_argument("--out", help="folder for the PNG files (default: the table's folder)")
     p.set_defaults(func=_cmd_plot)
+    p = sub.add_parser(
+        "report",
+        help="one self-contained report.html of a study's or an optimization's folder",
+        description="Write RESULTS/report.html: the table per design point, the plots, the "
+        "provenance and, for an optimization, the best design, its convergence and "
+        "pictures; images embedded, no outside resources (opens offline).",
+    )
+    p.add_argument("results", help="a study's or an optimization's output folder")
+    p.set_defaults(func=_cmd_report)
     p = sub.add_parser(
         "optimize",
         help="minimise a result column over dotted job keys (nlopt)",
