@@ -193,13 +193,15 @@ class _UnitObjective:
         except BaseException as e:  # incl. KeyboardInterrupt: stop nlopt cleanly
             self.failure.append(e)
             raise nlopt.ForcedStop(str(e)) from e
+        info = dict(info)
+        seconds = info.pop("seconds", None)  # the objective's own account, where it keeps one
         ev = Evaluation(
             len(self.evals),
             tuple(float(a) for a in x),
             float(value),
             float(std),
-            time.perf_counter() - t0,
-            dict(info),
+            time.perf_counter() - t0 if seconds is None else float(seconds),
+            info,
         )
         self.evals.append(ev)
         if self.on_evaluation is not None:

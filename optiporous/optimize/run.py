@@ -25,7 +25,9 @@ like a study job (``output/jobs/<id>/``), so rerunning an interrupted optimizati
 the finished evaluations from the store instantly (nlopt is deterministic for a given seed).
 
 Outputs in ``output``: ``evaluations.csv`` (rewritten after every evaluation: index, the
-variables, objective mean / std / n, seconds, job ids), ``best.json`` (design, objective,
+variables, an angle in degrees as `<key>_deg`, objective mean / std / n, seconds (the
+compute time of its jobs, summed over the replicates, as stored: the same on a replay), job
+ids), ``best.json`` (design, objective,
 std, nlopt result code and name, evaluations), ``convergence.png``, and ``best/`` with the
 best design's geometry (replicate 0): pores.csv, metrics.json, slices.png, mesh (STL) and
 mesh.png.  A failed evaluation stops the run with its error; nlopt's RoundoffLimited /
@@ -128,7 +130,9 @@ class _Jobs:
             )
         vals = np.array([float(records[i][self.spec.objective]) for i in ids])
         std = float(vals.std(ddof=1)) if len(vals) > 1 else 0.0
-        return float(vals.mean()), std, {"job_ids": ids, "n": len(vals)}
+        # the compute time of the jobs as stored: a replay reports what the run cost
+        seconds = sum(float(records[i].get("job_s") or 0.0) for i in ids)
+        return float(vals.mean()), std, {"job_ids": ids, "n": len(vals), "seconds": seconds}
 
 
 def _evaluations_csv(spec: OptimizeSpec, evals: list[Evaluation]) -> str:
