@@ -226,6 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_job_commands(sub)
     _add_study_commands(sub)
+    _add_report_command(sub)
     from optiporous.analysis.commands import add_subcommands
 
     add_subcommands(sub)
@@ -293,6 +294,19 @@ def _add_job_commands(sub) -> None:
     p.set_defaults(func=_cmd_show)
 
 
+def _add_report_command(sub) -> None:
+    """report: a study's or an optimization's output folder as one page."""
+    p = sub.add_parser(
+        "report",
+        help="one self-contained report.html of a study's or an optimization's folder",
+        description="Write RESULTS/report.html: the table per design point, the plots, the "
+        "provenance and, for an optimization, the best design, its convergence and "
+        "pictures; images embedded, no outside resources (opens offline).",
+    )
+    p.add_argument("results", help="a study's or an optimization's output folder")
+    p.set_defaults(func=_cmd_report)
+
+
 def _add_study_commands(sub) -> None:
     """run, plan, plot, optimize: a study file."""
     p = sub.add_parser(
@@ -353,15 +367,7 @@ def _add_study_commands(sub) -> None:
     p.add_argument("results", help="results.csv of a study")
     p.add_argument("--out", help="folder for the PNG files (default: the table's folder)")
     p.set_defaults(func=_cmd_plot)
-    p = sub.add_parser(
-        "report",
-        help="one self-contained report.html of a study's or an optimization's folder",
-        description="Write RESULTS/report.html: the table per design point, the plots, the "
-        "provenance and, for an optimization, the best design, its convergence and "
-        "pictures; images embedded, no outside resources (opens offline).",
-    )
-    p.add_argument("results", help="a study's or an optimization's output folder")
-    p.set_defaults(func=_cmd_report)
+
     p = sub.add_parser(
         "optimize",
         help="minimise a result column over dotted job keys (nlopt)",
