@@ -1,7 +1,8 @@
 """``optiporous report RESULTS_DIR``: one self-contained ``report.html`` of a study's output.
 
 The page holds the summary table (k in mW/m/K as mean ± replicate standard deviation ±
-discretisation error, per design point), every plot of the folder, the provenance
+discretisation error, per design point), every plot of the folder, a slice picture per design
+point where the jobs kept their pictures (``keep: [pictures]``), the provenance
 (``study.json``: command, code, platform, library versions) and, for an optimization
 (``best.json``), the best design, the convergence plot, the evaluations and the best
 geometry's pictures. Images are embedded (base64), the style is inline and there is no
@@ -93,6 +94,32 @@ def _summary(folder: Path) -> str:
     return _table(header, rows, left=len(keys))
 
 
+def _pictures(folder: Path) -> list[str]:
+    """A slice picture per design point: the first job of each point that kept its pictures
+    (a study with ``keep: [pictures]``)."""
+    import pandas as pd
+
+    if not (folder / "results.csv").exists():
+        return []
+    df = pd.read_csv(folder / "results.csv", keep_default_na=False)
+    keys = list(df.columns[: list(df.columns).index("replicate")])
+    parts: list[str] = []
+    for _, r in df.drop_duplicates(subset=keys or None).iterrows():
+        ids = df[(df[keys] == r[keys]).all(axis=1)]["job_id"] if keys else df["job_id"]
+        shot = next(
+            (
+                folder / "jobs" / i / "slices.png"
+                for i in ids
+                if (folder / "jobs" / i / "slices.png").exists()
+            ),
+            None,
+        )
+        if shot is not None:
+            what = ", ".join(f"{k} = {r[k]}" for k in keys) or "the study's point"
+            parts += [f"<h3>{html.escape(what)}</h3>", _img(shot, what)]
+    return ["<h2>Design points</h2>", *parts] if parts else []
+
+
 def _provenance(info: dict) -> str:
     keep = (
         "study",
@@ -175,6 +202,7 @@ def write_report(folder: str | Path) -> Path:
         for png in sorted(folder.glob("*.png")):
             if png.name != "convergence.png":
                 parts.append(_img(png, png.name))
+        parts += _pictures(folder)
     if has_opt:
         parts += _optimization(folder)
     if info:

@@ -91,17 +91,21 @@ class RunReport:
 
 
 class _Payloads(Sequence):
-    """Job payloads, built when the executor asks for them."""
+    """Job payloads, built when the executor asks for them (with what a job keeps, and the
+    folder it keeps it in, where the study keeps something)."""
 
-    def __init__(self, jobset: JobSet, jobs: list[Job]):
-        self._set, self._jobs = jobset, jobs
+    def __init__(self, jobset: JobSet, jobs: list[Job], keep: tuple[str, ...], store: JobStore):
+        self._set, self._jobs, self._keep, self._store = jobset, jobs, keep, store
 
     def __len__(self) -> int:
         return len(self._jobs)
 
     def __getitem__(self, i):
         j = self._jobs[i]
-        return {"id": j.id, "index": j.index, "config": self._set.config(j)}
+        payload = {"id": j.id, "index": j.index, "config": self._set.config(j)}
+        if self._keep:
+            payload.update(keep=list(self._keep), folder=str(self._store.folder(j.id)))
+        return payload
 
 
 def _row(jobs: JobSet, job: Job, rec: dict[str, Any]) -> dict[str, Any]:
@@ -169,7 +173,7 @@ def _compute(
     table: LiveTable,
     prog: Progress,
     report: RunReport,
-    on_error: str,
+    study: Study,
     stream: TextIO,
 ) -> None:
     """Run the jobs on the executor; store, tabulate and report each as it finishes."""
@@ -179,13 +183,14 @@ def _compute(
         job = todo[pos]
         return job_record(res, design=jobs.design(job), replicate=job.replicate, seed=job.seed)
 
-    for pos, res, rec in compute_jobs(ex, _Payloads(jobs, todo), store, record):
+    payloads = _Payloads(jobs, todo, study.keep, store)
+    for pos, res, rec in compute_jobs(ex, payloads, store, record):
         job = todo[pos]
         report.job_s += float(res["result"].get("job_s") or 0.0)
         table.set(job.index, _row(jobs, job, rec))
         table.write()
         prog.line(job, jobs, res["status"], rec)
-        if res["status"] == "failed" and on_error == "stop" and not report.stopped:
+        if res["status"] == "failed" and study.on_error == "stop" and not report.stopped:
             report.stopped = True
             ex.stop()
             print(
@@ -284,7 +289,7 @@ def run_study(
                 prog.line(j, jobs, "cached", rec)
             table.write(force=True)
             if ex is not None:
-                _compute(ex, jobs, todo, store, table, prog, report, study.on_error, stream)
+                _compute(ex, jobs, todo, store, table, prog, report, study, stream)
         except BaseException:
             status = "interrupted"
             raise

@@ -44,7 +44,6 @@ from optiporous.config.load import (
     Field,
     Invalid,
     KeyPath,
-    Parser,
     Section,
     Value,
     accepts,
@@ -52,6 +51,7 @@ from optiporous.config.load import (
 )
 from optiporous.config.reference import ConfigKind
 from optiporous.errors import OptiporousError
+from optiporous.study.fields import KEEP, ON_ERROR, parse_keep, parse_on_error, text, whole
 from optiporous.study.jobs import JobSet, resolve_jobs
 from optiporous.study.samplers import SAMPLERS
 from optiporous.study.space import AXIS_KINDS, BLOCKS, DesignSpace, design
@@ -59,6 +59,7 @@ from optiporous.study.space import AXIS_KINDS, BLOCKS, DesignSpace, design
 __all__ = [
     "EXECUTOR",
     "EXECUTORS",
+    "KEEP",
     "ON_ERROR",
     "STUDY_REFERENCE",
     "TOP_KEYS",
@@ -76,11 +77,11 @@ TOP_KEYS = (
     "seed",
     "executor",
     "on_error",
+    "keep",
     "output",
     "optimize",
 )
 EXECUTORS = ("serial", "process", "dask")
-ON_ERROR = ("continue", "stop")
 
 
 @dataclass(frozen=True)
@@ -163,6 +164,8 @@ class Study:
         Executor from the file (the command line may override it).
     on_error
         ``continue`` or ``stop``.
+    keep
+        What each job keeps in its folder besides config and result (:data:`KEEP`).
     optimize
         The ``optimize`` block as written (not used by plan and run), or None.
     jobs
@@ -186,6 +189,7 @@ class Study:
     optimize: dict[str, Any] | None
     jobs: JobSet
     optimize_spec: Any = None
+    keep: tuple[str, ...] = ()
 
     @property
     def keys(self) -> list[str]:
@@ -205,40 +209,6 @@ class Study:
 
 
 # ---------------------------------------------------------------- field parsers
-def _whole(ge: int, rule: str, default: int | None) -> Parser:
-    """A whole number >= ``ge`` (no bools); ``null`` gives ``default``."""
-
-    def parse(ctx: Context, path: KeyPath, value: Any) -> int | None:
-        if value is None:
-            return default
-        if isinstance(value, bool) or not isinstance(value, int) or value < ge:
-            raise Invalid(rule)
-        return value
-
-    return accepts(Value("integer", bounds=(None, ge, None, None)))(parse)
-
-
-def _text(rule: str, kind: str = "string") -> Parser:
-    """A non-empty string (``kind``: what it is, for the reference)."""
-
-    def parse(ctx: Context, path: KeyPath, value: Any) -> str:
-        if not isinstance(value, str) or not value.strip():
-            raise Invalid(rule)
-        return value
-
-    return accepts(Value(kind, allowed="not empty"))(parse)
-
-
-@accepts(Value("string", choices=ON_ERROR))
-def _on_error(ctx: Context, path: KeyPath, value: Any) -> str:
-    if not isinstance(value, str) or value not in ON_ERROR:
-        raise Invalid(
-            "must be continue (record the failure, run the other jobs) or stop "
-            "(cancel the pending jobs)"
-        )
-    return value
-
-
 def _scheduler_needs_dask(v: dict[str, Any], given: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
     if v["scheduler"] is not None and v["kind"] != "dask":
         yield "scheduler", f"a scheduler address needs kind: dask (kind is {v['kind']})"
@@ -255,14 +225,14 @@ EXECUTOR = Section(
         ),
         Field(
             "workers",
-            _whole(1, "the number of worker processes must be an integer >= 1", None),
+            whole(1, "the number of worker processes must be an integer >= 1", None),
             nullable=True,
             doc="Worker processes; `null`: one per CPU core (ignored by `serial` and by dask "
             "with a `scheduler`).",
         ),
         Field(
             "scheduler",
-            _text("expected a scheduler address such as tcp://10.0.0.5:8786", "address"),
+            text("expected a scheduler address such as tcp://10.0.0.5:8786", "address"),
             nullable=True,
             doc="Address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786; `null`: a "
             "LocalCluster.",
@@ -312,11 +282,12 @@ class _StudyFile:
     seed: int = 0
     executor: ExecutorSpec = ExecutorSpec()
     on_error: str = "continue"
+    keep: tuple[str, ...] = ()
     output: str | None = None
     optimize: dict[str, Any] | None = None
 
 
-_SEED = _whole(0, "must be an integer >= 0", 0)
+_SEED = whole(0, "must be an integer >= 0", 0)
 
 
 _DESIGN = Value(
@@ -334,7 +305,7 @@ def study_spec(root_seed: int = 0) -> Section:
         (
             Field(
                 "study",
-                _text("expected a non-empty name such as porosity_sweep", "name"),
+                text("expected a non-empty name such as porosity_sweep", "name"),
                 required=True,
                 doc="Name of the study: the title of its plots and the default output folder.",
             ),
@@ -353,7 +324,7 @@ def study_spec(root_seed: int = 0) -> Section:
             ),
             Field(
                 "replicates",
-                _whole(1, "must be an integer >= 1", 1),
+                whole(1, "must be an integer >= 1", 1),
                 doc="Jobs per design point; replicate r has the same seed at every point "
                 "(common random numbers).",
             ),
@@ -366,13 +337,21 @@ def study_spec(root_seed: int = 0) -> Section:
             Field("executor", _executor, doc="Where the jobs run."),
             Field(
                 "on_error",
-                _on_error,
+                parse_on_error,
                 doc="`continue`: record a failed job and run the others; `stop`: cancel the "
                 "pending jobs.",
             ),
             Field(
+                "keep",
+                parse_keep,
+                doc="What each job keeps in jobs/<id>/ besides its config and result: "
+                "`geometry` (pores.csv, metrics.json), `pictures` (slices, mesh, temperature), "
+                "`fields` (fields.vti for ParaView); a stored job is not rerun for it "
+                "(`optiporous show` rebuilds any job).",
+            ),
+            Field(
                 "output",
-                _text("expected a folder path such as results/porosity_sweep", "path"),
+                text("expected a folder path such as results/porosity_sweep", "path"),
                 doc="Output folder (jobs/, results.csv, summary.csv, plots), relative to the "
                 "working directory; default results/<study>.",
             ),
@@ -480,6 +459,7 @@ def load_study(
         seed=parsed.seed,
         executor=parsed.executor,
         on_error=parsed.on_error,
+        keep=parsed.keep,
         optimize=parsed.optimize,
         jobs=jobs,
         optimize_spec=opt_spec,

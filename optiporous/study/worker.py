@@ -20,6 +20,7 @@ import time
 import traceback
 import warnings
 from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 from typing import Any
 
 from optiporous import __version__
@@ -32,9 +33,10 @@ from optiporous.study.tables import OUTPUTS, TIMES
 __all__ = ["WARM_UP_JOB", "compute_jobs", "evaluate", "job_record", "run_job", "warm_up"]
 
 
-def evaluate(cfg, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Run one job end to end (:func:`optiporous.job.run_job`, no files) and return its
-    study outputs.
+def evaluate(
+    cfg, progress: Callable[[str], None] | None = None, keep: Sequence[str] = (), folder=None
+) -> dict[str, Any]:
+    """Run one job end to end (:func:`optiporous.job.run_job`) and return its study outputs.
 
     Parameters
     ----------
@@ -42,6 +44,9 @@ def evaluate(cfg, progress: Callable[[str], None] | None = None) -> dict[str, An
         The job's :class:`~optiporous.config.schema.JobConfig`.
     progress
         Receives progress lines of the stages (they go to the job's log).
+    keep, folder
+        What to keep of the job's files (:data:`optiporous.study.schema.KEEP`) in ``folder``
+        (the job's store folder); nothing by default.
 
     Returns
     -------
@@ -51,13 +56,38 @@ def evaluate(cfg, progress: Callable[[str], None] | None = None) -> dict[str, An
     from optiporous.job import run_job
 
     t0 = time.perf_counter()
-    job = run_job(cfg, progress=progress)
+    if keep:
+        job = _run_keeping(cfg, progress, keep, Path(folder))
+    else:
+        job = run_job(cfg, progress=progress)
     res, m = job.solution.values, job.geometry.metrics
     out = {k: res[k] if k in res else m.get(k) for k in OUTPUTS}
     out.update(
         {k: res.get(k) for k in TIMES}, geometry_s=m["generate_s"], job_s=time.perf_counter() - t0
     )
     return out
+
+
+def _run_keeping(cfg, progress, keep: Sequence[str], folder: Path):
+    """The job with its files written to a temp folder beside ``folder``, then the kept ones
+    moved into ``folder`` (each by a rename: no half file; the store's own files are not
+    touched)."""
+    import shutil
+    import tempfile
+
+    from optiporous.job import run_job as run_one
+    from optiporous.study.fields import KEEP
+    from optiporous.vtk import write_fields
+
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder, prefix=".files.") as tmp:
+        job = run_one(cfg, Path(tmp), progress=progress)
+        if "fields" in keep:
+            write_fields(tmp, job.geometry.pores, job.solution, cfg.solver, cfg.geometry.seed)
+        for name in (f for k in keep for f in KEEP[k]):
+            if (Path(tmp) / name).exists():
+                shutil.move(str(Path(tmp) / name), str(folder / name))
+    return job
 
 
 def _one_line(exc: BaseException) -> str:
@@ -99,7 +129,9 @@ def run_job(payload: dict[str, Any]) -> dict[str, Any]:
         warnings.simplefilter("default")
         try:
             cfg = job_config_from_dict(payload["config"], source=f"job {payload['id']}")
-            result = dict(evaluate(cfg, progress=say))
+            keep = payload.get("keep")
+            files = {"keep": keep, "folder": payload.get("folder")} if keep else {}
+            result = dict(evaluate(cfg, progress=say, **files))
         except Exception as exc:  # noqa: BLE001 - a failed job is a row, not the end
             status, error, tb = "failed", _one_line(exc), traceback.format_exc()
     for w in caught:
