@@ -102,11 +102,35 @@ def solve(job: Any, out: str | os.PathLike | None = None, progress=None) -> JobR
     from optiporous.vtk import write_fields
 
     cfg = _job(job)
+    if progress is not None:
+        progress(solve_estimate(cfg))
     if out is None:
         return run_job(cfg, None, progress)
     result = run_job(cfg, Path(out), progress)
     write_fields(out, result.geometry.pores, result.solution, cfg.solver, cfg.geometry.seed)
     return result
+
+
+#: Seconds per 10^6 lattice particles of the solve, without and with radiation (64 rays per
+#: element), measured on the 2-core AMD EPYC of benchmarks/README.md: a rough guide.
+SECONDS_PER_MILLION = (3.0, 35.0)
+
+
+def solve_estimate(cfg: JobConfig) -> str:
+    """One line: the particles, memory and time the solve of ``cfg`` will take (the memory
+    guard refuses what cannot fit, before any work)."""
+    from optiporous.solver.lattice import BYTES_PER_PARTICLE, lattice_shape
+
+    shape = lattice_shape(cfg.geometry.box, cfg.solver.resolution)
+    n = int(shape[0]) * int(shape[1]) * int(shape[2])
+    rays = bool(cfg.solver.radiation.enabled)
+    axes = len(cfg.solver.direction)
+    seconds = axes * n / 1e6 * SECONDS_PER_MILLION[rays]
+    return (
+        f"about {n:,} particles ({shape[0]} x {shape[1]} x {shape[2]}), "
+        f"~{n * BYTES_PER_PARTICLE / 2**20:,.0f} MiB, ~{seconds:,.0f} s for the solve on a "
+        "2-core machine (more for the geometry of many pores)"
+    )
 
 
 @dataclass(frozen=True)

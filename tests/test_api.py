@@ -100,3 +100,15 @@ def test_the_api_names_survive_importing_the_subpackages():
     import optiporous.optimize.run  # noqa: F401  (sets optiporous.optimize to the subpackage)
 
     assert callable(optiporous.optimize_study) and callable(optiporous.run_study)
+
+
+def test_solve_announces_its_size_first(tmp_path):
+    lines: list[str] = []
+    optiporous.solve(optiporous.load_job(_job_file(tmp_path)), progress=lines.append)
+    assert lines[0].startswith("about 1,000 particles (10 x 10 x 10), ~0 MiB, ~0 s")
+
+
+def _job_file(tmp_path: Path) -> Path:
+    path = tmp_path / "job.yaml"
+    path.write_text(JOB)
+    return path
