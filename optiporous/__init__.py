@@ -15,12 +15,22 @@ __all__ = [
     "load_job",
     "optimize_study",
     "run_study",
+    "show",
     "solve",
 ]
 
 #: The Python API (:mod:`optiporous.api`), loaded on first use so that ``import optiporous``
 #: stays light.
-_API = ("generate", "load_job", "optimize_study", "run_study", "solve", "OptimizeResult")
+_API = (
+    "generate",
+    "load_job",
+    "optimize_study",
+    "run_study",
+    "show",
+    "solve",
+    "OptimizeResult",
+    "Shown",
+)
 
 
 def __getattr__(name: str):

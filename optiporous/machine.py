@@ -23,7 +23,16 @@ USABLE_SHARE = 0.9
 
 def available_memory() -> int | None:
     """The memory available to a new process now (bytes): ``MemAvailable`` of
-    ``/proc/meminfo``, else the physical memory, else None."""
+    ``/proc/meminfo`` (else the physical memory), capped by this process's cgroup v2 limit
+    (``memory.max - memory.current``: a container or a batch job's share), else None."""
+    host = _meminfo() or _physical()
+    group = _cgroup_free()
+    if host is None:
+        return group
+    return host if group is None else min(host, group)
+
+
+def _meminfo() -> int | None:
     try:
         with open("/proc/meminfo", encoding="ascii") as f:
             for line in f:
@@ -31,10 +40,45 @@ def available_memory() -> int | None:
                     return int(line.split()[1]) * 1024
     except (OSError, ValueError, IndexError):
         pass
+    return None
+
+
+def _physical() -> int | None:
     try:
         return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
     except (ValueError, OSError, AttributeError):
         return None
+
+
+def _cgroup_free(root: str = "/sys/fs/cgroup", me: str = "/proc/self/cgroup") -> int | None:
+    """The memory this process's cgroup may still take (limit - usage; v2 ``memory.max`` /
+    ``memory.current``, or v1 ``memory.limit_in_bytes`` / ``memory.usage_in_bytes``), or None
+    where there is no limit or nothing can be read."""
+    try:
+        with open(me, encoding="ascii") as f:
+            groups = dict(
+                (parts[1], parts[2].strip()) for parts in (line.split(":", 2) for line in f)
+            )
+    except (OSError, IndexError):
+        return None
+    where = [
+        (groups.get(""), "", "memory.max", "memory.current"),
+        (groups.get("memory"), "memory", "memory.limit_in_bytes", "memory.usage_in_bytes"),
+    ]
+    for rel, sub, limit_file, used_file in where:
+        if rel is None:
+            continue
+        folder = os.path.join(root, sub, rel.lstrip("/"))
+        try:
+            with open(os.path.join(folder, limit_file), encoding="ascii") as f:
+                limit = f.read().strip()
+            with open(os.path.join(folder, used_file), encoding="ascii") as f:
+                used = int(f.read().strip())
+        except (OSError, ValueError):
+            continue
+        if limit != "max" and int(limit) < 2**60:  # v1 writes ~2^63 for no limit
+            return max(int(limit) - used, 0)
+    return None
 
 
 def size_forced() -> bool:

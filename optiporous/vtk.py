@@ -3,9 +3,10 @@ r"""A solved job's fields for viewers (ParaView, VisIt): VTK image data, ``field
 One cell per lattice particle (spacing dx, origin at the box corner, metres), with the cell
 arrays
 
-* ``solid_fraction``: the material fraction of each particle's cell (the cell fractions the
-  solver's composite particles use; :meth:`~optiporous.geometry.sample.LatticeSample.
-  cell_fractions`), 1 in the solid, 0 in a pore;
+* ``solid_fraction``: the material fraction of each particle's cell, by the cell fractions
+  of :meth:`~optiporous.geometry.sample.LatticeSample.cell_fractions` at 4 subsamples per
+  edge (a picture of the phases; the solver's particle rule may count a cell differently),
+  1 in the solid, 0 in a pore;
 * ``temperature_K_<axis>``: the steady temperature of the solve with heat flowing along that
   axis (plates at ``solver.T_hot`` and ``solver.T_cold``);
 * ``heat_flux_W_m2_<axis>``: :math:`|q| = k \, |\nabla T|`, with :math:`\nabla T` by central

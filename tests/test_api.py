@@ -112,3 +112,9 @@ def _job_file(tmp_path: Path) -> Path:
     path = tmp_path / "job.yaml"
     path.write_text(JOB)
     return path
+
+
+def test_every_api_name_is_there():
+    for name in optiporous.__all__:
+        assert getattr(optiporous, name) is not None
+    assert optiporous.show.__name__ == "show" and optiporous.Shown.__name__ == "Shown"

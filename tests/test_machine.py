@@ -74,3 +74,26 @@ def test_a_mesh_too_large_is_refused(small_machine, engine, unit):
         match=rf"the {engine} mesh at edge 2e-06 m gives about .* {unit}.*mesh.edge_length",
     ):
         check_mesh_size(pores, 2e-6, engine)
+
+
+def _cgroup(tmp_path, me: str, files: dict[str, str]):
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    (tmp_path / "self").write_text(me)
+    for rel, text in files.items():
+        f = tmp_path / "fs" / rel
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_text(text)
+    return machine._cgroup_free(str(tmp_path / "fs"), str(tmp_path / "self"))
+
+
+def test_the_cgroup_limit_caps_the_memory(tmp_path):
+    v2 = {"job/memory.max": "1073741824\n", "job/memory.current": "73741824\n"}
+    assert _cgroup(tmp_path / "a", "0::/job\n", v2) == 1_000_000_000
+    v1 = {
+        "memory/batch/memory.limit_in_bytes": "2000\n",
+        "memory/batch/memory.usage_in_bytes": "500\n",
+    }
+    assert _cgroup(tmp_path / "b", "4:memory:/batch\n0::/\n", v1) == 1500
+    unlimited = {"memory.max": "max\n", "memory.current": "5\n"}
+    assert _cgroup(tmp_path / "c", "0::/\n", unlimited) is None
+    assert machine._cgroup_free(str(tmp_path / "none"), str(tmp_path / "none")) is None

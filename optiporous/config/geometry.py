@@ -37,7 +37,7 @@ ORIENTATION = Section(
         ),
         Field(
             "azimuth",
-            quantity("angle"),
+            quantity("angle", ge=-2.0 * math.pi, le=2.0 * math.pi),
             doc="Angle of the long axis about the heat-flow axis, from the next axis in "
             "cyclic order (x after z, y after x, z after y).",
         ),

@@ -338,6 +338,8 @@ def load_job_config(path: str | Path, *, solver: bool = True) -> s.JobConfig:
     ----------
     path
         YAML file; relative paths inside it (``pores_file``) are resolved against its folder.
+        A ``.json`` file is read as a stored canonical config (a study job's
+        ``config.json``): its numbers are SI, angles in radians, with no unit needed.
     solver
         Check the rules between the geometry and the solver's lattice; False for a command
         that does not solve (``optiporous pack``).
@@ -354,6 +356,7 @@ def load_job_config(path: str | Path, *, solver: bool = True) -> s.JobConfig:
     """
     doc = read_yaml(path)
     ctx = Context.for_document(doc)
+    ctx.written = Path(path).suffix.lower() != ".json"  # the store writes SI JSON
     if doc.data is None and doc.problems:  # unreadable or not YAML: nothing to validate
         ctx.raise_if_problems()
     cfg = ctx.section((), doc.data, JOB if solver else GEOMETRY_JOB)

@@ -95,8 +95,9 @@ def _header() -> list[str]:
         f"string with a unit, e.g. `75 um`, `45 deg`, `15 degC` (= {hot}) or `26.2 mW/m/K` "
         "(the space is optional, `µm` is `um`). Keys of type *number* take plain numbers only. "
         "**An angle in a file needs its unit** (`45 deg`; a bare number other than 0 is "
-        "refused, as it would silently be radians); the stored configs of jobs and dicts built "
-        "in Python hold SI numbers (radians). Ranges and defaults are shown in SI units, "
+        "refused, as it would silently be radians); the stored configs of jobs (a `.json` "
+        "config, as `jobs/<id>/config.json`, which `solve` reads) and dicts built in Python "
+        "hold SI numbers (radians). Ranges and defaults are shown in SI units, "
         "angles in degrees; the tables, `plan` and the progress lines show angles in degrees "
         "(a table column `<key>_deg`).",
         "",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -107,12 +108,21 @@ def _tidy(x: float) -> float:
     return float(f"{float(x):.12g}")
 
 
+def _bare(key: str, value: Any) -> Iterator[Any]:
+    """The bare nonzero numbers at angle keys in ``value`` of the dotted ``key``, nested
+    mappings included (``orientation: {polar: 0.5}``)."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _bare(f"{key}.{k}", v)
+    elif is_number(value) and value != 0 and key_dimension(JOB, key) == "angle":
+        yield value
+
+
 def bare_angle(ctx: Context, path: KeyPath, key: str, items: list[Any]) -> bool:
-    """Report (and return True for) a bare nonzero number among the values of an angle key:
-    written in a file, an angle needs its unit (a bare number would be radians)."""
-    if key_dimension(JOB, key) != "angle":
-        return False
-    bad = [x for x in items if is_number(x) and x != 0]
+    """Report (and return True for) a bare nonzero number among the values of an angle key
+    (or nested in a mapping value): written in a file, an angle needs its unit (a bare number
+    would be radians)."""
+    bad = [b for x in items for b in _bare(key, x)]
     if bad:
         ctx.problem(path, ANGLE_RULE, bad[0])
     return bool(bad)

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from optiporous.errors import OptiporousError
-from optiporous.study.display import DEG_SUFFIX, is_angle
+from optiporous.study.display import DEG_SUFFIX, format_value, is_angle
 from optiporous.study.tables import RESULTS
 
 __all__ = ["plot_results", "plot_results_file"]
@@ -137,7 +137,8 @@ def _series(d, x: np.ndarray, others: list[str]) -> tuple[list[tuple[str, object
         series = [
             (
                 ", ".join(
-                    f"{k.split('.')[-1]}={v}"
+                    f"{k.removesuffix(DEG_SUFFIX).split('.')[-1]}="
+                    + (f"{v:g} deg" if k.endswith(DEG_SUFFIX) else format_value(k, v))
                     for k, v in zip(others, g if isinstance(g, tuple) else (g,))
                 ),
                 sub,

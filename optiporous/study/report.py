@@ -101,7 +101,7 @@ def _pictures(folder: Path) -> list[str]:
 
     if not (folder / "results.csv").exists():
         return []
-    df = pd.read_csv(folder / "results.csv", keep_default_na=False)
+    df = pd.read_csv(folder / "results.csv", keep_default_na=False, dtype={"job_id": str})
     keys = list(df.columns[: list(df.columns).index("replicate")])
     parts: list[str] = []
     for _, r in df.drop_duplicates(subset=keys or None).iterrows():

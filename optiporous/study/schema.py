@@ -347,7 +347,8 @@ def study_spec(root_seed: int = 0) -> Section:
                 doc="What each job keeps in jobs/<id>/ besides its config and result: "
                 "`geometry` (pores.csv, metrics.json), `pictures` (slices, mesh, temperature), "
                 "`fields` (fields.vti for ParaView); a stored job is not rerun for it "
-                "(`optiporous show` rebuilds any job).",
+                "(`optiporous show` rebuilds any job); the workers write the files, so with a "
+                "remote Dask scheduler they land on the workers' disks; `optimize` ignores it.",
             ),
             Field(
                 "output",

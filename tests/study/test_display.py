@@ -92,3 +92,21 @@ def test_a_bare_design_angle_is_refused(tmp_path, capsys, design):
     )
     assert main(["plan", str(study)]) == 2
     assert "write the angle with its unit" in capsys.readouterr().err
+
+
+def test_a_bare_angle_nested_in_a_design_mapping_is_refused(tmp_path, capsys):
+    design = "geometry.pores.orientation: {values: [{polar: 0.5}]}"
+    study = write_study(
+        tmp_path,
+        ANGLED.replace("geometry.pores.orientation.polar: {values: [0 deg, 45 deg]}", design),
+    )
+    assert main(["plan", str(study)]) == 2
+    assert "write the angle with its unit" in capsys.readouterr().err
+
+
+def test_a_stored_json_config_solves_as_it_is(tmp_path, fake):
+    # the store writes SI JSON (radians): `optiporous solve jobs/<id>/config.json` reads it
+    run_study(write_study(tmp_path, ANGLED), stream=io.StringIO())
+    job = pd.read_csv(tmp_path / "out" / "results.csv")["job_id"].iloc[2]
+    cfg = load_job_config(tmp_path / "out" / "jobs" / job / "config.json")
+    assert cfg.geometry.pores.orientation.polar == pytest.approx(math.pi / 4)
