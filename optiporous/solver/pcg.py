@@ -136,16 +136,10 @@ def _cholesky_solve(L: np.ndarray, b: np.ndarray) -> np.ndarray:
     return y
 
 
-#: Largest coarse matrix factored densely (a 4000^2 factor is 128 MB and ~2e10 flops).
-DENSE_MAX = 4000
-
-
 class CoarseCholesky:
     """pyamg's coarse solver ``(A, b) -> x`` by a dense Cholesky factor of fixed operation
     order (LAPACK's and SuperLU's BLAS kernels differ between CPUs), factored once per
-    matrix; a matrix that is not numerically positive definite, or larger than
-    :data:`DENSE_MAX` unknowns (a hierarchy that stopped coarsening early), is solved by
-    SuperLU."""
+    matrix; a matrix that is not numerically positive definite is solved by SuperLU."""
 
     def __init__(self):
         self._key: object = None
@@ -158,11 +152,8 @@ class CoarseCholesky:
         if self._key is not A:
             import scipy.sparse.linalg as spla
 
-            dense = None
-            if A.shape[0] <= DENSE_MAX:
-                dense = np.ascontiguousarray(A.toarray(), dtype=np.float64)
-            ok = dense is not None and _cholesky(dense)
-            self._factor = dense if ok else spla.splu(A.tocsc())
+            dense = np.ascontiguousarray(A.toarray(), dtype=np.float64)
+            self._factor = dense if _cholesky(dense) else spla.splu(A.tocsc())
             self._key = A
         if isinstance(self._factor, np.ndarray):
             return _cholesky_solve(self._factor, np.ascontiguousarray(b, np.float64))

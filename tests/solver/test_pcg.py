@@ -69,13 +69,3 @@ def test_coarse_cholesky_falls_back_where_not_positive_definite():
     x = CoarseCholesky()(A, np.array([3.0, 3.0]))
     assert np.allclose(x, [1.0, 1.0])
 
-
-def test_a_large_coarse_matrix_goes_to_superlu(monkeypatch):
-    from optiporous.solver import pcg as module
-
-    monkeypatch.setattr(module, "DENSE_MAX", 10)
-    A = _poisson(4)  # 64 unknowns > 10
-    solve = CoarseCholesky()
-    x = solve(A, np.ones(A.shape[0]))
-    assert not isinstance(solve._factor, np.ndarray)
-    assert np.allclose(A @ x, 1.0)
