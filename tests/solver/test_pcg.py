@@ -68,4 +68,3 @@ def test_coarse_cholesky_falls_back_where_not_positive_definite():
     A = sp.csr_matrix(np.array([[1.0, 2.0], [2.0, 1.0]]))  # indefinite
     x = CoarseCholesky()(A, np.array([3.0, 3.0]))
     assert np.allclose(x, [1.0, 1.0])
-
