@@ -101,11 +101,11 @@ def write_summary(
     ok = [_shown(keys, r) for r in rows if r.get("status") in RESULTS]
     if not ok:
         return False
-    keys = [column(k) for k in keys]
     df = pd.DataFrame(ok, columns=columns(keys))
+    keys = [column(k) for k in keys]  # the table's names (angles as <key>_deg)
     vals = df[list(OUTPUTS)].apply(pd.to_numeric, errors="coerce")
     if keys:
-        g = vals.join(df[list(keys)]).groupby(list(keys), sort=False, dropna=False)
+        g = vals.join(df[keys]).groupby(keys, sort=False, dropna=False)
         summary = g.mean().add_suffix("_mean").join(g.std().add_suffix("_std"))
         summary["n"] = g.size()
         summary = summary.reset_index()
