@@ -18,11 +18,29 @@ from optiporous.config.fields import (
     sequence,
     tagged,
 )
-from optiporous.config.load import Context, Field, Invalid, KeyPath, Section, Value, accepts
+from optiporous.config.load import (
+    Check,
+    Context,
+    Field,
+    Invalid,
+    KeyPath,
+    Section,
+    Value,
+    accepts,
+)
 from optiporous.config.psd import SIZE_DISTRIBUTIONS
 from optiporous.errors import OptiporousError
 
-__all__ = ["GEOMETRY", "ORIENTATION", "PACKING", "PORES", "TEXTURE", "check_packing"]
+__all__ = ["GEOMETRY", "ORIENTATION", "PACKING", "PORES", "SHAPE", "TEXTURE", "check_packing"]
+
+
+def _roll_needed(values: dict[str, Any], given: Mapping[str, Any]):
+    if values.get("short_concentration") is not None and values.get("roll") is None:
+        yield (
+            "short_concentration",
+            "needs `roll` (the short axes' mean direction); without it they roll uniformly "
+            "at random",
+        )
 
 
 ORIENTATION = Section(
@@ -41,10 +59,69 @@ ORIENTATION = Section(
             doc="Angle of the long axis about the heat-flow axis, from the next axis in "
             "cyclic order (x after z, y after x, z after y).",
         ),
+        Field(
+            "roll",
+            quantity("angle", ge=-2.0 * math.pi, le=2.0 * math.pi),
+            nullable=True,
+            doc="Angle of the short axis about the long one: 0 deg in the plane of the long "
+            "axis and the heat-flow axis (with polar 90 deg: along the heat flow), 90 deg "
+            "across that plane; `null`: uniformly random per pore.",
+        ),
+        Field(
+            "concentration",
+            quantity("dimensionless", ge=0.0),
+            nullable=True,
+            doc="von Mises-Fisher concentration kappa of the long axes about their mean "
+            "direction: 0 isotropic, mean cosine coth(kappa) - 1/kappa; `null`: all aligned.",
+        ),
+        Field(
+            "short_concentration",
+            quantity("dimensionless", ge=0.0),
+            nullable=True,
+            doc="The same for the short axes about their mean direction (set by `roll`), each "
+            "then turned about its pore's long axis; `null`: exactly at `roll`.",
+        ),
     ),
-    doc="All pores aligned: the long axis at `polar` from the heat-flow axis, `azimuth` "
-    "about it; the short axes roll uniformly at random about the long one.",
+    checks=(
+        Check(
+            ("roll", "short_concentration"),
+            _roll_needed,
+            doc="`short_concentration` needs `roll`.",
+        ),
+    ),
+    doc="All pores in one frame: the long axis at `polar` from the heat-flow axis, "
+    "`azimuth` about it, the short axis at `roll` about the long one; spread about that "
+    "frame by von Mises-Fisher concentrations.",
 )
+
+SHAPE = Section(
+    s.ShapeConfig,
+    (
+        Field(
+            "elongation",
+            quantity("dimensionless", ge=1.0),
+            doc="a/b, the long semi-axis over the middle one (a >= b >= c); 1: oblate or "
+            "spherical.",
+        ),
+        Field(
+            "flattening",
+            quantity("dimensionless", ge=1.0),
+            doc="b/c, the middle semi-axis over the short one; 1: prolate or spherical.",
+        ),
+    ),
+    doc="Triaxial pores with semi-axes a >= b >= c, the volume of the equivalent sphere of "
+    "radius r kept: b = r (flattening / elongation)^(1/3), a = elongation b, c = b / "
+    "flattening. `asphericity: s` is the shape {elongation: s, flattening: s}.",
+)
+
+
+def _one_shape(values: dict[str, Any], given: Mapping[str, Any]):
+    if values.get("shape") is not None and values.get("asphericity", 1.0) != 1.0:
+        yield (
+            "asphericity",
+            "cannot be given together with shape (asphericity s is the shape "
+            "{elongation: s, flattening: s}; give one of them)",
+        )
 
 
 @accepts(Value("`random` or a mapping", choices=("random",), section=ORIENTATION))
@@ -109,14 +186,21 @@ PORES = Section(
         Field(
             "asphericity",
             quantity("dimensionless", ge=1.0),
-            doc="Ellipsoid factor s: semi-axes (r s, r/s, r), the volume of the sphere of "
-            "radius r kept; 1 is spherical.",
+            doc="Ellipsoid factor s: semi-axes (r s, r, r/s), the volume of the sphere of "
+            "radius r kept; 1 is spherical (shorthand of `shape`).",
+        ),
+        Field(
+            "shape",
+            section(SHAPE),
+            nullable=True,
+            doc="Aspect ratios of triaxial pores (instead of `asphericity`); `null`: from "
+            "`asphericity`.",
         ),
         Field(
             "orientation",
             _orientation,
-            doc="`random` (uniformly random rotations) or the direction of every pore's long "
-            "axis (`polar`, `azimuth`).",
+            doc="`random` (uniformly random rotations) or the frame of the pores (`polar`, "
+            "`azimuth`, `roll`) with an optional spread about it.",
         ),
         Field(
             "texture",
@@ -129,6 +213,13 @@ PORES = Section(
             choice("void", "solid"),
             doc="`void`: the pores are gas in solid (a foam); `solid`: the spheres are the "
             "material and the gaps gas (a packed bed).",
+        ),
+    ),
+    checks=(
+        Check(
+            ("asphericity", "shape"),
+            _one_shape,
+            doc="`asphericity` and `shape` are not both given.",
         ),
     ),
     doc="Generated pores: packed, then expanded, made ellipsoidal, oriented and textured, at "

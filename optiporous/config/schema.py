@@ -32,6 +32,7 @@ __all__ = [
     "PackingConfig",
     "PoresConfig",
     "RadiationConfig",
+    "ShapeConfig",
     "SizeDistribution",
     "SolverConfig",
     "TablePSD",
@@ -129,10 +130,16 @@ PSD_KINDS: dict[str, type] = {
 # ---------------------------------------------------------------- geometry
 @dataclass(frozen=True)
 class OrientationConfig:
-    """Long-axis direction of the pores against the heat-flow axis (radians)."""
+    """The frame of the pores against the heat-flow axis (angles in radians): the long
+    axis's direction (polar, azimuth), the roll of the short axis about it (None: uniformly
+    random per pore) and the von Mises-Fisher concentrations of both axes about that frame
+    (None: exactly aligned)."""
 
     polar: float
     azimuth: float = 0.0
+    roll: float | None = None
+    concentration: float | None = None
+    short_concentration: float | None = None
 
     def __post_init__(self) -> None:
         checked(self)
@@ -150,6 +157,18 @@ class TextureConfig:
 
 
 @dataclass(frozen=True)
+class ShapeConfig:
+    """Aspect ratios of triaxial pores, semi-axes a >= b >= c: ``elongation = a / b``,
+    ``flattening = b / c`` (the volume of the equivalent sphere kept)."""
+
+    elongation: float = 1.0
+    flattening: float = 1.0
+
+    def __post_init__(self) -> None:
+        checked(self)
+
+
+@dataclass(frozen=True)
 class PoresConfig:
     """Generated pores: size distribution, target porosity and modifications."""
 
@@ -157,12 +176,21 @@ class PoresConfig:
     porosity: float
     expansion: float = 1.0
     asphericity: float = 1.0
+    shape: ShapeConfig | None = None
     orientation: Literal["random"] | OrientationConfig = "random"
     texture: TextureConfig | None = None
     phase: Literal["void", "solid"] = "void"
 
     def __post_init__(self) -> None:
         checked(self)
+
+    @property
+    def aspect_ratios(self) -> tuple[float, float]:
+        """``(elongation, flattening)``: from ``shape``, else ``(s, s)`` for the asphericity s
+        (semi-axes r s, r, r / s)."""
+        if self.shape is not None:
+            return (self.shape.elongation, self.shape.flattening)
+        return (self.asphericity, self.asphericity)
 
 
 @dataclass(frozen=True)

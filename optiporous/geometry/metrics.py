@@ -16,6 +16,7 @@ fitted to an image (:mod:`optiporous.analysis.stats`).
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -149,6 +150,25 @@ def overlap_metrics(pores: PoreSet, bins: int = 12) -> dict:
     return {k: st[k] for k in out}
 
 
+def orientation_tensors(pores: PoreSet) -> dict:
+    """Second-order orientation tensors ``A = <n n^T>`` (Advani & Tucker 1987) of the pores'
+    long axes (local x) and short axes (local y), in the global frame, weighted by volume
+    (the pores that fill the space count by what they fill): trace 1; ``I / 3`` isotropic,
+    ``e e^T`` all along ``e``. Spherical pores have no axes: the tensors of a sphere are
+    reported as they were drawn."""
+    w = pores.volumes
+    total = math.fsum(w)
+    out = {}
+    for name, k in (("long_axis_tensor", 0), ("short_axis_tensor", 1)):
+        n = pores.rotations[:, :, k]
+        # correctly rounded sums (math.fsum): the same bytes on every machine
+        out[name] = [
+            [math.fsum(w * n[:, i] * n[:, j]) / total if pores.n else math.nan for j in range(3)]
+            for i in range(3)
+        ]
+    return out
+
+
 def geometry_metrics(pores: PoreSet, porosity: float, porosity_error: float) -> dict:
     """metrics.json content (without mesh quantities)."""
     d = pores.equivalent_diameters()
@@ -162,5 +182,6 @@ def geometry_metrics(pores: PoreSet, porosity: float, porosity_error: float) -> 
         "mean_pore_diameter_m": float(d.mean()),
         "median_pore_diameter_m": float(np.median(d)),
         "psd": volume_per_diameter(d),
+        "orientation": orientation_tensors(pores),
         **overlap_metrics(pores),
     }

@@ -3,7 +3,7 @@ the target fraction of the sample.
 
 The porosity of a geometry is the volume fraction of the **union** of its pores in the sample
 box (overlaps counted once), estimated by :func:`optiporous.geometry.implicit.union_porosity`.
-With ``expansion = asphericity = 1``, no texture and no scaling the pores are the packed
+With ``expansion = 1``, spheres (no asphericity or shape), no texture and no scaling the pores are the packed
 spheres themselves, so the packing fraction *is* the porosity and the packing stops exactly
 there. Otherwise overlaps make the porosity a monotone function ``P(phi)`` of the packing
 fraction that has no closed form. One LS compression passes through every ``phi`` on its way
@@ -128,7 +128,7 @@ def generate_pores(
     pc = geometry.pores
     if (
         pc.expansion == 1.0
-        and pc.asphericity == 1.0
+        and pc.aspect_ratios == (1.0, 1.0)
         and pc.texture is None
         and geometry.scale == 1.0
     ):
@@ -191,7 +191,7 @@ class _Calibration:
             p.radii,
             p.box,
             expansion=self.e,
-            asphericity=pc.asphericity,
+            shape=pc.aspect_ratios,
             orientation=pc.orientation,
             heat_axis=self.heat_axis,
             texture=pc.texture,

@@ -304,7 +304,7 @@ def test_unknown_key_with_did_you_mean(tmp_path):
         path,
         "job.yaml:6: geometry.pores.expnsion: unknown key, did you mean "
         "'expansion'? (allowed: asphericity, expansion, orientation, phase, "
-        "porosity, size_distribution, texture), but got 'expnsion'",
+        "porosity, shape, size_distribution, texture), but got 'expnsion'",
     )
 
 
@@ -612,3 +612,58 @@ def test_configs_are_frozen_and_checked_in_python(tmp_path):
         cfg.geometry.seed = 2  # type: ignore[misc]
     with pytest.raises(ValueError):
         ExponentialPSD(mean_diameter=1e-5, min_diameter=2e-5, max_diameter=1e-4)
+
+
+# ---------------------------------------------------------------- shape and frame
+def test_shape_roll_and_spread_parse(tmp_path):
+    text = MINIMAL + (
+        "    shape: {elongation: 1.5, flattening: 3}\n"
+        "    orientation: {polar: 90 deg, azimuth: 0 deg, roll: 30 deg, concentration: 20,"
+        " short_concentration: 5}\n"
+    )
+    p = load_job_config(write(tmp_path, text)).geometry.pores
+    assert (p.shape.elongation, p.shape.flattening) == (1.5, 3.0)
+    assert p.aspect_ratios == (1.5, 3.0)
+    assert p.orientation.roll == pytest.approx(math.radians(30))
+    assert (p.orientation.concentration, p.orientation.short_concentration) == (20.0, 5.0)
+    # the canonical dict parses back to the same config (a study's stored config.json)
+    cfg = load_job_config(write(tmp_path, text))
+    assert job_config_from_dict(job_config_to_dict(cfg)) == cfg
+
+
+def test_asphericity_is_the_shape_of_equal_ratios(tmp_path):
+    p = load_job_config(write(tmp_path, MINIMAL + "    asphericity: 1.4\n")).geometry.pores
+    assert p.shape is None and p.aspect_ratios == (1.4, 1.4)
+
+
+@pytest.mark.parametrize(
+    "lines, match",
+    [
+        (
+            "    asphericity: 1.5\n    shape: {flattening: 2}\n",
+            "job.yaml:6: geometry.pores.asphericity: cannot be given together with shape",
+        ),
+        (
+            "    shape: {flattening: 0.5}\n",
+            "job.yaml:6: geometry.pores.shape.flattening: must satisfy flattening >= 1, but got 0.5",
+        ),
+        (
+            "    shape: {elongaton: 2}\n",
+            "geometry.pores.shape.elongaton: unknown key, did you mean 'elongation'?",
+        ),
+        (
+            "    orientation: {polar: 90 deg, short_concentration: 3}\n",
+            "job.yaml:6: geometry.pores.orientation.short_concentration: needs `roll`",
+        ),
+        (
+            "    orientation: {polar: 90 deg, roll: 1.2}\n",
+            "job.yaml:6: geometry.pores.orientation.roll: write the angle with its unit",
+        ),
+        (
+            "    orientation: {polar: 90 deg, concentration: -1}\n",
+            "job.yaml:6: geometry.pores.orientation.concentration: must satisfy concentration >= 0",
+        ),
+    ],
+)
+def test_bad_shape_and_frame(tmp_path, lines, match):
+    problems_of(write(tmp_path, MINIMAL + lines), match)

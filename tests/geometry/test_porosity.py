@@ -77,6 +77,37 @@ def test_calibration_with_texture_and_orientation():
     assert abs(cg.porosity - 0.7) <= 0.005
 
 
+@pytest.mark.parametrize(
+    "shape, orientation",
+    [
+        ({"elongation": 1.0, "flattening": 3.0}, {"polar": "90 deg", "roll": "0 deg"}),
+        ({"elongation": 2.0, "flattening": 1.5}, {"polar": "30 deg", "concentration": 2.0}),
+    ],
+)
+def test_calibration_over_the_shape_space(shape, orientation):
+    """Oblate pores flat across the heat flow and spread triaxial ones reach the target."""
+    from optiporous.geometry.implicit import union_porosity
+
+    g = _geometry(0.75, 1.5, 1.0, orientation)
+    d = {"geometry": {**_as_dict(g), "pores": {**_as_dict(g)["pores"], "shape": shape}}}
+    d["geometry"]["pores"].pop("asphericity")
+    cg = generate_pores(job_config_from_dict(d).geometry)
+    assert abs(cg.porosity - 0.75) <= 0.005
+    a, c, b = cg.pores.semi_axes.T
+    np.testing.assert_allclose(
+        (a / b, b / c), [[shape["elongation"]] * cg.pores.n, [shape["flattening"]] * cg.pores.n]
+    )
+    p, err, _ = union_porosity(cg.pores, target_error=1e-3, rng=123)
+    assert abs(p - 0.75) <= 0.005 + 3 * err
+
+
+def _as_dict(geometry) -> dict:
+    from optiporous.config.job import job_config_to_dict
+    from optiporous.config.schema import JobConfig
+
+    return job_config_to_dict(JobConfig(geometry=geometry))["geometry"]
+
+
 def test_closed_cells_beyond_jamming_fail_with_advice():
     with pytest.raises(OptiporousError, match=r"expansion > 1"):
         generate_pores(_geometry(0.75))
