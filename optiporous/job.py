@@ -162,7 +162,10 @@ def write_geometry(
     por, err = metrics["porosity"], metrics["porosity_error"]
     write_pores_csv(pores, out / "pores.csv")
     say(f"{pores.n:,} pores, porosity {por:.4f} +- {err:.4f}; drawing slices")
-    plot_slices(pores, out / "slices.png", title=f"porosity {por:.4f}, {pores.n:,} pores")
+    heat = cfg.solver.direction[0]
+    plot_slices(
+        pores, out / "slices.png", title=f"porosity {por:.4f}, {pores.n:,} pores", heat_axis=heat
+    )
     mesh = engine = None
     if cfg.mesh.export is not None or for_rays:
         from optiporous.geometry.mesh import build_mesh, export_mesh, mesh_metrics
@@ -184,7 +187,7 @@ def write_geometry(
                 target = out / target
             export_mesh(mesh, target)
             metrics["mesh"]["path"] = str(target)
-        render_mesh(mesh, out / "mesh.png")
+        render_mesh(mesh, out / "mesh.png", heat_axis=heat)
     atomic_write_json(out / "metrics.json", metrics)
     return Geometry(pores, metrics, mesh, engine)
 

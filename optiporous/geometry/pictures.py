@@ -43,15 +43,20 @@ def slice_images(pores: PoreSet, pixels: int = 400):
     return out
 
 
-def plot_slices(pores: PoreSet, path: str | Path, title: str = "") -> None:
+def plot_slices(
+    pores: PoreSet, path: str | Path, title: str = "", heat_axis: str | None = None
+) -> None:
     """PNG of the three mid-plane slices; material black, pores white (foam) — for a packed
-    bed (phase solid) the pores are the material and are drawn black."""
+    bed (phase solid) the pores are the material and are drawn black. A legend names the
+    colours; with ``heat_axis`` an arrow on each slice that contains it shows the heat flow
+    (hot plate at 0, cold at the far face)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.6), constrained_layout=True)
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.9), constrained_layout=True)
     for ax, (name, img, lu, lv, ext) in zip(axes, slice_images(pores)):
         material = ~img if pores.phase == "void" else img
         ax.imshow(
@@ -66,19 +71,52 @@ def plot_slices(pores: PoreSet, path: str | Path, title: str = "") -> None:
         ax.set_xlabel(f"{lu} / mm")
         ax.set_ylabel(f"{lv} / mm")
         ax.set_title(f"{name}: pore fraction {img.mean():.3f}")
+        if heat_axis in (lu, lv):
+            _heat_arrow(ax, ext, along_u=heat_axis == lu)
+    gas = "gas (pores)" if pores.phase == "void" else "gas"
+    fig.legend(
+        handles=[
+            Patch(facecolor="black", edgecolor="black", label="material"),
+            Patch(facecolor="white", edgecolor="black", label=gas),
+        ]
+        + ([Patch(facecolor="tab:red", label="heat flow")] if heat_axis else []),
+        loc="lower center",
+        ncol=3,
+        fontsize=9,
+        bbox_to_anchor=(0.5, -0.07),
+    )
     if title:
         fig.suptitle(title)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
+    fig.savefig(buf, format="png", dpi=100, bbox_inches="tight", metadata={"Software": None})
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
 
 
-def render_mesh(mesh, path: str | Path, pixels: int = 500) -> None:
+def _heat_arrow(ax, ext, along_u: bool) -> None:
+    """A red arrow along the slice's u (or v) axis at its left (or lower) edge."""
+    u0, u1, v0, v1 = ext
+    if along_u:
+        xy, xytext = (
+            (u0 + 0.9 * (u1 - u0), v0 + 0.04 * (v1 - v0)),
+            (u0 + 0.1 * (u1 - u0), v0 + 0.04 * (v1 - v0)),
+        )
+    else:
+        xy, xytext = (
+            (u0 + 0.04 * (u1 - u0), v0 + 0.9 * (v1 - v0)),
+            (u0 + 0.04 * (u1 - u0), v0 + 0.1 * (v1 - v0)),
+        )
+    ax.annotate(
+        "", xy=xy, xytext=xytext, arrowprops={"arrowstyle": "-|>", "color": "tab:red", "lw": 2.5}
+    )
+
+
+def render_mesh(mesh, path: str | Path, pixels: int = 500, heat_axis: str | None = None) -> None:
     """PNG of the mesh seen from the (+x, -y, +z) diagonal: orthographic projection, z-buffer
     rasterisation (:mod:`optiporous.geometry._raster`) and Lambert shading of the face
     normals (no ray tracer: its acceleration structure would cost more than the picture;
-    benchmarks/README.md, "Geometry")."""
+    benchmarks/README.md, "Geometry"). A triad in the corner shows the projected x, y, z
+    axes, the heat-flow axis (``heat_axis``) in red."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -112,7 +150,25 @@ def render_mesh(mesh, path: str | Path, pixels: int = 500) -> None:
     ax.imshow(img, cmap="gray", vmin=0, vmax=1)
     ax.set_axis_off()
     ax.set_title(f"mesh: {len(faces):,} triangles")
+    _axis_triad(ax, right, up, pixels, heat_axis)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
+    fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def _axis_triad(ax, right: np.ndarray, up: np.ndarray, pixels: int, heat_axis: str | None) -> None:
+    """Projected unit axes x, y, z drawn from the lower-left corner of the image."""
+    o = np.array([0.1 * pixels, 0.9 * pixels])
+    for k, name in enumerate("xyz"):
+        e = np.eye(3)[k]
+        d = 0.08 * pixels * np.array([e @ right, -(e @ up)])
+        color = "tab:red" if name == heat_axis else "tab:blue"
+        ax.annotate(
+            "",
+            xy=tuple(o + d),
+            xytext=tuple(o),
+            arrowprops={"arrowstyle": "-|>", "color": color, "lw": 2},
+        )
+        label = name + (" (heat flow)" if name == heat_axis else "")
+        ax.text(*(o + 1.35 * d), label, color=color, fontsize=9, ha="center", va="center")
