@@ -62,6 +62,13 @@ class Evaluation:
     std: float = 0.0
     seconds: float = 0.0
     info: dict = field(default_factory=dict)
+    #: The stage that made it (e.g. the algorithm's name); "" where no stage was named.
+    stage: str = ""
+    #: False for a point whose objective could not be computed (an infeasible design): its
+    #: ``value`` is a penalty, never the best.
+    feasible: bool = True
+    #: Why it is infeasible (one line), else "".
+    note: str = ""
 
 
 @dataclass
@@ -78,8 +85,13 @@ class Outcome:
 
     @property
     def best(self) -> Evaluation | None:
-        ok = [e for e in self.evaluations if math.isfinite(e.value)]
-        return min(ok, key=lambda e: e.value) if ok else None
+        return best_of(self.evaluations)
+
+
+def best_of(evaluations: Sequence[Evaluation]) -> Evaluation | None:
+    """The feasible evaluation of least finite value (the first of equal ones), or None."""
+    ok = [e for e in evaluations if e.feasible and math.isfinite(e.value)]
+    return min(ok, key=lambda e: e.value) if ok else None
 
 
 class _Stop(Exception):
@@ -98,6 +110,9 @@ def minimize(
     x0: Sequence[float] | None = None,
     seed: int = 0,
     on_evaluation: Callable[[Evaluation], None] | None = None,
+    first_index: int = 0,
+    stage: str = "",
+    initial_step: float = INITIAL_STEP,
 ) -> Outcome:
     """Minimise ``objective(x) -> (mean, std, info)`` over the box ``[lower, upper]``.
 
@@ -121,6 +136,18 @@ def minimize(
         nlopt's random seed (stochastic global methods).
     on_evaluation : callable, optional
         Called with each :class:`Evaluation` as it finishes (for tables and progress).
+    first_index : int
+        Index of the first evaluation (a later stage continues the numbering).
+    stage : str
+        Name recorded in each :class:`Evaluation` (``stage``).
+    initial_step : float
+        First step of the local (LN_*) algorithms, as a fraction of each variable's range.
+
+    Notes
+    -----
+    ``info`` may carry ``seconds`` (the evaluation's cost, else its wall time), ``feasible``
+    (False: ``mean`` is a penalty, never the best) and ``note`` (why); they become the
+    :class:`Evaluation`'s fields.
     """
     import nlopt  # noqa: F401  (imported first: a missing nlopt fails before anything else)
 
@@ -128,9 +155,12 @@ def minimize(
     span = hi - lo
     u0 = np.full(lo.size, 0.5) if x0 is None else np.clip((np.asarray(x0, float) - lo) / span, 0, 1)
     f = _UnitObjective(objective, lo, span, max_evals, on_evaluation)
+    f.first_index, f.stage = first_index, stage
     opt = _nlopt_problem(f, algorithm, lo.size, max_evals, xtol_rel, ftol_rel, seed)
+    if algorithm.startswith("LN_"):
+        opt.set_initial_step(np.full(lo.size, float(initial_step)))
     code = _optimize(opt, u0, f)
-    best = min((e for e in f.evals if math.isfinite(e.value)), key=lambda e: e.value, default=None)
+    best = best_of(f.evals)
     return Outcome(
         x=best.x if best else None,
         value=best.value if best else float("nan"),
@@ -179,6 +209,7 @@ class _UnitObjective:
         self.evals: list[Evaluation] = []
         self.failure: list[BaseException] = []
         self.over_budget = False
+        self.first_index, self.stage = 0, ""
 
     def __call__(self, u: np.ndarray, grad: np.ndarray) -> float:
         import nlopt
@@ -195,13 +226,17 @@ class _UnitObjective:
             raise nlopt.ForcedStop(str(e)) from e
         info = dict(info)
         seconds = info.pop("seconds", None)  # the objective's own account, where it keeps one
+        feasible, note = bool(info.pop("feasible", True)), str(info.pop("note", ""))
         ev = Evaluation(
-            len(self.evals),
+            self.first_index + len(self.evals),
             tuple(float(a) for a in x),
             float(value),
             float(std),
             time.perf_counter() - t0 if seconds is None else float(seconds),
             info,
+            stage=self.stage,
+            feasible=feasible,
+            note=note,
         )
         self.evals.append(ev)
         if self.on_evaluation is not None:
@@ -229,8 +264,6 @@ def _nlopt_problem(
     opt.set_maxeval(int(max_evals))
     opt.set_xtol_rel(float(xtol_rel))
     opt.set_ftol_rel(float(ftol_rel))
-    if algorithm.startswith("LN_"):
-        opt.set_initial_step(np.full(n, INITIAL_STEP))
     return opt
 
 

@@ -9,11 +9,16 @@ Study file: the usual ``study``, ``base``, ``replicates``, ``seed``, ``executor`
         geometry.pores.asphericity: [1.0, 2.0]
         geometry.pores.orientation.polar: [0 deg, 90 deg]
       initial: {geometry.pores.asphericity: 1.0}   # optional; default the centre
-      algorithm: LN_BOBYQA                  # LN_BOBYQA LN_COBYLA LN_NELDERMEAD LN_SBPLX
+      algorithm: GN_DIRECT_L                # LN_BOBYQA LN_COBYLA LN_NELDERMEAD LN_SBPLX
                                             # GN_DIRECT_L GN_CRS2_LM GN_ISRES
       max_evals: 40
       xtol_rel: 1.0e-3
       ftol_rel: 1.0e-4
+      seed: 3                               # GN_* and the Latin hypercube; default: study's
+      polish: {algorithm: LN_BOBYQA, max_evals: 10}   # optional local stage (LN_* only)
+      infeasible: {penalty: 1.0}            # optional: a design without geometry -> penalty
+      reevaluate: {replicates: 8}           # optional: the best design with more replicates
+      compare_latin_hypercube: true         # optional: the same budget as a Latin hypercube
 
 (parsed with the study, in the same pass: :mod:`optiporous.optimize.spec`).
 
@@ -24,180 +29,101 @@ porosity stays at the base value: each job calibrates its packing to it.  Each j
 like a study job (``output/jobs/<id>/``), so rerunning an interrupted optimization replays
 the finished evaluations from the store instantly (nlopt is deterministic for a given seed).
 
-Outputs in ``output``: ``evaluations.csv`` (rewritten after every evaluation: index, the
-variables, an angle in degrees as `<key>_deg`, objective mean / std / n, seconds (the
-compute time of its jobs, summed over the replicates, as stored: the same on a replay), job
-ids), ``best.json`` (design, objective,
-std, nlopt result code and name, evaluations), ``convergence.png``, and ``best/`` with the
-best design's geometry (replicate 0): pores.csv, metrics.json, slices.png, mesh (STL) and
-mesh.png.  A failed evaluation stops the run with its error; nlopt's RoundoffLimited /
-ForcedStop and Ctrl-C stop it too — every stop writes what it has.
+The run (:mod:`~optiporous.optimize.stages`): the main stage (``algorithm``, ``max_evals``);
+where it ends normally, the ``polish`` from its best point, with its own budget; the
+evaluations keep one running index.  A design whose geometry cannot be made (the porosity
+calibration jams or cannot reach the porosity; :mod:`~optiporous.optimize.jobs`) gets the
+``infeasible.penalty`` (never the best); without ``infeasible`` it stops the run, as any
+other failed job does.  After the stages, where they ended normally
+(:mod:`~optiporous.optimize.compare`): the best design re-evaluated with
+``reevaluate.replicates`` (the first ones replayed), and the Latin-hypercube comparison: as
+many evaluations as the stages made, in one batch, with the same replicates.
+
+Outputs in ``output`` (:mod:`~optiporous.optimize.outputs`):
+
+* ``evaluations.csv`` (after every evaluation): evaluation (the running index), stage (the
+  algorithm, e.g. ``GN_DIRECT_L``, or ``LN_BOBYQA (polish)``), the variables (an angle in
+  degrees, as ``<key>_deg``), objective mean / std (empty where infeasible) / n, feasible,
+  note (why infeasible), seconds (the compute time of its jobs, summed over the replicates,
+  as stored: the same on a replay), job ids;
+* ``latin_hypercube.csv`` (the comparison: the same columns, stage ``latin hypercube``);
+* ``best.json``: the best design (also as a config writes it), its objective mean and std,
+  the start, ``stages`` (each stage's algorithm, nlopt result code and name, evaluations),
+  ``result_code`` / ``result`` of the last stage run, the evaluations and how many were
+  infeasible, ``jobs`` (distinct jobs) and ``compute_s`` (their stored compute seconds),
+  ``reevaluated`` (replicates, mean, std, sem = std / sqrt(replicates), job ids),
+  ``latin_hypercube`` (evaluations, seed, best design, its mean and std,
+  ``optimizer_beats_latin_hypercube``, the difference and the difference in units of the
+  combined replicate std), the error that stopped the run, and ``best_geometry``;
+* ``convergence.png``, and ``best/`` with the best design's geometry (replicate 0):
+  pores.csv, metrics.json, slices.png, mesh (STL) and mesh.png, and design.json.
+
+How many jobs ran and were replayed is in the closing line, not in a file: a rerun that
+replays every job writes no file whose bytes would not change (best/ is not regenerated when
+``design.json`` already names the job), so it leaves the folder as it was.  A failed
+evaluation stops the run with its error; nlopt's RoundoffLimited / ForcedStop and Ctrl-C stop
+it too — every stop writes what it has.
 """
 
 from __future__ import annotations
 
-import copy
-import json
+import math
 import sys
-import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-import numpy as np
-
-from optiporous.config.job import job_config_to_dict, parse_job
-from optiporous.config.load import Context
 from optiporous.errors import OptiporousError
-from optiporous.io import atomic_write_json, atomic_write_text
-from optiporous.optimize.driver import Evaluation, minimize
-from optiporous.optimize.spec import OptimizeSpec, parse_optimize
-from optiporous.study.display import column, format_value, shown, written
-from optiporous.study.fingerprint import is_current
+from optiporous.io import atomic_write_json
+from optiporous.optimize.compare import (
+    compare_record,
+    latin_hypercube,
+    reevaluate,
+)
+from optiporous.optimize.driver import Evaluation, Outcome, best_of
+from optiporous.optimize.jobs import EvaluationFailed, Jobs
+from optiporous.optimize.outputs import (
+    evaluations_csv,
+    geometry_is_current,
+    geometry_record,
+    plot_convergence,
+    write_best_geometry,
+    write_table,
+)
+from optiporous.optimize.spec import OptimizeSpec, check_against_study, parse_optimize
+from optiporous.optimize.stages import run_stages, total_budget
+from optiporous.study.display import format_value, written
 from optiporous.study.lock import OutputLock
 
-
-class EvaluationFailed(OptiporousError):
-    """A job of an evaluation failed: the optimization stops (exit code 1)."""
-
-    exit_code = 1
+__all__ = ["EvaluationFailed", "optimize_study", "parse_optimize"]
 
 
-class _Jobs:
-    """Evaluations as stored study jobs (cached by id), run with the study's executor."""
+@dataclass
+class _Run:
+    """What a run found: the stages' outcome, and what came after them."""
 
-    def __init__(self, study, spec: OptimizeSpec, executor, stream):
-        from optiporous.study.jobs import replicate_seeds
-        from optiporous.study.store import JobStore
-
-        self.study, self.spec, self.executor, self.stream = study, spec, executor, stream
-        self.seeds = replicate_seeds(study.seed, study.replicates)
-        self.store = JobStore(study.output)
-        self.replayed = 0
-        self.ran = 0
-        self.stale = 0  # stored jobs of other code, recomputed
-
-    def configs(self, x) -> list[dict]:
-        """Canonical config dicts of the replicates at ``x``."""
-        from optiporous.study.space import set_dotted
-
-        d = copy.deepcopy(self.study.base)
-        for key, v in zip(self.spec.keys, x):
-            set_dotted(d, key, float(v))
-        out = []
-        for s in self.seeds:
-            set_dotted(d, "geometry.seed", int(s))
-            ctx = Context(str(self.study.source), [], {}, Path(self.study.source).parent)
-            cfg = parse_job(ctx, (), copy.deepcopy(d))
-            if ctx.problems:
-                raise EvaluationFailed(
-                    f"the point {dict(zip(self.spec.keys, x))} gives an "
-                    f"invalid job: {ctx.problems[0]}"
-                )
-            out.append(job_config_to_dict(cfg))
-        return out
-
-    def __call__(self, x) -> tuple[float, float, dict]:
-        from optiporous.study.jobs import config_id
-        from optiporous.study.worker import compute_jobs, job_record
-
-        configs = self.configs(x)
-        ids = [config_id(c) for c in configs]
-        records = {i: self.store.load(i) for i in ids}
-        todo = [
-            r
-            for r, i in enumerate(ids)
-            if records[i] is None or records[i].get("status") != "ok" or not is_current(records[i])
-        ]
-        self.replayed += len(ids) - len(todo)
-        self.stale += sum(
-            records[ids[r]] is not None and not is_current(records[ids[r]]) for r in todo
-        )
-        design = dict(zip(self.spec.keys, map(float, x)))
-
-        def record(pos: int, res: dict) -> dict:
-            r = todo[pos]
-            return job_record(res, design=design, replicate=r, seed=int(self.seeds[r]))
-
-        payloads = [{"id": ids[r], "config": configs[r]} for r in todo]
-        for _, res, rec in compute_jobs(self.executor, payloads, self.store, record):
-            records[res["id"]] = rec
-            self.ran += 1
-        bad = [i for i in ids if records[i].get("status") != "ok"]
-        if bad:
-            raise EvaluationFailed(
-                f"job {bad[0]} of the evaluation at {design} failed: "
-                f"{records[bad[0]].get('error')} (log: "
-                f"{self.store.folder(bad[0]) / 'log.txt'})"
-            )
-        vals = np.array([float(records[i][self.spec.objective]) for i in ids])
-        std = float(vals.std(ddof=1)) if len(vals) > 1 else 0.0
-        # the compute time of the jobs as stored: a replay reports what the run cost
-        seconds = sum(float(records[i].get("job_s") or 0.0) for i in ids)
-        return float(vals.mean()), std, {"job_ids": ids, "n": len(vals), "seconds": seconds}
+    outcome: Outcome
+    stages: list[dict[str, Any]]
+    jobs: Jobs
+    error: BaseException | None = None
+    reevaluated: dict[str, Any] | None = None
+    lhs: list[Evaluation] | None = None
+    lhs_record: dict[str, Any] | None = None
 
 
-def _evaluations_csv(spec: OptimizeSpec, evals: list[Evaluation]) -> str:
-    import pandas as pd
-
-    rows = [
-        {
-            "evaluation": e.index,
-            **{column(k): shown(k, float(v)) for k, v in zip(spec.keys, e.x)},
-            f"{spec.objective}_mean": e.value,
-            f"{spec.objective}_std": e.std,
-            "n": e.info.get("n"),
-            "seconds": e.seconds,
-            "job_ids": " ".join(e.info.get("job_ids", [])),
-        }
-        for e in evals
-    ]
-    cols = [
-        "evaluation",
-        *(column(k) for k in spec.keys),
-        f"{spec.objective}_mean",
-        f"{spec.objective}_std",
-        "n",
-        "seconds",
-        "job_ids",
-    ]
-    return pd.DataFrame(rows, columns=cols).to_csv(index=False)
+def _finite(v: float | None) -> float | None:
+    return v if v is not None and math.isfinite(v) else None
 
 
-def plot_convergence(spec: OptimizeSpec, evals: list[Evaluation], path: Path) -> None:
-    """Objective of every evaluation (error bars: replicate std) and the best so far."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from optiporous.io import atomic_write_bytes
-
-    i = np.array([e.index for e in evals])
-    v = np.array([e.value for e in evals])
-    s = np.array([e.std for e in evals])
-    scale = 1e3 if spec.objective.endswith("_W_mK") else 1.0
-    fig, ax = plt.subplots(figsize=(6.5, 4))
-    ax.errorbar(i, scale * v, yerr=scale * s, fmt="o", ms=4, capsize=2, label="evaluation")
-    ax.step(i, scale * np.minimum.accumulate(v), where="post", label="best so far")
-    ax.set_xlabel("evaluation")
-    ax.set_ylabel(spec.objective.replace("_W_mK", " (mW/m/K)") if scale != 1 else spec.objective)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
-
-
-def _best_record(study, spec: OptimizeSpec, outcome, jobs: _Jobs, wall_s: float) -> dict:
-    """The contents of ``best.json``: the best design and the start, how the run ended, the
-    jobs run and replayed."""
-    best = outcome.best
+def _best_record(study, spec: OptimizeSpec, run: _Run) -> dict:
+    """The contents of ``best.json`` (deterministic: a replay writes the same bytes)."""
+    outcome, jobs = run.outcome, run.jobs
+    best, first = outcome.best, (outcome.evaluations[0] if outcome.evaluations else None)
     return {
         "study": study.name,
         "objective": spec.objective,
         "algorithm": spec.algorithm,
+        "stages": run.stages,
         "result_code": outcome.result_code,
         "result": outcome.result,
         "design": dict(zip(spec.keys, best.x)) if best else None,
@@ -208,18 +134,20 @@ def _best_record(study, spec: OptimizeSpec, outcome, jobs: _Jobs, wall_s: float)
         "objective_mean": best.value if best else None,
         "objective_std": best.std if best else None,
         "best_evaluation": best.index if best else None,
+        "best_stage": best.stage if best else None,
         "evaluations": len(outcome.evaluations),
+        "infeasible_evaluations": sum(not e.feasible for e in outcome.evaluations),
+        "penalty": spec.infeasible.penalty if spec.infeasible else None,
         "replicates": study.replicates,
-        "jobs_run": jobs.ran,
-        "jobs_replayed": jobs.replayed,
-        "jobs_stale": jobs.stale,
-        "start": dict(zip(spec.keys, outcome.evaluations[0].x)) if outcome.evaluations else None,
-        "start_objective_mean": outcome.evaluations[0].value if outcome.evaluations else None,
-        "start_objective_std": outcome.evaluations[0].std if outcome.evaluations else None,
-        "error": None
-        if outcome.error is None
-        else f"{type(outcome.error).__name__}: {outcome.error}",
-        "wall_s": wall_s,
+        "jobs": len(jobs.job_s),
+        "compute_s": sum(jobs.job_s.values()),
+        "start": dict(zip(spec.keys, first.x)) if first else None,
+        "start_feasible": first.feasible if first else None,
+        "start_objective_mean": first.value if first else None,
+        "start_objective_std": _finite(first.std) if first else None,
+        "reevaluated": run.reevaluated,
+        "latin_hypercube": run.lhs_record,
+        "error": None if run.error is None else f"{type(run.error).__name__}: {run.error}",
         "best_job_ids": best.info["job_ids"] if best else None,
     }
 
@@ -241,63 +169,100 @@ def _executor_spec(study, executor: str | None, workers: int | None, scheduler: 
     return ex_spec
 
 
+def _line(spec: OptimizeSpec, ev: Evaluation, total: int, best: Evaluation | None) -> str:
+    """The progress line of an evaluation: its place, stage, point, objective, best so far."""
+    point = " ".join(
+        f"{k.split('.')[-1]}={format_value(k, float(v))}" for k, v in zip(spec.keys, ev.x)
+    )
+    value = (
+        f"{spec.objective}={ev.value:.6g} ± {ev.std:.2g}"
+        if ev.feasible
+        else f"{spec.objective}=penalty {ev.value:.6g}, {ev.note}"
+    )
+    so_far = f"best {best.value:.6g}" if best else "no feasible point yet"
+    return f"[optimize] {ev.index + 1}/{total} {ev.stage}: {point} {value} ({so_far}, {ev.seconds:.1f} s)"
+
+
 class _Progress:
-    """Called with every evaluation: rewrites ``evaluations.csv`` and prints a line."""
+    """Called with every evaluation: keeps ``evaluations.csv`` current and prints a line."""
 
     def __init__(self, spec: OptimizeSpec, out: Path, stream):
         self.spec, self.out, self.stream = spec, out, stream
         self.evals: list[Evaluation] = []
 
     def __call__(self, ev: Evaluation) -> None:
-        spec = self.spec
         self.evals.append(ev)
-        atomic_write_text(self.out / "evaluations.csv", _evaluations_csv(spec, self.evals))
-        best = min(e.value for e in self.evals)
-        print(
-            f"[optimize] {ev.index + 1}/{spec.max_evals} "
-            + " ".join(
-                f"{k.split('.')[-1]}={format_value(k, float(v))}" for k, v in zip(spec.keys, ev.x)
-            )
-            + f" {spec.objective}={ev.value:.6g} ± {ev.std:.2g} (best {best:.6g}, "
-            f"{ev.seconds:.1f} s)",
-            file=self.stream,
-            flush=True,
-        )
+        self.write(final=False)
+        line = _line(self.spec, ev, total_budget(self.spec), best_of(self.evals))
+        print(line, file=self.stream, flush=True)
+
+    def write(self, *, final: bool) -> None:
+        text = evaluations_csv(self.spec, self.evals)
+        write_table(self.out / "evaluations.csv", text, final=final)
 
 
-def _run_nlopt(study, spec: OptimizeSpec, ex_spec, stream, on_evaluation) -> tuple:
-    """Minimise the objective with the study's executor; returns (the outcome, the jobs)."""
+def _after_stages(run: _Run, spec: OptimizeSpec, out: Path, stream) -> None:
+    """The re-evaluation and the Latin-hypercube comparison (where asked for), into ``run``;
+    a failed job or Ctrl-C is kept in ``run.error``, the rest is kept."""
+    best = run.outcome.best
+    try:
+        if spec.reevaluate is not None and best is not None:
+            n = spec.reevaluate.replicates
+            print(f"[optimize] re-evaluating the best design with {n} replicates", file=stream)
+            run.reevaluated = reevaluate(run.jobs, best, n)
+        n_lhs = len(run.outcome.evaluations)
+        if spec.compare_latin_hypercube and n_lhs:
+            print(f"[optimize] latin hypercube: {n_lhs} evaluations in one batch", file=stream)
+            run.lhs = latin_hypercube(run.jobs, n_lhs)
+            for ev in run.lhs:
+                print(_line(spec, ev, n_lhs, best_of(run.lhs[: ev.index + 1])), file=stream)
+            write_table(out / "latin_hypercube.csv", evaluations_csv(spec, run.lhs), final=True)
+            run.lhs_record = compare_record(spec, best, run.lhs)
+    except (OptiporousError, KeyboardInterrupt) as e:
+        run.error = e
+
+
+def _after_jobs(spec: OptimizeSpec, replicates: int, n_lhs: int) -> int:
+    """The most jobs one batch after the stages holds (to size the executor's pool)."""
+    again = spec.reevaluate.replicates if spec.reevaluate else 0
+    return max(again, replicates * n_lhs if spec.compare_latin_hypercube else 0, 1)
+
+
+def _run(study, spec: OptimizeSpec, ex_spec, stream, out: Path) -> _Run:
+    """The stages with the study's executor, then what comes after them (a pool sized for
+    its batches)."""
     from optiporous.study.executors import make_executor
 
     with make_executor(ex_spec, study.replicates) as ex:
-        jobs = _Jobs(study, spec, ex, stream)
+        jobs = Jobs(study, ex)
+        polish = f", then {spec.polish.algorithm} (polish)" if spec.polish else ""
         print(
-            f"[optimize] {study.name}: {spec.algorithm}, {len(spec.keys)} variables, "
+            f"[optimize] {study.name}: {spec.algorithm}{polish}, {len(spec.keys)} variables, "
             f"{study.replicates} replicates per evaluation, {ex.describe()}",
             file=stream,
             flush=True,
         )
-        outcome = minimize(
-            jobs,
-            spec.lower,
-            spec.upper,
-            algorithm=spec.algorithm,
-            max_evals=spec.max_evals,
-            xtol_rel=spec.xtol_rel,
-            ftol_rel=spec.ftol_rel,
-            x0=spec.initial,
-            seed=spec.seed,
-            on_evaluation=on_evaluation,
-        )
-    return outcome, jobs
+        progress = _Progress(spec, out, stream)
+        outcome, stages = run_stages(jobs, spec, progress)
+        progress.write(final=True)
+    run = _Run(outcome, stages, jobs, error=outcome.error)
+    if run.error is None and (spec.reevaluate or spec.compare_latin_hypercube):
+        n = _after_jobs(spec, study.replicates, len(outcome.evaluations))
+        with make_executor(ex_spec, n) as ex:
+            jobs.executor = ex
+            _after_stages(run, spec, out, stream)
+    return run
 
 
-def _summary(spec: OptimizeSpec, outcome, jobs: _Jobs, out: Path) -> str:
-    """The closing line: how the run ended, the jobs run and replayed, the best design."""
+def _summary(spec: OptimizeSpec, run: _Run, out: Path) -> str:
+    """The closing line: how the run ended (each stage), the jobs run and replayed, the best
+    design, its re-evaluation and the Latin-hypercube comparison."""
+    outcome, jobs = run.outcome, run.jobs
     best = outcome.best
+    stages = "; ".join(f"{s['stage']}: {s.get('result', 'skipped')}" for s in run.stages)
     msg = (
         f"[optimize] {outcome.result} after {len(outcome.evaluations)} evaluations "
-        f"({jobs.ran} jobs run, {jobs.replayed} replayed"
+        f"({stages}; {jobs.ran} jobs run, {jobs.replayed} replayed"
         + (f", {jobs.stale} stored by other code recomputed" if jobs.stale else "")
         + "): "
     )
@@ -306,19 +271,59 @@ def _summary(spec: OptimizeSpec, outcome, jobs: _Jobs, out: Path) -> str:
             ", ".join(f"{k}={format_value(k, float(v))}" for k, v in zip(spec.keys, best.x))
             + f" -> {spec.objective} = {best.value:.6g} ± {best.std:.2g}"
         )
+    else:
+        msg += "no feasible evaluation"
+    r = run.reevaluated
+    if r is not None:
+        msg += f"; re-evaluated with {r['replicates']} replicates: " + (
+            f"{r['mean']:.6g} ± {r['std']:.2g} (sem {r['sem']:.2g})" if r["feasible"] else r["note"]
+        )
+    c = run.lhs_record
+    if c is not None and c["optimizer_beats_latin_hypercube"] is not None:
+        d = c["difference_in_std"]
+        msg += (
+            f"; {'beats' if c['optimizer_beats_latin_hypercube'] else 'does not beat'} the "
+            f"latin hypercube of {c['evaluations']} evaluations"
+            + (f" (best {c['objective_mean']:.6g})" if c["objective_mean"] is not None else "")
+            + (f" by {d:.3g} std" if d is not None else "")
+        )
     return msg + f" -> {out / 'best.json'}"
 
 
-def _exit_code(outcome, stream) -> int:
+def _exit_code(error: BaseException | None, stream) -> int:
     """0, 130 after Ctrl-C, 1 (printing it) after a failed evaluation; other errors raise."""
-    if isinstance(outcome.error, KeyboardInterrupt):
+    if isinstance(error, KeyboardInterrupt):
         return 130
-    if outcome.error is not None:
-        if isinstance(outcome.error, (EvaluationFailed, OptiporousError)):
-            print(f"optiporous optimize: error: {outcome.error}", file=stream)
+    if error is not None:
+        if isinstance(error, (EvaluationFailed, OptiporousError)):
+            print(f"optiporous optimize: error: {error}", file=stream)
             return 1
-        raise outcome.error
+        raise error
     return 0
+
+
+def _write_outputs(study, run: _Run, out: Path, stream, best_geometry: bool) -> None:
+    """best.json, convergence.png and best/ (each only where its bytes change)."""
+    spec, best = study.optimize_spec, run.outcome.best
+    why = (
+        "no evaluation succeeded"
+        if best is None
+        else "not asked for"
+        if not best_geometry
+        else "the run was interrupted"
+        if isinstance(run.error, KeyboardInterrupt)
+        else None
+    )
+    result = _best_record(study, spec, run)
+    if run.outcome.evaluations:
+        plot_convergence(spec, run.outcome.evaluations, out / "convergence.png")
+    if why is None and best is not None and not geometry_is_current(spec, best, out / "best"):
+        # best.json first (a failure below keeps it), best/ current only once it is written
+        result["best_geometry"] = geometry_record(out / "best", None, "being written")
+        atomic_write_json(out / "best.json", result)
+        write_best_geometry(study, best, out / "best", stream)
+    result["best_geometry"] = geometry_record(out / "best", best, why)
+    atomic_write_json(out / "best.json", result)
 
 
 def optimize_study(
@@ -336,73 +341,11 @@ def optimize_study(
 
     stream = stream or sys.stderr
     study = load_study(path, optimize=parse_optimize)
-    spec = study.optimize_spec
+    check_against_study(study)
     out = Path(study.output)
     ex_spec = _executor_spec(study, executor, workers, scheduler)
-    t0 = time.perf_counter()
     with OutputLock(out, f"optiporous optimize {study.name}"):  # one run per output folder
-        outcome, jobs = _run_nlopt(study, spec, ex_spec, stream, _Progress(spec, out, stream))
-        best = outcome.best
-        result = _best_record(study, spec, outcome, jobs, time.perf_counter() - t0)
-        interrupted = isinstance(outcome.error, KeyboardInterrupt)
-        why = (
-            "no evaluation succeeded"
-            if best is None
-            else "not asked for"
-            if not best_geometry
-            else "the run was interrupted"
-            if interrupted
-            else None
-        )
-        # best.json first (a failure below keeps it), best/ current only once it is written
-        result["best_geometry"] = _geometry_record(out / "best", None, why or "being written")
-        atomic_write_json(out / "best.json", result)
-        if outcome.evaluations:
-            plot_convergence(spec, outcome.evaluations, out / "convergence.png")
-        if why is None:
-            _best_geometry(study, best, out / "best", stream)
-            result["best_geometry"] = _geometry_record(out / "best", best, None)
-            atomic_write_json(out / "best.json", result)
-    print(_summary(spec, outcome, jobs, out), file=stream, flush=True)
-    return _exit_code(outcome, stream)
-
-
-def _geometry_record(folder: Path, best: Evaluation | None, why_not: str | None) -> dict | None:
-    """What ``best.json`` says of ``best/``: the job whose geometry it holds and whether that
-    is this run's best design (``best``, written now), or, with the reason it is not
-    (``why_not``), the earlier design ``best/design.json`` says it holds (None: nothing)."""
-    if why_not is None and best is not None:
-        return {"folder": folder.name, "job_id": best.info["job_ids"][0], "current": True}
-    try:
-        held = json.loads((folder / "design.json").read_text())
-    except (OSError, ValueError):
-        return None
-    return {
-        "folder": folder.name,
-        "job_id": held.get("job_id"),
-        "current": False,
-        "note": f"an earlier run's best design, not this run's ({why_not})",
-    }
-
-
-def _best_geometry(study, best: Evaluation, folder: Path, stream) -> None:
-    """Geometry files of the best design (replicate 0), with its mesh as STL, and
-    ``design.json`` naming the design and the job."""
-    from optiporous.config.job import job_config_from_dict
-    from optiporous.job import write_geometry
-    from optiporous.study.space import set_dotted
-    from optiporous.study.store import JobStore
-
-    cfg_dict = json.loads(
-        (JobStore(study.output).folder(best.info["job_ids"][0]) / "config.json").read_text()
-    )
-    set_dotted(cfg_dict, "mesh.export", "pores.stl")
-    cfg = job_config_from_dict(cfg_dict, source="best design")
-    (folder / "design.json").unlink(missing_ok=True)  # written once the files are
-    write_geometry(cfg, folder)
-    design = dict(zip(study.optimize_spec.keys, map(float, best.x)))
-    atomic_write_json(
-        folder / "design.json",
-        {"design": design, "objective_mean": best.value, "job_id": best.info["job_ids"][0]},
-    )
-    print(f"[optimize] best geometry -> {folder}", file=stream, flush=True)
+        run = _run(study, study.optimize_spec, ex_spec, stream, out)
+        _write_outputs(study, run, out, stream, best_geometry)
+    print(_summary(study.optimize_spec, run, out), file=stream, flush=True)
+    return _exit_code(run.error, stream)

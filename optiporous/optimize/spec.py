@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import copy
 import functools
+import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from optiporous.config.fields import choice
+from optiporous.config.fields import boolean, choice, section
 from optiporous.config.job import job_config_to_dict, parse_job
 from optiporous.config.load import (
     FAILED,
@@ -36,7 +37,43 @@ from optiporous.optimize.driver import ALGORITHMS
 from optiporous.study.space import get_dotted, set_dotted
 from optiporous.study.tables import OUTPUTS
 
-__all__ = ["OPTIMIZE_REFERENCE", "OptimizeSpec", "optimize_section", "parse_optimize"]
+__all__ = [
+    "LOCAL_ALGORITHMS",
+    "OPTIMIZE_REFERENCE",
+    "InfeasibleSpec",
+    "OptimizeSpec",
+    "PolishSpec",
+    "ReevaluateSpec",
+    "check_against_study",
+    "optimize_section",
+    "parse_optimize",
+]
+
+#: The algorithms a polish may use: nlopt's local derivative-free ones.
+LOCAL_ALGORITHMS = tuple(a for a in ALGORITHMS if a.startswith("LN_"))
+
+
+@dataclass(frozen=True)
+class PolishSpec:
+    """``optimize.polish``: a local run from the best point of the main stage."""
+
+    algorithm: str = "LN_BOBYQA"
+    max_evals: int = 10
+
+
+@dataclass(frozen=True)
+class InfeasibleSpec:
+    """``optimize.infeasible``: the objective given to a design whose geometry cannot be
+    made (in the objective's units)."""
+
+    penalty: float
+
+
+@dataclass(frozen=True)
+class ReevaluateSpec:
+    """``optimize.reevaluate``: the best design evaluated again with more replicates."""
+
+    replicates: int
 
 
 @dataclass(frozen=True)
@@ -53,6 +90,10 @@ class OptimizeSpec:
     xtol_rel: float
     ftol_rel: float
     seed: int
+    polish: PolishSpec | None = None
+    infeasible: InfeasibleSpec | None = None
+    reevaluate: ReevaluateSpec | None = None
+    compare_latin_hypercube: bool = False
 
 
 # ---------------------------------------------------------------- job values in SI
@@ -199,6 +240,10 @@ def _spec(
     xtol_rel: float = 1e-3,
     ftol_rel: float = 1e-4,
     seed: int | None = None,
+    polish: PolishSpec | None = None,
+    infeasible: InfeasibleSpec | None = None,
+    reevaluate: ReevaluateSpec | None = None,
+    compare_latin_hypercube: bool = False,
 ) -> OptimizeSpec:
     """The :class:`OptimizeSpec` of the parsed keys (the defaults of the block; the initial
     point defaults to the centre of the box, the seed to the study's)."""
@@ -221,7 +266,122 @@ def _spec(
         xtol_rel,
         ftol_rel,
         study_seed if seed is None else seed,
+        polish,
+        infeasible,
+        reevaluate,
+        compare_latin_hypercube,
     )
+
+
+@accepts(Value("number", allowed="finite"))
+def _finite(ctx: Context, path: KeyPath, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise Invalid("must be a finite number (in the objective's units)")
+    return float(v)
+
+
+@accepts(Value("integer", bounds=(None, 2, None, None)))
+def _replicates(ctx: Context, path: KeyPath, v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < 2:
+        raise Invalid("must be an integer >= 2 (and above the study's replicates)")
+    return v
+
+
+POLISH = Section(
+    PolishSpec,
+    (
+        Field(
+            "algorithm",
+            choice(*LOCAL_ALGORITHMS),
+            doc="The local nlopt algorithm of the polish (LN_* only).",
+        ),
+        Field("max_evals", _positive(whole=True), doc="Most evaluations of the polish."),
+    ),
+    doc="A local run from the best point of the main stage, with its own budget.",
+)
+INFEASIBLE = Section(
+    InfeasibleSpec,
+    (
+        Field(
+            "penalty",
+            _finite,
+            required=True,
+            doc="The objective (in its units, e.g. W/m/K) of a design whose geometry cannot "
+            "be made (the porosity calibration jams or cannot reach the porosity); choose it "
+            "above every feasible value. Such a design is never the best.",
+        ),
+    ),
+    doc="Infeasible designs as penalties instead of the end of the run.",
+)
+REEVALUATE = Section(
+    ReevaluateSpec,
+    (
+        Field(
+            "replicates",
+            _replicates,
+            required=True,
+            doc="Replicates of the re-evaluation (more than the study's `replicates`; the "
+            "first ones are the optimization's, replayed from the store).",
+        ),
+    ),
+    doc="The best design evaluated again with more replicates.",
+)
+#: The keys of what follows the main stage: the polish, the penalty, the re-evaluation, the
+#: Latin-hypercube comparison.
+_AFTER_FIELDS = (
+    Field(
+        "polish",
+        section(POLISH),
+        nullable=True,
+        doc="A local stage after the main one (when that ends normally), from its best "
+        "point, e.g. {algorithm: LN_BOBYQA, max_evals: 10}; `null`: none.",
+    ),
+    Field(
+        "infeasible",
+        section(INFEASIBLE),
+        nullable=True,
+        doc="What a design whose geometry cannot be made gets, e.g. {penalty: 1.0}; "
+        "`null`: such a design stops the run with its error.",
+    ),
+    Field(
+        "reevaluate",
+        section(REEVALUATE),
+        nullable=True,
+        doc="After the stages, the best design evaluated with more replicates, e.g. "
+        "{replicates: 8} (best.json `reevaluated`); `null`: not.",
+    ),
+    Field(
+        "compare_latin_hypercube",
+        boolean(),
+        doc="After the stages, as many evaluations as the optimizer made, drawn as a Latin "
+        "hypercube in the variables' box (seeded by `seed`), with the same replicates "
+        "(latin_hypercube.csv, best.json `latin_hypercube`).",
+    ),
+)
+
+
+def check_against_study(study) -> None:
+    """The rules of the block that need the rest of the study (its ``replicates``), stated
+    as the study pass states a problem (file, line, key).
+
+    Raises
+    ------
+    ConfigError
+        Where ``reevaluate.replicates`` is not above the study's ``replicates``.
+    """
+    from optiporous.config.load import read_yaml
+
+    again = study.optimize_spec.reevaluate
+    if again is None or again.replicates > study.replicates:
+        return
+    ctx = Context.for_document(read_yaml(study.source))
+    ctx.problem(
+        ("optimize", "reevaluate", "replicates"),
+        f"must be an integer > the study's replicates ({study.replicates}): the re-evaluation "
+        "adds replicates to the optimization's",
+        again.replicates,
+    )
+    ctx.raise_if_problems()
 
 
 def optimize_section(base: dict | None, study_seed: int) -> Section:
@@ -270,8 +430,10 @@ def optimize_section(base: dict | None, study_seed: int) -> Section:
             Field(
                 "seed",
                 _seed,
-                doc="Seed of the stochastic (GN_*) algorithms; default: the study's `seed`.",
+                doc="Seed of the stochastic (GN_*) algorithms and of the Latin hypercube; "
+                "default: the study's `seed`.",
             ),
+            *_AFTER_FIELDS,
         ),
         checks=(
             Check(

@@ -3,6 +3,7 @@ failures and bad optimize blocks."""
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import re
@@ -101,15 +102,20 @@ def test_finds_the_known_minimum(tmp_path, cheap_jobs, algo, evals):
 
 def test_rerun_replays_the_stored_jobs(tmp_path, cheap_jobs, monkeypatch):
     study = _study(tmp_path, evals=30)
-    assert optimize_study(study, best_geometry=False) == 0
+    log = io.StringIO()
+    assert optimize_study(study, best_geometry=False, stream=log) == 0
     first = json.loads((tmp_path / "out" / "best.json").read_text())
-    assert first["jobs_run"] == 2 * first["evaluations"] and first["jobs_replayed"] == 0
+    n = 2 * first["evaluations"]
+    assert f"; {n} jobs run, 0 replayed)" in log.getvalue().splitlines()[-1]
+    assert first["jobs"] == n
     import optiporous.study.worker as worker
 
     monkeypatch.setattr(worker, "evaluate", lambda *a, **k: pytest.fail("job was rerun"))
-    assert optimize_study(study, best_geometry=False) == 0
+    log = io.StringIO()
+    assert optimize_study(study, best_geometry=False, stream=log) == 0
     second = json.loads((tmp_path / "out" / "best.json").read_text())
-    assert second["jobs_run"] == 0 and second["design"] == first["design"]
+    assert f"; 0 jobs run, {n} replayed)" in log.getvalue().splitlines()[-1]
+    assert second == first
 
 
 def test_failed_evaluation_stops_and_keeps_the_best(tmp_path, monkeypatch, capsys):
@@ -174,9 +180,9 @@ def test_tiny_real_optimization_end_to_end(tmp_path):
     held = json.loads((tmp_path / "out" / "best" / "design.json").read_text())
     assert held["job_id"] == best["best_job_ids"][0] and held["design"] == best["design"]
     assert best["best_geometry"] == {"folder": "best", "job_id": held["job_id"], "current": True}
-    from optiporous.optimize.run import _geometry_record  # an interrupted run's view of best/
+    from optiporous.optimize.outputs import geometry_record  # an interrupted run's view of best/
 
-    stale = _geometry_record(tmp_path / "out" / "best", None, "the run was interrupted")
+    stale = geometry_record(tmp_path / "out" / "best", None, "the run was interrupted")
     assert stale["current"] is False and stale["job_id"] == held["job_id"]
     assert stale["note"].endswith("(the run was interrupted)")
 
