@@ -1,12 +1,20 @@
 # Optimization at fixed porosity (the paper's demonstration B): minimise k_eff (conduction +
-# radiation) over the pore expansion (1.2 - 3.0), the asphericity (1.0 - 2.0) and the polar
-# angle of the long axes from the heat flow (0 - 90 deg) at 75 % porosity with the paper's
-# exponential PSD, 1.5 mm box, 25 um spacing. Every evaluation is the mean over 2 replicates
-# with common random numbers (the same seeds at every point). GN_DIRECT_L (global: a local
-# method started at spherical pores stopped after 8 evaluations in the flat region around
-# them, where elongating the pores at 45 deg raises k), at most 30 evaluations: 60 jobs,
-# ~12 min here. The spherical-pore baseline at the same porosity is
-# results/paper_asphericity (asphericity 1.0).
+# radiation) at 75 % porosity with the paper's exponential PSD, 1.5 mm box, 25 um spacing
+# (Richardson-extrapolated from 25/50 um) over the whole design space of the pores:
+# * the expansion e (1.1 - 2.0: below ~1.1 the packing cannot reach 75 %: a penalty),
+# * both aspect ratios: elongation a/b (1 - 3) and flattening b/c (1 - 6: a flatter pore of
+#   the mean size would be thinner than one 25 um spacing),
+# * the frame: the long axis's polar angle from the heat flow (0 - 90 deg) and the roll of the
+#   short axis about it (0 - 90 deg; roll 0 with polar 90 deg: short axes along the flow);
+#   the azimuth is left out: the flow is along z and the box is a cube, so it cannot matter,
+# * the spread: the von Mises-Fisher concentration kappa of the long axes (0: isotropic;
+#   100: a mean angle of ~7 deg from the frame).
+# Every evaluation is the mean over 2 replicates with common random numbers (the same seeds
+# at every point). GN_DIRECT_L (global) for 30 evaluations, then LN_COBYLA from its best for
+# 15; the best design re-evaluated with 6 replicates; a Latin hypercube of the same 45
+# evaluations for comparison. ~75 min on 2 workers here. The spherical-pore baselines at the
+# same porosity, PSD and solver are results/paper_asphericity (asphericity 1.0) and
+# results/paper_expansion (spheres at every expansion).
 study: optimize_insulation
 base:
   geometry:
@@ -15,6 +23,8 @@ base:
       size_distribution: {kind: exponential, mean_diameter: 75 um, min_diameter: 20 um, max_diameter: 400 um}
       porosity: 0.75
       expansion: 1.5
+      shape: {elongation: 1.0, flattening: 1.0}
+      orientation: {polar: 90 deg, azimuth: 0 deg, roll: 0 deg, concentration: 0}
     packing: {equilibration_collisions: 50, growth_rate: 0.05}
   solver:
     direction: z
@@ -27,10 +37,18 @@ output: results/optimize_insulation
 optimize:
   objective: k_eff_W_mK
   variables:
-    geometry.pores.expansion: [1.2, 3.0]
-    geometry.pores.asphericity: [1.0, 2.0]
+    geometry.pores.expansion: [1.1, 2.0]
+    geometry.pores.shape.elongation: [1.0, 3.0]
+    geometry.pores.shape.flattening: [1.0, 6.0]
     geometry.pores.orientation.polar: [0 deg, 90 deg]
+    geometry.pores.orientation.roll: [0 deg, 90 deg]
+    geometry.pores.orientation.concentration: [0, 100]
   algorithm: GN_DIRECT_L
   max_evals: 30
   xtol_rel: 1.0e-4
   ftol_rel: 1.0e-6
+  polish: {algorithm: LN_COBYLA, max_evals: 15}
+  # above the parallel (Wiener) bound 118 mW/m/K of these phases: worse than any geometry
+  infeasible: {penalty: 0.15}
+  reevaluate: {replicates: 6}
+  compare_latin_hypercube: true
