@@ -373,8 +373,11 @@ def _add_study_commands(sub) -> None:
         help="minimise a result column over dotted job keys (nlopt)",
         description="Run the study's optimize block: every evaluation is the "
         "mean over the replicates (same seeds everywhere), every job is stored "
-        "and replayed on a rerun; writes OUTPUT/evaluations.csv, best.json, "
-        "convergence.png and the best geometry in OUTPUT/best/.",
+        "and replayed on a rerun (a finished run rewrites nothing); the optional "
+        "polish, infeasible, reevaluate and compare_latin_hypercube keys add a local "
+        "stage, penalties, a re-evaluation and a Latin-hypercube comparison; writes "
+        "OUTPUT/evaluations.csv, latin_hypercube.csv, best.json, convergence.png and the "
+        "best geometry in OUTPUT/best/.",
     )
     p.add_argument("study", help="study file (YAML) with an optimize block")
     p.add_argument(
