@@ -1,6 +1,6 @@
-# Optimization at fixed porosity (the paper's demonstration B): minimise k_eff (conduction +
-# radiation) at 75 % porosity with the paper's exponential PSD, 1.5 mm box, 25 um spacing
-# (Richardson-extrapolated from 25/50 um) over the whole design space of the pores:
+# Optimization at fixed porosity (the paper's demonstration B): minimise the conductivity at
+# 75 % porosity with the paper's exponential PSD, 1.5 mm box, 25 um spacing (Richardson-
+# extrapolated from 25/50 um) over the whole design space of the pores:
 # * the expansion e (1.1 - 2.0: below ~1.1 the packing cannot reach 75 %: a penalty),
 # * both aspect ratios: elongation a/b (1 - 3) and flattening b/c (1 - 6: a flatter pore of
 #   the mean size would be thinner than one 25 um spacing),
@@ -9,12 +9,17 @@
 #   the azimuth is left out: the flow is along z and the box is a cube, so it cannot matter,
 # * the spread: the von Mises-Fisher concentration kappa of the long axes (0: isotropic;
 #   100: a mean angle of ~7 deg from the frame).
+# Conduction only: at 10 degC the radiation adds ~1 % to k_eff (0.6 - 1.0 mW/m/K on these
+# foams), while the boolean mesh its rays need costs 60 % of each job (54 s of 90 s for
+# elongated pores here); studies/optimum_check.yaml solves the optimum and the spherical
+# baseline with radiation and at half the spacing. The conduction is also what the
+# Hashin-Shtrikman bounds (46.6 / 34.2 mW/m/K) bound.
 # Every evaluation is the mean over 2 replicates with common random numbers (the same seeds
 # at every point). GN_DIRECT_L (global) for 30 evaluations, then LN_COBYLA from its best for
 # 15; the best design re-evaluated with 6 replicates; a Latin hypercube of the same 45
-# evaluations for comparison. ~75 min on 2 workers here. The spherical-pore baselines at the
+# evaluations for comparison. ~45 min on 2 workers here. The spherical-pore baselines at the
 # same porosity, PSD and solver are results/paper_asphericity (asphericity 1.0) and
-# results/paper_expansion (spheres at every expansion).
+# results/paper_expansion (spheres at every expansion): their k_conduction_W_mK column.
 study: optimize_insulation
 base:
   geometry:
@@ -29,7 +34,7 @@ base:
   solver:
     direction: z
     resolution: 25 um
-    radiation: {enabled: true, model: paper, emissivity: 0.9, rays_per_element: 64}
+    radiation: {enabled: false}
 replicates: 2
 seed: 21
 executor: {kind: process, workers: 2}

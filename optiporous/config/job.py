@@ -48,6 +48,7 @@ from optiporous.config.load import (
     check_with,
     read_yaml,
 )
+from optiporous.config.properties import conductivity_of_temperature, covers_mean_temperature
 from optiporous.config.psd import SIZE_DISTRIBUTIONS
 
 __all__ = [
@@ -157,14 +158,17 @@ SOLVER = Section(
         ),
         Field(
             "k_solid",
-            quantity("conductivity", gt=0.0),
-            doc="Thermal conductivity of the solid phase.",
+            conductivity_of_temperature(gt=0.0),
+            doc="Thermal conductivity of the solid phase, or its curve in temperature "
+            "(evaluated at the mean plate temperature).",
         ),
         Field(
             "k_gas",
-            quantity("conductivity", ge=0.0),
+            conductivity_of_temperature(ge=0.0),
             doc="Thermal conductivity of the gas in the pores (0: conduction through the "
-            "solid only).",
+            "solid only), `air` (U.S. Standard Atmosphere 1976, 100-1200 K) or a curve in "
+            "temperature, evaluated at the mean plate temperature: at 1000 K air conducts "
+            "67.6 mW/m/K, not its room-temperature 26.2.",
         ),
         Field(
             "T_hot",
@@ -217,6 +221,11 @@ SOLVER = Section(
     ),
     checks=(
         Check(("T_hot", "T_cold"), _temperatures, doc="`T_hot` > `T_cold`."),
+        Check(
+            ("k_gas", "k_solid", "T_hot", "T_cold"),
+            covers_mean_temperature,
+            doc="A conductivity curve is defined at the mean plate temperature.",
+        ),
         Check(
             ("particles", "smoothing_length"),
             _laminate_stencil,

@@ -271,6 +271,14 @@ class SolverConfig:
     smoothing_length: float = 0.6
 
     def __post_init__(self) -> None:
+        from optiporous.config.properties import at_mean
+
+        # a conductivity curve (air, a table, a power law) becomes its value at the mean
+        # plate temperature (optiporous.config.properties)
+        for name in ("k_solid", "k_gas"):
+            k = getattr(self, name)
+            if not isinstance(k, (int, float)):
+                object.__setattr__(self, name, at_mean(k, self.T_hot, self.T_cold))
         checked(self)
         if isinstance(self.direction, str):
             object.__setattr__(self, "direction", (self.direction,))
