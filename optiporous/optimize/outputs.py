@@ -192,10 +192,16 @@ def write_best_geometry(study, best: Evaluation, folder: Path, stream) -> None:
     cfg = job_config_from_dict(cfg_dict, source="best design")
     (folder / "design.json").unlink(missing_ok=True)  # written once the files are
     write_geometry(cfg, folder)
+    # the files a replay needs to find to leave best/ alone: not the STL, which is large and
+    # kept out of version control (a fresh clone lacks it; rebuilding best/ for it would
+    # rewrite metrics.json with new timings)
     files = sorted(
         p.name
         for p in folder.iterdir()
-        if p.is_file() and p.name != "design.json" and not p.name.startswith(".")
+        if p.is_file()
+        and p.name != "design.json"
+        and not p.name.startswith(".")
+        and p.suffix != ".stl"
     )
     atomic_write_json(folder / "design.json", _design_json(study.optimize_spec, best, files))
     print(f"[optimize] best geometry -> {folder}", file=stream, flush=True)

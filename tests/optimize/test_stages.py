@@ -301,13 +301,15 @@ def test_a_replay_rewrites_nothing(tmp_path, cheap_jobs, monkeypatch):
     def fake_geometry(cfg, folder):
         drawn.append(folder)
         Path(folder).mkdir(parents=True, exist_ok=True)
-        for name in ("pores.csv", "metrics.json", "slices.png"):
+        for name in ("pores.csv", "metrics.json", "slices.png", "pores.stl"):
             (Path(folder) / name).write_text(name)
 
     monkeypatch.setattr(optiporous.job, "write_geometry", fake_geometry)
     study = _study(tmp_path, ALL)
     assert _run(study, best_geometry=True)[0] == 0
     assert len(drawn) == 1 and _best(tmp_path)["best_geometry"]["current"] is True
+    # a fresh clone has no STL (it is not committed): best/ is not made again for it
+    (tmp_path / "out" / "best" / "pores.stl").unlink()
     before = _snapshot(tmp_path / "out")
     assert {"best.json", "evaluations.csv", "latin_hypercube.csv", "convergence.png"} <= set(before)
     assert "best/design.json" in before and "best/pores.csv" in before
