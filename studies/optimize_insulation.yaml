@@ -2,8 +2,9 @@
 # 75 % porosity with the paper's exponential PSD, 1.5 mm box, 25 um spacing (Richardson-
 # extrapolated from 25/50 um) over the whole design space of the pores:
 # * the expansion e (1.1 - 2.0: below ~1.1 the packing cannot reach 75 %: a penalty),
-# * both aspect ratios: elongation a/b (1 - 3) and flattening b/c (1 - 6: a flatter pore of
-#   the mean size would be thinner than one 25 um spacing),
+# * both aspect ratios: elongation a/b (1 - 3) and flattening b/c (1 - 6: at 6 a pore of the
+#   mean size, 75 um, is 2c = 23 um thick (elongation 1) to 16 um (elongation 3), already
+#   below the 25 um spacing; flatter ones the lattice would not resolve),
 # * the frame: the long axis's polar angle from the heat flow (0 - 90 deg) and the roll of the
 #   short axis about it (0 - 90 deg; roll 0 with polar 90 deg: short axes along the flow);
 #   the azimuth is left out: the flow is along z and the box is a cube, so it cannot matter,
@@ -12,12 +13,14 @@
 # Conduction only: at 10 degC the radiation adds ~1 % to k_eff (0.6 - 1.0 mW/m/K on these
 # foams), while the boolean mesh its rays need costs 60 % of each job (54 s of 90 s for
 # elongated pores here); studies/optimum_check.yaml solves the optimum and the spherical
-# baseline with radiation and at half the spacing. The conduction is also what the
-# Hashin-Shtrikman bounds (46.6 / 34.2 mW/m/K) bound.
+# baseline with radiation and at half the spacing. The conduction is also what the bounds
+# bound: Hashin-Shtrikman lower 46.6 mW/m/K (isotropic structures), Wiener series 34.2 (any).
 # Every evaluation is the mean over 2 replicates with common random numbers (the same seeds
-# at every point). GN_DIRECT_L (global) for 30 evaluations, then LN_COBYLA from its best for
-# 15; the best design re-evaluated with 6 replicates; a Latin hypercube of the same 45
-# evaluations for comparison. ~45 min on 2 workers here. The spherical-pore baselines at the
+# at every point). GN_DIRECT_L (global) for 50 evaluations, then LN_BOBYQA from its best for
+# 40 (the optimum lies in a corner of the box, which DIRECT's trisection approaches slowly
+# and a local model reaches fast; 30 + 15 stopped at 50.9 mW/m/K with flattening 3.5,
+# polar 75 deg, roll 15 deg); the best design re-evaluated with 6 replicates; a Latin
+# hypercube of the same 90 evaluations for comparison. ~60 min on 2 workers here. The spherical-pore baselines at the
 # same porosity, PSD and solver are results/paper_asphericity (asphericity 1.0) and
 # results/paper_expansion (spheres at every expansion): their k_conduction_W_mK column.
 study: optimize_insulation
@@ -49,10 +52,10 @@ optimize:
     geometry.pores.orientation.roll: [0 deg, 90 deg]
     geometry.pores.orientation.concentration: [0, 100]
   algorithm: GN_DIRECT_L
-  max_evals: 30
+  max_evals: 50
   xtol_rel: 1.0e-4
   ftol_rel: 1.0e-6
-  polish: {algorithm: LN_COBYLA, max_evals: 15}
+  polish: {algorithm: LN_BOBYQA, max_evals: 40}
   # above the parallel (Wiener) bound 118 mW/m/K of these phases: worse than any geometry
   infeasible: {penalty: 0.15}
   reevaluate: {replicates: 6}

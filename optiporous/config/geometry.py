@@ -65,21 +65,24 @@ ORIENTATION = Section(
             nullable=True,
             doc="Angle of the short axis about the long one: 0 deg in the plane of the long "
             "axis and the heat-flow axis (with polar 90 deg: along the heat flow), 90 deg "
-            "across that plane; `null`: uniformly random per pore.",
+            "across that plane (at polar 0 the plane at `azimuth`: roll and azimuth add); "
+            "`null`: uniformly random per pore.",
         ),
         Field(
             "concentration",
             quantity("dimensionless", ge=0.0),
             nullable=True,
             doc="von Mises-Fisher concentration kappa of the long axes about their mean "
-            "direction: 0 isotropic, mean cosine coth(kappa) - 1/kappa; `null`: all aligned.",
+            "direction: 0 uniformly random, mean cosine coth(kappa) - 1/kappa; `null`: all "
+            "aligned. With `roll` the short axes still follow it unless `short_concentration` "
+            "spreads them too.",
         ),
         Field(
             "short_concentration",
             quantity("dimensionless", ge=0.0),
             nullable=True,
             doc="The same for the short axes about their mean direction (set by `roll`), each "
-            "then turned about its pore's long axis; `null`: exactly at `roll`.",
+            "then projected normal to its pore's long axis; `null`: at `roll`.",
         ),
     ),
     checks=(
@@ -219,7 +222,7 @@ PORES = Section(
         Check(
             ("asphericity", "shape"),
             _one_shape,
-            doc="`asphericity` and `shape` are not both given.",
+            doc="`asphericity` other than 1 and `shape` are not both given.",
         ),
     ),
     doc="Generated pores: packed, then expanded, made ellipsoidal, oriented and textured, at "

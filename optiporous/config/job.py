@@ -31,6 +31,7 @@ from optiporous.config.geometry import (
     ORIENTATION,
     PACKING,
     PORES,
+    SHAPE,
     TEXTURE,
     check_packing,
 )
@@ -321,6 +322,7 @@ def _object_rules(spec: Section) -> Callable[[Any], None]:
 for _spec in (
     *SIZE_DISTRIBUTIONS.values(),
     ORIENTATION,
+    SHAPE,
     TEXTURE,
     PORES,
     PACKING,

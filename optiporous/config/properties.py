@@ -22,7 +22,10 @@ conducts 67.6) underestimates the gas conduction by a factor of ~2.6: give ``k_g
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
+
+from optiporous import fixedmath as fm
 
 __all__ = [
     "AIR",
@@ -45,8 +48,12 @@ class AirConductivity:
     high: float = 1200.0
 
     def __call__(self, T: float) -> float:
-        return 2.64638e-3 * T**1.5 / (T + 245.4 * 10.0 ** (-12.0 / T))
+        # T^1.5 as T sqrt(T) and 10^x as exp(x ln 10) through fixedmath: libm's pow picks its
+        # code by CPU, and the value lands in the job's config (its id) and its k
+        return 2.64638e-3 * T * math.sqrt(T) / (T + 245.4 * fm.exp_scalar(-12.0 / T * _LN10))
 
+
+_LN10 = 2.302585092994046  # ln 10, the double nearest
 
 AIR = AirConductivity()
 
@@ -69,7 +76,9 @@ class TableConductivity:
     def __call__(self, T: float) -> float:
         ts, ks = self.temperatures, self.values
         for i in range(1, len(ts)):
-            if T <= ts[i]:
+            if T == ts[i]:
+                return ks[i]  # a knot gives its value exactly
+            if T < ts[i]:
                 w = (T - ts[i - 1]) / (ts[i] - ts[i - 1])
                 return ks[i - 1] + w * (ks[i] - ks[i - 1])
         return ks[-1]
@@ -86,7 +95,7 @@ class PowerLawConductivity:
     high: float = math.inf
 
     def __call__(self, T: float) -> float:
-        return self.k_ref * (T / self.T_ref) ** self.exponent
+        return self.k_ref * fm.exp_scalar(self.exponent * fm.log_scalar(T / self.T_ref))
 
 
 Curve = AirConductivity | TableConductivity | PowerLawConductivity
@@ -100,8 +109,10 @@ def at_mean(k: float | Curve, T_hot: float, T_cold: float) -> float:
     ValueError
         Where the curve is not defined at that temperature.
     """
-    if isinstance(k, (int, float)):
+    if isinstance(k, numbers.Real):
         return float(k)
+    if k == "air":
+        k = AIR
     Tm = 0.5 * (T_hot + T_cold)
     if not k.low <= Tm <= k.high:
         raise ValueError(
@@ -212,7 +223,7 @@ def covers_mean_temperature(values, given):
     Tm = 0.5 * (values["T_hot"] + values["T_cold"])
     for key in ("k_gas", "k_solid"):
         k = values[key]
-        if not isinstance(k, (int, float)) and not k.low <= Tm <= k.high:
+        if not isinstance(k, numbers.Real) and not k.low <= Tm <= k.high:
             yield (
                 key,
                 f"is given for {k.low:g} K <= T <= {k.high:g} K, but the mean plate "

@@ -277,7 +277,7 @@ class SolverConfig:
         # plate temperature (optiporous.config.properties)
         for name in ("k_solid", "k_gas"):
             k = getattr(self, name)
-            if not isinstance(k, (int, float)):
+            if not isinstance(k, float):
                 object.__setattr__(self, name, at_mean(k, self.T_hot, self.T_cold))
         checked(self)
         if isinstance(self.direction, str):

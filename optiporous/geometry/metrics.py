@@ -153,9 +153,9 @@ def overlap_metrics(pores: PoreSet, bins: int = 12) -> dict:
 def orientation_tensors(pores: PoreSet) -> dict:
     """Second-order orientation tensors ``A = <n n^T>`` (Advani & Tucker 1987) of the pores'
     long axes (local x) and short axes (local y), in the global frame, weighted by volume
-    (the pores that fill the space count by what they fill): trace 1; ``I / 3`` isotropic,
-    ``e e^T`` all along ``e``. Spherical pores have no axes: the tensors of a sphere are
-    reported as they were drawn."""
+    (the pores that fill the space count by what they fill; overlaps are counted in each
+    pore): trace 1; ``I / 3`` isotropic, ``e e^T`` all along ``e``; None without pores.
+    Spherical pores have no axes: the tensors of a sphere are reported as they were drawn."""
     w = pores.volumes
     total = math.fsum(w)
     out = {}
@@ -163,7 +163,7 @@ def orientation_tensors(pores: PoreSet) -> dict:
         n = pores.rotations[:, :, k]
         # correctly rounded sums (math.fsum): the same bytes on every machine
         out[name] = [
-            [math.fsum(w * n[:, i] * n[:, j]) / total if pores.n else math.nan for j in range(3)]
+            [math.fsum(w * n[:, i] * n[:, j]) / total if pores.n else None for j in range(3)]
             for i in range(3)
         ]
     return out

@@ -16,12 +16,16 @@ Definitions (Buchele et al., §2)
   e2 = x). The short axis is ``cos(psi) e_theta + sin(psi) e_phi`` with ``e_theta = dd/dtheta
   = -sin(theta) h + cos(theta) (cos(phi) e1 + sin(phi) e2)`` and ``e_phi = -sin(phi) e1 +
   cos(phi) e2``: roll 0 puts it in the plane of ``d`` and ``h`` (polar 90 deg, roll 0: the
-  short axis along the heat flow, the pores flat across it). Without ``roll`` it is uniformly
+  short axis along the heat flow, the pores flat across it); at polar 0 (``d = h``) that plane
+  is the one at the azimuth, so roll and azimuth add there. Without ``roll`` it is uniformly
   random per pore about the long one. ``concentration`` kappa spreads the long axes about
-  ``d`` by a von Mises-Fisher distribution (density ∝ exp(kappa d.x), kappa = 0 isotropic),
-  ``short_concentration`` the short axes about their mean, each then projected normal to its
-  pore's long axis (Fisher, Lewis & Embleton, *Statistical analysis of spherical data*, 1987,
-  §4.4; axial symmetry of an ellipsoid makes ±d equal). ``random``: uniformly random rotations
+  ``d`` by a von Mises-Fisher distribution (density ∝ exp(kappa d.x), kappa = 0: uniformly
+  random long axes), ``short_concentration`` the short axes about their mean, each then
+  projected normal to its pore's long axis (Fisher, Lewis & Embleton, *Statistical analysis
+  of spherical data*, 1987, §4.4; axial symmetry of an ellipsoid makes ±d equal). With
+  ``roll`` and no ``short_concentration`` each short axis is the mean one projected normal to
+  its long axis, so ``concentration: 0`` alone still prefers the roll's direction; an
+  isotropic structure needs ``short_concentration: 0`` too (or ``random``). ``random``: uniformly random rotations
   (Haar measure).
 * Texture: ``r(u) = r_0(u) (1 + A n(u))`` (:mod:`optiporous.geometry._texture`), a random
   shift of the field per pore.
@@ -59,7 +63,9 @@ def von_mises_fisher(mu: np.ndarray, kappa: float, n: int, rng) -> np.ndarray:
     if kappa < 1e-8:
         w = 2.0 * u - 1.0
     else:
-        w = 1.0 + fm.log(u + (1.0 - u) * fm.exp_scalar(-2.0 * kappa)) / kappa
+        # log(u + (1 - u) e^(-2 kappa)) as log1p((1 - u) expm1(-2 kappa)): no cancellation
+        # at small kappa
+        w = 1.0 + fm.log1p((1.0 - u) * fm.expm1_scalar(-2.0 * kappa)) / kappa
     w = np.clip(w, -1.0, 1.0)
     t1 = _perpendicular(mu[None, :])[0]
     t2 = np.cross(mu, t1)
@@ -76,6 +82,22 @@ def _perpendicular(d: np.ndarray) -> np.ndarray:
     ref = np.where(np.abs(d[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0, 1.0, 0]]))
     p = np.cross(d, ref)
     return p / np.sqrt((p * p).sum(axis=1))[:, None]
+
+
+def _normal_part(c: np.ndarray, d: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """Unit vectors of ``c - (c.d) d`` for rows ``c``, ``d`` (n, 3); where ``c`` lies along
+    ``d`` (measure zero), of ``fallback`` instead, else any normal."""
+    y = c - (c * d).sum(axis=1)[:, None] * d
+    norm = np.sqrt((y * y).sum(axis=1))
+    bad = norm < 1e-9
+    if bad.any():
+        f = np.broadcast_to(fallback, d.shape)[bad]
+        yb = f - (f * d[bad]).sum(axis=1)[:, None] * d[bad]
+        nb = np.sqrt((yb * yb).sum(axis=1))
+        yb[nb < 1e-9] = _perpendicular(d[bad][nb < 1e-9])
+        nb[nb < 1e-9] = 1.0
+        y[bad], norm[bad] = yb / nb[:, None], 1.0
+    return y / norm[:, None]
 
 
 def _frame_axes(orientation, heat_axis: str):
@@ -109,7 +131,9 @@ def _axis_rotations(n, orientation, heat_axis, rng, spread_rng):
     else:
         D = np.tile(d, (n, 1)) if kappa is None else von_mises_fisher(d, kappa, n, spread_rng)
         if roll is None:
-            p = _perpendicular(D)
+            # the reference of the random roll from the frame (e_theta normal to each long
+            # axis), so the same draws at any kappa move every pore continuously
+            p = _normal_part(np.broadcast_to(e_theta, (n, 3)), D, e_phi)
             y = fm.cos(psi)[:, None] * p + fm.sin(psi)[:, None] * np.cross(D, p)
         else:
             cm = fm.cos_scalar(roll) * e_theta + fm.sin_scalar(roll) * e_phi
@@ -118,12 +142,7 @@ def _axis_rotations(n, orientation, heat_axis, rng, spread_rng):
                 if kappa_s is None
                 else von_mises_fisher(cm, kappa_s, n, spread_rng)
             )
-            y = C - (C * D).sum(axis=1)[:, None] * D  # the short axis: C projected normal to D
-            norm = np.sqrt((y * y).sum(axis=1))
-            bad = norm < 1e-9  # C along D (measure zero): any normal
-            y[bad] = _perpendicular(D[bad])
-            norm[bad] = 1.0
-            y = y / norm[:, None]
+            y = _normal_part(C, D, e_phi)  # the short axis: C projected normal to D
     R = np.empty((n, 3, 3))
     R[:, :, 0] = D
     R[:, :, 1] = y

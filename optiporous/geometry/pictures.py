@@ -94,7 +94,7 @@ def plot_slices(
 
 
 def _heat_arrow(ax, ext, along_u: bool) -> None:
-    """A red arrow along the slice's u (or v) axis at its left (or lower) edge."""
+    """A red arrow along the slice's u axis at its lower edge (or along v at its left)."""
     u0, u1, v0, v1 = ext
     if along_u:
         xy, xytext = (

@@ -233,6 +233,11 @@ def _canonical_leaf(
     return sub, not (sub is ABSENT or base_sub is ABSENT or back != canon_base)
 
 
+#: Keys whose value can change other keys of the canonical config (the plate temperatures
+#: evaluate a conductivity curve): each of their values is checked for locality.
+MOVES_OTHERS = frozenset({"solver.T_hot", "solver.T_cold"})
+
+
 def check_axis(
     ctx: Context, cap: MemoContext, base: dict, canon_base: dict, a: Axis
 ) -> AxisValues | None:
@@ -266,7 +271,7 @@ def check_axis(
             shown.append(v)
             continue
         leaf = leaf_attr(cfg, a.key)
-        if numeric_checked and isinstance(leaf, (int, float)):
+        if numeric_checked and isinstance(leaf, (int, float)) and a.key not in MOVES_OTHERS:
             sub = leaf  # a number is its own canonical form; its kind was checked below
         else:
             sub, same = _canonical_leaf(cfg, a.key, coupled, canon_base, base_sub)

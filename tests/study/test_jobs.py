@@ -248,10 +248,25 @@ _PRODUCT = "  product:\n    " + LINE + "\n"
 )
 @pytest.mark.parametrize("replicates", [1, 3])
 def test_the_fast_path_gives_the_plain_implementations_jobs(tmp_path, design, replicates):
+    text = BASE.replace(_PRODUCT, design).replace("replicates: 2", f"replicates: {replicates}")
+    _fast_equals_plain(tmp_path, text)
+
+
+def test_the_fast_path_with_a_conductivity_curve_in_temperature(tmp_path):
+    """k_gas: air in the base: a temperature sweep changes k_gas too (the first value is the
+    base's, so it looks local; every other value must still move k_gas)."""
+    text = BASE.replace(
+        "    radiation: {enabled: false}\n", "    radiation: {enabled: false}\n    k_gas: air\n"
+    ).replace(_PRODUCT, "  product:\n    solver.T_hot: {values: [288.15 K, 400 K, 600 K]}\n")
+    st = _fast_equals_plain(tmp_path, text)
+    k = [st.jobs.config(j)["solver"]["k_gas"] for j in st.jobs]
+    assert len(set(k)) == 3
+
+
+def _fast_equals_plain(tmp_path, text):
     from optiporous.config.load import Context
     from optiporous.study.jobs import resolve_jobs
 
-    text = BASE.replace(_PRODUCT, design).replace("replicates: 2", f"replicates: {replicates}")
     st = load_study(write_study(tmp_path, text))
     plain = resolve_jobs(
         Context("<plain>", base_dir=st.source.parent),
@@ -263,7 +278,7 @@ def test_the_fast_path_gives_the_plain_implementations_jobs(tmp_path, design, re
         fast=False,
     )
     fast = st.jobs
-    assert len(fast) == len(plain) == len(st.space) * replicates
+    assert len(fast) == len(plain) == len(st.space) * st.replicates
     assert [j.id for j in fast] == [j.id for j in plain]
     assert [(j.index, j.point, j.replicate, j.seed) for j in fast] == [
         (j.index, j.point, j.replicate, j.seed) for j in plain
@@ -271,3 +286,4 @@ def test_the_fast_path_gives_the_plain_implementations_jobs(tmp_path, design, re
     for a, b in zip(fast, plain):
         assert fast.config(a) == plain.config(b)
         assert fast.design(a) == plain.design(b)
+    return st
