@@ -250,8 +250,9 @@ TOP = Section(
             "solver",
             section(SOLVER),
             nullable=True,
-            doc="The image's own conductivity (no radiation); `solver.resolution` defaults to "
-            "`image.voxel_size`; absent or `null`: not computed.",
+            doc="The image's own conductivity (radiation traced on the contour of the smoothed "
+            "image); `solver.resolution` defaults to `image.voxel_size`; absent or `null`: not "
+            "computed.",
         ),
         Field(
             "replicate",

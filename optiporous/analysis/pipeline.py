@@ -141,8 +141,9 @@ def image_conductivity(
     Richardson extrapolation (spacing ``2 dx``) is volume-matched the same way instead of a
     plain 2 x 2 x 2 majority, like the solver's lattice of analytic pores; on voxelised
     geometries this agrees with :func:`~optiporous.job.conductivity` on the same pores to
-    < 1 %.  Radiation is not computed for images (it needs a surface mesh): ``k_eff`` is the
-    conduction value.
+    < 1 %.  With ``solver.radiation.enabled`` the rays are traced on the contour of the
+    smoothed image (:func:`~optiporous.analysis.image_surface.image_pore_surface`, at the
+    image's own voxels), as for analytic pores on their mesh.
 
     Returns
     -------
@@ -182,11 +183,23 @@ def image_conductivity(
         return phi >= 0.5, composite_conductivity(phi, None, ks, kg, rule)
 
     t0 = time.perf_counter()
+    surface = None
+    if cfg.solver.radiation.enabled:
+        from optiporous.analysis.image_surface import SIGMA, image_pore_surface
+
+        surface = image_pore_surface(image.pore, image.voxel_size)
+        note = (
+            f"traced on the contour of the image smoothed by {SIGMA:g} voxel "
+            f"({surface.n_triangles:,} triangles)"
+        )
+    else:
+        note = "not enabled"
     res = solve_phases(
         solid_of,
         solid.shape,
         float(cfg.solver.resolution),
         cfg.solver,
+        surface=surface,
         progress=progress,
         rule=rule,
         order=order,
@@ -199,7 +212,7 @@ def image_conductivity(
             "solved_porosity": float(
                 1.0 - (solid.mean() if rule == "centre" else block_fraction(fine, n).mean())
             ),
-            "radiation": "not computed for images (no surface mesh); k_eff = conduction",
+            "radiation": note,
             "solve_wall_s": time.perf_counter() - t0,
         }
     )

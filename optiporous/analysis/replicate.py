@@ -273,9 +273,9 @@ def comparison_rows(analysis: ImageAnalysis, replica: Replica) -> list[dict[str,
 
     ``replica`` is measured like the image (``measure``); ``replica_generated`` on the replica's
     own pores; ``relative_difference = (replica - image) / image``.  With a solver, the rows
-    ``k_conduction_W_mK`` and ``k_eff_W_mK`` and, for several directions, ``k_eff_<aa>_W_mK``;
-    images have no radiation, so when the replica's includes some the image's ``k_eff`` cells
-    are empty (compare ``k_conduction``).
+    ``k_conduction_W_mK`` and ``k_eff_W_mK`` (with radiation also ``k_radiation_W_mK``:
+    the image's traced on its smoothed contour, the replica's on its pores' mesh) and, for
+    several directions, ``k_eff_<aa>_W_mK``.
     """
     v_img = float(np.prod(analysis.image.box))
     v_rep = float(np.prod(replica.pores.box))
@@ -297,6 +297,8 @@ def comparison_rows(analysis: ImageAnalysis, replica: Replica) -> list[dict[str,
     ci, cr = analysis.conductivity, replica.conductivity
     if ci is not None and cr is not None:
         keys = ["k_conduction_W_mK", "k_eff_W_mK"]
+        if ci.get("k_radiation_W_mK") or cr.get("k_radiation_W_mK"):
+            keys.insert(1, "k_radiation_W_mK")
         dirs = list(ci.get("directions", {}))
         if len(dirs) > 1:
             keys += [f"k_eff_{a}{a}_W_mK" for a in dirs]
@@ -306,8 +308,6 @@ def comparison_rows(analysis: ImageAnalysis, replica: Replica) -> list[dict[str,
                 a, b = ci["directions"][a_]["k_eff_W_mK"], cr["directions"][a_]["k_eff_W_mK"]
             else:
                 a, b = ci[key], cr[key]
-            if key.startswith("k_eff") and cr.get("k_radiation_W_mK", 0.0):
-                a = None  # the image has no radiation: only k_conduction compares alike
             rows.append(
                 {
                     "quantity": key,

@@ -109,6 +109,27 @@ def test_replicate_with_a_fit_fixed_expansion_and_conductivity(scan, capsys):
     assert "k_eff_W_mK" in rows and m["k_eff_W_mK"] == pytest.approx(float(k["image"]))
 
 
+def test_replicate_with_radiation_on_both_sides(scan):
+    """At 1000 K the image's rays are traced on its contour and the replica's on its mesh:
+    both rows are filled, and the two k_radiation are of one size."""
+    cfg = write_config(
+        scan,
+        "image:\n  path: scan.npy\n  voxel_size: 4 um\n  pore: dark\n"
+        "  threshold: otsu\nsolver:\n  resolution: 24 um\n  k_gas: air\n"
+        "  T_hot: 1005 K\n  T_cold: 995 K\n"
+        "  radiation: {enabled: true, model: paper, emissivity: 0.9}\nreplicate:\n"
+        "  size_distribution: exponential\n  expansion: 1.3\n  measure: pores\n",
+        name="hot.yaml",
+    )
+    out = scan / "hot"
+    assert commands.replicate(cfg, out, quiet=True) == 0
+    rows = _rows(out)
+    rad = rows["k_radiation_W_mK"]
+    assert float(rad["image"]) > 0 and float(rad["replica"]) > 0
+    assert abs(float(rad["relative_difference"])) < 0.3
+    assert float(rows["k_eff_W_mK"]["image"]) > float(rows["k_conduction_W_mK"]["image"])
+
+
 def test_replicate_box_too_small_for_the_pores(scan):
     cfg = write_config(
         scan,
