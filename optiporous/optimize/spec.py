@@ -18,7 +18,7 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from optiporous.config.fields import boolean, choice, section
+from optiporous.config.fields import boolean, choice, quantity, section
 from optiporous.config.job import job_config_to_dict, parse_job
 from optiporous.config.load import (
     FAILED,
@@ -59,6 +59,7 @@ class PolishSpec:
 
     algorithm: str = "LN_BOBYQA"
     max_evals: int = 10
+    initial_step: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -296,6 +297,12 @@ POLISH = Section(
             doc="The local nlopt algorithm of the polish (LN_* only).",
         ),
         Field("max_evals", _positive(whole=True), doc="Most evaluations of the polish."),
+        Field(
+            "initial_step",
+            quantity("dimensionless", gt=0.0, le=1.0),
+            doc="First step of the polish as a fraction of each variable's range: small "
+            "refines, larger sees past the replicate noise of a rough objective.",
+        ),
     ),
     doc="A local run from the best point of the main stage, with its own budget.",
 )

@@ -3,9 +3,9 @@
 The main stage runs ``optimize.algorithm`` with ``max_evals``.  Where it ends normally (not
 after a failed evaluation or Ctrl-C) and ``optimize.polish`` is set, a local run
 (``polish.algorithm``, an LN_* one, with ``polish.max_evals``) starts from the best feasible
-point so far, with a smaller first step (:data:`POLISH_STEP` of each range) than a local
-main stage (:data:`~optiporous.optimize.driver.INITIAL_STEP`): it refines, it does not
-search again.  Its first evaluation is that best point again, replayed from the store.
+point so far, with its own first step (``polish.initial_step``, by default 0.05 of each
+range, smaller than a local main stage's :data:`~optiporous.optimize.driver.INITIAL_STEP`):
+it refines, it does not search again.  Its first evaluation is that best point again, replayed from the store.
 
 The evaluations keep one running index across the stages; each names its stage
 (:func:`stage_name`): the main stage by its algorithm (``GN_DIRECT_L``), the polish by its
@@ -20,10 +20,7 @@ from typing import Any
 from optiporous.optimize.driver import Evaluation, Outcome, best_of, minimize
 from optiporous.optimize.spec import OptimizeSpec
 
-__all__ = ["POLISH_STEP", "run_stages", "stage_name", "total_budget"]
-
-#: First step of the polish, as a fraction of each variable's range.
-POLISH_STEP = 0.05
+__all__ = ["run_stages", "stage_name", "total_budget"]
 
 
 def stage_name(algorithm: str, polish: bool = False) -> str:
@@ -92,7 +89,7 @@ def run_stages(
         on_evaluation=on_evaluation,
         first_index=len(main.evaluations),
         stage=name,
-        initial_step=POLISH_STEP,
+        initial_step=spec.polish.initial_step,
         xtol_rel=spec.xtol_rel,
         ftol_rel=spec.ftol_rel,
         seed=spec.seed,

@@ -117,6 +117,17 @@ def test_a_polish_follows_the_global_stage_from_its_best(tmp_path, cheap_jobs):
     assert re.search(r"\[optimize\] 1/32 GN_DIRECT_L: asphericity=", log), log
 
 
+@pytest.mark.parametrize("step", [0.05, 0.2])
+def test_the_polish_takes_its_first_step(tmp_path, cheap_jobs, step):
+    """BOBYQA's first points lie one initial step (a fraction of each range) from the start."""
+    polish = f"  polish: {{algorithm: LN_BOBYQA, max_evals: 4, initial_step: {step}}}\n"
+    assert _run(_study(tmp_path, polish + PENALTY))[0] == 0
+    ev = pd.read_csv(tmp_path / "out" / "evaluations.csv")
+    a = ev["geometry.pores.asphericity"].to_numpy()
+    moves = np.abs(a[21:] - a[20]) / (2.5 - 1.0)  # the asphericity's range is [1.0, 2.5]
+    assert moves.max() == pytest.approx(step, rel=1e-9)
+
+
 def test_no_polish_after_a_failed_main_stage(tmp_path, monkeypatch):
     import optiporous.study.worker as worker
 
@@ -370,6 +381,10 @@ def test_a_resumed_run_ends_as_an_uninterrupted_one(tmp_path, monkeypatch):
             r"optimize.polish.max_evals: must be an integer > 0, but got 0",
         ),
         ("  polish: LN_BOBYQA\n", r"optimize.polish: expected a mapping with keys algorithm"),
+        (
+            "  polish: {initial_step: 1.5}\n",
+            r"optimize.polish.initial_step: must satisfy 0 < initial_step <= 1, but got 1.5",
+        ),
         (
             "  infeasible: {penalty: .inf}\n",
             r"optimize.infeasible.penalty: must be a finite number \(in the objective's "
