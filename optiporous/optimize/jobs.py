@@ -9,7 +9,9 @@ executor's workers run the points of a batch (a Latin hypercube, say) in paralle
 Infeasible designs.  A job whose geometry cannot be made fails in the porosity calibration
 (:mod:`optiporous.geometry.porosity`) with an ``OptiporousError`` (or, from the packing, a
 ``JammingError``) whose message names the key, ``geometry.pores.porosity: ... is above the
-jamming density ...`` / ``... is not reachable ...`` / ``calibration did not reach ...``.
+jamming density ...`` / ``... is not reachable ...`` / ``calibration did not reach ...``;
+and a design whose longest pores exceed half the box (``pores must be smaller than half the
+periodic cell ...``, from the pore index) cannot be made in that box either.
 The worker stores the error as one line that starts with the exception's class name
 (``OptiporousError: geometry.pores.porosity: ...``), so :func:`infeasible_reason` tells such
 a design from a crash by the class and the key; every other failure (a solver error, a
@@ -25,7 +27,7 @@ from __future__ import annotations
 
 import copy
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,7 +44,8 @@ __all__ = ["EvaluationFailed", "Jobs", "Point", "infeasible_reason"]
 #: The stored one-line error of a design whose geometry cannot be made: the exception's class
 #: and the message of the porosity calibration, which names the key it cannot meet.
 INFEASIBLE_ERROR = re.compile(
-    r"^(?:OptiporousError|JammingError): (geometry\.pores\.porosity: .*)$"
+    r"^(?:OptiporousError|JammingError): "
+    r"(geometry\.pores\.porosity: .*|pores must be smaller than half the periodic cell.*)$"
 )
 
 
@@ -115,6 +118,9 @@ class Jobs:
         self.ran = 0
         self.stale = 0  # stored jobs of other code, recomputed
         self.job_s: dict[str, float] = {}  # the stored compute time of every job seen
+        #: where set, told ``(0, total)`` as a batch of several jobs starts and ``(done,
+        #: total)`` after each of its jobs
+        self.on_job: Callable[[int, int], None] | None = None
 
     def configs(self, x: Sequence[float], seeds: Sequence[int]) -> list[dict]:
         """Canonical config dicts of the replicates (``seeds``) at ``x``."""
@@ -190,9 +196,15 @@ class Jobs:
             return job_record(res, design=design, replicate=r, seed=int(seeds[r]))
 
         payloads = [{"id": ids[p][r], "config": configs[p][r]} for p, r in todo]
-        for _, res, rec in compute_jobs(self.executor, payloads, self.store, record):
+        if self.on_job is not None and len(payloads) > 2:
+            self.on_job(0, len(payloads))
+        for done, (_, res, rec) in enumerate(
+            compute_jobs(self.executor, payloads, self.store, record), 1
+        ):
             records[res["id"]] = rec
             self.ran += 1
+            if self.on_job is not None and len(payloads) > 2:
+                self.on_job(done, len(payloads))
         return records
 
     def _point(self, x: tuple[float, ...], ids: list[str], records: dict[str, dict]) -> Point:

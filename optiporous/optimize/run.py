@@ -69,6 +69,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -222,6 +223,25 @@ def _after_stages(run: _Run, spec: OptimizeSpec, out: Path, stream) -> None:
         run.error = e
 
 
+def _batch_progress(stream):
+    """A progress line per finished job of a batch (the re-evaluation, the Latin hypercube),
+    with the time left at the pace so far."""
+    start = [time.perf_counter()]
+
+    def say(done: int, total: int) -> None:
+        if done == 0:  # a batch starts
+            start[0] = time.perf_counter()
+            return
+        pace = (time.perf_counter() - start[0]) / done
+        print(
+            f"[optimize] batch: {done}/{total} jobs, ~{pace * (total - done) / 60:.1f} min left",
+            file=stream,
+            flush=True,
+        )
+
+    return say
+
+
 def _after_jobs(spec: OptimizeSpec, replicates: int, n_lhs: int) -> int:
     """The most jobs one batch after the stages holds (to size the executor's pool)."""
     again = spec.reevaluate.replicates if spec.reevaluate else 0
@@ -250,6 +270,7 @@ def _run(study, spec: OptimizeSpec, ex_spec, stream, out: Path) -> _Run:
         n = _after_jobs(spec, study.replicates, len(outcome.evaluations))
         with make_executor(ex_spec, n) as ex:
             jobs.executor = ex
+            jobs.on_job = _batch_progress(stream)
             _after_stages(run, spec, out, stream)
     return run
 

@@ -214,6 +214,19 @@ def test_the_real_calibration_failure_reads_as_infeasible(tmp_path):
     assert infeasible_reason({**rec, "status": "ok"}) is None
 
 
+def test_a_pore_longer_than_half_the_box_reads_as_infeasible():
+    """A shape whose longest pores exceed half the periodic cell cannot be made in that box
+    (the pore index's minimum image): a design to penalise, not a crash."""
+    from optiporous.optimize.jobs import infeasible_reason
+    from optiporous.study.worker import WARM_UP_JOB, job_record, run_job
+
+    cfg = json.loads(json.dumps(WARM_UP_JOB))
+    cfg["geometry"]["pores"].update(expansion=1.2, shape={"elongation": 6.0, "flattening": 1.0})
+    rec = job_record(run_job({"id": "x", "config": cfg}), design={}, replicate=0, seed=1)
+    why = infeasible_reason(rec)
+    assert why is not None and why.startswith("pores must be smaller than half the periodic cell")
+
+
 # ---------------------------------------------------------------- re-evaluation
 def test_the_best_design_is_reevaluated_with_more_replicates(tmp_path, cheap_jobs):
     code, log = _run(_study(tmp_path, PENALTY + "  reevaluate: {replicates: 5}\n"))
@@ -256,6 +269,8 @@ def test_a_latin_hypercube_of_the_same_budget_is_compared(tmp_path, cheap_jobs, 
     assert list(lhs.columns) == list(ev.columns) and len(lhs) == n
     assert (lhs["stage"] == "latin hypercube").all() and (lhs["n"] == 2).all()
     assert batches[-1] == 2 * n  # one batch: the workers run its points in parallel
+    # long work shows progress: a line per job of the batch
+    assert f"[optimize] batch: {2 * n}/{2 * n} jobs, ~0.0 min left" in log, log
     # a Latin hypercube: one point in each of the n strata of every variable
     for col, lo, hi in (
         ("geometry.pores.asphericity", 1.0, 2.5),
