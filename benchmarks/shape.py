@@ -54,7 +54,8 @@ CASES = [
     ("1", "1", "random", "0", "none"),
     ("1", "3", "90", "0", "none"),
     ("1", "6", "90", "0", "none"),
-    ("3", "6", "90", "0", "none"),
+    ("2", "6", "90", "0", "none"),
+    ("2", "3.5", "90", "0", "none"),
     ("2", "4", "90", "0", "10"),
 ]
 
@@ -76,8 +77,11 @@ def main() -> None:
             [sys.executable, "-c", CASE, E, F, polar, roll, kappa, args.box, args.resolution],
             capture_output=True,
             text=True,
-            check=True,
         )
+        if done.returncode:  # a design the geometry cannot make: its reason
+            why = done.stderr.strip().splitlines()[-1][:110]
+            print(f"{E:>5} {F:>5} {polar:>6} {roll:>4} {kappa:>5}  {why}", flush=True)
+            continue
         line = next(x for x in done.stdout.splitlines() if x.startswith("RESULT"))
         r = json.loads(line[len("RESULT") :])
         total = r["geometry_s"] + r["solve_s"]
