@@ -119,7 +119,13 @@ def test_short_concentration_spreads_only_the_roll():
         p.rotations[:, :, 0], np.broadcast_to([1.0, 0, 0], (N, 3)), atol=1e-12
     )
     along = np.abs(p.rotations[:, 2, 1])  # |short axis . z|
-    assert 0.6 < along.mean() < 0.95
+    # the same law drawn by scipy's own sampler: vMF about the mean short axis (-z for roll 0
+    # at polar 90), projected normal to the long axis x
+    from scipy.stats import vonmises_fisher
+
+    c = vonmises_fisher([0.0, 0.0, -1.0], 4.0).rvs(200_000, random_state=7)
+    ref = np.abs(c[:, 2]) / np.hypot(c[:, 1], c[:, 2])
+    assert abs(along.mean() - ref.mean()) < 4 * along.std() / math.sqrt(N)
 
 
 def test_orientation_tensors():
