@@ -10,22 +10,25 @@ Cases:
   (target at 10^6: assembly + solve <= 30 s, <= 6 GB);
 * ``explicit``: the same operator stepped in time to the same relative residual as AMG-CG
   (1e-6 here: explicit stepping to 1e-9 takes hours), and the ratio of times (target >= 100);
-* ``radiation``: mesh (boolean engine, edge 2 dx), 64 rays per element, the traced rays per
-  second and the time radiation adds to the conduction solve (target <= 50 %).  The rays
-  are traced while the conduction solve runs, so ``rays_s`` (their wall time) overlaps it:
-  ``added_fraction`` = (the wait for the rays after the conduction solve + the radiative
-  CG) / the conduction solve (AMG set-up + CG); ``added_fraction_job`` = from the wall
-  times of the whole ``conductivity`` with and without radiation (everything but the mesh:
-  element rays, the wait, particles under the triangles, links, the radiative CG),
-  ``..._with_mesh`` with the mesh.  Both jobs are warmed up first (imports, numba caches).
+* ``radiation``: rays on the exact pore surfaces (no mesh), 64 rays per element; the walls of
+  the whole ``conductivity`` with and without radiation in the same run and their ratio
+  (target at 10^6: <= 1.6), the traced rays, their wall time (overlapping the conduction
+  solve) and the wait for them, the radiative CG; k_radiation for two ray seeds on the exact
+  surfaces and on the boolean mesh at edge 2 dx (its build time too).  Both jobs are warmed
+  up first (imports, numba caches);
+* ``paper_job`` (size ignored): a paper-study job (1.5 mm, paper PSD, 75 %, 25 um) end to end
+  with files, with and without radiation, three times alternating, on one pinned core with
+  ``OMP_NUM_THREADS=1`` as a study worker runs it (target: ratio <= 1.3).
 
     python benchmarks/solver.py [--sizes 46 100 200] [--cases conduction explicit radiation]
+    python benchmarks/solver.py --sizes 0 --cases paper_job
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import resource
 import subprocess
@@ -117,49 +120,127 @@ def worker(case: str, n: int) -> dict:
             speedup=b.solve_s / t_amg,
         )
     elif case == "radiation":
-        from optiporous.geometry.mesh import build_mesh
-        from optiporous.job import RADIATION_ENGINE, conductivity
-
-        # warm-up at 20^3 (imports, numba caches, the embree library) for both jobs, so that
-        # neither pays the process start-up that a study pays once
-        conductivity(pores, _solver(20, radiation=True))
-        t0 = time.perf_counter()
-        mesh = build_mesh(pores, edge_length=2 * dx, engine=RADIATION_ENGINE)
-        mesh_s = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        res = conductivity(pores, _solver(n, radiation=True), mesh=mesh)
-        wall_rad = time.perf_counter() - t0
-        d = res["directions"]["z"]
-        t0 = time.perf_counter()
-        cond = conductivity(pores, _solver(n))["directions"]["z"]
-        wall_cond = time.perf_counter() - t0
-        t_cond = cond["setup_s"] + cond["solve_s"]
-        # everything radiation adds to the job (element rays, particles under the triangles,
-        # tracing, links, the second CG), the mesh not included: whole solve_pores wall times
-        row.update(
-            job_wall_conduction_s=wall_cond,
-            job_wall_radiation_s=wall_rad,
-            added_fraction_job=(wall_rad - wall_cond) / wall_cond,
-            added_fraction_job_with_mesh=(wall_rad + mesh_s - wall_cond) / wall_cond,
-        )
-        row.update(
-            mesh_s=mesh_s,
-            triangles=d["radiation"]["n_triangles"],
-            rays=d["radiation"]["n_rays"],
-            rays_per_s=d["radiation"]["rays_per_s"],
-            rays_s=d["rays_s"],
-            rays_wait_s=d["radiation"]["rays_wait_s"],
-            radiative_solve_s=d["radiation"]["solve_s"],
-            radiative_iterations=d["radiation"]["iterations"],
-            conduction_solve_s=t_cond,
-            solve_with_radiation_s=d["solve_s"],
-            added_fraction=(d["radiation"]["rays_wait_s"] + d["radiation"]["solve_s"]) / t_cond,
-            k_conduction=res["k_conduction_W_mK"],
-            k_eff=res["k_eff_W_mK"],
-            heat_balance_error=res["heat_balance_error"],
-        )
+        row.update(_radiation_case(pores, n))
     row["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return row
+
+
+def _radiation_case(pores, n: int) -> dict:
+    """The conduction job against the radiation job on the exact surfaces (same run), and
+    k_radiation on the boolean mesh at edge 2 dx for comparison (two ray seeds each)."""
+    from optiporous.geometry.mesh import build_mesh
+    from optiporous.geometry.sample import LatticeSample, RadiationSurface
+    from optiporous.job import RADIATION_ENGINE, conductivity
+    from optiporous.solver.job import solve_pores
+
+    dx = 1e-3 / n
+    # warm-up at 20^3 (imports, numba caches) for both jobs, so that neither pays the
+    # process start-up that a study pays once
+    conductivity(pores, _solver(20, radiation=True))
+    t0 = time.perf_counter()
+    res = conductivity(pores, _solver(n, radiation=True))
+    wall_rad = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    cond = conductivity(pores, _solver(n))["directions"]["z"]
+    wall_cond = time.perf_counter() - t0
+    d = res["directions"]["z"]
+    k_rad = [res["k_radiation_W_mK"], conductivity(pores, _solver(n, radiation=True), seed=1)[
+        "k_radiation_W_mK"
+    ]]  # fmt: skip
+    t0 = time.perf_counter()
+    mesh = build_mesh(pores, edge_length=2 * dx, engine=RADIATION_ENGINE)
+    mesh_s = time.perf_counter() - t0
+    surface = RadiationSurface.from_mesh(mesh, pores.box)
+    k_mesh = [
+        solve_pores(LatticeSample(pores), _solver(n, radiation=True), surface=surface, seed=s)[
+            "k_radiation_W_mK"
+        ]
+        for s in (0, 1)
+    ]
+    t_cond = cond["setup_s"] + cond["solve_s"]
+    return dict(
+        job_wall_conduction_s=wall_cond,
+        job_wall_radiation_s=wall_rad,
+        ratio_job=wall_rad / wall_cond,
+        rays=d["radiation"]["n_rays"],
+        elements=d["radiation"]["n_elements"],
+        rays_per_s=d["radiation"]["rays_per_s"],
+        rays_s=d["rays_s"],
+        rays_wait_s=d["radiation"]["rays_wait_s"],
+        radiative_solve_s=d["radiation"]["solve_s"],
+        radiative_iterations=d["radiation"]["iterations"],
+        conduction_solve_s=t_cond,
+        k_conduction=res["k_conduction_W_mK"],
+        k_radiation_exact_seeds=k_rad,
+        k_radiation_mesh_seeds=k_mesh,
+        boolean_mesh_s=mesh_s,
+        heat_balance_error=res["heat_balance_error"],
+    )
+
+
+def paper_job(repeats: int = 3) -> None:
+    """A paper-study job (``studies/paper_porosity.yaml`` at 75 %) end to end (geometry,
+    phases, rays, both solves, files) with and without radiation, alternating, on one core
+    as a study worker runs it (``OMP_NUM_THREADS=1``, pinned): the ratio of the walls."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    from optiporous.config.job import job_config_from_dict
+    from optiporous.job import run_job
+
+    def cfg(rad: bool, seed: int = 11):
+        return job_config_from_dict(
+            {
+                "geometry": {
+                    "box": ["1.5 mm"] * 3,
+                    "seed": seed,
+                    "pores": {
+                        "size_distribution": {
+                            "kind": "exponential",
+                            "mean_diameter": "75 um",
+                            "min_diameter": "20 um",
+                            "max_diameter": "400 um",
+                        },
+                        "porosity": 0.75,
+                        "expansion": 1.5,
+                    },
+                    "packing": {"equilibration_collisions": 50, "growth_rate": 0.05},
+                },
+                "solver": {
+                    "direction": "z",
+                    "resolution": "25 um",
+                    "radiation": {"enabled": rad, "model": "paper", "rays_per_element": 64},
+                },
+            }
+        )
+
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    run_job(cfg(True, seed=3))  # warm-up: imports, numba caches
+    walls: dict[bool, list[float]] = {False: [], True: []}
+    for _ in range(repeats):
+        for rad in (False, True):
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                r = run_job(cfg(rad), out=Path(tmp))
+                walls[rad].append(time.perf_counter() - t0)
+    ratios = [b / a for a, b in zip(walls[False], walls[True])]
+    print(
+        json.dumps(
+            {
+                "case": "paper_job",
+                "n_particles": r.values["n_particles"],
+                "n_pores": r.values["n_pores"],
+                "wall_conduction_s": walls[False],
+                "wall_radiation_s": walls[True],
+                "ratios": ratios,
+                "median_ratio": sorted(ratios)[len(ratios) // 2],
+                "rays_s": r.values["rays_s"],
+                "k_radiation_W_mK": r.values["k_radiation_W_mK"],
+                "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            }
+        )
+    )
 
 
 def main() -> None:
@@ -168,6 +249,9 @@ def main() -> None:
     ap.add_argument("--cases", nargs="+", default=["conduction", "explicit", "radiation"])
     ap.add_argument("--worker", nargs=2, metavar=("CASE", "N"), help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.worker and a.worker[0] == "paper_job":
+        paper_job()
+        return
     if a.worker:
         print(json.dumps(worker(a.worker[0], int(a.worker[1]))))
         return
@@ -179,8 +263,12 @@ def main() -> None:
         for n in a.sizes:
             if case == "explicit" and n > 60:
                 continue  # explicit: 1e5 only
+            env = {**os.environ, "OMP_NUM_THREADS": "1"} if case == "paper_job" else None
             out = subprocess.run(
-                [sys.executable, __file__, "--worker", case, str(n)], capture_output=True, text=True
+                [sys.executable, __file__, "--worker", case, str(n)],
+                capture_output=True,
+                text=True,
+                env=env,
             )
             if out.returncode != 0:
                 print(json.dumps({"case": case, "n": n, "error": out.stderr[-2000:]}))

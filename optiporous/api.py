@@ -160,8 +160,8 @@ def show(
     results_dir: str | os.PathLike, job_id: str, out: str | os.PathLike | None = None, progress=None
 ) -> Shown:
     """Rebuild a stored job of a study (``RESULTS_DIR/jobs/JOB_ID``) with all its files:
-    pores.csv, metrics.json, slices.png, mesh.png, temperature.png, result.json and the fields
-    for viewers, in ``out`` (default ``RESULTS_DIR/jobs/JOB_ID/show``)."""
+    pores.csv, metrics.json, slices.png, temperature.png, result.json, the fields for viewers
+    and, where the job exports a mesh, the mesh and mesh.png, in ``out`` (default ``RESULTS_DIR/jobs/JOB_ID/show``)."""
     from optiporous.config import job_config_from_dict
     from optiporous.errors import OptiporousError
 

@@ -284,8 +284,9 @@ def _add_job_commands(sub) -> None:
         help="rebuild a stored study job with its geometry, pictures and fields",
         description="Compute the job RESULTS_DIR/jobs/JOB_ID again from its config.json "
         "(deterministic: the same k as stored, by the same code) and write its pores.csv, "
-        "metrics.json, slices.png, mesh.png, temperature.png, result.json and fields.vti "
-        "(VTK image data for ParaView) to OUT (default RESULTS_DIR/jobs/JOB_ID/show).",
+        "metrics.json, slices.png, temperature.png, result.json, fields.vti "
+        "(VTK image data for ParaView) and, where the job exports a mesh, the mesh and "
+        "mesh.png to OUT (default RESULTS_DIR/jobs/JOB_ID/show).",
     )
     p.add_argument("results", help="a study's output folder")
     p.add_argument("job_id", help="a job_id of its results.csv")

@@ -7,10 +7,12 @@ optimizer's best design through its geometry half, :func:`write_geometry`.  The 
 1. :func:`build_geometry`: the pores (generated at the target porosity, or read from
    ``geometry.pores_file``) and their metrics;
 2. with files: ``pores.csv``, ``slices.png``, the mesh (``mesh.export``, or the radiation's
-   own mesh), ``mesh.png``, ``metrics.json``;
+   mesh of textured pores), ``mesh.png``, ``metrics.json``;
 3. the solver's inputs, built by the geometry: a :class:`~optiporous.geometry.sample.
-   LatticeSample` and, for radiation, a :class:`~optiporous.geometry.sample.RadiationSurface`
-   (:func:`radiation_surface` is the one place that decides which mesh serves the rays);
+   LatticeSample` and, for radiation, the exact pore surfaces (:class:`~optiporous.geometry.
+   sample.PoreSurfaces`: no mesh) or, for textured pores, a mesh
+   (:class:`~optiporous.geometry.sample.RadiationSurface`); :func:`radiation_surface` is the
+   one place that decides which serves the rays;
 4. :func:`optiporous.solver.job.solve_pores` → a :class:`~optiporous.solver.job.Solution`
    (3 and 4 together: :func:`conductivity`, also for a PoreSet without a job config);
 5. with files: ``temperature.png`` (one per heat-flow axis) and ``result.json``.
@@ -29,7 +31,7 @@ from typing import Any
 
 from optiporous.config.schema import JobConfig, SolverConfig
 from optiporous.geometry.pores import PoreSet
-from optiporous.geometry.sample import LatticeSample, RadiationSurface
+from optiporous.geometry.sample import LatticeSample, PoreSurfaces, RadiationSurface
 from optiporous.io import atomic_write_json
 from optiporous.solver.job import Solution
 
@@ -51,8 +53,9 @@ Progress = Callable[[str], None]
 #: about the area of 1.7 surface particles; the exchange runs between particles, so finer
 #: triangles only add rays.
 RADIATION_EDGE = 2.0
-#: Mesh engine of the pore surfaces the rays are traced on, whatever ``mesh.engine`` (the
-#: exported geometry's): the exact pore surfaces of the boolean engine.  The contour engine
+#: Mesh engine of the pore surfaces the rays are traced on where they need a mesh (textured
+#: pores; smooth ones are traced on their exact surfaces, :class:`PoreSurfaces`), whatever
+#: ``mesh.engine`` (the exported geometry's): the boolean engine's.  The contour engine
 #: samples the pore field on nodes one edge apart, so it loses pores smaller than ~2 edges
 #: and narrows the windows between pores, which biases the radiative conductivity high
 #: (figures: ``benchmarks/README.md``, "Radiation mesh").
@@ -150,8 +153,8 @@ def write_geometry(
     cfg: JobConfig, out: Path, progress: Progress | None = None, *, for_rays: bool = False
 ) -> Geometry:
     """The geometry stage with its files in ``out``: pores.csv, slices.png, metrics.json and,
-    where ``mesh.export`` is set or ``for_rays`` (the rays of this job need a mesh), the mesh
-    (+ mesh.png).  A mesh of the radiation's engine serves the rays too (:func:`radiation_surface`).
+    where ``mesh.export`` is set or ``for_rays`` (radiation) and the pores are textured (their
+    rays need a mesh), the mesh (+ mesh.png).  A mesh of the radiation's engine serves the rays too (:func:`radiation_surface`).
     """
     from optiporous.geometry.pictures import plot_slices
     from optiporous.geometry.pores_io import write_pores_csv
@@ -167,7 +170,7 @@ def write_geometry(
         pores, out / "slices.png", title=f"porosity {por:.4f}, {pores.n:,} pores", heat_axis=heat
     )
     mesh = engine = None
-    if cfg.mesh.export is not None or for_rays:
+    if cfg.mesh.export is not None or (for_rays and pores.texture_amplitude > 0):
         from optiporous.geometry.mesh import build_mesh, export_mesh, mesh_metrics
         from optiporous.geometry.pictures import render_mesh
 
@@ -199,15 +202,18 @@ def radiation_surface(
     mesh=None,
     edge_length: float | None = None,
     progress: Progress | None = None,
-) -> RadiationSurface | None:
+) -> RadiationSurface | PoreSurfaces | None:
     """The pore surfaces the rays are traced on (None without radiation): the one place that
-    decides which mesh serves the rays.
+    decides what serves the rays.
 
-    ``mesh`` where given (it must be one of :data:`RADIATION_ENGINE`); otherwise a mesh of
-    that engine at ``edge_length`` or :data:`RADIATION_EDGE` lattice spacings.
+    Smooth pores: their exact surfaces (:class:`PoreSurfaces`; no mesh is built).  Textured
+    pores: ``mesh`` where given (it must be one of :data:`RADIATION_ENGINE`); otherwise a
+    mesh of that engine at ``edge_length`` or :data:`RADIATION_EDGE` lattice spacings.
     """
     if not solver.radiation.enabled:
         return None
+    if pores.texture_amplitude == 0:
+        return PoreSurfaces.from_pores(pores)
     if mesh is None:
         from optiporous.geometry.mesh import build_mesh
 

@@ -36,8 +36,12 @@ def test_solve_writes_result_and_picture(tmp_path):
     out = tmp_path / "out"
     assert main(["solve", str(_write(tmp_path, GOOD)), "--out", str(out), "--quiet"]) == 0
     r = json.loads((out / "result.json").read_text())
-    for f in ("temperature.png", "slices.png", "pores.csv", "metrics.json", "mesh.png"):
+    for f in ("temperature.png", "slices.png", "pores.csv", "metrics.json"):
         assert (out / f).stat().st_size > 0
+    # the rays are traced on the exact pore surfaces: no mesh is built unless exported
+    assert not (out / "mesh.png").exists() and "mesh" not in json.loads(
+        (out / "metrics.json").read_text()
+    )
     ks, kg, phi = 0.3952, 0.0262, r["porosity"]
     upper = ks + phi / (1 / (kg - ks) + (1 - phi) / (3 * ks))
     lower = kg + (1 - phi) / (1 / (ks - kg) + phi / (3 * kg))
@@ -46,18 +50,19 @@ def test_solve_writes_result_and_picture(tmp_path):
     assert r["k_eff_W_mK"] == pytest.approx(r["k_conduction_W_mK"] + r["k_radiation_W_mK"])
     assert r["heat_balance_error"] <= 1e-6
     assert r["n_particles"] == 20**3 and r["extrapolation"] == "richardson"
-    assert r["directions"]["z"]["radiation"]["n_triangles"] > 0
+    rad = r["directions"]["z"]["radiation"]
+    assert rad["surface"] == "implicit" and rad["n_elements"] > 0 and rad["n_backface"] == 0
 
 
 def test_rays_use_the_exact_surface_whatever_mesh_is_exported(tmp_path):
-    # an exported contour mesh (the default engine) is not the radiation mesh: the rays are
-    # traced on the boolean engine's surface in both runs, so k_radiation is the same
+    # an exported contour mesh (the default engine) is not what the rays see: they are
+    # traced on the exact pore surfaces in both runs, so k_radiation is the same
     a, b = tmp_path / "a", tmp_path / "b"
     assert main(["solve", str(_write(tmp_path, GOOD)), "--out", str(a), "--quiet"]) == 0
     exported = GOOD + "mesh: {export: sample.stl, engine: contour}\n"
     assert main(["solve", str(_write(tmp_path, exported)), "--out", str(b), "--quiet"]) == 0
     ra, rb = (json.loads((d / "result.json").read_text()) for d in (a, b))
-    assert (b / "sample.stl").stat().st_size > 0
+    assert (b / "sample.stl").stat().st_size > 0 and (b / "mesh.png").stat().st_size > 0
     assert ra["k_radiation_W_mK"] > 0 and rb["k_radiation_W_mK"] == ra["k_radiation_W_mK"]
 
 

@@ -60,7 +60,7 @@ OTHER_MACHINE = {
 GOLDEN = {
     "packing.csv": "559b2dfe528b34dc",
     "pores.csv": "728203840a44cb84",
-    "k": "366a572c8938ab1b",
+    "k": "70dbbf7f6a91e8f4",  # since the rays on the exact pore surfaces (issue 16)
 }
 
 

@@ -33,7 +33,13 @@ from optiporous.geometry.implicit import offset_factors, union_porosity
 from optiporous.geometry.mesh.meshops import on_box_faces
 from optiporous.geometry.pores import PoreSet
 
-__all__ = ["PORE_FRACTION_ERROR", "LatticeSample", "RadiationSurface", "matched_phase_grid"]
+__all__ = [
+    "PORE_FRACTION_ERROR",
+    "LatticeSample",
+    "PoreSurfaces",
+    "RadiationSurface",
+    "matched_phase_grid",
+]
 
 #: Standard error of the pore fraction that volume-matched phases hold.
 PORE_FRACTION_ERROR = 5e-4
@@ -41,7 +47,8 @@ PORE_FRACTION_ERROR = 5e-4
 
 @dataclass(frozen=True)
 class RadiationSurface:
-    """The pore-surface triangles the rays are traced on.
+    """The pore-surface triangles the rays are traced on (a mesh: scanned images, textured
+    pores).
 
     Attributes
     ----------
@@ -62,9 +69,72 @@ class RadiationSurface:
         f = np.asarray(mesh.faces)
         return cls(v, f[~on_box_faces(v, f, np.asarray(box))])
 
+    #: how the solver traces it: with Embree on the triangles
+    kind = "mesh"
+
     @property
     def n_triangles(self) -> int:
         return len(self.faces)
+
+    @property
+    def empty(self) -> bool:
+        return len(self.faces) == 0
+
+
+@dataclass(frozen=True)
+class PoreSurfaces:
+    """The exact pore surfaces the rays are traced on: the smooth ellipsoids that cut the
+    sample box, periodic images included (no mesh; :mod:`optiporous.solver.rays.implicit`).
+
+    Attributes
+    ----------
+    centres, semi_axes : (M, 3) float64
+        Centres (m, images at ``centre + n cell``) and semi-axes (m).
+    rotations : (M, 3, 3) float64
+        Local-to-global rotations.
+    void : bool
+        Whether the pores are the gas (a foam) rather than the solid (a packed bed).
+    """
+
+    centres: np.ndarray
+    semi_axes: np.ndarray
+    rotations: np.ndarray
+    void: bool
+
+    #: how the solver traces it: ray-ellipsoid roots with union semantics
+    kind = "implicit"
+
+    @classmethod
+    def from_pores(cls, pores: PoreSet) -> PoreSurfaces:
+        """The ellipsoids of ``pores`` (smooth: ``texture_amplitude == 0``) and their periodic
+        images whose bounding sphere meets the box ``[0, box]``."""
+        if pores.texture_amplitude > 0:
+            raise ValueError("PoreSurfaces: textured pores need a mesh (RadiationSurface)")
+        cell = np.asarray(pores.cell, dtype=np.float64)
+        box = np.asarray(pores.box, dtype=np.float64)
+        c = np.mod(np.asarray(pores.centres, dtype=np.float64), cell)
+        r = np.asarray(pores.bounding_radii, dtype=np.float64) * (1 + 1e-9)
+        shifts = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
+        img = c[None, :, :] + (shifts * cell)[:, None, :]  # (27, N, 3)
+        gap = np.maximum(np.maximum(-img, img - box), 0.0)
+        keep = (gap * gap).sum(axis=2) < r[None, :] ** 2
+        which, pore = np.nonzero(keep)
+        order = np.lexsort((which, pore))  # by pore, then image: independent of the box
+        which, pore = which[order], pore[order]
+        return cls(
+            np.ascontiguousarray(img[which, pore]),
+            np.ascontiguousarray(np.asarray(pores.semi_axes, dtype=np.float64)[pore]),
+            np.ascontiguousarray(np.asarray(pores.rotations, dtype=np.float64)[pore]),
+            pores.phase == "void",
+        )
+
+    @property
+    def n_ellipsoids(self) -> int:
+        return len(self.centres)
+
+    @property
+    def empty(self) -> bool:
+        return len(self.centres) == 0
 
 
 @dataclass

@@ -1,9 +1,9 @@
 """Effective conductivity of a sample (or a phase image) for a ``SolverConfig``.
 
 The solver is handed its inputs: a sample that answers for the phases of lattice cells
-(:class:`optiporous.geometry.sample.LatticeSample`) and, for radiation, the pore-surface
-triangles (:class:`optiporous.geometry.sample.RadiationSurface`); it imports nothing of the
-geometry.  For each heat-flow axis of ``solver.direction``:
+(:class:`optiporous.geometry.sample.LatticeSample`) and, for radiation, the pore surfaces
+(the ellipsoids, :class:`optiporous.geometry.sample.PoreSurfaces`, or triangles,
+:class:`optiporous.geometry.sample.RadiationSurface`); it imports nothing of the geometry.  For each heat-flow axis of ``solver.direction``:
 
 1. particles on the cubic lattice of spacing ``solver.resolution`` (:mod:`.lattice`).  With
    composite particles (``solver.particles``: ``arithmetic``, ``laminate``; ``auto`` picks
@@ -14,9 +14,10 @@ geometry.  For each heat-flow axis of ``solver.direction``:
    sample's pore fraction (the sample's ``matched_inside``);
 2. conduction: the SPH operator (:mod:`.kernel`, :mod:`.conduction`) solved for the steady
    state → ``k_conduction``;
-3. radiation (``solver.radiation.enabled``): exchange factors of the pore-surface triangles of
-   the radiation surface traced with embree (:mod:`.radiation`) → conductances added to the same
-   system → ``k_eff``;
+3. radiation (``solver.radiation.enabled``): exchange factors traced on the radiation surface —
+   the exact pore surfaces without a mesh (:mod:`.rays.implicit`), or a mesh's triangles with
+   Embree (:mod:`.rays.tracer`) — (:mod:`.radiation`) → conductances added to the same system
+   → ``k_eff``;
 4. ``extrapolation: richardson``: the conduction solve is repeated on the lattice of spacing
    ``2 dx`` (and ``4 dx`` where the lattice allows: the observed order is reported) and
    ``k_conduction = k(dx) + (k(dx) - k(2 dx))/(2^p - 1)`` with the particles' order ``p``
@@ -159,9 +160,10 @@ def solve_phases(
     dx : float
         Lattice spacing (m).
     solver : SolverConfig
-    surface : RadiationSurface, optional
-        Pore-surface triangles (``vertices``, ``faces``: normals into the void, box faces
-        removed) for radiation (:class:`optiporous.geometry.sample.RadiationSurface`).
+    surface : PoreSurfaces or RadiationSurface, optional
+        For radiation: the exact pore surfaces (:class:`optiporous.geometry.sample.
+        PoreSurfaces`) or pore-surface triangles (``vertices``, ``faces``: normals into the
+        void, box faces removed; :class:`optiporous.geometry.sample.RadiationSurface`).
     seed : int
         Seed of the ray tracing.
     rule : str
@@ -310,12 +312,17 @@ def _radiation(
     from optiporous.solver import radiation as rad
 
     say(
-        f"solve {name}: radiation, {len(traces.f):,} triangles, "
+        f"solve {name}: radiation, {traces.describe()}, "
         f"{solver.radiation.rays_per_element} rays per surface element"
     )
     ex, wait_s = traces.result(i)
     traces.start(i + 1)  # traced during this direction's radiative CG
-    pid = rad.triangle_particles(traces.v, traces.f, ex.normals, solid, dx)
+    if traces.implicit:
+        pid = rad.cell_particles(ex.cells, solid, dx)
+        n_elements = int(np.count_nonzero(ex.areas))
+    else:
+        pid = rad.triangle_particles(traces.v, traces.f, ex.normals, solid, dx)
+        n_elements = int(round(traces.rays.sum() / solver.radiation.rays_per_element))
     links, info = rad.radiative_links(
         ex,
         pid,
@@ -323,9 +330,10 @@ def _radiation(
         AXES.index(name),
         solver.radiation.emissivity,
         0.5 * (solver.T_hot + solver.T_cold),
-        area=traces.area,
+        area=None if traces.implicit else traces.area,
     )
-    info["n_elements"] = int(round(traces.rays.sum() / solver.radiation.rays_per_element))
+    info["surface"] = traces.surface.kind
+    info["n_elements"] = n_elements
     info["rays_wait_s"] = wait_s
     he = solve(system, links, tol=solver.tolerance, method=solver.method, x0=hc.theta)
     info["solve_s"] = he.setup_s + he.solve_s
@@ -392,9 +400,9 @@ def solve_pores(
         subsamples, normals)``, ``matched_inside(shape, dx)``, ``pore_fraction()``,
         ``max_spacing()``.
     solver : SolverConfig
-    surface : RadiationSurface, optional
-        The pore-surface triangles of the rays (needed where ``solver.radiation.enabled``:
-        :class:`optiporous.geometry.sample.RadiationSurface`).
+    surface : PoreSurfaces or RadiationSurface, optional
+        The pore surfaces of the rays (needed where ``solver.radiation.enabled``:
+        :class:`optiporous.geometry.sample.PoreSurfaces` or ``RadiationSurface``).
     seed : int
         Seed of the ray tracing.
     """

@@ -214,6 +214,46 @@ def start_trace(
     )
 
 
+def rays_per_area(rays_per_element: float, dx: float) -> float:
+    """Rays per m^2 of pore surface on the exact surfaces: ``rays_per_element`` per
+    ``(ELEMENT_CELLS dx)^2`` of surface."""
+    return float(rays_per_element) / (ELEMENT_CELLS * dx) ** 2
+
+
+def start_implicit_trace(surface, box, axis: int, dx: float, radiation, seed: int):
+    """Exchange factors between the lattice cells under the exact pore surfaces
+    (:class:`optiporous.geometry.sample.PoreSurfaces`), traced on background threads without
+    a mesh (:func:`optiporous.solver.rays.implicit.start_implicit_exchange`)."""
+    from optiporous.solver.rays.implicit import start_implicit_exchange
+
+    b = np.asarray(box, dtype=np.float64)
+    return start_implicit_exchange(
+        surface.centres,
+        surface.semi_axes,
+        surface.rotations,
+        surface.void,
+        b,
+        axis,
+        dx,
+        np.rint(b / dx).astype(np.int64),
+        emissivity=radiation.emissivity,
+        model=radiation.model,
+        rays_per_area=rays_per_area(radiation.rays_per_element, dx),
+        seed=seed,
+    )
+
+
+def cell_particles(cells: np.ndarray, solid: np.ndarray, dx: float) -> np.ndarray:
+    """Flat xyz index of the solid particle of each lattice cell: the cell's own where it is
+    solid, else the nearest solid one of the 27 around it (``-1``: none)."""
+    shape = np.asarray(solid.shape, dtype=np.int64)
+    ijk = np.stack(np.unravel_index(np.asarray(cells, dtype=np.int64), solid.shape), axis=1)
+    c = np.ascontiguousarray((ijk + 0.5) * dx)
+    return _nearest_solid(
+        c, np.ascontiguousarray(solid, dtype=np.bool_).ravel(), shape, float(dx), _OFFSETS
+    )
+
+
 def trace(vertices, faces, box, axis: int, radiation, seed: int, rays=None) -> Exchange:
     """Exchange factors of ``faces`` for a ``RadiationConfig`` (``rays``: per triangle)."""
     return start_trace(vertices, faces, box, axis, radiation, seed, rays).result()

@@ -17,7 +17,7 @@ AXES = "xyz"
 class Traces:
     """The ray tracing of each direction, started ahead on background threads.
 
-    The rays need only the mesh, so a direction's are traced while the phases are set and
+    The rays need only the pore surfaces, so a direction's are traced while the phases are set and
     its conduction solve runs (a serial CG that keeps one core busy), and the next
     direction's while this one's radiative solve runs; the rays per surface element and the
     tracer's set-up are computed by a starter thread too.  With one usable core (the study
@@ -29,16 +29,33 @@ class Traces:
         from optiporous.solver.rays import pool
 
         self.rad, self.dx, self.box, self.solver, self.seed = rad, dx, box, solver, seed
-        self.on = bool(solver.radiation.enabled and surface is not None and len(surface.faces))
+        self.on = bool(solver.radiation.enabled and surface is not None and not surface.empty)
         self.helpers = 1 if pool.usable_threads() > 1 else 0
         self.starters: dict = {}
         self.rays: Any = None  # rays per triangle, set by the first trace
         self.area: Any = None
-        if self.on:
+        self.surface = surface
+        self.implicit = self.on and surface.kind == "implicit"
+        if self.on and not self.implicit:
             self.v, self.f = surface.vertices, surface.faces
+
+    def describe(self) -> str:
+        """What the rays are traced on, for the progress line."""
+        if self.implicit:
+            return f"{self.surface.n_ellipsoids:,} exact pore surfaces"
+        return f"{len(self.f):,} triangles"
 
     def _begin(self, i: int):
         """Element rays (first call) and the started trace of direction ``i``."""
+        if self.implicit:
+            return self.rad.start_implicit_trace(
+                self.surface,
+                self.box,
+                AXES.index(self.solver.direction[i]),
+                self.dx,
+                self.solver.radiation,
+                self.seed,
+            )
         if self.rays is None:
             self.rays, self.area = self.rad.element_rays(
                 self.v, self.f, self.dx, self.solver.radiation.rays_per_element, self.seed

@@ -1,6 +1,9 @@
 """Monte-Carlo radiative exchange factors of a pore surface by ray tracing.
 
-* :mod:`.tracer`: the public, validated tracer (:func:`exchange_factors`,
+* :mod:`.implicit`: the mesh-free tracer on the exact surface of a union of ellipsoids
+  (:func:`~.implicit.start_implicit_exchange`, :class:`~.implicit.CellExchange`), and
+  :mod:`._implicit` its numba kernels;
+* :mod:`.tracer`: the public, validated tracer of a triangle mesh (:func:`exchange_factors`,
   :func:`start_exchange_factors`, :class:`Exchange`); its Notes describe the method;
 * :mod:`.checks`: the checks of its arguments;
 * :mod:`.scene`: the Embree scene and the tracing of one range of rays in waves;

@@ -151,7 +151,7 @@ class Exchange:
     rays_per_s: float
 
 
-def _read_only(*arrays):
+def read_only(*arrays):
     for a in arrays:
         a.flags.writeable = False
     return arrays
@@ -373,7 +373,7 @@ def _empty_exchange(areas: np.ndarray, nrm: np.ndarray) -> Exchange:
     e = np.zeros(0)
     ei = np.zeros(0, np.int64)
     return Exchange(
-        *_read_only(ei, ei.copy(), e, e.copy(), e.copy(), e.copy(), areas, nrm),
+        *read_only(ei, ei.copy(), e, e.copy(), e.copy(), e.copy(), areas, nrm),
         n_rays=0,
         n_backface=0,
         n_lost=0,
@@ -404,7 +404,7 @@ def _collect(parts, bg, nf, counts, areas, nrm) -> Exchange:
     per = np.maximum(counts, 1).astype(np.float64)  # a triangle without rays: zeros
 
     return Exchange(
-        *_read_only(
+        *read_only(
             uk // nf, uk % nf, cnt / per[uk // nf], hot / per, cold / per, lostc / per, areas, nrm
         ),
         n_rays=int(n_rays),

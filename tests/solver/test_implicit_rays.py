@@ -1,0 +1,246 @@
+"""The mesh-free tracer on the exact pore surfaces (:mod:`optiporous.solver.rays.implicit`).
+
+Checked against what is known without it: the area of a spheroid and of the union of two
+spheres, the uniform view factors inside a sphere, reciprocity, energy conservation, the
+boolean-mesh tracer on the same foam (a second method) and, through the CLI, Rayleigh's
+formula for a simple-cubic array of spherical vacuum pores, where radiation makes each pore
+a conducting sphere of ``k_p = 4 eps sigma T^3 R`` (both models: inside a sphere every
+diffuse view factor is ``A_j / A``, so the gray Gebhart factors are the same).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from optiporous.cli import main
+from optiporous.solver.radiation import SIGMA
+from optiporous.solver.rays.implicit import start_implicit_exchange
+
+BOX = np.array([1.0, 1.0, 1.0])
+DX = 0.05
+LAT = np.array([20, 20, 20])
+
+
+def _trace(centres, semi, void=True, rho=4e4, seed=1, model="paper", helpers=None, rot=None):
+    n = len(centres)
+    rot = np.broadcast_to(np.eye(3), (n, 3, 3)) if rot is None else rot
+    return start_implicit_exchange(
+        np.asarray(centres, float), np.asarray(semi, float), rot, void, BOX, 2, DX, LAT,
+        emissivity=0.5, model=model, rays_per_area=rho, seed=seed, helpers=helpers,
+    ).result()  # fmt: skip
+
+
+def _totals(ex) -> np.ndarray:
+    rows = np.bincount(ex.src, weights=ex.fraction, minlength=len(ex.cells))
+    return rows + ex.to_hot + ex.to_cold + ex.lost
+
+
+def _z_of(ex) -> np.ndarray:
+    return (ex.cells % LAT[2] + 0.5) * DX
+
+
+@pytest.mark.parametrize("model", ["paper", "gray"])
+def test_inside_a_sphere_every_view_factor_is_uniform(model):
+    r = 0.3
+    ex = _trace([[0.5, 0.5, 0.5]], [[r, r, r]], model=model)
+    emits = ex.areas > 0
+    # energy: every ray ends on the sphere (no plate, nothing lost)
+    assert np.allclose(_totals(ex)[emits], 1.0, atol=1e-12)
+    assert ex.to_hot.max() == ex.to_cold.max() == ex.lost.max() == 0.0
+    # the area, from the rays themselves: floor(lam + u) rays of 1/rho each
+    assert abs(ex.areas.sum() - 4 * np.pi * r * r) <= 1 / 4e4
+    # F_ij = A_j / A: the upper half absorbs half of what each half emits
+    upper = _z_of(ex) > 0.5
+    for sources in (upper, ~upper):
+        s = sources[ex.src]
+        into_upper = (ex.areas[ex.src] * ex.fraction)[s & upper[ex.dst]].sum()
+        emitted = ex.areas[sources].sum()
+        n = emitted * 4e4
+        assert into_upper / emitted == pytest.approx(0.5, abs=4 * math.sqrt(0.25 / n))
+
+
+def test_a_spheroid_gets_rays_uniform_in_area():
+    a, b = 0.4, 0.15  # prolate spheroid along x
+    e = math.sqrt(1 - (b / a) ** 2)
+    area = 2 * np.pi * b * b * (1 + a / (b * e) * math.asin(e))
+    ex = _trace([[0.5, 0.5, 0.5]], [[a, b, b]], rho=2e4)
+    n_prop = 2e4 * 4 * np.pi * a * b  # proposals: rho 4 pi J_max
+    p = area / (4 * np.pi * a * b)
+    sd = math.sqrt(n_prop * p * (1 - p)) / 2e4
+    assert abs(ex.areas.sum() - area) < 4 * sd + 1 / 2e4
+    # a rotated copy has the same area (the frame is applied, not ignored)
+    c, s = math.cos(0.7), math.sin(0.7)
+    rot = np.array([[[c, -s, 0], [s, c, 0], [0, 0, 1]]])
+    assert abs(_trace([[0.5, 0.5, 0.5]], [[a, b, b]], rho=2e4, rot=rot).areas.sum() - area) < (
+        4 * sd + 1 / 2e4
+    )
+
+
+def test_two_overlapping_spheres_emit_from_their_union_surface_only():
+    r, d = 0.2, 0.25
+    ex = _trace([[0.5 - d / 2, 0.5, 0.5], [0.5 + d / 2, 0.5, 0.5]], [[r] * 3] * 2)
+    union = 4 * np.pi * r * r + 2 * np.pi * r * d  # 8 pi r^2 less the two caps inside
+    n_prop = 4e4 * 8 * np.pi * r * r
+    p = union / (8 * np.pi * r * r)
+    assert abs(ex.areas.sum() - union) < 4 * math.sqrt(n_prop * p * (1 - p)) / 4e4
+    # rays cross the window between them: each sphere's cells absorb the other's rays
+    left = ((ex.cells // (LAT[1] * LAT[2])) + 0.5) * DX < 0.5
+    cross = (ex.areas[ex.src] * ex.fraction)[left[ex.src] & ~left[ex.dst]].sum()
+    back = (ex.areas[ex.src] * ex.fraction)[~left[ex.src] & left[ex.dst]].sum()
+    assert cross > 0.05 * ex.areas.sum()
+    # reciprocity A_i F_ij = A_j F_ji (summed over the halves), within the ray noise
+    assert cross == pytest.approx(back, rel=4 / math.sqrt(cross * 4e4 * 0.5))
+
+
+def test_around_a_solid_sphere_the_rays_reach_both_plates_alike():
+    ex = _trace([[0.5, 0.5, 0.5]], [[0.3] * 3], void=False, rho=2e4)
+    assert np.allclose(_totals(ex)[ex.areas > 0], 1.0, atol=1e-12)
+    a = ex.areas
+    hot, cold = (a * ex.to_hot).sum() / a.sum(), (a * ex.to_cold).sum() / a.sum()
+    n = a.sum() * 2e4
+    assert hot > 0.2 and hot == pytest.approx(cold, abs=4 * math.sqrt(2 * 0.25 / n))
+    assert ex.n_lost == 0 and ex.n_backface == 0
+
+
+def test_the_same_seed_gives_the_same_exchange_whatever_the_threads():
+    spheres = ([[0.3, 0.4, 0.5], [0.6, 0.55, 0.5], [0.5, 0.5, 0.9]], [[0.2] * 3] * 3)
+    a = _trace(*spheres, helpers=0, model="gray")
+    b = _trace(*spheres, helpers=1, model="gray")
+    for name in ("src", "dst", "fraction", "to_hot", "to_cold", "areas", "cells"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    c = _trace(*spheres, helpers=0, model="gray", seed=2)
+    assert not np.array_equal(a.fraction, c.fraction)
+
+
+def test_the_exact_surface_agrees_with_the_boolean_mesh():
+    """k_radiation of a small foam: mesh-free tracer against the boolean mesh at edge 2 dx (a
+    second method); the difference is within a few ray-noise widths and the mesh's own
+    discretisation."""
+    from optiporous.config.job import job_config_from_dict
+    from optiporous.geometry.mesh import build_mesh
+    from optiporous.geometry.sample import LatticeSample, PoreSurfaces, RadiationSurface
+    from optiporous.job import build_geometry
+    from optiporous.solver.job import solve_pores
+
+    cfg = job_config_from_dict(
+        {
+            "geometry": {
+                "box": ["0.6 mm"] * 3,
+                "seed": 4,
+                "pores": {
+                    "size_distribution": {"kind": "monodisperse", "diameter": "150 um"},
+                    "porosity": 0.7,
+                    "expansion": 1.3,
+                },
+                "packing": {"equilibration_collisions": 20, "growth_rate": 0.05},
+            },
+            "solver": {
+                "resolution": "20 um",
+                "T_hot": "1005 K",
+                "T_cold": "995 K",
+                "radiation": {"enabled": True, "rays_per_element": 64},
+            },
+        }
+    )
+    pores = build_geometry(cfg).pores
+    mesh = build_mesh(pores, edge_length=40e-6, engine="boolean")
+    surfaces = {
+        "implicit": PoreSurfaces.from_pores(pores),
+        "mesh": RadiationSurface.from_mesh(mesh, pores.box),
+    }
+    k = {
+        name: [
+            solve_pores(LatticeSample(pores), cfg.solver, surface=s, seed=seed)["k_radiation_W_mK"]
+            for seed in (0, 1)
+        ]
+        for name, s in surfaces.items()
+    }
+    mean = {name: np.mean(v) for name, v in k.items()}
+    assert mean["implicit"] > 0.1 * mean["mesh"] > 0  # at 1000 K radiation is large
+    assert mean["implicit"] == pytest.approx(mean["mesh"], rel=0.03), k
+
+
+RAYLEIGH_CASE = """\
+geometry:
+  box: [1 mm, 1 mm, 1 mm]
+  pores_file: pores.csv
+solver:
+  resolution: 25 um
+  k_solid: 50 mW/m/K
+  k_gas: 0 W/m/K
+  T_hot: 1005 K
+  T_cold: 995 K
+  radiation: {{enabled: true, model: {model}, emissivity: 0.9, rays_per_element: 64}}
+"""
+
+
+def rayleigh(k_m: float, k1: float, k3: float, phi: float) -> float:
+    """Rayleigh (1892) for a simple-cubic array of spheres, dipole and octupole terms:
+    ``k/k_m = 1 + 3 phi / ((k1 + 2 k_m)/(k1 - k_m) - phi - 1.569 (k3 - k_m)/(3 k3 + 4 k_m)
+    phi^(10/3))`` with the sphere's conductivity seen by the dipole (``k1``) and by the
+    octupole (``k3``) field (Perrins, McKenzie & McPhedran, Proc. R. Soc. A 369 (1979) 207)."""
+    octupole = 1.569 * (k3 - k_m) / (3 * k3 + 4 * k_m) * phi ** (10 / 3)
+    return k_m * (1 + 3 * phi / ((k1 + 2 * k_m) / (k1 - k_m) - phi - octupole))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", ["paper", "gray"])
+def test_vacuum_pores_at_1000_K_follow_rayleigh_with_radiating_spheres(tmp_path, model):
+    """One sphere (R 0.35 mm) in a 1 mm cell between the plates is the simple-cubic array
+    (the cell faces are planes of symmetry).  On the wall of a sphere ``q = 4 eps sigma T^3
+    (T - mean wall T)``: for the dipole field a conducting sphere of ``k_p = 4 eps sigma T^3
+    R``, for the octupole ``k_p / 3``."""
+    r, length, k_m = 0.35e-3, 1e-3, 0.05
+    (tmp_path / "pores.csv").write_text(f"x_m,y_m,z_m,a_m,b_m,c_m\n5e-4,5e-4,5e-4,{r},{r},{r}\n")
+    (tmp_path / "job.yaml").write_text(RAYLEIGH_CASE.format(model=model))
+    out = tmp_path / "out"
+    assert main(["solve", str(tmp_path / "job.yaml"), "--out", str(out), "--quiet"]) == 0
+    res = json.loads(Path(out / "result.json").read_text())
+    phi = 4 / 3 * np.pi * r**3 / length**3
+    k_p = 4 * 0.9 * SIGMA * 1000.0**3 * r
+    expected = rayleigh(k_m, k_p, k_p / 3, phi)
+    assert res["k_eff_W_mK"] == pytest.approx(expected, rel=0.02)
+    # and the radiation is what makes it: without it the pores insulate (k_p = 0)
+    assert res["k_conduction_W_mK"] == pytest.approx(rayleigh(k_m, 0.0, 0.0, phi), rel=0.02)
+    assert res["k_conduction_W_mK"] < 0.75 * expected
+
+
+@pytest.mark.parametrize("model", ["paper", "gray"])
+def test_hopping_through_the_windows_finds_the_exits_the_grid_walk_finds(model):
+    """Two ways to find where a ray leaves the gas of a foam — from pore to pore through the
+    windows, or testing every ellipsoid of every grid cell the ray crosses — give the same
+    bits (overlapping ellipsoids of random frames, some cut by the box faces)."""
+    rng = np.random.default_rng(5)
+    n = 40
+    centres = rng.random((n, 3))
+    semi = rng.uniform(0.06, 0.16, (n, 3))
+    q = rng.normal(size=(n, 4))
+    from scipy.spatial.transform import Rotation
+
+    rot = Rotation.from_quat(q / np.linalg.norm(q, axis=1)[:, None]).as_matrix()
+    runs = [
+        start_implicit_exchange(
+            centres,
+            semi,
+            rot,
+            True,
+            BOX,
+            2,
+            DX,
+            LAT,
+            model=model,
+            rays_per_area=3e3,
+            seed=3,
+            helpers=0,
+            exit_search=how,
+        ).result()  # fmt: skip
+        for how in ("hops", "grid")
+    ]
+    assert runs[0].n_rays > 10_000
+    for name in ("cells", "src", "dst", "fraction", "to_hot", "to_cold", "lost", "areas"):
+        assert np.array_equal(getattr(runs[0], name), getattr(runs[1], name)), name
