@@ -186,6 +186,8 @@ def paper_job(repeats: int = 3) -> None:
     import tempfile
     from pathlib import Path
 
+    from convergence import FOAMS  # the paper-study foam (this folder)
+
     from optiporous.config.job import job_config_from_dict
     from optiporous.job import run_job
 
@@ -195,16 +197,7 @@ def paper_job(repeats: int = 3) -> None:
                 "geometry": {
                     "box": ["1.5 mm"] * 3,
                     "seed": seed,
-                    "pores": {
-                        "size_distribution": {
-                            "kind": "exponential",
-                            "mean_diameter": "75 um",
-                            "min_diameter": "20 um",
-                            "max_diameter": "400 um",
-                        },
-                        "porosity": 0.75,
-                        "expansion": 1.5,
-                    },
+                    "pores": FOAMS["paper"],
                     "packing": {"equilibration_collisions": 50, "growth_rate": 0.05},
                 },
                 "solver": {

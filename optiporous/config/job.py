@@ -134,8 +134,10 @@ RADIATION = Section(
         Field(
             "rays_per_element",
             integer(ge=1),
-            doc="Cosine-distributed rays per surface element (the pore surface in a 2x2x2 "
-            "block of lattice cells): more rays, less noise in k_radiation.",
+            doc="Cosine-distributed rays per surface element: per (2 dx)^2 of the exact pore "
+            "surfaces, or per pore surface in a 2x2x2 block of lattice cells on a mesh "
+            "(textured pores, images). More rays, less noise in k_radiation (0.17 % at 64, "
+            "0.7 % at 16 on the paper's foam).",
         ),
     ),
     doc="Ray-traced radiation between the pore surfaces, added as conductances between the "

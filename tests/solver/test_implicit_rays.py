@@ -117,10 +117,11 @@ def test_the_same_seed_gives_the_same_exchange_whatever_the_threads():
     assert not np.array_equal(a.fraction, c.fraction)
 
 
-def test_the_exact_surface_agrees_with_the_boolean_mesh():
-    """k_radiation of a small foam: mesh-free tracer against the boolean mesh at edge 2 dx (a
-    second method); the difference is within a few ray-noise widths and the mesh's own
-    discretisation."""
+@pytest.mark.parametrize("phase, porosity, expansion", [("void", 0.7, 1.3), ("solid", 0.45, 1.0)])
+def test_the_exact_surface_agrees_with_the_boolean_mesh(phase, porosity, expansion):
+    """k_radiation of a small foam and of a packed bed of solid spheres at 1000 K: the
+    mesh-free tracer against the boolean mesh at edge 2 dx (a second method); the difference
+    is within a few ray-noise widths and the mesh's own discretisation."""
     from optiporous.config.job import job_config_from_dict
     from optiporous.geometry.mesh import build_mesh
     from optiporous.geometry.sample import LatticeSample, PoreSurfaces, RadiationSurface
@@ -133,9 +134,10 @@ def test_the_exact_surface_agrees_with_the_boolean_mesh():
                 "box": ["0.6 mm"] * 3,
                 "seed": 4,
                 "pores": {
+                    "phase": phase,
                     "size_distribution": {"kind": "monodisperse", "diameter": "150 um"},
-                    "porosity": 0.7,
-                    "expansion": 1.3,
+                    "porosity": porosity,
+                    "expansion": expansion,
                 },
                 "packing": {"equilibration_collisions": 20, "growth_rate": 0.05},
             },
@@ -153,13 +155,13 @@ def test_the_exact_surface_agrees_with_the_boolean_mesh():
         "implicit": PoreSurfaces.from_pores(pores),
         "mesh": RadiationSurface.from_mesh(mesh, pores.box),
     }
-    k = {
-        name: [
-            solve_pores(LatticeSample(pores), cfg.solver, surface=s, seed=seed)["k_radiation_W_mK"]
-            for seed in (0, 1)
+
+    def k_rad(surface, seed: int) -> float:
+        return solve_pores(LatticeSample(pores), cfg.solver, surface=surface, seed=seed)[
+            "k_radiation_W_mK"
         ]
-        for name, s in surfaces.items()
-    }
+
+    k = {name: [k_rad(s, seed) for seed in (0, 1)] for name, s in surfaces.items()}
     mean = {name: np.mean(v) for name, v in k.items()}
     assert mean["implicit"] > 0.1 * mean["mesh"] > 0  # at 1000 K radiation is large
     assert mean["implicit"] == pytest.approx(mean["mesh"], rel=0.03), k

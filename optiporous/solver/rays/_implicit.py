@@ -19,6 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
+from optiporous.solver.rays._kernels import exit_of_box
 from optiporous.solver.rays._union import (
     Scratch,
     cell_of,
@@ -31,29 +32,6 @@ from optiporous.solver.rays._union import (
 #: Counters of :func:`trace_range`: [segments, lost, mirrors, reflections, emitted,
 #: proposals].
 N_STATS = 6
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _box_exit(o, d, box, axis):
-    """Distance to where the ray leaves the box and the face (``2 k``: coordinate 0 of axis
-    ``k``, ``2 k + 1``: ``box[k]``; ties go to the plates)."""
-    best = np.inf
-    bf = -1
-    for k in range(3):
-        if d[k] > 0.0:
-            t = (box[k] - o[k]) / d[k]
-            f = 2 * k + 1
-        elif d[k] < 0.0:
-            t = -o[k] / d[k]
-            f = 2 * k
-        else:
-            continue
-        if t < 0.0:
-            t = 0.0
-        if t < best or (t == best and k == axis):
-            best = t
-            bf = f
-    return best, bf
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -133,7 +111,7 @@ def _follow(
     nmirror = 0
     nbounce = 0
     while True:
-        texit, face = _box_exit(o, d, box, axis)
+        texit, face = exit_of_box(o, d, box, axis)
         seg += 1
         stats[0] += 1
         if void and hops:

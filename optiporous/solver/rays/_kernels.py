@@ -83,30 +83,38 @@ def emit(
         nmirror[r] = 0
 
 
+@njit(cache=True, nogil=True, inline="always")
+def exit_of_box(o, d, box, axis):
+    """Distance along the ray ``o + t d`` to where it leaves the box and the face it leaves
+    by (``2 k`` for coordinate 0 of axis ``k``, ``2 k + 1`` for ``L[k]``; ties go to the
+    plates)."""
+    best = np.inf
+    bf = -1
+    for k in range(3):
+        if d[k] > 0.0:
+            t = (box[k] - o[k]) / d[k]
+            f = 2 * k + 1
+        elif d[k] < 0.0:
+            t = -o[k] / d[k]
+            f = 2 * k
+        else:
+            continue
+        if t < 0.0:
+            t = 0.0
+        if t < best or (t == best and k == axis):
+            best = t
+            bf = f
+    return best, bf
+
+
 @njit(cache=True, nogil=True)
 def box_exit(n, org, dirs, box, axis, center, texit, face, o32, d32, t32):
     """Distance ``texit`` along each ray to where it leaves the box and the face it leaves by
-    (``2 k`` for coordinate 0 of axis ``k``, ``2 k + 1`` for ``L[k]``; ties go to the plates);
-    also writes the float32 copies Embree needs (origins relative to ``center``) and the
-    search distance ``t32 = texit``, so Embree reports only hits inside the box."""
+    (:func:`exit_of_box`); also writes the float32 copies Embree needs (origins relative to
+    ``center``) and the search distance ``t32 = texit``, so Embree reports only hits inside
+    the box."""
     for r in range(n):
-        best = np.inf
-        bf = -1
-        for k in range(3):
-            dk = dirs[r, k]
-            if dk > 0.0:
-                t = (box[k] - org[r, k]) / dk
-                f = 2 * k + 1
-            elif dk < 0.0:
-                t = -org[r, k] / dk
-                f = 2 * k
-            else:
-                continue
-            if t < 0.0:
-                t = 0.0
-            if t < best or (t == best and k == axis):
-                best = t
-                bf = f
+        best, bf = exit_of_box(org[r], dirs[r], box, axis)
         texit[r] = best
         face[r] = bf
         t32[r] = np.float32(best)
