@@ -1,7 +1,9 @@
 """A PoreSet as the solver sees it: the phases of lattice cells, and the surface of the rays.
 
-The solver (:func:`optiporous.solver.job.solve_pores`) is handed a :class:`LatticeSample` and
-a :class:`RadiationSurface`; it does not reach into the geometry.  The sample answers three
+The solver (:func:`optiporous.solver.job.solve_pores`) is handed a :class:`LatticeSample` and,
+for radiation, the exact pore surfaces (:class:`PoreSurfaces`: the ellipsoids and periodic
+images that cut the box) or a mesh's triangles (:class:`RadiationSurface`: textured pores,
+images); it does not reach into the geometry.  The sample answers three
 questions about a cubic lattice of spacing ``dx`` filling the box:
 
 * the pore fraction (and surface normal) of every cell, for composite particles
