@@ -105,8 +105,7 @@ def _follow(
     """Follow one ray from ``o`` along ``d`` (in a foam: inside the pore ``cur``) until it is
     absorbed; returns (its ``dst`` code, the last segment id).  Side faces mirror, plates
     absorb; a surface absorbs (``paper``, or ``gray`` with probability ``emissivity`` or
-    after ``max_bounces`` reflections) or
-    re-emits diffusely from the hit point."""
+    after ``max_bounces`` reflections) or re-emits diffusely from the hit point."""
     ncell = lat[0] * lat[1] * lat[2]
     nmirror = 0
     nbounce = 0
@@ -180,8 +179,8 @@ def trace_range(
     """Emit and trace the rays of the ellipsoids ``lo:hi``; returns (keys, counters).
 
     Ellipsoid ``m`` gets ``floor(lam[m] + u)`` proposals uniform on the unit sphere
-    (Marsaglia, Ann. Math. Stat. 43 (1972) 645), each
-    mapped to the surface ``x = C + R diag(a, b, c) s`` and kept with probability
+    (Marsaglia, Ann. Math. Stat. 43 (1972) 645), each mapped to the surface
+    ``x = C + R diag(a, b, c) s`` and kept with probability
     ``J(s) / J_max`` (``J = a b c |s / (a, b, c)|``, the area the map gives the sphere's
     element; ``J_max = a b c / min(a, b, c)``): points uniform in area, ``lam / (4 pi J_max)``
     per m^2 of surface.  A point counts where it lies inside the box and inside no other

@@ -30,6 +30,7 @@ class Scratch(NamedTuple):
 
 @njit(cache=True, nogil=True, inline="always")
 def _axis_cells(c, r, h, n):
+    """The first and last of the ``n`` cells of size ``h`` that ``[c - r, c + r]`` touches."""
     lo = int(math.floor((c - r) / h))
     hi = int(math.floor((c + r) / h))
     return max(lo, 0), min(hi, n - 1)
@@ -82,6 +83,7 @@ def build_grid(centres, radii, h, ng):
 
 @njit(cache=True, nogil=True, inline="always")
 def cell_of(x, h, n):
+    """The cell of size ``h`` holding the coordinate ``x``, clamped to ``0 .. n - 1``."""
     i = int(math.floor(x / h))
     return min(max(i, 0), n - 1)
 
