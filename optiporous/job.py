@@ -154,7 +154,8 @@ def write_geometry(
 ) -> Geometry:
     """The geometry stage with its files in ``out``: pores.csv, slices.png, metrics.json and,
     where ``mesh.export`` is set or ``for_rays`` (radiation) and the pores are textured (their
-    rays need a mesh), the mesh (+ mesh.png).  A mesh of the radiation's engine serves the rays too (:func:`radiation_surface`).
+    rays need a mesh), the mesh (+ mesh.png).  A mesh of the radiation's engine serves the
+    rays too (:func:`radiation_surface`).
     """
     from optiporous.geometry.pictures import plot_slices
     from optiporous.geometry.pores_io import write_pores_csv

@@ -17,8 +17,8 @@ AXES = "xyz"
 class Traces:
     """The ray tracing of each direction, started ahead on background threads.
 
-    The rays need only the pore surfaces, so a direction's are traced while the phases are set and
-    its conduction solve runs (a serial CG that keeps one core busy), and the next
+    The rays need only the pore surfaces, so a direction's are traced while the phases are set
+    and its conduction solve runs (a serial CG that keeps one core busy), and the next
     direction's while this one's radiative solve runs; the rays per surface element and the
     tracer's set-up are computed by a starter thread too.  With one usable core (the study
     runner's workers) everything runs in the calling thread when the rays are needed.
