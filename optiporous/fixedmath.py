@@ -33,6 +33,11 @@ neither reorders nor contracts them into FMAs, on any target):
   :math:`r^{19}` and cos to :math:`r^{20}` on :math:`|r| \le \pi/4`, the quadrant from
   :math:`k \bmod 4`. Accurate for :math:`|x| < 10^5`; beyond, still deterministic but with
   an absolute error growing like :math:`|x| \cdot 10^{-22}`.
+* ``cos_sin_scalar`` (both at once, for loops over many arguments: the texture field): the
+  same reduction, Taylor series of sin to :math:`r^{15}` and cos to :math:`r^{16}` (truncation
+  :math:`< 10^{-16}`) in Horner form with the coefficients rounded once to doubles (no
+  divisions) and the quadrant chosen without branches, so that numba vectorises a loop of
+  them (each lane does the same IEEE operations: the same bits with any vector width).
 * ``cbrt``: :math:`y_0 = \exp(\ln|x| / 3)`, then two Newton steps
   :math:`y \leftarrow (2y + x / y^2) / 3`.
 
@@ -186,6 +191,38 @@ def cos_scalar(x: float) -> float:
     if q == 2:
         return -_cos_poly(r)
     return _sin_poly(r)
+
+
+#: Taylor coefficients (-1)^j / (2j + 1)! of sin and (-1)^j / (2j)! of cos, rounded to doubles.
+_S1, _S3, _S5, _S7, _S9, _S11, _S13, _S15 = [
+    (-1.0) ** j / math.factorial(2 * j + 1) for j in range(8)
+]
+_C0, _C2, _C4, _C6, _C8, _C10, _C12, _C14, _C16 = [
+    (-1.0) ** j / math.factorial(2 * j) for j in range(9)
+]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def cos_sin_scalar(x: float) -> tuple[float, float]:
+    """``(cos x, sin x)`` for finite ``|x| < 1e5`` (no checks: see the module docstring)."""
+    k = math.floor(x * _TWO_OVER_PI + 0.5)
+    r = ((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_3
+    r2 = r * r
+    s = r * (
+        _S1
+        + r2 * (_S3 + r2 * (_S5 + r2 * (_S7 + r2 * (_S9 + r2 * (_S11 + r2 * (_S13 + r2 * _S15))))))
+    )
+    c = _C0 + r2 * (
+        _C2
+        + r2 * (_C4 + r2 * (_C6 + r2 * (_C8 + r2 * (_C10 + r2 * (_C12 + r2 * (_C14 + r2 * _C16))))))
+    )
+    q = int(k) & 3
+    odd = (q & 1) == 1
+    cx = s if odd else c  # cos x: c, -s, -c, s in quadrants 0..3
+    sx = c if odd else s  # sin x: s, c, -s, -c
+    cx = -cx if (q == 1 or q == 2) else cx
+    sx = -sx if q >= 2 else sx
+    return cx, sx
 
 
 @njit(cache=True)

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from numba import njit
 
 from optiporous import fixedmath as fm
 
@@ -102,3 +103,30 @@ def test_geomspace_keeps_its_ends_and_ratio():
     t = fm.geomspace(2e-5, 4e-4, 101)
     assert t[0] == 2e-5 and t[-1] == 4e-4
     assert np.allclose(t[1:] / t[:-1], (20.0) ** (1 / 100), rtol=1e-13)
+
+
+@njit(cache=True)
+def _cos_sin_loop(x):
+    c = np.empty_like(x)
+    s = np.empty_like(x)
+    for i in range(x.shape[0]):  # vectorised by LLVM
+        c[i], s[i] = fm.cos_sin_scalar(x[i])
+    return c, s
+
+
+def test_cos_sin_is_accurate_and_the_same_in_a_vector_loop_as_one_by_one():
+    x = np.r_[RNG.uniform(-1e3, 1e3, 4000), RNG.uniform(-7, 7, 4000), 0.0, np.pi / 4]
+    c, s = _cos_sin_loop(x)
+    assert np.max(np.abs(c - np.cos(x))) < 1e-15 and np.max(np.abs(s - np.sin(x))) < 1e-15
+    one = np.array([fm.cos_sin_scalar(v) for v in x[:500]])
+    assert np.array_equal(one[:, 0], c[:500]) and np.array_equal(one[:, 1], s[:500])
+
+
+#: sha256 of cos_sin_scalar's (cos, sin) on the golden inputs (the texture field's cosines)
+GOLDEN_COS_SIN = "46522565ccd92fb5cd83fba41a4ac766d1e7f8ad272666fc57e8e2d2504892cd"
+
+
+def test_the_bits_of_cos_sin_are_the_golden_ones():
+    c, s = _cos_sin_loop(np.random.default_rng(7).uniform(-30.0, 30.0, 4096))
+    got = hashlib.sha256(np.ascontiguousarray(np.r_[c, s], "<f8").tobytes()).hexdigest()
+    assert got == GOLDEN_COS_SIN
