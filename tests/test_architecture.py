@@ -78,7 +78,7 @@ def test_the_circle_finder_finds_a_circle():
 
 #: The layers of the package, lowest first: a module imports its own layer or lower ones.
 LAYERS = (
-    ("optiporous.errors", "optiporous.io", "optiporous.fixedmath"),
+    ("optiporous.errors", "optiporous.io", "optiporous.fixedmath", "optiporous.texture"),
     ("optiporous.config",),
     ("optiporous.packing",),
     ("optiporous.geometry",),

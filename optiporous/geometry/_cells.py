@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from optiporous.geometry._implicit import grid_index, min_image, to_local, wrap
-from optiporous.geometry._texture import N_CLIP, texture_value
+from optiporous.texture import N_CLIP, texture_value
 
 
 @njit(cache=True, inline="always")

@@ -16,7 +16,7 @@ Point-in-pore test (pore i, point p, both in ``[0, cell)``)
 -----------------------------------------------------------
 ``d`` = minimum image of ``p - c_i``, ``q = R_i^T d``,
 ``rho = |(q0 / a, q1 / b, q2 / c)|``; inside iff ``rho < 1 + A n(q / |q|)`` (textured, with
-:func:`optiporous.geometry._texture.texture_value`) or ``rho < 1`` (smooth, ``A = 0``). The centre
+:func:`optiporous.texture.texture_value`) or ``rho < 1`` (smooth, ``A = 0``). The centre
 itself is inside. Pores must be smaller than half the cell (checked by the caller), so the
 minimum image is the only image that can contain the point.
 
@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from optiporous.geometry._texture import N_CLIP, texture_value
+from optiporous.texture import N_CLIP, texture_value
 
 
 @njit(cache=True, inline="always")

@@ -9,7 +9,7 @@ Definition of "inside pore i" for a point p (global coordinates, m):
 * textured (``texture_amplitude = A > 0``): with ``u = q / |q|``, ``s = texture_shift[i]`` and
   ``(k, ph) = texture_modes(texture_correlation, texture_seed)``, p is inside iff
   ``rho < 1 + A * texture_value(u, s, k, ph)``
-  (see :mod:`optiporous.geometry._texture`); smooth (``A = 0``): inside iff ``rho < 1``.
+  (see :mod:`optiporous.texture`); smooth (``A = 0``): inside iff ``rho < 1``.
   The centre itself (``|q| = 0``) is inside.
 
 Pores larger than half the periodic cell (``bounding_radii >= cell / 2`` on any axis) are not
@@ -29,8 +29,8 @@ import numpy as np
 from optiporous import fixedmath as fm
 from optiporous.errors import OptiporousError
 from optiporous.geometry import _implicit
-from optiporous.geometry._texture import texture_modes
 from optiporous.geometry.pores import PoreSet
+from optiporous.texture import texture_modes
 
 __all__ = ["PoreIndex", "offset_factors", "union_porosity", "sum_volume_fraction", "voxelize"]
 

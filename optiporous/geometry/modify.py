@@ -27,7 +27,7 @@ Definitions (Buchele et al., §2)
   its long axis, so ``concentration: 0`` alone still prefers the roll's direction; an
   isotropic structure needs ``short_concentration: 0`` too (or ``random``). ``random``: uniformly random rotations
   (Haar measure).
-* Texture: ``r(u) = r_0(u) (1 + A n(u))`` (:mod:`optiporous.geometry._texture`), a random
+* Texture: ``r(u) = r_0(u) (1 + A n(u))`` (:mod:`optiporous.texture`), a random
   shift of the field per pore.
 * Scale ``f``: the periodic cell and every pore are scaled by f about the origin and the sample
   ``[0, box)`` is cropped from it: pores f times larger at unchanged porosity (in expectation).

@@ -27,7 +27,7 @@ class PoreSet:
         Local-to-global rotation matrices: column k is local axis k in the global frame, so a
         global offset ``d`` has local coordinates ``R.T @ d``.
     texture_amplitude : float
-        A of ``r(u) = r_0(u) (1 + A n(u))`` (0 = smooth); see :mod:`optiporous.geometry._texture`.
+        A of ``r(u) = r_0(u) (1 + A n(u))`` (0 = smooth); see :mod:`optiporous.texture`.
     texture_correlation : float
         Correlation length of n on the unit sphere.
     texture_seed : int

@@ -33,7 +33,7 @@ __all__ = ["STAGES", "code_fingerprint", "code_record", "is_current"]
 #: The package's modules and folders (relative to the package) that compute a job's numbers.
 #: The config is not among them: what it makes of a file is the canonical config, which the
 #: job id hashes (a parse that changes a value changes the id).
-STAGES = ("fixedmath.py", "packing", "geometry", "solver", "job.py")
+STAGES = ("fixedmath.py", "texture.py", "packing", "geometry", "solver", "job.py")
 #: Numeric libraries whose versions are recorded with the platform.
 _LIBRARIES = ("numpy", "numba", "scipy", "pyamg", "embreex", "manifold3d", "scikit-image")
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from optiporous.errors import OptiporousError
-from optiporous.geometry._texture import texture_modes, texture_values
 from optiporous.geometry.implicit import PoreIndex, sum_volume_fraction, union_porosity, voxelize
 from optiporous.geometry.pores import PoreSet
+from optiporous.texture import texture_modes, texture_values
 
 L = 1e-3  # 1 mm cell
 

@@ -15,9 +15,9 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from optiporous.errors import OptiporousError
-from optiporous.geometry._texture import texture_modes, texture_values
 from optiporous.geometry.mesh import build_mesh, export_mesh, frequency_for, mesh_metrics, pore_mesh
 from optiporous.geometry.pores import PoreSet
+from optiporous.texture import texture_modes, texture_values
 
 UM = 1e-6
 ENGINES = ["contour", "boolean"]

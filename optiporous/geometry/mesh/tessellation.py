@@ -21,8 +21,8 @@ from functools import cache
 import numpy as np
 
 from optiporous.errors import OptiporousError
-from optiporous.geometry._texture import texture_modes, texture_values
 from optiporous.geometry.pores import PoreSet
+from optiporous.texture import texture_modes, texture_values
 
 __all__ = [
     "MAX_FREQUENCY",
