@@ -1,9 +1,9 @@
 """A PoreSet as the solver sees it: the phases of lattice cells, and the surface of the rays.
 
 The solver (:func:`optiporous.solver.job.solve_pores`) is handed a :class:`LatticeSample` and,
-for radiation, the exact pore surfaces (:class:`PoreSurfaces`: the ellipsoids and periodic
-images that cut the box) or a mesh's triangles (:class:`RadiationSurface`: textured pores,
-images); it does not reach into the geometry.  The sample answers three
+for radiation, the exact pore surfaces (:class:`PoreSurfaces`: the ellipsoids, textured or
+smooth, and periodic images that cut the box) or a mesh's triangles
+(:class:`RadiationSurface`: images, meshes); it does not reach into the geometry.  The sample answers three
 questions about a cubic lattice of spacing ``dx`` filling the box:
 
 * the pore fraction (and surface normal) of every cell, for composite particles
@@ -26,7 +26,7 @@ sphere array with and without matching is in ``benchmarks/README.md`` ("Solver")
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -34,6 +34,7 @@ from optiporous.geometry.cells import cell_fractions, max_spacing
 from optiporous.geometry.implicit import offset_factors, union_porosity
 from optiporous.geometry.mesh.meshops import on_box_faces
 from optiporous.geometry.pores import PoreSet
+from optiporous.texture import texture_modes
 
 __all__ = [
     "PORE_FRACTION_ERROR",
@@ -85,8 +86,9 @@ class RadiationSurface:
 
 @dataclass(frozen=True)
 class PoreSurfaces:
-    """The exact pore surfaces the rays are traced on: the smooth ellipsoids that cut the
-    sample box, periodic images included (no mesh; :mod:`optiporous.solver.rays.implicit`).
+    """The exact pore surfaces the rays are traced on: the ellipsoids (textured or smooth)
+    that cut the sample box, periodic images included (no mesh;
+    :mod:`optiporous.solver.rays.implicit`).
 
     Attributes
     ----------
@@ -96,22 +98,32 @@ class PoreSurfaces:
         Local-to-global rotations.
     void : bool
         Whether the pores are the gas (a foam) rather than the solid (a packed bed).
+    texture_amplitude : float
+        A of ``r(u) = r_0(u) (1 + A n(u))`` (0: smooth; :mod:`optiporous.texture`).
+    texture_shifts : (M, 3) float64
+        Each ellipsoid's shift of the texture field (its pore's).
+    texture_modes : tuple of (3, Q) and (Q,) float64
+        The field's wave vectors and phases (:func:`optiporous.texture.texture_modes`).
+    texture_correlation : float
+        The field's correlation length (relative to the radius): sets the rays' scan step.
     """
 
     centres: np.ndarray
     semi_axes: np.ndarray
     rotations: np.ndarray
     void: bool
+    texture_amplitude: float = 0.0
+    texture_shifts: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    texture_modes: tuple = field(default_factory=lambda: (np.zeros((3, 0)), np.zeros(0)))
+    texture_correlation: float = 1.0
 
     #: how the solver traces it: ray-ellipsoid roots with union semantics
     kind = "implicit"
 
     @classmethod
     def from_pores(cls, pores: PoreSet) -> PoreSurfaces:
-        """The ellipsoids of ``pores`` (smooth: ``texture_amplitude == 0``) and their periodic
-        images whose bounding sphere meets the box ``[0, box]``."""
-        if pores.texture_amplitude > 0:
-            raise ValueError("PoreSurfaces: textured pores need a mesh (RadiationSurface)")
+        """The ellipsoids of ``pores`` and their periodic images whose bounding sphere meets
+        the box ``[0, box]``."""
         cell = np.asarray(pores.cell, dtype=np.float64)
         box = np.asarray(pores.box, dtype=np.float64)
         c = np.mod(np.asarray(pores.centres, dtype=np.float64), cell)
@@ -123,11 +135,22 @@ class PoreSurfaces:
         which, pore = np.nonzero(keep)
         order = np.lexsort((which, pore))  # by pore, then image: independent of the box
         which, pore = which[order], pore[order]
-        return cls(
+        smooth = cls(
             np.ascontiguousarray(img[which, pore]),
             np.ascontiguousarray(np.asarray(pores.semi_axes, dtype=np.float64)[pore]),
             np.ascontiguousarray(np.asarray(pores.rotations, dtype=np.float64)[pore]),
             pores.phase == "void",
+        )
+        if pores.texture_amplitude == 0:
+            return smooth
+        return replace(
+            smooth,
+            texture_amplitude=float(pores.texture_amplitude),
+            texture_shifts=np.ascontiguousarray(
+                np.asarray(pores.texture_shift, dtype=np.float64)[pore]
+            ),
+            texture_modes=texture_modes(pores.texture_correlation, pores.texture_seed),
+            texture_correlation=float(pores.texture_correlation),
         )
 
     @property

@@ -227,6 +227,16 @@ def start_implicit_trace(surface, box, axis: int, dx: float, radiation, seed: in
     from optiporous.solver.rays.implicit import start_implicit_exchange
 
     b = np.asarray(box, dtype=np.float64)
+    texture = None
+    if surface.texture_amplitude > 0:
+        k, ph = surface.texture_modes
+        texture = (
+            surface.texture_amplitude,
+            surface.texture_shifts,
+            k,
+            ph,
+            surface.texture_correlation,
+        )
     return start_implicit_exchange(
         surface.centres,
         surface.semi_axes,
@@ -240,6 +250,7 @@ def start_implicit_trace(surface, box, axis: int, dx: float, radiation, seed: in
         model=radiation.model,
         rays_per_area=rays_per_area(radiation.rays_per_element, dx),
         seed=seed,
+        texture=texture,
     )
 
 

@@ -26,13 +26,30 @@ DX = 0.05
 LAT = np.array([20, 20, 20])
 
 
-def _trace(centres, semi, void=True, rho=4e4, seed=1, model="paper", helpers=None, rot=None):
+def _trace(
+    centres, semi, void=True, rho=4e4, seed=1, model="paper", helpers=None, rot=None, tex=None
+):
     n = len(centres)
     rot = np.broadcast_to(np.eye(3), (n, 3, 3)) if rot is None else rot
     return start_implicit_exchange(
         np.asarray(centres, float), np.asarray(semi, float), rot, void, BOX, 2, DX, LAT,
-        emissivity=0.5, model=model, rays_per_area=rho, seed=seed, helpers=helpers,
+        emissivity=0.5, model=model, rays_per_area=rho, seed=seed, helpers=helpers, texture=tex,
     ).result()  # fmt: skip
+
+
+def _emitted_area(surface, box, solver) -> float:
+    """The pore surface in the box (m^2): of a mesh its triangles, of the exact surfaces the
+    area the rays were emitted from (an estimate with the rays' Monte-Carlo noise)."""
+    from optiporous.solver.radiation import start_implicit_trace
+
+    if hasattr(surface, "faces"):
+        tri = surface.vertices[surface.faces]
+        return float(
+            np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum() / 2
+        )
+    dx = float(solver.resolution)
+    ex = start_implicit_trace(surface, box, 2, dx, solver.radiation, seed=3).result()
+    return float(ex.areas.sum())
 
 
 def _totals(ex) -> np.ndarray:
@@ -81,6 +98,39 @@ def test_a_spheroid_gets_rays_uniform_in_area():
     )
 
 
+def test_a_textured_pore_gets_rays_uniform_in_its_textured_area():
+    """A textured spheroid (A 0.08, correlation 0.3): the area the rays are emitted from,
+    in all and on each side of the centre, against a fine geodesic mesh of the same surface
+    (655,362 vertices moved radially by ``1 + A n(u)``); the texture adds ~3 % to the
+    smooth area, many times the tolerance."""
+    import trimesh
+
+    from optiporous.texture import texture_modes, texture_values
+
+    a, b, amp, shift = 0.3, 0.2, 0.08, np.array([0.3, -0.2, 0.1])
+    k, ph = texture_modes(0.3, 5)
+    ico = trimesh.creation.icosphere(subdivisions=8)
+    u = np.ascontiguousarray(ico.vertices / np.linalg.norm(ico.vertices, axis=1)[:, None])
+    r = u * [a, b, b]  # the ellipsoid's point in the direction of ...
+    q = r / np.linalg.norm(r, axis=1)[:, None]  # ... the unit vector q
+    n = texture_values(np.ascontiguousarray(q), shift, k, ph)
+    mesh = trimesh.Trimesh(r * (1 + amp * n)[:, None] + 0.5, ico.faces, process=False)
+    smooth = trimesh.Trimesh(r + 0.5, ico.faces, process=False).area
+    tex = (amp, shift[None], k, ph, 0.3)
+    rho = 4e5
+    ex = start_implicit_exchange(
+        [[0.5, 0.5, 0.5]], [[a, b, b]], np.eye(3)[None], True, BOX, 2, DX, LAT,
+        emissivity=0.5, model="paper", rays_per_area=rho, seed=2, texture=tex,
+    ).result()  # fmt: skip
+    assert mesh.area > 1.02 * smooth
+    sd = math.sqrt(mesh.area * rho) / rho  # Poisson noise of the emitted count
+    assert abs(ex.areas.sum() - mesh.area) < 4 * sd
+    x_cell = (ex.cells // (LAT[1] * LAT[2]) + 0.5) * DX
+    upper = ex.areas[x_cell > 0.5].sum()
+    tri = mesh.triangles_center[:, 0] > 0.5
+    assert abs(upper - mesh.area_faces[tri].sum()) < 4 * sd + 0.01 * upper
+
+
 def test_two_overlapping_spheres_emit_from_their_union_surface_only():
     r, d = 0.2, 0.25
     ex = _trace([[0.5 - d / 2, 0.5, 0.5], [0.5 + d / 2, 0.5, 0.5]], [[r] * 3] * 2)
@@ -107,21 +157,38 @@ def test_around_a_solid_sphere_the_rays_reach_both_plates_alike():
     assert ex.n_lost == 0 and ex.n_backface == 0
 
 
-def test_the_same_seed_gives_the_same_exchange_whatever_the_threads():
+@pytest.mark.parametrize("textured", [False, True])
+@pytest.mark.parametrize("void", [True, False])
+def test_the_same_seed_gives_the_same_exchange_whatever_the_threads(textured, void):
+    from optiporous.texture import texture_modes
+
     spheres = ([[0.3, 0.4, 0.5], [0.6, 0.55, 0.5], [0.5, 0.5, 0.9]], [[0.2] * 3] * 3)
-    a = _trace(*spheres, helpers=0, model="gray")
-    b = _trace(*spheres, helpers=1, model="gray")
+    tex = (0.1, np.full((3, 3), 0.2) * [[1], [2], [3]], *texture_modes(0.5, 1), 0.5)
+    kw = {"model": "gray", "void": void, "tex": tex if textured else None}
+    a = _trace(*spheres, helpers=0, **kw)
+    b = _trace(*spheres, helpers=1, **kw)
     for name in ("src", "dst", "fraction", "to_hot", "to_cold", "areas", "cells"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
-    c = _trace(*spheres, helpers=0, model="gray", seed=2)
+    assert np.allclose(_totals(a)[a.areas > 0], 1.0)  # every ray ends somewhere
+    c = _trace(*spheres, helpers=0, seed=2, **kw)
     assert not np.array_equal(a.fraction, c.fraction)
 
 
-@pytest.mark.parametrize("phase, porosity, expansion", [("void", 0.7, 1.3), ("solid", 0.45, 1.0)])
-def test_the_exact_surface_agrees_with_the_boolean_mesh(phase, porosity, expansion):
+@pytest.mark.parametrize(
+    "phase, porosity, expansion, texture, edge",
+    [
+        ("void", 0.7, 1.3, None, 40e-6),
+        ("solid", 0.45, 1.0, None, 40e-6),
+        # the mesh resolves the texture (correlation 0.5 of 75 um) at a finer edge
+        ("void", 0.7, 1.3, {"amplitude": 0.1, "correlation": 0.5}, 20e-6),
+        ("solid", 0.45, 1.0, {"amplitude": 0.1, "correlation": 0.5}, 20e-6),
+    ],
+)
+def test_the_exact_surface_agrees_with_the_boolean_mesh(phase, porosity, expansion, texture, edge):
     """k_radiation of a small foam and of a packed bed of solid spheres at 1000 K: the
-    mesh-free tracer against the boolean mesh at edge 2 dx (a second method); the difference
-    is within a few ray-noise widths and the mesh's own discretisation."""
+    mesh-free tracer against the boolean mesh at edge 2 dx (a second method; textured pores:
+    edge 1 dx); the difference is within a few ray-noise widths and the mesh's own
+    discretisation; textured, the area the rays are emitted from is the mesh's too."""
     from optiporous.config.job import job_config_from_dict
     from optiporous.geometry.mesh import build_mesh
     from optiporous.geometry.sample import LatticeSample, PoreSurfaces, RadiationSurface
@@ -138,6 +205,7 @@ def test_the_exact_surface_agrees_with_the_boolean_mesh(phase, porosity, expansi
                     "size_distribution": {"kind": "monodisperse", "diameter": "150 um"},
                     "porosity": porosity,
                     "expansion": expansion,
+                    **({"texture": texture} if texture else {}),
                 },
                 "packing": {"equilibration_collisions": 20, "growth_rate": 0.05},
             },
@@ -150,7 +218,7 @@ def test_the_exact_surface_agrees_with_the_boolean_mesh(phase, porosity, expansi
         }
     )
     pores = build_geometry(cfg).pores
-    mesh = build_mesh(pores, edge_length=40e-6, engine="boolean")
+    mesh = build_mesh(pores, edge_length=edge, engine="boolean")
     surfaces = {
         "implicit": PoreSurfaces.from_pores(pores),
         "mesh": RadiationSurface.from_mesh(mesh, pores.box),
@@ -162,6 +230,9 @@ def test_the_exact_surface_agrees_with_the_boolean_mesh(phase, porosity, expansi
         ]
 
     k = {name: [k_rad(s, seed) for seed in (0, 1)] for name, s in surfaces.items()}
+    if texture:
+        area = {name: _emitted_area(s, pores.box, cfg.solver) for name, s in surfaces.items()}
+        assert area["implicit"] == pytest.approx(area["mesh"], rel=0.01), area
     mean = {name: np.mean(v) for name, v in k.items()}
     assert mean["implicit"] > 0.1 * mean["mesh"] > 0  # at 1000 K radiation is large
     assert mean["implicit"] == pytest.approx(mean["mesh"], rel=0.03), k

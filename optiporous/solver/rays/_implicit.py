@@ -20,14 +20,9 @@ import numpy as np
 from numba import njit
 
 from optiporous.solver.rays._kernels import exit_of_box
-from optiporous.solver.rays._union import (
-    Scratch,
-    cell_of,
-    exit_of_union,
-    first_hit,
-    inside_other,
-    scaled,
-)
+from optiporous.solver.rays._shape import rough_normal, scaled
+from optiporous.solver.rays._union import Scratch, cell_of, exit_of_union, first_hit, inside_other
+from optiporous.texture import texture_value
 
 #: Counters of :func:`trace_range`: [segments, lost, mirrors, reflections, emitted,
 #: proposals].
@@ -81,9 +76,16 @@ def _latticecell_of(x, nv, half, dx, lat):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _void_normal(m, x, void, cen, rot, inv, out):
+def _void_normal(m, x, void, cen, rot, inv, tx, out):
     """Unit normal of ellipsoid ``m`` at ``x``, pointing into the gas: ``-grad |s|^2`` in a
-    foam (the gas is inside), ``+grad`` around solid pores."""
+    foam (the gas is inside), ``+grad`` around solid pores (textured: of
+    :func:`._shape.rough_normal`)."""
+    if tx.amp > 0.0:
+        rough_normal(m, x, cen, rot, inv, tx, out)
+        if void:
+            for k in range(3):
+                out[k] = -out[k]
+        return
     s0, s1, s2 = scaled(m, x[0] - cen[m, 0], x[1] - cen[m, 1], x[2] - cen[m, 2], cen, rot, inv)
     s0 *= inv[m, 0]
     s1 *= inv[m, 1]
@@ -100,7 +102,7 @@ def _void_normal(m, x, void, cen, rot, inv, out):
 @njit(cache=True, nogil=True)
 def _follow(
     o, d, cur, seg, void, hops, cen, rot, inv, rb2, start, items, h, ng, box, axis, dx, lat, gray,
-    emissivity, max_bounces, max_mirrors, eps, mail, mt, buf_t, buf_m, w, x, nv, t1, t2, stats,
+    emissivity, max_bounces, max_mirrors, eps, mail, mt, buf_t, buf_m, w, x, nv, t1, t2, stats, tx,
 ):  # fmt: skip
     """Follow one ray from ``o`` along ``d`` (in a foam: inside the pore ``cur``) until it is
     absorbed; returns (its ``dst`` code, the last segment id).  Side faces mirror, plates
@@ -114,17 +116,17 @@ def _follow(
         seg += 1
         stats[0] += 1
         if void and hops:
-            t, j, cur = exit_of_union(o, d, texit, cur, cen, rot, inv, rb2, start, items, h, ng)
+            t, j, cur = exit_of_union(o, d, texit, cur, cen, rot, inv, rb2, start, items, h, ng, tx)
         else:
             t, j = first_hit(
                 o, d, texit, seg, void, cen, rot, inv, rb2, start, items, h, ng, mail, mt,
-                buf_t, buf_m, w,
+                buf_t, buf_m, w, tx,
             )  # fmt: skip
         if j >= 0:
             cur = j
             for k in range(3):
                 x[k] = o[k] + t * d[k]
-            _void_normal(j, x, void, cen, rot, inv, nv)
+            _void_normal(j, x, void, cen, rot, inv, tx, nv)
             if gray and nbounce < max_bounces and np.random.random() >= emissivity:
                 for k in range(3):
                     o[k] = min(max(x[k] + eps * nv[k], 0.0), box[k])
@@ -175,6 +177,7 @@ def trace_range(
     max_mirrors,
     eps,
     cap,
+    tx,
 ):
     """Emit and trace the rays of the ellipsoids ``lo:hi``; returns (keys, counters).
 
@@ -187,7 +190,14 @@ def trace_range(
     ellipsoid (the union's surface); it emits one Lambert ray into the gas.  Each ray's key
     is ``src * (ncell + 3) + dst`` with ``src`` the lattice cell half a spacing behind the
     emission point and ``dst`` that of the absorption point, or ``ncell`` (hot plate),
-    ``ncell + 1`` (cold plate), ``ncell + 2`` (lost)."""
+    ``ncell + 1`` (cold plate), ``ncell + 2`` (lost).
+
+    Textured ellipsoids (``tx``, :mod:`._shape`): the point is moved along its direction
+    ``u`` from the centre onto the textured surface, ``q -> q (1 + A n(u))``, and emits
+    ``floor(w + U)`` rays (``U`` uniform in [0, 1)), ``w`` the ratio of the textured surface's
+    area element to the smooth one's (:func:`._shape.rough_normal`): in expectation ``w`` rays
+    per proposal, so the rays are uniform in the textured area at the same density, without
+    a bound on ``w``."""
     np.random.seed(seed)
     ncell = lat[0] * lat[1] * lat[2]
     stride = ncell + 3
@@ -205,6 +215,8 @@ def trace_range(
     o = np.empty(3)
     d = np.empty(3)
     nv = np.empty(3)
+    xf = np.empty(3)  # the hit points and normals of _follow (x, nv: the emission's)
+    nf = np.empty(3)
     t1 = np.empty(3)
     t2 = np.empty(3)
     w = Scratch(np.empty(3, np.int64), np.empty(3, np.int64), np.empty(3), np.empty(3), np.empty(3))
@@ -222,6 +234,8 @@ def trace_range(
             g0, g1, g2 = s0 * inv[m, 0], s1 * inv[m, 1], s2 * inv[m, 2]
             if not sphere and np.random.random() >= math.sqrt(g0 * g0 + g1 * g1 + g2 * g2) * cmin:
                 continue
+            if tx.amp > 0.0:
+                s0, s1, s2 = _onto_texture(m, s0, s1, s2, semi, tx)
             inside = True
             for k in range(3):
                 x[k] = cen[m, k] + (
@@ -230,23 +244,45 @@ def trace_range(
                     + rot[m, k, 2] * semi[m, 2] * s2
                 )
                 inside = inside and 0.0 < x[k] < box[k]
-            if not inside or inside_other(x, m, cen, rot, inv, rb2, start, items, h, ng):
+            if not inside or inside_other(x, m, cen, rot, inv, rb2, start, items, h, ng, tx):
                 continue
-            _void_normal(m, x, void, cen, rot, inv, nv)
+            copies = 1
+            if tx.amp > 0.0:
+                copies = int(
+                    math.floor(rough_normal(m, x, cen, rot, inv, tx, nv) + np.random.random())
+                )
+                if void:
+                    for k in range(3):
+                        nv[k] = -nv[k]
+            else:
+                _void_normal(m, x, void, cen, rot, inv, tx, nv)
             src = _latticecell_of(x, nv, 0.5 * dx, dx, lat)
-            for k in range(3):
-                o[k] = min(max(x[k] + eps * nv[k], 0.0), box[k])
-            _lambert(nv, t1, t2, d)
-            stats[4] += 1
-            dst, seg = _follow(
-                o, d, m, seg, void, hops, cen, rot, inv, rb2, start, items, h, ng, box, axis, dx, lat,
-                gray, emissivity, max_bounces, max_mirrors, eps, mail, mt, buf_t, buf_m, w,
-                x, nv, t1, t2, stats,
-            )  # fmt: skip
-            if nk == keys.shape[0]:
-                grown = np.empty(2 * keys.shape[0] + 16, np.int64)
-                grown[:nk] = keys[:nk]
-                keys = grown
-            keys[nk] = src * stride + dst
-            nk += 1
+            for _copy in range(copies):
+                for k in range(3):
+                    o[k] = min(max(x[k] + eps * nv[k], 0.0), box[k])
+                _lambert(nv, t1, t2, d)
+                stats[4] += 1
+                dst, seg = _follow(
+                    o, d, m, seg, void, hops, cen, rot, inv, rb2, start, items, h, ng, box, axis,
+                    dx, lat, gray, emissivity, max_bounces, max_mirrors, eps, mail, mt, buf_t,
+                    buf_m, w, xf, nf, t1, t2, stats, tx,
+                )  # fmt: skip
+                if nk == keys.shape[0]:
+                    grown = np.empty(2 * keys.shape[0] + 16, np.int64)
+                    grown[:nk] = keys[:nk]
+                    keys = grown
+                keys[nk] = src * stride + dst
+                nk += 1
     return keys[:nk].copy(), stats
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _onto_texture(m, s0, s1, s2, semi, tx):
+    """The point ``s`` of the unit sphere whose ellipsoid point ``q = (a, b, c) s`` is moved
+    along its direction onto the textured surface: ``s (1 + A n(q / |q|))``."""
+    q0, q1, q2 = semi[m, 0] * s0, semi[m, 1] * s1, semi[m, 2] * s2
+    qn = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+    sh = tx.shifts
+    n = texture_value(q0 / qn, q1 / qn, q2 / qn, sh[m, 0], sh[m, 1], sh[m, 2], tx.k, tx.ph)
+    f = 1.0 + tx.amp * n
+    return s0 * f, s1 * f, s2 * f

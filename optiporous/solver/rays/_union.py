@@ -1,12 +1,13 @@
 """Numba kernels of the union of ellipsoids the mesh-free tracer sees (:mod:`.implicit`): the
-grid of the box, which ellipsoid contains a point, the crossings of a line, and the two
-searches for where a ray meets the union's surface.
+grid of the box, which ellipsoid contains a point, and the two searches for where a ray
+meets the union's surface (one ellipsoid, smooth or textured: :mod:`._shape`).
 
 Private: no validation, plain arrays (see :mod:`._implicit` for the ellipsoids' arrays).
 Ellipsoid ``m``: centre ``C_m``, rotation ``R_m`` (columns = local axes), semi-axes
 ``(a, b, c)``; a point ``x`` has local scaled coordinates ``s = diag(1/a, 1/b, 1/c) R_m^T
-(x - C_m)`` and is inside iff ``|s| < 1``.  Along a ray ``x = o + t d`` the surface crossings
-solve ``|s_o + t s_d|^2 = 1``.
+(x - C_m)`` and is inside a smooth one iff ``|s| < 1``.  Along a ray ``x = o + t d`` the
+smooth surface's crossings solve ``|s_o + t s_d|^2 = 1``.  ``tx`` is the
+:class:`._shape.Texture` (``tx.amp == 0``: smooth).
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+
+from optiporous.solver.rays._shape import roots, rough_entry, rough_exit, rough_inside, scaled
 
 
 class Scratch(NamedTuple):
@@ -89,47 +92,17 @@ def cell_of(x, h, n):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def scaled(m, x0, x1, x2, cen, rot, inv):
-    """Local scaled coordinates ``diag(1/a, 1/b, 1/c) R_m^T x`` of an offset (or a
-    direction) ``x`` (``cen`` unused: the caller subtracts the centre)."""
-    s0 = (rot[m, 0, 0] * x0 + rot[m, 1, 0] * x1 + rot[m, 2, 0] * x2) * inv[m, 0]
-    s1 = (rot[m, 0, 1] * x0 + rot[m, 1, 1] * x1 + rot[m, 2, 1] * x2) * inv[m, 1]
-    s2 = (rot[m, 0, 2] * x0 + rot[m, 1, 2] * x1 + rot[m, 2, 2] * x2) * inv[m, 2]
-    return s0, s1, s2
-
-
-@njit(cache=True, nogil=True, inline="always")
-def inside_other(x, m, cen, rot, inv, rb2, start, items, h, ng):
+def inside_other(x, m, cen, rot, inv, rb2, start, items, h, ng, tx):
     """Whether ``x`` lies inside an ellipsoid other than ``m`` (:func:`other_containing`)."""
-    return other_containing(x, m, cen, rot, inv, rb2, start, items, h, ng) >= 0
+    return other_containing(x, m, cen, rot, inv, rb2, start, items, h, ng, tx) >= 0
 
 
 @njit(cache=True, nogil=True, inline="always")
-def other_containing(x, m, cen, rot, inv, rb2, start, items, h, ng):
+def other_containing(x, m, cen, rot, inv, rb2, start, items, h, ng, tx):
     """An ellipsoid other than ``m`` that contains ``x`` (the first of its grid cell's list;
-    the bounding sphere, radius^2 ``rb2``, rejects first), or -1."""
-    return containing_xyz(x[0], x[1], x[2], m, cen, rot, inv, rb2, start, items, h, ng)
-
-
-@njit(cache=True, nogil=True, inline="always")
-def roots(m, o, d, cen, rot, inv):
-    """The two crossings ``t1 <= t2`` of the line ``o + t d`` with ellipsoid ``m``
-    (``inf, -inf`` if it misses), by the cancellation-free quadratic formula."""
-    p0, p1, p2 = scaled(m, o[0] - cen[m, 0], o[1] - cen[m, 1], o[2] - cen[m, 2], cen, rot, inv)
-    e0, e1, e2 = scaled(m, d[0], d[1], d[2], cen, rot, inv)
-    a = e0 * e0 + e1 * e1 + e2 * e2
-    b = p0 * e0 + p1 * e1 + p2 * e2
-    c = p0 * p0 + p1 * p1 + p2 * p2 - 1.0
-    disc = b * b - a * c
-    if disc < 0.0:
-        return np.inf, -np.inf
-    s = math.sqrt(disc)
-    q = -(b + s) if b >= 0.0 else -b + s
-    if q == 0.0:
-        return 0.0, 0.0
-    r1 = q / a
-    r2 = c / q
-    return (r1, r2) if r1 <= r2 else (r2, r1)
+    the bounding sphere, radius^2 ``rb2``, rejects first; textured ones by
+    :func:`._shape.rough_inside`), or -1."""
+    return containing_xyz(x[0], x[1], x[2], m, cen, rot, inv, rb2, start, items, h, ng, tx)
 
 
 #: Most pores a ray crosses in one segment before the walk gives up (it never has in the
@@ -138,7 +111,7 @@ MAX_HOPS = 10000
 
 
 @njit(cache=True, nogil=True, inline="always")
-def exit_of_union(o, d, texit, cur, cen, rot, inv, rb2, start, items, h, ng):
+def exit_of_union(o, d, texit, cur, cen, rot, inv, rb2, start, items, h, ng, tx):
     """Where a ray in the gas of a foam (inside the pore ``cur``) leaves the union of the
     pores: ``(t, pore, cur)``; ``(inf, -1, cur)`` if it reaches the box (``texit``) first,
     ``cur`` then the pore it is in there.
@@ -147,15 +120,21 @@ def exit_of_union(o, d, texit, cur, cen, rot, inv, rb2, start, items, h, ng):
     root ``t2``); if that point lies inside another pore, the ray goes on in that one, up to
     its own ``t2`` (further on: the point is strictly inside it), and so on through the
     windows; the first exit point inside no other pore is on the union's surface, and no
-    point before it is (each was inside a pore)."""
+    point before it is (each was inside a pore).  A textured pore is not convex: the ray
+    leaves it at its first exit after the point it entered it (:func:`._shape.rough_exit`),
+    and may come back to it later."""
+    t = 0.0
     for _ in range(MAX_HOPS):
-        t = roots(cur, o, d, cen, rot, inv)[1]
+        if tx.amp > 0.0:
+            t = rough_exit(cur, o, d, t, cen, rot, inv, tx)
+        else:
+            t = roots(cur, o, d, cen, rot, inv)[1]
         if t >= texit:
             return np.inf, -1, cur
         x0 = o[0] + t * d[0]
         x1 = o[1] + t * d[1]
         x2 = o[2] + t * d[2]
-        nxt = containing_xyz(x0, x1, x2, cur, cen, rot, inv, rb2, start, items, h, ng)
+        nxt = containing_xyz(x0, x1, x2, cur, cen, rot, inv, rb2, start, items, h, ng, tx)
         if nxt < 0:
             return t, cur, cur
         cur = nxt
@@ -163,7 +142,7 @@ def exit_of_union(o, d, texit, cur, cen, rot, inv, rb2, start, items, h, ng):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def containing_xyz(x0, x1, x2, m, cen, rot, inv, rb2, start, items, h, ng):
+def containing_xyz(x0, x1, x2, m, cen, rot, inv, rb2, start, items, h, ng, tx):
     """:func:`other_containing` of the point ``(x0, x1, x2)``."""
     g = (cell_of(x0, h[0], ng[0]) * ng[1] + cell_of(x1, h[1], ng[1])) * ng[2] + cell_of(
         x2, h[2], ng[2]
@@ -178,14 +157,18 @@ def containing_xyz(x0, x1, x2, m, cen, rot, inv, rb2, start, items, h, ng):
         if p0 * p0 + p1 * p1 + p2 * p2 >= rb2[e]:
             continue
         s0, s1, s2 = scaled(e, p0, p1, p2, cen, rot, inv)
-        if s0 * s0 + s1 * s1 + s2 * s2 < 1.0:
+        r2 = s0 * s0 + s1 * s1 + s2 * s2
+        if tx.amp > 0.0:
+            if rough_inside(e, p0, p1, p2, r2, rot, tx):
+                return e
+        elif r2 < 1.0:
             return e
     return -1
 
 
 @njit(cache=True, nogil=True, inline="always")
 def first_hit(
-    o, d, texit, seg, void, cen, rot, inv, rb2, start, items, h, ng, mail, mt, buf_t, buf_m, w
+    o, d, texit, seg, void, cen, rot, inv, rb2, start, items, h, ng, mail, mt, buf_t, buf_m, w, tx
 ):
     """The first point before ``texit`` where the ray ``o + t d`` (``t > 0``) meets the union's
     surface: ``(t, ellipsoid)``, or ``(inf, -1)``.
@@ -195,7 +178,9 @@ def first_hit(
     larger root) at a point inside no other; in the gas around solid pores it meets the union
     where it enters an ellipsoid (the smaller root).  ``mail``/``mt`` keep each ellipsoid's
     root for the segment ``seg`` (tested once however many cells it spans; the bounding
-    sphere, radius^2 ``rb2``, rejects first).  ``w`` is scratch: (4, 3) float64."""
+    sphere, radius^2 ``rb2``, rejects first).  ``w`` is scratch: (4, 3) float64.  Textured
+    ellipsoids: their first entry (:func:`._shape.rough_entry`; around solid pores only — a
+    foam's textured pores leave by :func:`exit_of_union`)."""
     i = w.i
     step = w.step
     tmax = w.tmax
@@ -232,8 +217,11 @@ def first_hit(
                 if p0 * p0 + p1 * p1 + p2 * p2 - pd * pd >= rb2[m]:
                     mt[m] = -1.0
                     continue
-                r1, r2 = roots(m, o, d, cen, rot, inv)
-                mt[m] = r2 if void else r1
+                if tx.amp > 0.0:
+                    mt[m] = rough_entry(m, o, d, cen, rot, inv, tx)
+                else:
+                    r1, r2 = roots(m, o, d, cen, rot, inv)
+                    mt[m] = r2 if void else r1
             t = mt[m]
             if t > 0.0 and t >= t_in and t <= t_out:
                 # insertion into the sorted candidates of this cell
@@ -250,7 +238,7 @@ def first_hit(
                 return buf_t[c], buf_m[c]
             for k in range(3):
                 x[k] = o[k] + buf_t[c] * d[k]
-            if not inside_other(x, buf_m[c], cen, rot, inv, rb2, start, items, h, ng):
+            if not inside_other(x, buf_m[c], cen, rot, inv, rb2, start, items, h, ng, tx):
                 return buf_t[c], buf_m[c]
         if t_out >= texit:
             return np.inf, -1

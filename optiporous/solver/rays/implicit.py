@@ -22,6 +22,16 @@ and is absorbed by the cell half a spacing behind its absorption point — the r
 lattice's particles have.  An element's exchange fraction to another is the fraction of its
 rays that the other absorbed, its area the rays it emitted times :math:`1/\rho`.
 
+Textured pores
+--------------
+The surface ``r(u) = r_0(u) (1 + A n(u))`` (:mod:`optiporous.texture`) lies in the shell
+between the ellipsoids scaled by ``1 -+ 3A``; a ray's crossing is the first change of sign
+of ``F = rho - 1 - A n(u)`` along it in that shell, found by a scan and refined by regula
+falsi (:mod:`._shape`).  An emission point of the ellipsoid is moved along its direction from
+the centre onto the textured surface and emits, in expectation, as many rays as the ratio of
+the textured area element to the smooth one (``floor(w + U)``), so the rays stay uniform in
+the textured area.
+
 References: Amanatides & Woo, "A fast voxel traversal algorithm for ray tracing",
 Eurographics 1987 (the grid walk); Modest, *Radiative Heat Transfer* (3rd ed., 2013), ch. 8.
 """
@@ -34,8 +44,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from optiporous import fixedmath as fm
-from optiporous.solver.rays import _implicit, _kernels, _union, pool
+from optiporous.solver.rays import _implicit, _kernels, _shape, _union, pool
 from optiporous.solver.rays.tracer import NUDGE, Exchange, PendingExchange, read_only
+from optiporous.texture import N_CLIP
 
 __all__ = ["CellExchange", "start_implicit_exchange"]
 
@@ -67,6 +78,20 @@ def _grid(box: np.ndarray, radii: np.ndarray) -> np.ndarray:
         h *= 1.05
 
 
+def _texture(texture: tuple | None, m: int) -> _shape.Texture:
+    """The kernels' :class:`._shape.Texture` (``amp = 0`` and empty arrays: smooth)."""
+    if texture is None or float(texture[0]) == 0.0:
+        return _shape.Texture(0.0, np.zeros((0, 3)), np.zeros((3, 0)), np.zeros(0), 0.0)
+    amp, shifts, k, ph, correlation = texture
+    return _shape.Texture(
+        float(amp),
+        np.ascontiguousarray(shifts, dtype=np.float64).reshape(m, 3),
+        np.ascontiguousarray(k, dtype=np.float64).reshape(3, -1),
+        np.ascontiguousarray(ph, dtype=np.float64).reshape(-1),
+        min(0.25 * float(correlation), 0.25),
+    )
+
+
 def start_implicit_exchange(
     centres,
     semi_axes,
@@ -85,6 +110,7 @@ def start_implicit_exchange(
     max_mirrors: int = 1000,
     helpers: int | None = None,
     exit_search: str = "hops",
+    texture: tuple | None = None,
 ) -> PendingExchange:
     """Exchange factors between the lattice cells under the surface of a union of ellipsoids,
     begun on ``helpers`` background threads (default: the usable cores minus one).
@@ -113,7 +139,12 @@ def start_implicit_exchange(
         How a ray in the gas of a foam finds where it leaves the union: from pore to pore
         through the windows (``hops``, :func:`._union.exit_of_union`), or by walking the
         grid cells and testing every ellipsoid there (``grid``, as around solid pores).  Both
-        give the same bits; ``grid`` is the check of ``hops``.
+        give the same bits; ``grid`` is the check of ``hops`` (smooth pores only).
+    texture : (amplitude, shifts, wave_vectors, phases, correlation), optional
+        Textured ellipsoids (:mod:`optiporous.texture`): ``r(u) = r_0(u) (1 + A n(u))`` with
+        each ellipsoid's field shift (M, 3), the field's modes (3, Q) and (Q,), and its
+        correlation length; the rays scan for the surface in steps of a quarter of it (at
+        most a quarter of the smallest semi-axis; :mod:`._shape`).
 
     Returns
     -------
@@ -125,9 +156,12 @@ def start_implicit_exchange(
     rot = np.ascontiguousarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
     b = np.ascontiguousarray(box, dtype=np.float64)
     lat = np.ascontiguousarray(lattice, dtype=np.int64)
+    tx = _texture(texture, len(cen))
+    if tx.amp > 0.0 and void and exit_search != "hops":
+        raise ValueError("exit_search='grid' traces smooth pores only; textured foams hop")
     srt = np.sort(semi, axis=1)
     lam = float(rays_per_area) * 4.0 * np.pi * srt[:, 1] * srt[:, 2]  # proposals per ellipsoid
-    radii = srt[:, 2] * (1.0 + 1e-9) + 1e-12 * float(b.max())
+    radii = srt[:, 2] * (1.0 + N_CLIP * tx.amp) * (1.0 + 1e-9) + 1e-12 * float(b.max())
     ng = _grid(b, radii) if len(radii) else np.ones(3, np.int64)
     h = b / ng
     start, items = _union.build_grid(cen, radii, h, ng)
@@ -147,7 +181,7 @@ def start_implicit_exchange(
 
     def one(lo: int, hi: int, s: int):
         cap = int(cum[hi] - cum[lo]) + 1024
-        keys, stats = _implicit.trace_range(lo, hi, s, *args, cap)
+        keys, stats = _implicit.trace_range(lo, hi, s, *args, cap, tx)
         keys.sort(kind="stable")  # radix sort, on the range's thread
         return _kernels.runs(keys, np.zeros(0, np.int64)), stats
 
