@@ -130,7 +130,7 @@ def _radiation_case(pores, n: int) -> dict:
     k_radiation on the boolean mesh at edge 2 dx for comparison (two ray seeds each)."""
     from optiporous.geometry.mesh import build_mesh
     from optiporous.geometry.sample import LatticeSample, RadiationSurface
-    from optiporous.job import RADIATION_ENGINE, conductivity
+    from optiporous.job import conductivity
     from optiporous.solver.job import solve_pores
 
     dx = 1e-3 / n
@@ -148,7 +148,7 @@ def _radiation_case(pores, n: int) -> dict:
         "k_radiation_W_mK"
     ]]  # fmt: skip
     t0 = time.perf_counter()
-    mesh = build_mesh(pores, edge_length=2 * dx, engine=RADIATION_ENGINE)
+    mesh = build_mesh(pores, edge_length=2 * dx, engine="boolean")
     mesh_s = time.perf_counter() - t0
     surface = RadiationSurface.from_mesh(mesh, pores.box)
     k_mesh = [

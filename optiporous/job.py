@@ -6,13 +6,12 @@ optimizer's best design through its geometry half, :func:`write_geometry`.  The 
 
 1. :func:`build_geometry`: the pores (generated at the target porosity, or read from
    ``geometry.pores_file``) and their metrics;
-2. with files: ``pores.csv``, ``slices.png``, the mesh (``mesh.export``, or the radiation's
-   mesh of textured pores), ``mesh.png``, ``metrics.json``;
+2. with files: ``pores.csv``, ``slices.png``, the mesh and ``mesh.png`` (``mesh.export``),
+   ``metrics.json``;
 3. the solver's inputs, built by the geometry: a :class:`~optiporous.geometry.sample.
-   LatticeSample` and, for radiation, the exact pore surfaces (:class:`~optiporous.geometry.
-   sample.PoreSurfaces`: no mesh) or, for textured pores, a mesh
-   (:class:`~optiporous.geometry.sample.RadiationSurface`); :func:`radiation_surface` is the
-   one place that decides which serves the rays;
+   LatticeSample` and, for radiation, the exact pore surfaces, smooth or textured
+   (:class:`~optiporous.geometry.sample.PoreSurfaces`: no mesh is built for the rays;
+   :func:`radiation_surface`);
 4. :func:`optiporous.solver.job.solve_pores` → a :class:`~optiporous.solver.job.Solution`
    (3 and 4 together: :func:`conductivity`, also for a PoreSet without a job config);
 5. with files: ``temperature.png`` (one per heat-flow axis) and ``result.json``.
@@ -31,13 +30,11 @@ from typing import Any
 
 from optiporous.config.schema import JobConfig, SolverConfig
 from optiporous.geometry.pores import PoreSet
-from optiporous.geometry.sample import LatticeSample, PoreSurfaces, RadiationSurface
+from optiporous.geometry.sample import LatticeSample, PoreSurfaces
 from optiporous.io import atomic_write_json
 from optiporous.solver.job import Solution
 
 __all__ = [
-    "RADIATION_EDGE",
-    "RADIATION_ENGINE",
     "Geometry",
     "JobResult",
     "build_geometry",
@@ -48,18 +45,6 @@ __all__ = [
 ]
 
 Progress = Callable[[str], None]
-
-#: Default edge length of the radiation mesh, in lattice spacings: a triangle of edge 2 dx has
-#: about the area of 1.7 surface particles; the exchange runs between particles, so finer
-#: triangles only add rays.
-RADIATION_EDGE = 2.0
-#: Mesh engine of the pore surfaces the rays are traced on where they need a mesh (textured
-#: pores; smooth ones are traced on their exact surfaces, :class:`PoreSurfaces`), whatever
-#: ``mesh.engine`` (the exported geometry's): the boolean engine's.  The contour engine
-#: samples the pore field on nodes one edge apart, so it loses pores smaller than ~2 edges
-#: and narrows the windows between pores, which biases the radiative conductivity high
-#: (figures: ``benchmarks/README.md``, "Radiation mesh").
-RADIATION_ENGINE = "boolean"
 
 
 @dataclass(frozen=True)
@@ -73,7 +58,7 @@ class Geometry:
         JSON-ready metrics (``metrics.json``): porosity, its error, pore statistics, the
         calibration, ``generate_s`` and, where a mesh was built, ``mesh``.
     mesh : trimesh.Trimesh or None
-        The sample mesh built with the files (exported, or the radiation's), else None.
+        The sample mesh built with the files (``mesh.export``), else None.
     mesh_engine : str or None
         The engine that built ``mesh``.
     """
@@ -145,18 +130,9 @@ def _spacing(box, resolution: float) -> float:
     return float(box[0]) / lattice_shape(box, resolution)[0]
 
 
-def _rays_edge(edge_length: float | None, box, resolution: float) -> float:
-    return edge_length or RADIATION_EDGE * _spacing(box, resolution)
-
-
-def write_geometry(
-    cfg: JobConfig, out: Path, progress: Progress | None = None, *, for_rays: bool = False
-) -> Geometry:
+def write_geometry(cfg: JobConfig, out: Path, progress: Progress | None = None) -> Geometry:
     """The geometry stage with its files in ``out``: pores.csv, slices.png, metrics.json and,
-    where ``mesh.export`` is set or ``for_rays`` (radiation) and the pores are textured (their
-    rays need a mesh), the mesh (+ mesh.png).  A mesh of the radiation's engine serves the
-    rays too (:func:`radiation_surface`).
-    """
+    where ``mesh.export`` is set, the mesh (+ mesh.png)."""
     from optiporous.geometry.pictures import plot_slices
     from optiporous.geometry.pores_io import write_pores_csv
 
@@ -171,68 +147,38 @@ def write_geometry(
         pores, out / "slices.png", title=f"porosity {por:.4f}, {pores.n:,} pores", heat_axis=heat
     )
     mesh = engine = None
-    if cfg.mesh.export is not None or (for_rays and pores.texture_amplitude > 0):
+    if cfg.mesh.export is not None:
         from optiporous.geometry.mesh import build_mesh, export_mesh, mesh_metrics
         from optiporous.geometry.pictures import render_mesh
 
         t1 = time.perf_counter()
-        engine = cfg.mesh.engine if cfg.mesh.export is not None else RADIATION_ENGINE
-        edge = (
-            _rays_edge(cfg.mesh.edge_length, cfg.geometry.box, cfg.solver.resolution)
-            if for_rays and engine == RADIATION_ENGINE
-            else cfg.mesh.edge_length or cfg.solver.resolution
-        )
+        engine = cfg.mesh.engine
+        edge = cfg.mesh.edge_length or cfg.solver.resolution
         say(f"meshing ({engine}) with edge length {edge:.3g} m")
         mesh = build_mesh(pores, edge_length=edge, progress=say, engine=engine)
         metrics["mesh"] = {**mesh_metrics(mesh, pores), "mesh_s": time.perf_counter() - t1}
-        if cfg.mesh.export is not None:
-            target = Path(cfg.mesh.export)
-            if not target.is_absolute():
-                target = out / target
-            export_mesh(mesh, target)
-            metrics["mesh"]["path"] = str(target)
+        target = Path(cfg.mesh.export)
+        if not target.is_absolute():
+            target = out / target
+        export_mesh(mesh, target)
+        metrics["mesh"]["path"] = str(target)
         render_mesh(mesh, out / "mesh.png", heat_axis=heat)
     atomic_write_json(out / "metrics.json", metrics)
     return Geometry(pores, metrics, mesh, engine)
 
 
-def radiation_surface(
-    pores: PoreSet,
-    solver: SolverConfig,
-    *,
-    mesh=None,
-    edge_length: float | None = None,
-    progress: Progress | None = None,
-) -> RadiationSurface | PoreSurfaces | None:
-    """The pore surfaces the rays are traced on (None without radiation): the one place that
-    decides what serves the rays.
-
-    Smooth pores: their exact surfaces (:class:`PoreSurfaces`; no mesh is built).  Textured
-    pores: ``mesh`` where given (it must be one of :data:`RADIATION_ENGINE`); otherwise a
-    mesh of that engine at ``edge_length`` or :data:`RADIATION_EDGE` lattice spacings.
-    """
+def radiation_surface(pores: PoreSet, solver: SolverConfig) -> PoreSurfaces | None:
+    """The pore surfaces the rays are traced on (None without radiation): the pores' exact
+    surfaces, smooth or textured (:class:`PoreSurfaces`; no mesh is built for the rays)."""
     if not solver.radiation.enabled:
         return None
-    if pores.texture_amplitude == 0:
-        return PoreSurfaces.from_pores(pores)
-    if mesh is None:
-        from optiporous.geometry.mesh import build_mesh
-
-        mesh = build_mesh(
-            pores,
-            edge_length=_rays_edge(edge_length, pores.box, solver.resolution),
-            progress=progress,
-            engine=RADIATION_ENGINE,
-        )
-    return RadiationSurface.from_mesh(mesh, pores.box)
+    return PoreSurfaces.from_pores(pores)
 
 
 def conductivity(
     pores: PoreSet,
     solver: SolverConfig,
     *,
-    mesh=None,
-    edge_length: float | None = None,
     seed: int = 0,
     progress: Progress | None = None,
 ) -> Solution:
@@ -243,10 +189,6 @@ def conductivity(
     ----------
     pores : PoreSet
     solver : SolverConfig
-    mesh : trimesh.Trimesh, optional
-        A sample mesh of :data:`RADIATION_ENGINE` for the rays (built when needed and None).
-    edge_length : float, optional
-        Edge of the rays' mesh where it is built (m; default :data:`RADIATION_EDGE` dx).
     seed : int
         Seed of the rays and of the sample's Monte-Carlo pore fraction.
 
@@ -259,11 +201,9 @@ def conductivity(
     from optiporous.solver.lattice import check_memory, lattice_shape
 
     shape = lattice_shape(pores.box, solver.resolution)
-    check_memory(shape, float(pores.box[0]) / shape[0])  # before the rays' mesh is built
+    check_memory(shape, float(pores.box[0]) / shape[0])  # before the phases are built
     t0 = time.perf_counter()
-    surface = radiation_surface(
-        pores, solver, mesh=mesh, edge_length=edge_length, progress=progress
-    )
+    surface = radiation_surface(pores, solver)
     mesh_s = time.perf_counter() - t0 if surface is not None else 0.0
     sol = solve_pores(
         LatticeSample(pores, int(seed)), solver, surface=surface, seed=int(seed), progress=progress
@@ -292,16 +232,8 @@ def run_job(cfg: JobConfig, out: Path | None = None, progress: Progress | None =
     if out is None:
         geo = build_geometry(cfg, progress=progress)
     else:
-        geo = write_geometry(cfg, out, progress, for_rays=cfg.solver.radiation.enabled)
-    rays_mesh = geo.mesh if geo.mesh_engine == RADIATION_ENGINE else None
-    sol = conductivity(
-        geo.pores,
-        cfg.solver,
-        mesh=rays_mesh,
-        edge_length=cfg.mesh.edge_length,
-        seed=int(cfg.geometry.seed),
-        progress=progress,
-    )
+        geo = write_geometry(cfg, out, progress)
+    sol = conductivity(geo.pores, cfg.solver, seed=int(cfg.geometry.seed), progress=progress)
     m = geo.metrics
     values = {
         "k_eff_W_mK": sol["k_eff_W_mK"],

@@ -135,8 +135,8 @@ RADIATION = Section(
             "rays_per_element",
             integer(ge=1),
             doc="Cosine-distributed rays per surface element: per (2 dx)^2 of the exact pore "
-            "surfaces, or per pore surface in a 2x2x2 block of lattice cells on a mesh "
-            "(textured pores, images). More rays, less noise in k_radiation (0.17 % at 64, "
+            "surfaces (smooth or textured), or per pore surface in a 2x2x2 block of lattice "
+            "cells on an image's mesh. More rays, less noise in k_radiation (0.17 % at 64, "
             "0.7 % at 16 on the paper's foam).",
         ),
     ),
@@ -261,8 +261,7 @@ MESH = Section(
             "edge_length",
             quantity("length", gt=0.0),
             nullable=True,
-            doc="Target triangle edge (the contour grid spacing); `null`: `solver.resolution` "
-            "(2 lattice spacings for the radiation's mesh).",
+            doc="Target triangle edge (the contour grid spacing); `null`: `solver.resolution`.",
         ),
         Field(
             "engine",

@@ -363,31 +363,6 @@ def test_rays_traced_alongside_the_conduction_solve_change_nothing(monkeypatch):
         assert ahead["directions"][name]["radiation"]["n_rays"] > 0
 
 
-def test_radiation_mesh_is_the_exact_surface_and_converged():
-    # the rays are traced on the boolean engine's exact pore surfaces (the contour engine's
-    # marching cubes narrow the windows and lose small pores: +22 % k_rad here at edge 2 dx);
-    # at the default edge 2 dx, k_rad agrees with a mesh four times finer (Monte-Carlo noise
-    # of 64 rays per element ~1 %)
-    from optiporous.geometry.mesh import build_mesh
-
-    pores = _random_spheres(200, 0.6, 1e-3, np.random.default_rng(9), overlap=True)
-    dx = 1e-3 / 24  # pore diameter 4.3 dx
-    c = cfg(
-        resolution=dx,
-        T_hot=1100.0,
-        T_cold=1000.0,
-        extrapolation="none",
-        radiation=RadiationConfig(enabled=True, rays_per_element=64),
-    )
-    res = conductivity(pores, c)
-    default = res["k_radiation_W_mK"]
-    assert default > 0.05 * res["k_eff_W_mK"]  # radiation matters here
-    exact = build_mesh(pores, edge_length=2 * dx, engine="boolean")
-    assert conductivity(pores, c, mesh=exact)["k_radiation_W_mK"] == default
-    fine = build_mesh(pores, edge_length=dx / 2, engine="boolean")
-    assert conductivity(pores, c, mesh=fine)["k_radiation_W_mK"] == pytest.approx(default, rel=0.03)
-
-
 def test_a_failing_solve_leaves_no_ray_tracing_behind(monkeypatch):
     import threading
 
