@@ -197,10 +197,11 @@ def radiative_links(
 
 
 def start_trace(
-    vertices, faces, box, axis: int, radiation, seed: int, rays=None
+    vertices, faces, box, axis: int, radiation, seed: int, rays=None, scene=None
 ) -> PendingExchange:
-    """Exchange factors of ``faces`` for a ``RadiationConfig`` (``rays``: per triangle), traced
-    on background threads; ``.result()`` gives the :class:`Exchange` (see
+    """Exchange factors of ``faces`` for a ``RadiationConfig`` (``rays``: per triangle;
+    ``scene``: their Embree scene, shared by the directions), traced on background threads;
+    ``.result()`` gives the :class:`Exchange` (see
     :func:`optiporous.solver.rays.start_exchange_factors`)."""
     return start_exchange_factors(
         vertices,
@@ -211,6 +212,7 @@ def start_trace(
         model=radiation.model,
         seed=seed,
         rays_per_element=radiation.rays_per_element if rays is None else rays,
+        scene=scene,
     )
 
 

@@ -37,7 +37,10 @@ class Traces:
         self.surface = surface
         self.implicit = self.on and surface.kind == "implicit"
         if self.on and not self.implicit:
+            from optiporous.solver.rays import shared_scene
+
             self.v, self.f = surface.vertices, surface.faces
+            self.scene = shared_scene(self.v, self.f, box)  # built once, for every direction
 
     def describe(self) -> str:
         """What the rays are traced on, for the progress line."""
@@ -68,6 +71,7 @@ class Traces:
             self.solver.radiation,
             self.seed,
             rays=self.rays,
+            scene=self.scene,
         )
 
     def start(self, i: int) -> None:

@@ -363,6 +363,34 @@ def test_rays_traced_alongside_the_conduction_solve_change_nothing(monkeypatch):
         assert ahead["directions"][name]["radiation"]["n_rays"] > 0
 
 
+def test_the_directions_of_a_mesh_share_one_embree_scene(monkeypatch):
+    """A mesh surface (as an image's) traced for two heat-flow directions: one Embree scene
+    is built, and each direction gets the exchange a trace of its own would give."""
+    from embreex import rtcore_scene
+
+    from optiporous.geometry.mesh import build_mesh
+    from optiporous.geometry.sample import LatticeSample, RadiationSurface
+    from optiporous.solver.job import solve_pores
+
+    pores = _random_spheres(30, 0.5, 1e-3, np.random.default_rng(8), overlap=True)
+    surface = RadiationSurface.from_mesh(build_mesh(pores, 1e-4, engine="boolean"), pores.box)
+    c = cfg(
+        resolution=1e-3 / 20,
+        direction=["x", "z"],
+        T_hot=1100.0,
+        T_cold=1000.0,
+        radiation=RadiationConfig(enabled=True, rays_per_element=16),
+    )
+    built = []
+    scene = rtcore_scene.EmbreeScene
+    monkeypatch.setattr(rtcore_scene, "EmbreeScene", lambda **kw: built.append(1) or scene(**kw))
+    both = solve_pores(LatticeSample(pores), c, surface=surface, seed=3)
+    assert len(built) == 1
+    alone = solve_pores(LatticeSample(pores), cfg(**{**c.__dict__, "direction": ["z"]}),
+                        surface=surface, seed=3)  # fmt: skip
+    assert both["directions"]["z"]["k_radiation_W_mK"] == alone["k_radiation_W_mK"] > 0
+
+
 def test_a_failing_solve_leaves_no_ray_tracing_behind(monkeypatch):
     import threading
 

@@ -19,6 +19,7 @@ from optiporous.solver.rays.tracer import (
     Exchange,
     PendingExchange,
     exchange_factors,
+    shared_scene,
     start_exchange_factors,
 )
 
@@ -27,6 +28,7 @@ __all__ = [
     "Exchange",
     "PendingExchange",
     "exchange_factors",
+    "shared_scene",
     "start_exchange_factors",
     "usable_threads",
 ]

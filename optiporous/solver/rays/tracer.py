@@ -87,7 +87,14 @@ from optiporous.solver.rays import _kernels, pool
 from optiporous.solver.rays.checks import validate_inputs
 from optiporous.solver.rays.scene import LazyScene, trace_range
 
-__all__ = ["NUDGE", "Exchange", "PendingExchange", "exchange_factors", "start_exchange_factors"]
+__all__ = [
+    "NUDGE",
+    "Exchange",
+    "PendingExchange",
+    "exchange_factors",
+    "shared_scene",
+    "start_exchange_factors",
+]
 
 #: Origins of emitted and re-emitted rays are moved this far (relative to the largest box
 #: edge) off their triangle along its normal. Embree works in float32 (after centring the
@@ -264,6 +271,13 @@ class PendingExchange:
         return self._finish(None if self._pool is None else self._pool.result())
 
 
+def shared_scene(vertices, faces, box) -> LazyScene:
+    """The Embree scene of the triangles ``faces`` on ``vertices`` in the ``box`` (built on
+    first use), for several :func:`start_exchange_factors` calls on the same triangles."""
+    v = np.asarray(vertices, dtype=np.float64)
+    return LazyScene(v, np.asarray(faces), 0.5 * np.asarray(box, dtype=np.float64))
+
+
 def start_exchange_factors(
     vertices,
     faces,
@@ -278,13 +292,16 @@ def start_exchange_factors(
     max_mirrors=1000,
     batch=1 << 20,
     helpers: int | None = None,
+    scene: LazyScene | None = None,
 ) -> PendingExchange:
     """:func:`exchange_factors` (same parameters, checked now) begun on ``helpers`` background
     threads (default: the usable cores minus one), so that the caller can do other work —
     the conduction solve — meanwhile; :meth:`PendingExchange.result` joins in with the calling
     thread and returns the same :class:`Exchange` as :func:`exchange_factors` (the ray ranges
     and their random streams are fixed). ``trace_s`` is the wall time from the start of the
-    first range to the end of the last one, shared cores included.
+    first range to the end of the last one, shared cores included.  ``scene``: the Embree
+    scene of these triangles from an earlier call (:func:`shared_scene`; the heat-flow
+    directions of one sample share it), else it is built here.
     """
     (v, f, b, axis, emissivity, model, R, max_bounces, max_mirrors, batch) = validate_inputs(
         vertices,
@@ -305,7 +322,7 @@ def start_exchange_factors(
         return PendingExchange(lambda parts: empty)
 
     center = 0.5 * b  # centre the float32 geometry: halves its rounding
-    scene = LazyScene(v, f, center)
+    scene = LazyScene(v, f, center) if scene is None else scene
     eps = NUDGE * float(b.max())
     gray = model == "gray"
 
