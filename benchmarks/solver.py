@@ -18,10 +18,12 @@ Cases:
   up first (imports, numba caches);
 * ``paper_job`` (size ignored): a paper-study job (1.5 mm, paper PSD, 75 %, 25 um) end to end
   with files, with and without radiation, three times alternating, on one pinned core with
-  ``OMP_NUM_THREADS=1`` as a study worker runs it (target: ratio <= 1.3).
+  ``OMP_NUM_THREADS=1`` as a study worker runs it (target: ratio <= 1.3);
+* ``paper_job_textured``: the same foam with textured pores (amplitude 0.1, correlation 0.5),
+  the rays on the textured surfaces (no mesh); one pair (each job takes about a minute).
 
     python benchmarks/solver.py [--sizes 46 100 200] [--cases conduction explicit radiation]
-    python benchmarks/solver.py --sizes 0 --cases paper_job
+    python benchmarks/solver.py --sizes 0 --cases paper_job paper_job_textured
 """
 
 from __future__ import annotations
@@ -178,10 +180,11 @@ def _radiation_case(pores, n: int) -> dict:
     )
 
 
-def paper_job(repeats: int = 3) -> None:
+def paper_job(repeats: int = 3, texture: dict | None = None) -> None:
     """A paper-study job (``studies/paper_porosity.yaml`` at 75 %) end to end (geometry,
     phases, rays, both solves, files) with and without radiation, alternating, on one core
-    as a study worker runs it (``OMP_NUM_THREADS=1``, pinned): the ratio of the walls."""
+    as a study worker runs it (``OMP_NUM_THREADS=1``, pinned): the ratio of the walls
+    (``texture``: the pores textured)."""
     import os
     import tempfile
     from pathlib import Path
@@ -197,7 +200,7 @@ def paper_job(repeats: int = 3) -> None:
                 "geometry": {
                     "box": ["1.5 mm"] * 3,
                     "seed": seed,
-                    "pores": FOAMS["paper"],
+                    "pores": {**FOAMS["paper"], **({"texture": texture} if texture else {})},
                     "packing": {"equilibration_collisions": 50, "growth_rate": 0.05},
                 },
                 "solver": {
@@ -221,7 +224,7 @@ def paper_job(repeats: int = 3) -> None:
     print(
         json.dumps(
             {
-                "case": "paper_job",
+                "case": "paper_job_textured" if texture else "paper_job",
                 "n_particles": r.values["n_particles"],
                 "n_pores": r.values["n_pores"],
                 "wall_conduction_s": walls[False],
@@ -245,6 +248,9 @@ def main() -> None:
     if a.worker and a.worker[0] == "paper_job":
         paper_job()
         return
+    if a.worker and a.worker[0] == "paper_job_textured":
+        paper_job(1, texture={"amplitude": 0.1, "correlation": 0.5})
+        return
     if a.worker:
         print(json.dumps(worker(a.worker[0], int(a.worker[1]))))
         return
@@ -256,7 +262,7 @@ def main() -> None:
         for n in a.sizes:
             if case == "explicit" and n > 60:
                 continue  # explicit: 1e5 only
-            env = {**os.environ, "OMP_NUM_THREADS": "1"} if case == "paper_job" else None
+            env = {**os.environ, "OMP_NUM_THREADS": "1"} if case.startswith("paper_job") else None
             out = subprocess.run(
                 [sys.executable, __file__, "--worker", case, str(n)],
                 capture_output=True,
