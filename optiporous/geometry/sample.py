@@ -3,8 +3,8 @@
 The solver (:func:`optiporous.solver.job.solve_pores`) is handed a :class:`LatticeSample` and,
 for radiation, the exact pore surfaces (:class:`PoreSurfaces`: the ellipsoids, textured or
 smooth, and periodic images that cut the box) or a mesh's triangles
-(:class:`RadiationSurface`: images, meshes); it does not reach into the geometry.  The sample answers three
-questions about a cubic lattice of spacing ``dx`` filling the box:
+(:class:`RadiationSurface`: images, meshes); it does not reach into the geometry.  The
+sample answers three questions about a cubic lattice of spacing ``dx`` filling the box:
 
 * the pore fraction (and surface normal) of every cell, for composite particles
   (:func:`optiporous.geometry.cells.cell_fractions`);
