@@ -11,7 +11,8 @@ n is clipped to +-3 (3 standard deviations). The textured surface in local coord
 ``r(u) = r_0(u) (1 + A n(u))``, ``r_0`` the ellipsoid's radius in direction u, A =
 ``texture.amplitude``. Mesh, implicit test and the mesh-free rays
 (:mod:`optiporous.solver.rays`) all call :func:`texture_value` (the rays also the gradient,
-:func:`texture_gradient`), so they describe the same surface.
+:func:`texture_gradient`; both through their ``_in`` variants, which take their work array),
+so they describe the same surface.
 
 The wave vectors are stored one row per component, ``k`` of shape (3, M), so that the loop
 over the modes reads contiguous memory and vectorises (the cosines by
@@ -43,11 +44,17 @@ def texture_modes(correlation: float, seed: int, n_modes: int = N_MODES):
 @njit(cache=True, nogil=True)
 def texture_value(ux, uy, uz, sx, sy, sz, k, ph):
     """Field value n at unit direction (ux, uy, uz) with pore shift (sx, sy, sz); ``k`` (3, M)."""
+    return texture_value_in(ux, uy, uz, sx, sy, sz, k, ph, np.empty(k.shape[1]))
+
+
+@njit(cache=True, nogil=True)
+def texture_value_in(ux, uy, uz, sx, sy, sz, k, ph, c):
+    """:func:`texture_value` with its work array ``c`` (M,) given: no allocation, so kernels
+    compiled without numba's runtime (the mesh-free rays) can call it."""
     m = k.shape[1]
     x = ux + sx
     y = uy + sy
     z = uz + sz
-    c = np.empty(m)
     for q in range(m):  # vectorised
         c[q] = fm.cos_sin_scalar(k[0, q] * x + k[1, q] * y + k[2, q] * z + ph[q])[0]
     acc = 0.0
@@ -76,12 +83,18 @@ def texture_gradient(ux, uy, uz, sx, sy, sz, k, ph):
     and its gradient ``dn/dx = -sqrt(2 / M) sum_m sin(k_m . x + phi_m) k_m`` at
     ``x = u + s`` (the 3-D field, not yet restricted to the sphere; zero where n is clipped):
     ``(n, g0, g1, g2)``."""
+    return texture_gradient_in(ux, uy, uz, sx, sy, sz, k, ph, np.empty((2, k.shape[1])))
+
+
+@njit(cache=True, nogil=True)
+def texture_gradient_in(ux, uy, uz, sx, sy, sz, k, ph, work):
+    """:func:`texture_gradient` with its work array (2, M) given (as :func:`texture_value_in`)."""
     m = k.shape[1]
     x = ux + sx
     y = uy + sy
     z = uz + sz
-    c = np.empty(m)
-    sn = np.empty(m)
+    c = work[0]
+    sn = work[1]
     for q in range(m):  # vectorised
         c[q], sn[q] = fm.cos_sin_scalar(k[0, q] * x + k[1, q] * y + k[2, q] * z + ph[q])
     acc = 0.0

@@ -174,6 +174,30 @@ def test_the_same_seed_gives_the_same_exchange_whatever_the_threads(textured, vo
     assert not np.array_equal(a.fraction, c.fraction)
 
 
+def test_a_range_with_more_rays_than_its_room_is_traced_again_alike(monkeypatch):
+    """The kernel stores the rays' keys while they fit and traces the range again with room
+    for all where they did not (textured pores emit a random number of copies): the same
+    exchange as with room enough at once."""
+    from optiporous.solver.rays import _implicit
+    from optiporous.texture import texture_modes
+
+    spheres = ([[0.3, 0.4, 0.5], [0.6, 0.55, 0.5]], [[0.2] * 3] * 2)
+    tex = (0.1, np.full((2, 3), 0.2) * [[1], [2]], *texture_modes(0.5, 1), 0.5)
+    a = _trace(*spheres, helpers=0, tex=tex)
+    kernel = _implicit.trace_range
+    calls = []
+
+    def cramped(*args):
+        calls.append(args[-2])
+        return kernel(*args[:-2], 1, args[-1])  # room for one ray
+
+    monkeypatch.setattr(_implicit, "trace_range", cramped)
+    b = _trace(*spheres, helpers=0, tex=tex)
+    assert calls and a.n_rays == b.n_rays > 1000
+    for name in ("src", "dst", "fraction", "to_hot", "to_cold", "areas", "cells"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
 @pytest.mark.parametrize(
     "phase, porosity, expansion, texture, edge",
     [

@@ -20,9 +20,9 @@ import numpy as np
 from numba import njit
 
 from optiporous.solver.rays._kernels import exit_of_box
-from optiporous.solver.rays._shape import rough_normal, scaled
+from optiporous.solver.rays._shape import rough_normal, scaled, with_work
 from optiporous.solver.rays._union import Scratch, cell_of, exit_of_union, first_hit, inside_other
-from optiporous.texture import texture_value
+from optiporous.texture import texture_value_in
 
 #: Counters of :func:`trace_range`: [segments, lost, mirrors, reflections, emitted,
 #: proposals].
@@ -198,28 +198,45 @@ def trace_range(
     area element to the smooth one's (:func:`._shape.rough_normal`): in expectation ``w`` rays
     per proposal, so the rays are uniform in the textured area at the same density, without
     a bound on ``w``."""
-    np.random.seed(seed)
-    ncell = lat[0] * lat[1] * lat[2]
-    stride = ncell + 3
-    keys = np.empty(cap, np.int64)
-    nk = 0
     stats = np.zeros(N_STATS, np.int64)
     mail = np.full(cen.shape[0], -1, np.int64)
-    mt = np.empty(cen.shape[0])
     most = 1
     for g in range(start.shape[0] - 1):
         most = max(most, start[g + 1] - start[g])
-    buf_t = np.empty(most)
-    buf_m = np.empty(most, np.int64)
-    x = np.empty(3)
-    o = np.empty(3)
-    d = np.empty(3)
-    nv = np.empty(3)
-    xf = np.empty(3)  # the hit points and normals of _follow (x, nv: the emission's)
-    nf = np.empty(3)
-    t1 = np.empty(3)
-    t2 = np.empty(3)
+    cells = (np.empty(most), np.empty(most, np.int64), np.empty(cen.shape[0]))
     w = Scratch(np.empty(3, np.int64), np.empty(3, np.int64), np.empty(3), np.empty(3), np.empty(3))
+    tx = with_work(tx)
+    keys = np.empty(cap, np.int64)
+    while True:  # once, unless the rays outnumber cap (textured copies): then again, larger
+        np.random.seed(seed)
+        stats[:] = 0
+        mail[:] = -1
+        nk = _trace(
+            lo, hi, lam, cen, rot, inv, semi, rb2, start, items, h, ng, box, axis, void, hops,
+            dx, lat, gray, emissivity, max_bounces, max_mirrors, eps, tx, keys, stats, mail,
+            cells, w, np.empty((8, 3)),
+        )  # fmt: skip
+        if nk <= keys.shape[0]:
+            return keys[:nk].copy(), stats
+        keys = np.empty(nk, np.int64)
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _trace(
+    lo, hi, lam, cen, rot, inv, semi, rb2, start, items, h, ng, box, axis, void, hops, dx, lat,
+    gray, emissivity, max_bounces, max_mirrors, eps, tx, keys, stats, mail, cells, w, vec,
+):  # fmt: skip
+    """The loop of :func:`trace_range` over the ellipsoids ``lo:hi``, on arrays it allocated:
+    the keys of the rays written into ``keys`` while they fit, their number returned.
+
+    Compiled without numba's runtime (``_nrt=False``): with it, every array handed to an
+    inlined helper is reference-counted by atomic operations, which took about half of the
+    tracing time (and contended between the threads on the shared arrays)."""
+    ncell = lat[0] * lat[1] * lat[2]
+    stride = ncell + 3
+    nk = 0
+    buf_t, buf_m, mt = cells
+    x, o, d, nv, xf, nf, t1, t2 = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6], vec[7]
     seg = 0
     for m in range(lo, hi):
         cmin = min(semi[m, 0], semi[m, 1], semi[m, 2])
@@ -267,13 +284,10 @@ def trace_range(
                     dx, lat, gray, emissivity, max_bounces, max_mirrors, eps, mail, mt, buf_t,
                     buf_m, w, xf, nf, t1, t2, stats, tx,
                 )  # fmt: skip
-                if nk == keys.shape[0]:
-                    grown = np.empty(2 * keys.shape[0] + 16, np.int64)
-                    grown[:nk] = keys[:nk]
-                    keys = grown
-                keys[nk] = src * stride + dst
+                if nk < keys.shape[0]:
+                    keys[nk] = src * stride + dst
                 nk += 1
-    return keys[:nk].copy(), stats
+    return nk
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -283,6 +297,8 @@ def _onto_texture(m, s0, s1, s2, semi, tx):
     q0, q1, q2 = semi[m, 0] * s0, semi[m, 1] * s1, semi[m, 2] * s2
     qn = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
     sh = tx.shifts
-    n = texture_value(q0 / qn, q1 / qn, q2 / qn, sh[m, 0], sh[m, 1], sh[m, 2], tx.k, tx.ph)
+    n = texture_value_in(
+        q0 / qn, q1 / qn, q2 / qn, sh[m, 0], sh[m, 1], sh[m, 2], tx.k, tx.ph, tx.work[0]
+    )
     f = 1.0 + tx.amp * n
     return s0 * f, s1 * f, s2 * f

@@ -263,3 +263,79 @@ def runs(keys, counts):
             uk[w] = keys[r]
         uc[w] += 1 if unit else counts[r]
     return uk, uc
+
+
+@njit(cache=True, nogil=True)
+def merge_runs(keys, counts, bounds):
+    """:func:`runs` of the concatenation of sorted parts ``keys[bounds[p]:bounds[p + 1]]``
+    (each sorted), without sorting it: a k-way merge (the next key is the least of the parts'
+    heads, ties to the lowest part), equal keys summed."""
+    k = bounds.shape[0] - 1
+    head = bounds[:-1].copy()
+    uk = np.empty(keys.shape[0], np.int64)
+    uc = np.zeros(keys.shape[0], np.int64)
+    w = -1
+    for _ in range(keys.shape[0]):
+        best = -1
+        for p in range(k):
+            if head[p] < bounds[p + 1] and (best < 0 or keys[head[p]] < keys[head[best]]):
+                best = p
+        r = head[best]
+        head[best] += 1
+        if w < 0 or keys[r] != uk[w]:
+            w += 1
+            uk[w] = keys[r]
+        uc[w] += counts[r]
+    return uk[: w + 1].copy(), uc[: w + 1].copy()
+
+
+@njit(cache=True, nogil=True)
+def cell_exchange(uk, cnt, stride):
+    """The exchange between lattice cells from the distinct keys ``uk = src * stride + dst``
+    (sorted) and their ray counts ``cnt``; ``dst >= stride - 3`` are the hot plate, the cold
+    plate and the lost rays.
+
+    Returns ``(cells, src, dst, fraction, to_hot, to_cold, lost, emitted)``: the cells that
+    emitted or absorbed (increasing; element ``e`` is ``cells[e]``), the element pairs and the
+    fraction of the source's rays each carries, the fractions to the plates and lost, and the
+    rays each element emitted."""
+    ncell = stride - 3
+    used = np.zeros(stride, np.bool_)
+    n_pairs = 0
+    for r in range(uk.shape[0]):
+        s, d = uk[r] // stride, uk[r] % stride
+        used[s] = True
+        used[d] = True
+        n_pairs += d < ncell
+    element = np.empty(stride, np.int64)
+    ne = 0
+    for c in range(stride):
+        element[c] = ne
+        ne += used[c] and c < ncell
+    cells = np.empty(ne, np.int64)
+    for c in range(ncell):
+        if used[c]:
+            cells[element[c]] = c
+    emitted = np.zeros(ne)
+    for r in range(uk.shape[0]):
+        emitted[element[uk[r] // stride]] += cnt[r]
+    plates = np.zeros((3, ne))
+    src = np.empty(n_pairs, np.int64)
+    dst = np.empty(n_pairs, np.int64)
+    fraction = np.empty(n_pairs)
+    w = 0
+    for r in range(uk.shape[0]):
+        s, d = uk[r] // stride, uk[r] % stride
+        e = element[s]
+        if d < ncell:
+            src[w] = e
+            dst[w] = element[d]
+            fraction[w] = cnt[r] / max(emitted[e], 1.0)
+            w += 1
+        else:
+            plates[d - ncell, e] += cnt[r]
+    for e in range(ne):
+        per = max(emitted[e], 1.0)
+        for p in range(3):
+            plates[p, e] /= per
+    return cells, src, dst, fraction, plates[0], plates[1], plates[2], emitted

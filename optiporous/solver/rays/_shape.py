@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from optiporous.texture import N_CLIP, texture_gradient, texture_value
+from optiporous.texture import N_CLIP, texture_gradient_in, texture_value_in
 
 #: Steps of the refinement of a crossing (Illinois converges superlinearly: ~8 suffice).
 MAX_REFINE = 60
@@ -44,13 +44,21 @@ F_TOL = 1e-12
 class Texture(NamedTuple):
     """The texture of the ellipsoids: ``amp`` = A (0: smooth), ``shifts`` (M, 3) each
     ellipsoid's shift of the field, the field's wave vectors ``k`` (3, Q) and phases ``ph``
-    (Q,), ``step`` the scan step in smallest semi-axes."""
+    (Q,), ``step`` the scan step in smallest semi-axes, ``work`` (2, Q) the field's work
+    array (written: one per thread, :func:`with_work`)."""
 
     amp: float
     shifts: np.ndarray
     k: np.ndarray
     ph: np.ndarray
     step: float
+    work: np.ndarray
+
+
+@njit(cache=True, nogil=True)
+def with_work(tx):
+    """``tx`` with a work array of its own (allocated here: for one thread's kernel)."""
+    return Texture(tx.amp, tx.shifts, tx.k, tx.ph, tx.step, np.empty((2, tx.k.shape[1])))
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -97,7 +105,9 @@ def _field(m, q0, q1, q2, tx):
     """``n(u)`` of ellipsoid ``m`` at the local point ``q``."""
     qn = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
     s = tx.shifts
-    return texture_value(q0 / qn, q1 / qn, q2 / qn, s[m, 0], s[m, 1], s[m, 2], tx.k, tx.ph)
+    return texture_value_in(
+        q0 / qn, q1 / qn, q2 / qn, s[m, 0], s[m, 1], s[m, 2], tx.k, tx.ph, tx.work[0]
+    )
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -227,7 +237,7 @@ def rough_normal(m, x, cen, rot, inv, tx, out):
     qn = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
     u0, u1, u2 = q0 / qn, q1 / qn, q2 / qn
     s = tx.shifts
-    n, g0, g1, g2 = texture_gradient(u0, u1, u2, s[m, 0], s[m, 1], s[m, 2], tx.k, tx.ph)
+    n, g0, g1, g2 = texture_gradient_in(u0, u1, u2, s[m, 0], s[m, 1], s[m, 2], tx.k, tx.ph, tx.work)
     ug = u0 * g0 + u1 * g1 + u2 * g2
     # smooth: grad rho = s / (a, b, c) / rho (its direction is the same at every scale)
     w0, w1, w2 = q0 * inv[m, 0] ** 2, q1 * inv[m, 1] ** 2, q2 * inv[m, 2] ** 2

@@ -81,7 +81,9 @@ def _grid(box: np.ndarray, radii: np.ndarray) -> np.ndarray:
 def _texture(texture: tuple | None, m: int) -> _shape.Texture:
     """The kernels' :class:`._shape.Texture` (``amp = 0`` and empty arrays: smooth)."""
     if texture is None or float(texture[0]) == 0.0:
-        return _shape.Texture(0.0, np.zeros((0, 3)), np.zeros((3, 0)), np.zeros(0), 0.0)
+        return _shape.Texture(
+            0.0, np.zeros((0, 3)), np.zeros((3, 0)), np.zeros(0), 0.0, np.zeros((2, 0))
+        )
     amp, shifts, k, ph, correlation = texture
     return _shape.Texture(
         float(amp),
@@ -89,6 +91,7 @@ def _texture(texture: tuple | None, m: int) -> _shape.Texture:
         np.ascontiguousarray(k, dtype=np.float64).reshape(3, -1),
         np.ascontiguousarray(ph, dtype=np.float64).reshape(-1),
         min(0.25 * float(correlation), 0.25),
+        np.zeros((2, 0)),  # each range allocates its own
     )
 
 
@@ -197,40 +200,18 @@ def _collect(parts, bg, stride: int, ray_area: float) -> CellExchange:
     """Merge the ranges' distinct keys ``src * stride + dst`` and their counts into a
     :class:`CellExchange`."""
     t_merge = time.perf_counter()
-    ncell = stride - 3
     stats = sum(p[1] for p in parts) if parts else np.zeros(_implicit.N_STATS, np.int64)
     keys = np.concatenate([p[0][0] for p in parts]) if parts else np.zeros(0, np.int64)
     counts = np.concatenate([p[0][1] for p in parts]) if parts else np.zeros(0, np.int64)
-    order = np.argsort(keys, kind="stable")
-    uk, cnt = _kernels.runs(keys[order], counts[order])
-    src, dst = uk // stride, uk % stride
-    used = np.zeros(stride, dtype=bool)  # a dense mark of the cells: no second sort
-    used[src] = True
-    used[dst] = True
-    cells = np.flatnonzero(used[:ncell])
-    element = np.cumsum(used) - 1  # cell -> element (where used)
-    e_src = element[src]
-    emitted = np.bincount(e_src, weights=cnt, minlength=len(cells))
-    per = np.maximum(emitted, 1.0)
-
-    def plate(code: int) -> np.ndarray:
-        sel = dst == code
-        return np.bincount(e_src[sel], weights=cnt[sel], minlength=len(cells)) / per
-
-    pair = dst < ncell
+    bounds = np.cumsum([0] + [len(p[0][0]) for p in parts], dtype=np.int64)
+    uk, cnt = _kernels.merge_runs(keys, counts, bounds)  # each range's keys are sorted
+    cells, src, dst, fraction, hot, cold, lost, emitted = _kernels.cell_exchange(uk, cnt, stride)
     traced = 0.0 if bg.first_start is None else bg.last_end - bg.first_start
     trace_s = traced + time.perf_counter() - t_merge
     n_rays = int(stats[0])
     return CellExchange(
         *read_only(
-            e_src[pair],
-            element[dst[pair]],
-            cnt[pair] / per[e_src[pair]],
-            plate(ncell),
-            plate(ncell + 1),
-            plate(ncell + 2),
-            emitted * ray_area,
-            np.zeros((len(cells), 3)),
+            src, dst, fraction, hot, cold, lost, emitted * ray_area, np.zeros((len(cells), 3))
         ),
         n_rays=n_rays,
         n_backface=0,
