@@ -30,7 +30,7 @@ from optiporous.geometry._implicit import grid_index, min_image, to_local, wrap
 from optiporous.texture import N_CLIP, texture_value
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _f(x, y, z, p, cell, centres, rot, semi, amp, shifts, k, ph):
     """``rho_p / (1 + A n_p)`` at the wrapped point and the local coordinates."""
     _, q0, q1, q2, rho = to_local(x, y, z, p, cell, centres, rot, semi)
@@ -43,7 +43,7 @@ def _f(x, y, z, p, cell, centres, rot, semi, amp, shifts, k, ph):
     return rho, q0, q1, q2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _smooth_hits(cx, cy, cz, dx, sub, nc, cand, cell, centres, semi, rot, s0, ex, ey, ez):
     """Sub-points of the cell around (cx, cy, cz) inside a smooth candidate pore.
 
@@ -80,14 +80,14 @@ def _smooth_hits(cx, cy, cz, dx, sub, nc, cand, cell, centres, semi, rot, s0, ex
     return hits
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dominant(m):
     """Unit eigenvector of the largest eigenvalue of the symmetric 3x3 matrix ``m``."""
     w, v = np.linalg.eigh(m)
     return v[:, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def cell_fractions(
     shape,
     dx,

@@ -39,7 +39,7 @@ from numba import njit
 from optiporous.texture import N_CLIP, texture_value
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def wrap(x, L):
     y = x - L * np.floor(x / L)
     if y >= L or y < 0.0:  # round-off at the boundary: L - tiny == 0 (periodic)
@@ -47,7 +47,7 @@ def wrap(x, L):
     return y
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def grid_index(x, h, n):
     i = int(x / h)
     if i >= n:
@@ -57,7 +57,7 @@ def grid_index(x, h, n):
     return i
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _axis_range(c, r, h, n):
     """Unwrapped hash-cell indices [lo, hi] the interval [c - r, c + r] touches (no duplicate
     wrapped index: with 2 r < L at most one, the farther end, is dropped)."""
@@ -72,7 +72,7 @@ def _axis_range(c, r, h, n):
     return lo, hi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _axis_dist(c, j, h):
     """Distance from c to the interval [j h, (j + 1) h] (0 inside)."""
     a = j * h
@@ -84,7 +84,7 @@ def _axis_dist(c, j, h):
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _visit(i, centres, radii, h, ngrid, fill, counts, cursor, items):
     r = radii[i]
     r2 = r * r
@@ -114,7 +114,7 @@ def _visit(i, centres, radii, h, ngrid, fill, counts, cursor, items):
                     counts[g] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def build_hash(centres, radii, h, ngrid):
     """CSR spatial hash of bounding spheres over the periodic cell.
 
@@ -139,7 +139,7 @@ def build_hash(centres, radii, h, ngrid):
     return offsets, items
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def min_image(d, L):
     # both ends in [0, L): |d| < L
     if d > 0.5 * L:
@@ -149,7 +149,7 @@ def min_image(d, L):
     return d
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def to_local(x, y, z, i, cell, centres, rot, semi):
     """Pore ``i`` seen from the wrapped point: squared minimum-image distance to its centre,
     the point in the pore frame ``q = R^T d`` and ``rho = |(q0 / a, q1 / b, q2 / c)|`` (only
@@ -166,7 +166,7 @@ def to_local(x, y, z, i, cell, centres, rot, semi):
     return dx * dx + dy * dy + dz * dz, q0, q1, q2, np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _query(
     x,
     y,
@@ -236,7 +236,7 @@ def _query(
     return hit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _scratch(offsets):
     m = 0
     for g in range(offsets.shape[0] - 1):
@@ -246,7 +246,7 @@ def _scratch(offsets):
     return np.empty(m, np.int64), np.empty((m, 4))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def label_points(
     points, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp, shifts, k, ph
 ):
@@ -282,7 +282,7 @@ def label_points(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def inside_points(
     points, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp, shifts, k, ph
 ):
@@ -321,7 +321,7 @@ def inside_points(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def inside_voxels(
     nvox, vsize, cell, h, ngrid, offsets, items, centres, semi, rot, rb2, amp, shifts, k, ph
 ):
@@ -362,7 +362,7 @@ def inside_voxels(
     return out
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _offset_at(
     x, y, z, scale, semi0, cell, h, ngrid, offsets, items, centres, rot, rb2, amp, shifts, k, ph
 ):
@@ -394,7 +394,7 @@ def _offset_at(
     return best, arg
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def offset_grid(
     o,
     spacing,
@@ -452,7 +452,7 @@ def offset_grid(
                 )[0]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _g(
     x,
     y,
@@ -479,7 +479,7 @@ def _g(
     return sign * (f - 1.0), arg
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _g_at(
     x,
     y,
@@ -525,7 +525,7 @@ def _g_at(
     )[0]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _root(
     x,
     y,
@@ -595,7 +595,7 @@ def _root(
     return t
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def material_grid(
     spacing,
     out,

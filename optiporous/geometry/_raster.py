@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rasterize(uv, depth, faces, shade, nu, nv):
     """Nearest-triangle shading per pixel.
 

@@ -249,13 +249,18 @@ def _with_links(system: System, links: Links | None, operator: bool = False):
     n = A.shape[0]
     p, q, g = (np.asarray(a) for a in (links.p, links.q, links.g))
     keep = (p != q) & (g > 0)
-    p, q, g = p[keep], q[keep], g[keep]
+    if not keep.all():
+        p, q, g = p[keep], q[keep], g[keep]
     rh = np.zeros(n) if links.hot is None else np.asarray(links.hot, dtype=np.float64)
     rc = np.zeros(n) if links.cold is None else np.asarray(links.cold, dtype=np.float64)
     if operator:
         return (
             _LinkedOperator(
-                A, p.astype(np.int64), q.astype(np.int64), g.astype(np.float64), rh + rc
+                A,
+                p.astype(np.int64, copy=False),
+                q.astype(np.int64, copy=False),
+                g.astype(np.float64, copy=False),
+                rh + rc,
             ),
             hot,
             cold,

@@ -176,14 +176,10 @@ def radiative_links(
     p_ff = np.where(ok, p_ff, -1)
     area = ex.areas if area is None else np.asarray(area, dtype=np.float64)
     coef = 4.0 * SIGMA * fm.power_int(t_mean, 3) * emissivity * area  # W/K per unit fraction
-    ps, pd = p_ff[ex.src], p_ff[ex.dst]
-    use = (ps >= 0) & (pd >= 0) & (ps != pd)
-    g = 0.5 * coef[ex.src[use]] * ex.fraction[use]
+    p, q, g = _pair_links(ex.src, ex.dst, ex.fraction, p_ff, coef)
     n = int(np.prod(ff_shape))
-    hot = np.zeros(n)
-    cold = np.zeros(n)
-    np.add.at(hot, p_ff[ok], (coef * ex.to_hot)[ok])
-    np.add.at(cold, p_ff[ok], (coef * ex.to_cold)[ok])
+    hot = np.bincount(p_ff[ok], weights=(coef * ex.to_hot)[ok], minlength=n)
+    cold = np.bincount(p_ff[ok], weights=(coef * ex.to_cold)[ok], minlength=n)
     info = {
         "n_triangles": int(len(ex.areas)),
         "n_rays": int(ex.n_rays),
@@ -193,7 +189,29 @@ def radiative_links(
         "n_unmapped": int((~ok).sum()),
         "rays_s": float(ex.trace_s),
     }
-    return Links(p=ps[use], q=pd[use], g=g, hot=hot, cold=cold), info
+    return Links(p=p, q=q, g=g, hot=hot, cold=cold), info
+
+
+@njit(cache=True, nogil=True)
+def _pair_links(src, dst, fraction, particle, coef):
+    """The links ``g = coef[src] fraction / 2`` between the particles of the element pairs
+    whose particles exist (``>= 0``) and differ, in the pairs' order."""
+    n = 0
+    for t in range(src.shape[0]):
+        a, b = particle[src[t]], particle[dst[t]]
+        n += a >= 0 and b >= 0 and a != b
+    p = np.empty(n, np.int64)
+    q = np.empty(n, np.int64)
+    g = np.empty(n)
+    w = 0
+    for t in range(src.shape[0]):
+        a, b = particle[src[t]], particle[dst[t]]
+        if a >= 0 and b >= 0 and a != b:
+            p[w] = a
+            q[w] = b
+            g[w] = 0.5 * coef[src[t]] * fraction[t]
+            w += 1
+    return p, q, g
 
 
 def start_trace(

@@ -59,3 +59,29 @@ def test_cancelled_work_is_not_returned_as_complete():
     pool.cancel()
     with pytest.raises(RuntimeError, match="cancelled"):
         pool.result()
+
+
+@pytest.mark.parametrize("helpers", [0, 1, 2])
+def test_finish_runs_once_on_all_results_in_the_thread_that_ends_the_last_item(helpers):
+    calls = []
+
+    def finish(out):
+        calls.append((list(out), threading.get_ident()))
+        return sum(out)
+
+    pool = BackgroundMap(lambda i: i * i, [(i,) for i in range(7)], helpers, finish=finish)
+    if helpers:  # the helpers end the work (and finish it) without the caller
+        while pool.final is None:
+            time.sleep(0.001)
+        assert calls[0][1] != threading.get_ident()
+    assert pool.result() == [i * i for i in range(7)]
+    assert pool.final == sum(i * i for i in range(7))
+    assert len(calls) == 1 and calls[0][0] == [i * i for i in range(7)]
+
+
+def test_an_error_in_finish_is_raised_by_result():
+    def finish(out):
+        raise ValueError("the merge failed")
+
+    with pytest.raises(ValueError, match="the merge failed"):
+        BackgroundMap(lambda i: i, [(i,) for i in range(3)], 1, finish=finish).result()

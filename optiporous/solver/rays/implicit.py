@@ -189,11 +189,14 @@ def start_implicit_exchange(
         return _kernels.runs(keys, np.zeros(0, np.int64)), stats
 
     n_threads = pool.usable_threads() - 1 if helpers is None else helpers
-    bg = pool.BackgroundMap(one, jobs, n_threads)
     stride = int(np.prod(lat)) + 3
-    return PendingExchange(
-        lambda parts: _collect(parts, bg, stride, 1.0 / float(rays_per_area)), bg
-    )
+
+    def merge(parts):
+        return _collect(parts, bg, stride, 1.0 / float(rays_per_area))
+
+    # the thread that ends the last range merges them: a helper, while the caller still solves
+    bg = pool.BackgroundMap(one, jobs, n_threads, finish=merge)
+    return PendingExchange(lambda parts: bg.final if jobs else merge(parts), bg)
 
 
 def _collect(parts, bg, stride: int, ray_area: float) -> CellExchange:

@@ -40,10 +40,23 @@ class BackgroundMap:
         The work, in result order.
     helpers : int
         Background threads (>= 0; 0: nothing runs before :meth:`result`).
+    finish : callable, optional
+        Applied to the list of results by the thread that ends the last item (a helper, when
+        the work is done before the caller needs it), its value kept as :attr:`final`.
     """
 
-    def __init__(self, fn: Callable[..., Any], items: Sequence[tuple], helpers: int):
+    def __init__(
+        self,
+        fn: Callable[..., Any],
+        items: Sequence[tuple],
+        helpers: int,
+        finish: Callable[[list[Any]], Any] | None = None,
+    ):
         self._fn = fn
+        self._finish = finish
+        self._left = len(items)
+        #: ``finish(results)`` once every item has ended (None before, or without ``finish``).
+        self.final: Any = None
         self._todo = deque(enumerate(items))
         self._out: list[Any] = [None] * len(items)
         self._lock = threading.Lock()
@@ -69,12 +82,16 @@ class BackgroundMap:
                     self.first_start = time.perf_counter()
             try:
                 self._out[i] = self._fn(*item)
+                with self._lock:
+                    self.last_end = time.perf_counter()
+                    self._left -= 1
+                    last = self._left == 0
+                if last and self._finish is not None:
+                    self.final = self._finish(self._out)
             except BaseException as e:  # re-raised in result()
                 with self._lock:
                     self._error = self._error or e
                 return
-            with self._lock:
-                self.last_end = time.perf_counter()
 
     def cancel(self) -> None:
         """Drop the items not started yet and wait for the running ones (at most one per
