@@ -59,14 +59,11 @@ class Geometry:
         calibration, ``generate_s`` and, where a mesh was built, ``mesh``.
     mesh : trimesh.Trimesh or None
         The sample mesh built with the files (``mesh.export``), else None.
-    mesh_engine : str or None
-        The engine that built ``mesh``.
     """
 
     pores: PoreSet
     metrics: dict[str, Any]
     mesh: Any = None
-    mesh_engine: str | None = None
 
 
 @dataclass(frozen=True)
@@ -146,7 +143,7 @@ def write_geometry(cfg: JobConfig, out: Path, progress: Progress | None = None) 
     plot_slices(
         pores, out / "slices.png", title=f"porosity {por:.4f}, {pores.n:,} pores", heat_axis=heat
     )
-    mesh = engine = None
+    mesh = None
     if cfg.mesh.export is not None:
         from optiporous.geometry.mesh import build_mesh, export_mesh, mesh_metrics
         from optiporous.geometry.pictures import render_mesh
@@ -164,7 +161,7 @@ def write_geometry(cfg: JobConfig, out: Path, progress: Progress | None = None) 
         metrics["mesh"]["path"] = str(target)
         render_mesh(mesh, out / "mesh.png", heat_axis=heat)
     atomic_write_json(out / "metrics.json", metrics)
-    return Geometry(pores, metrics, mesh, engine)
+    return Geometry(pores, metrics, mesh)
 
 
 def radiation_surface(pores: PoreSet, solver: SolverConfig) -> PoreSurfaces | None:

@@ -332,6 +332,8 @@ def _radiation(
         0.5 * (solver.T_hot + solver.T_cold),
         area=None if traces.implicit else traces.area,
     )
+    if traces.implicit:  # the elements are lattice cells, not triangles
+        info["n_cells"] = info.pop("n_triangles")
     info["surface"] = traces.surface.kind
     info["n_elements"] = n_elements
     info["rays_wait_s"] = wait_s

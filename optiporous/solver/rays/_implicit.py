@@ -20,9 +20,8 @@ import numpy as np
 from numba import njit
 
 from optiporous.solver.rays._kernels import exit_of_box
-from optiporous.solver.rays._shape import rough_normal, scaled, with_work
+from optiporous.solver.rays._shape import field, rough_normal, scaled, with_work
 from optiporous.solver.rays._union import Scratch, cell_of, exit_of_union, first_hit, inside_other
-from optiporous.texture import texture_value_in
 
 #: Counters of :func:`trace_range`: [segments, lost, mirrors, reflections, emitted,
 #: proposals].
@@ -79,13 +78,14 @@ def _latticecell_of(x, nv, half, dx, lat):
 def _void_normal(m, x, void, cen, rot, inv, tx, out):
     """Unit normal of ellipsoid ``m`` at ``x``, pointing into the gas: ``-grad |s|^2`` in a
     foam (the gas is inside), ``+grad`` around solid pores (textured: of
-    :func:`._shape.rough_normal`)."""
+    :func:`._shape.rough_normal`); returns the ratio of the area element to the smooth
+    ellipsoid's (1 where smooth)."""
     if tx.amp > 0.0:
-        rough_normal(m, x, cen, rot, inv, tx, out)
+        w = rough_normal(m, x, cen, rot, inv, tx, out)
         if void:
             for k in range(3):
                 out[k] = -out[k]
-        return
+        return w
     s0, s1, s2 = scaled(m, x[0] - cen[m, 0], x[1] - cen[m, 1], x[2] - cen[m, 2], cen, rot, inv)
     s0 *= inv[m, 0]
     s1 *= inv[m, 1]
@@ -97,6 +97,7 @@ def _void_normal(m, x, void, cen, rot, inv, tx, out):
     f = -1.0 / math.sqrt(nrm) if void else 1.0 / math.sqrt(nrm)
     for k in range(3):
         out[k] *= f
+    return 1.0
 
 
 @njit(cache=True, nogil=True)
@@ -263,16 +264,8 @@ def _trace(
                 inside = inside and 0.0 < x[k] < box[k]
             if not inside or inside_other(x, m, cen, rot, inv, rb2, start, items, h, ng, tx):
                 continue
-            copies = 1
-            if tx.amp > 0.0:
-                copies = int(
-                    math.floor(rough_normal(m, x, cen, rot, inv, tx, nv) + np.random.random())
-                )
-                if void:
-                    for k in range(3):
-                        nv[k] = -nv[k]
-            else:
-                _void_normal(m, x, void, cen, rot, inv, tx, nv)
+            area = _void_normal(m, x, void, cen, rot, inv, tx, nv)
+            copies = int(math.floor(area + np.random.random())) if tx.amp > 0.0 else 1
             src = _latticecell_of(x, nv, 0.5 * dx, dx, lat)
             for _copy in range(copies):
                 for k in range(3):
@@ -294,11 +287,5 @@ def _trace(
 def _onto_texture(m, s0, s1, s2, semi, tx):
     """The point ``s`` of the unit sphere whose ellipsoid point ``q = (a, b, c) s`` is moved
     along its direction onto the textured surface: ``s (1 + A n(q / |q|))``."""
-    q0, q1, q2 = semi[m, 0] * s0, semi[m, 1] * s1, semi[m, 2] * s2
-    qn = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
-    sh = tx.shifts
-    n = texture_value_in(
-        q0 / qn, q1 / qn, q2 / qn, sh[m, 0], sh[m, 1], sh[m, 2], tx.k, tx.ph, tx.work[0]
-    )
-    f = 1.0 + tx.amp * n
+    f = 1.0 + tx.amp * field(m, semi[m, 0] * s0, semi[m, 1] * s1, semi[m, 2] * s2, tx)
     return s0 * f, s1 * f, s2 * f

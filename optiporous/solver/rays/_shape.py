@@ -101,7 +101,7 @@ def roots(m, o, d, cen, rot, inv):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _field(m, q0, q1, q2, tx):
+def field(m, q0, q1, q2, tx):
     """``n(u)`` of ellipsoid ``m`` at the local point ``q``."""
     qn = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
     s = tx.shifts
@@ -123,7 +123,7 @@ def rough_inside(m, p0, p1, p2, r2, rot, tx):
     q0 = rot[m, 0, 0] * p0 + rot[m, 1, 0] * p1 + rot[m, 2, 0] * p2
     q1 = rot[m, 0, 1] * p0 + rot[m, 1, 1] * p1 + rot[m, 2, 1] * p2
     q2 = rot[m, 0, 2] * p0 + rot[m, 1, 2] * p1 + rot[m, 2, 2] * p2
-    return math.sqrt(r2) < 1.0 + tx.amp * _field(m, q0, q1, q2, tx)
+    return math.sqrt(r2) < 1.0 + tx.amp * field(m, q0, q1, q2, tx)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -137,7 +137,7 @@ def _level(m, o, d, t, cen, rot, inv, tx):
     q2 = rot[m, 0, 2] * p0 + rot[m, 1, 2] * p1 + rot[m, 2, 2] * p2
     s0, s1, s2 = q0 * inv[m, 0], q1 * inv[m, 1], q2 * inv[m, 2]
     rho = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
-    return rho - 1.0 - tx.amp * _field(m, q0, q1, q2, tx)
+    return rho - 1.0 - tx.amp * field(m, q0, q1, q2, tx)
 
 
 @njit(cache=True, nogil=True)
