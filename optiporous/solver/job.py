@@ -460,7 +460,9 @@ def solve_image(
 ) -> Solution:
     """Effective conductivity of a boolean solid image (axes x, y, z; one particle per voxel).
 
-    Radiation needs a surface mesh and is not computed for images (``k_radiation = 0``).
+    No radiation surface is passed here, so ``k_radiation = 0``; the image analysis
+    (:func:`optiporous.analysis.pipeline.image_conductivity`) solves with the rays traced on
+    the image's smoothed contour.
     """
     solid = np.asarray(solid, dtype=bool)
     if solid.ndim != 3:
